@@ -1,0 +1,26 @@
+# bfa: the two commands of the README.
+#   make demo   run the main job on a bundled model
+#   make test   fmt + clippy (-D warnings) + the whole test suite (what CI runs)
+# Both first install MuJoCo 3.17.0 from its PyPI wheel into .mujoco/ (a no-op once done).
+
+# Builds go to a persistent folder outside the clone so repeated runs (and CI) are incremental.
+CARGO_TARGET_DIR ?= $(HOME)/.cache/bfa-target
+export CARGO_TARGET_DIR
+
+DEMO_MODEL ?= models/fig2_2arms.xml
+BFA := $(CARGO_TARGET_DIR)/release/bfa
+
+.PHONY: demo test setup
+
+setup:
+	@scripts/setup-mujoco.sh
+
+demo: setup
+	cargo build --release --quiet
+	$(BFA) inspect $(DEMO_MODEL)
+	$(BFA) plan $(DEMO_MODEL) --out recordings/demo.plan.json
+
+test: setup
+	cargo fmt --check
+	cargo clippy --release --all-targets --quiet -- -D warnings
+	cargo test --release

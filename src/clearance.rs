@@ -1,0 +1,221 @@
+//! Clearance of arm attitudes against the static obstacles (parry3d, exact distances).
+//!
+//! An attitude `(X, X + d)` of an arm of radius `r` is *clear* when its capsule, inflated by
+//! the safety margin (so radius `r + margin`), keeps a positive distance from every obstacle.
+//! [`AttitudeTable`] evaluates that for every grid point and shell offset once, with a
+//! conservative fast path through a distance field at the grid points: the segment lies in
+//! the two balls of radius `|d|/2` around its ends, so it is clear when both ends are that far
+//! (plus the inflated radius) from every obstacle, and blocked when an end is inside the
+//! inflated radius. Only the rest needs an exact capsule query.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use parry3d_f64::query;
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, SharedShape};
+use rayon::prelude::*;
+
+use crate::grid::{Grid, Shell, add};
+use crate::scene::{Obstacle, Shape};
+
+/// The obstacles as parry shapes.
+pub struct Obstacles {
+    shapes: Vec<(SharedShape, Isometry3<f64>)>,
+    /// Obstacle names, index-aligned with the shapes.
+    pub names: Vec<String>,
+}
+
+impl Obstacles {
+    /// Convert the scene's obstacles (MuJoCo frames: capsules and cylinders along local z).
+    pub fn new(obstacles: &[Obstacle]) -> Obstacles {
+        let y_to_z =
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        let shapes = obstacles
+            .iter()
+            .map(|o| match o.shape {
+                Shape::Box { half } => (SharedShape::new(Cuboid::new(half)), o.pose),
+                Shape::Sphere { radius } => (SharedShape::new(Ball::new(radius)), o.pose),
+                Shape::Capsule {
+                    radius,
+                    half_length,
+                } => (
+                    SharedShape::new(Capsule::new_z(half_length, radius)),
+                    o.pose,
+                ),
+                Shape::Cylinder {
+                    radius,
+                    half_length,
+                } => (
+                    SharedShape::new(Cylinder::new(half_length, radius)),
+                    o.pose * y_to_z,
+                ),
+                Shape::HalfSpace => (SharedShape::new(HalfSpace::new(Vector3::z_axis())), o.pose),
+            })
+            .collect();
+        Obstacles {
+            shapes,
+            names: obstacles.iter().map(|o| o.name.clone()).collect(),
+        }
+    }
+
+    /// Number of obstacles.
+    pub fn len(&self) -> usize {
+        self.shapes.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.shapes.is_empty()
+    }
+
+    /// Distance from a point to the nearest obstacle (0 inside one); infinity without obstacles.
+    pub fn point_distance(&self, p: &Vector3<f64>) -> f64 {
+        let pt = Point3::from(*p);
+        self.shapes
+            .iter()
+            .map(|(s, iso)| s.distance_to_point(iso, &pt, true))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The first obstacle (by index) closer than `radius` to the segment `a`-`b`, if any.
+    pub fn capsule_blocker(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        radius: f64,
+    ) -> Option<usize> {
+        self.segment_distances(a, b).position(|d| d <= radius)
+    }
+
+    /// Distance from the segment `a`-`b` to each obstacle, in obstacle order.
+    pub fn segment_distances<'s>(
+        &'s self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+    ) -> impl Iterator<Item = f64> + 's {
+        let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
+        self.shapes.iter().map(move |(s, iso)| {
+            query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
+                .expect("parry supports capsule against box, ball, capsule, cylinder, half-space")
+        })
+    }
+}
+
+/// Distance from every grid point to the nearest obstacle.
+pub fn distance_field(grid: &Grid, obstacles: &Obstacles) -> Vec<f64> {
+    (0..grid.len())
+        .into_par_iter()
+        .map(|i| obstacles.point_distance(&grid.world(grid.point(i))))
+        .collect()
+}
+
+/// Clearance of every attitude `(X, X + d)`, `X` a grid point, `d` a shell offset, with `X + d`
+/// inside the grid. Stored as bits, `X`-major.
+#[derive(Debug, Clone)]
+pub struct AttitudeTable {
+    words_per_point: usize,
+    bits: Vec<u64>,
+    /// Number of attitudes that needed an exact capsule query (the rest took the fast path).
+    pub exact_queries: usize,
+}
+
+impl AttitudeTable {
+    /// Evaluate every attitude for an arm with `shell` and inflated radius `radius`.
+    pub fn build(
+        grid: &Grid,
+        shell: &Shell,
+        radius: f64,
+        obstacles: &Obstacles,
+        field: &[f64],
+    ) -> AttitudeTable {
+        let wpp = shell.len().div_ceil(64).max(1);
+        let half_len: Vec<f64> = shell
+            .offsets
+            .iter()
+            .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+            .collect();
+        let per_point: Vec<(Vec<u64>, usize)> = (0..grid.len())
+            .into_par_iter()
+            .map(|i| {
+                let x = grid.point(i);
+                let fx = field[i];
+                let wx = grid.world(x);
+                let mut words = vec![0u64; wpp];
+                let mut exact = 0;
+                for (k, d) in shell.offsets.iter().enumerate() {
+                    let y = add(x, *d);
+                    if !grid.contains(y) {
+                        continue;
+                    }
+                    let fy = field[grid.index(y)];
+                    let clear = if fx <= radius || fy <= radius {
+                        false
+                    } else if fx > half_len[k] + radius && fy > half_len[k] + radius {
+                        true
+                    } else {
+                        exact += 1;
+                        obstacles
+                            .capsule_blocker(&wx, &grid.world(y), radius)
+                            .is_none()
+                    };
+                    if clear {
+                        words[k / 64] |= 1 << (k % 64);
+                    }
+                }
+                (words, exact)
+            })
+            .collect();
+        let exact_queries = per_point.iter().map(|p| p.1).sum();
+        let bits = per_point.into_iter().flat_map(|p| p.0).collect();
+        AttitudeTable {
+            words_per_point: wpp,
+            bits,
+            exact_queries,
+        }
+    }
+
+    /// A table in which every in-grid attitude is clear (no obstacles).
+    pub fn all_clear(grid: &Grid, shell: &Shell) -> AttitudeTable {
+        Self::from_fn(grid, shell, |_, _| true)
+    }
+
+    /// A table from an arbitrary predicate on `(point index, offset index)`; used by tests and
+    /// by constraints. Out-of-grid attitudes are never clear.
+    pub fn from_fn(grid: &Grid, shell: &Shell, f: impl Fn(usize, usize) -> bool) -> AttitudeTable {
+        let wpp = shell.len().div_ceil(64).max(1);
+        let mut bits = vec![0u64; wpp * grid.len()];
+        for i in 0..grid.len() {
+            let x = grid.point(i);
+            for (k, d) in shell.offsets.iter().enumerate() {
+                if grid.contains(add(x, *d)) && f(i, k) {
+                    bits[i * wpp + k / 64] |= 1 << (k % 64);
+                }
+            }
+        }
+        AttitudeTable {
+            words_per_point: wpp,
+            bits,
+            exact_queries: 0,
+        }
+    }
+
+    /// Whether attitude (point `i`, offset `k`) is clear.
+    #[inline]
+    pub fn clear(&self, i: usize, k: usize) -> bool {
+        self.bits[i * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
+    }
+
+    /// Remove attitudes for which `keep` is false (constraints).
+    pub fn retain(&mut self, grid: &Grid, shell: &Shell, keep: impl Fn(usize, usize) -> bool) {
+        for i in 0..grid.len() {
+            for k in 0..shell.len() {
+                if self.clear(i, k) && !keep(i, k) {
+                    self.bits[i * self.words_per_point + k / 64] &= !(1 << (k % 64));
+                }
+            }
+        }
+    }
+
+    /// Bytes used.
+    pub fn bytes(&self) -> usize {
+        self.bits.len() * 8
+    }
+}

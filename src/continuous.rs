@@ -1,0 +1,293 @@
+//! From grid configurations to the real, continuous arm (DESIGN §5).
+//!
+//! [`project`] turns the joint points of a grid configuration, whose arm lengths are only
+//! approximately right, into exact-length joint positions that stay as close as possible to
+//! the grid points: a damped Gauss-Newton (Levenberg-Marquardt) least-squares fit over the arm
+//! directions of the whole chain, base fixed. Fitting the whole chain at once spreads the
+//! length errors instead of pushing them up the chain, so they do not accumulate along long
+//! chains. [`QposTracker`] then turns positions into MuJoCo qpos: hinge angles (unwrapped
+//! against the previous step) or ball-joint quaternions (orientations carried from step to
+//! step by the minimal rotation, so they change smoothly).
+
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+use crate::scene::{JointKind, Manipulator};
+
+/// Exact-length joint positions closest (least squares) to `grid` (base first), with the base
+/// pinned at `base`. `planar` keeps the chain in the plane z = base.z.
+pub fn project(
+    grid: &[Vector3<f64>],
+    base: Vector3<f64>,
+    lengths: &[f64],
+    planar: bool,
+) -> Vec<Vector3<f64>> {
+    let n = lengths.len();
+    assert_eq!(grid.len(), n + 1);
+    // Initial directions from the grid attitudes.
+    let mut dirs: Vec<Vector3<f64>> = (0..n)
+        .map(|k| {
+            let d = grid[k + 1] - grid[k];
+            if d.norm() > 0.0 {
+                d.normalize()
+            } else {
+                Vector3::x()
+            }
+        })
+        .collect();
+    let chain = |dirs: &[Vector3<f64>]| {
+        let mut p = vec![base];
+        for k in 0..n {
+            p.push(p[k] + lengths[k] * dirs[k]);
+        }
+        p
+    };
+    let cost =
+        |p: &[Vector3<f64>]| -> f64 { (1..=n).map(|k| (p[k] - grid[k]).norm_squared()).sum() };
+    let per = if planar { 1 } else { 2 };
+    let mut lambda = 1e-3;
+    let mut pts = chain(&dirs);
+    let mut c = cost(&pts);
+    for _ in 0..30 {
+        // Tangent basis per arm.
+        let basis: Vec<[Vector3<f64>; 2]> = dirs
+            .iter()
+            .map(|u| {
+                if planar {
+                    [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
+                } else {
+                    let a = if u.x.abs() < 0.9 {
+                        Vector3::x()
+                    } else {
+                        Vector3::y()
+                    };
+                    let e1 = u.cross(&a).normalize();
+                    [e1, u.cross(&e1)]
+                }
+            })
+            .collect();
+        // Residual r = p - grid (3n), Jacobian d p_k / d param_(j, b) = L_j * e_(j, b), j <= k.
+        let m = 3 * n;
+        let np = per * n;
+        let mut jac = DMatrix::<f64>::zeros(m, np);
+        let mut r = DVector::<f64>::zeros(m);
+        for k in 1..=n {
+            let res = pts[k] - grid[k];
+            for i in 0..3 {
+                r[3 * (k - 1) + i] = res[i];
+            }
+            for j in 0..k {
+                for b in 0..per {
+                    let col = lengths[j] * basis[j][b];
+                    for i in 0..3 {
+                        jac[(3 * (k - 1) + i, per * j + b)] = col[i];
+                    }
+                }
+            }
+        }
+        let jt = jac.transpose();
+        let g = &jt * &r;
+        if g.norm() < 1e-13 {
+            break;
+        }
+        let h = &jt * &jac;
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut a = h.clone();
+            for i in 0..np {
+                a[(i, i)] += lambda * (1.0 + h[(i, i)]);
+            }
+            let Some(step) = a.cholesky().map(|ch| ch.solve(&(-&g))) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let trial: Vec<Vector3<f64>> = (0..n)
+                .map(|j| {
+                    let mut u = dirs[j];
+                    for b in 0..per {
+                        u += step[per * j + b] * basis[j][b];
+                    }
+                    u.normalize()
+                })
+                .collect();
+            let tp = chain(&trial);
+            let tc = cost(&tp);
+            if tc < c {
+                dirs = trial;
+                pts = tp;
+                let gain = c - tc;
+                c = tc;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = gain > 1e-16;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    pts
+}
+
+/// Turns exact joint positions of one manipulator into its qpos coordinates, step by step.
+pub struct QposTracker<'a> {
+    man: &'a Manipulator,
+    /// Previous hinge angles (planar) or world orientations of the arm bodies (spatial).
+    prev_angles: Vec<f64>,
+    prev_quats: Vec<UnitQuaternion<f64>>,
+    prev_dirs: Vec<Vector3<f64>>,
+    rest_angles: Vec<f64>,
+}
+
+impl<'a> QposTracker<'a> {
+    /// Start from the manipulator's `start` keyframe: `start_qpos` is the model's full qpos at
+    /// that keyframe.
+    pub fn new(man: &'a Manipulator, start_qpos: &[f64]) -> Self {
+        let n = man.arms.len();
+        // Rest world orientation of each arm body (all joints at qpos0).
+        let mut w = man.base_parent_quat;
+        let mut rest_angles = Vec::with_capacity(n);
+        for a in &man.arms {
+            w *= a.body_quat;
+            let d = w * a.local_vector;
+            rest_angles.push(d.y.atan2(d.x));
+        }
+        let prev_angles = man.arms.iter().map(|a| start_qpos[a.qpos_adr]).collect();
+        let prev_dirs = (0..n)
+            .map(|k| (man.start[k + 1] - man.start[k]).normalize())
+            .collect();
+        QposTracker {
+            man,
+            prev_angles,
+            prev_quats: man.start_body_quats.clone(),
+            prev_dirs,
+            rest_angles,
+        }
+    }
+
+    /// Write the joint coordinates for exact positions `pts` (base first) into `qpos`.
+    pub fn write(&mut self, pts: &[Vector3<f64>], qpos: &mut [f64]) {
+        let man = self.man;
+        match man.kind {
+            JointKind::Hinge { sign } => {
+                let mut prev_rel = 0.0;
+                for (k, a) in man.arms.iter().enumerate() {
+                    let d = pts[k + 1] - pts[k];
+                    let rel = d.y.atan2(d.x) - self.rest_angles[k];
+                    let dq = sign * (rel - prev_rel);
+                    prev_rel = rel;
+                    let q = a.qpos0[0] + dq;
+                    // Unwrap to the representative nearest the previous step.
+                    let p = self.prev_angles[k];
+                    let two_pi = std::f64::consts::TAU;
+                    let q = q + two_pi * ((p - q) / two_pi).round();
+                    self.prev_angles[k] = q;
+                    qpos[a.qpos_adr] = q;
+                }
+            }
+            JointKind::Ball => {
+                let mut parent = man.base_parent_quat;
+                for (k, a) in man.arms.iter().enumerate() {
+                    let d = (pts[k + 1] - pts[k]).normalize();
+                    let turn = UnitQuaternion::rotation_between(&self.prev_dirs[k], &d)
+                        .unwrap_or_else(|| {
+                            // Antiparallel (a half turn in one step cannot come from a grid
+                            // path, but stay total): turn about any perpendicular axis.
+                            let a = if d.x.abs() < 0.9 {
+                                Vector3::x()
+                            } else {
+                                Vector3::y()
+                            };
+                            UnitQuaternion::from_axis_angle(
+                                &nalgebra::Unit::new_normalize(d.cross(&a)),
+                                std::f64::consts::PI,
+                            )
+                        });
+                    let w = turn * self.prev_quats[k];
+                    // Exact direction: correct the residual of the carried orientation.
+                    let got = w * a.local_vector.normalize();
+                    let fix = UnitQuaternion::rotation_between(&got, &d).unwrap_or_default();
+                    let w = fix * w;
+                    let q = (parent * a.body_quat).inverse() * w;
+                    let c = q.quaternion().coords; // (i, j, k, w)
+                    qpos[a.qpos_adr] = c[3];
+                    qpos[a.qpos_adr + 1] = c[0];
+                    qpos[a.qpos_adr + 2] = c[1];
+                    qpos[a.qpos_adr + 3] = c[2];
+                    self.prev_quats[k] = w;
+                    self.prev_dirs[k] = d;
+                    parent = w;
+                }
+            }
+        }
+    }
+}
+
+/// Forward kinematics without MuJoCo: the joint positions (base first, tip last) and the
+/// world orientation of every arm body of `man` at the model configuration `qpos`. Follows
+/// MuJoCo's convention: a body's frame is its parent's, then its `pos`/`quat`, then the joint
+/// rotation (hinge: about its axis by `qpos - qpos0`; ball: the qpos quaternion).
+pub fn forward(man: &Manipulator, qpos: &[f64]) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>) {
+    let mut pts = vec![man.base];
+    let mut quats = Vec::with_capacity(man.arms.len());
+    let mut w = man.base_parent_quat;
+    for a in &man.arms {
+        let j = match man.kind {
+            JointKind::Hinge { .. } => UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(a.axis),
+                qpos[a.qpos_adr] - a.qpos0[0],
+            ),
+            JointKind::Ball => UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                qpos[a.qpos_adr],
+                qpos[a.qpos_adr + 1],
+                qpos[a.qpos_adr + 2],
+                qpos[a.qpos_adr + 3],
+            )),
+        };
+        w = w * a.body_quat * j;
+        let last = *pts.last().expect("base");
+        pts.push(last + w * a.local_vector);
+        quats.push(w);
+    }
+    (pts, quats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_has_exact_lengths_and_stays_near_a_straight_grid_chain() {
+        // 18 arms of 0.2 m whose grid offsets are all 0.02 m too long, in a straight line:
+        // the worst case for errors that would accumulate arm by arm.
+        let n = 18;
+        let lengths = vec![0.2; n];
+        let grid: Vec<Vector3<f64>> = (0..=n)
+            .map(|k| Vector3::new(0.22 * k as f64, 0.0, 0.0))
+            .collect();
+        let p = project(&grid, Vector3::zeros(), &lengths, true);
+        for k in 0..n {
+            assert!(((p[k + 1] - p[k]).norm() - 0.2).abs() < 1e-12);
+        }
+        // Straight is optimal here; the tip can only be 18 * 0.02 short. No better fit exists,
+        // but no joint is worse than that.
+        assert!((p[n] - grid[n]).norm() <= 0.36 + 1e-9);
+    }
+
+    #[test]
+    fn projection_of_a_bent_chain_spreads_the_error() {
+        // Zig-zag chain with lengths alternately 3% long and short: errors cancel.
+        let n = 18;
+        let lengths = vec![0.5; n];
+        let mut grid = vec![Vector3::zeros()];
+        for k in 0..n {
+            let l = if k % 2 == 0 { 0.515 } else { 0.485 };
+            let a: f64 = if k % 2 == 0 { 0.3 } else { -0.3 };
+            let last = grid[k];
+            grid.push(last + l * Vector3::new(a.cos(), a.sin(), 0.0));
+        }
+        let p = project(&grid, Vector3::zeros(), &lengths, true);
+        let worst = (0..=n).map(|k| (p[k] - grid[k]).norm()).fold(0.0, f64::max);
+        assert!(worst < 0.03, "worst joint deviation {worst}");
+    }
+}

@@ -1,0 +1,272 @@
+//! The discrete model of DESIGN §2: grid points, adjacency, and shells of arm offsets.
+//!
+//! Grid points are integer vectors `p` (2 or 3 components; planar grids use `p[2] = 0`),
+//! stored linearly as `x + nx * (y + ny * z)`. World position = `origin + cell * p`.
+//! Two points are adjacent when their Chebyshev distance is 1.
+
+use nalgebra::Vector3;
+
+/// A grid point in integer coordinates (`[x, y, z]`, `z = 0` on planar grids).
+pub type Point = [i32; 3];
+
+/// The grid: origin, cell size and dimensions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// World position of grid point `[0, 0, 0]`.
+    pub origin: Vector3<f64>,
+    /// Cell size (metres).
+    pub cell: f64,
+    /// Number of points along each axis (`dims[2] == 1` on planar grids).
+    pub dims: [i32; 3],
+}
+
+impl Grid {
+    /// 2 for planar grids, 3 for spatial ones.
+    pub fn ndim(&self) -> usize {
+        if self.dims[2] == 1 { 2 } else { 3 }
+    }
+
+    /// Total number of grid points.
+    pub fn len(&self) -> usize {
+        self.dims.iter().map(|&d| d as usize).product()
+    }
+
+    /// Whether the grid has no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether `p` lies inside the grid.
+    #[inline]
+    pub fn contains(&self, p: Point) -> bool {
+        (0..3).all(|i| p[i] >= 0 && p[i] < self.dims[i])
+    }
+
+    /// Linear index of `p`. Precondition: `self.contains(p)`.
+    #[inline]
+    pub fn index(&self, p: Point) -> usize {
+        (p[0] + self.dims[0] * (p[1] + self.dims[1] * p[2])) as usize
+    }
+
+    /// The point with linear index `i`.
+    #[inline]
+    pub fn point(&self, i: usize) -> Point {
+        let i = i as i32;
+        let x = i % self.dims[0];
+        let r = i / self.dims[0];
+        [x, r % self.dims[1], r / self.dims[1]]
+    }
+
+    /// World position of `p`.
+    pub fn world(&self, p: Point) -> Vector3<f64> {
+        self.origin + self.cell * Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+    }
+
+    /// The grid point nearest to world position `w`, or `None` when it falls outside the grid
+    /// (points outside are invalid, never clamped in). Rounds with `floor(x + 0.5)`, which is
+    /// correct for negative coordinates too.
+    pub fn nearest(&self, w: &Vector3<f64>) -> Option<Point> {
+        let q = (w - self.origin) / self.cell;
+        let mut p = [0i32; 3];
+        for i in 0..self.ndim() {
+            let f = (q[i] + 0.5).floor();
+            if !f.is_finite() || f < 0.0 || f >= self.dims[i] as f64 {
+                return None;
+            }
+            p[i] = f as i32;
+        }
+        Some(p)
+    }
+
+    /// Offsets to the adjacent points (8 in 2D, 26 in 3D), in a fixed order.
+    pub fn neighbour_offsets(&self) -> Vec<Point> {
+        let zr = if self.ndim() == 3 { -1..=1 } else { 0..=0 };
+        let mut v = Vec::new();
+        for dz in zr {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if (dx, dy, dz) != (0, 0, 0) {
+                        v.push([dx, dy, dz]);
+                    }
+                }
+            }
+        }
+        v
+    }
+}
+
+/// Add two points.
+#[inline]
+pub fn add(a: Point, b: Point) -> Point {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Subtract two points.
+#[inline]
+pub fn sub(a: Point, b: Point) -> Point {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// Chebyshev distance.
+#[inline]
+pub fn cheb(a: Point, b: Point) -> i32 {
+    (a[0] - b[0])
+        .abs()
+        .max((a[1] - b[1]).abs())
+        .max((a[2] - b[2]).abs())
+}
+
+/// The shell of an arm: every integer offset `d` with `| cell*|d| - length | <= tol`.
+///
+/// Offsets are sorted (lexicographically by z, y, x) so everything built from them is
+/// deterministic. `lookup` maps an offset inside the bounding cube `[-r, r]^D` to its index.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shell {
+    /// The offsets.
+    pub offsets: Vec<Point>,
+    /// Half-width of the bounding cube.
+    pub r: i32,
+    /// Whether the offsets form one connected set under Chebyshev adjacency (an arm in free
+    /// space can turn from any attitude to any other). The tower's free-space fast path
+    /// relies on it.
+    pub connected: bool,
+    lookup: Vec<u32>,
+    ndim: usize,
+}
+
+const NONE: u32 = u32::MAX;
+
+impl Shell {
+    /// The shell for an arm of `length` on a grid of `cell` in `ndim` dimensions, with
+    /// tolerance `tol` (metres).
+    pub fn new(length: f64, cell: f64, tol: f64, ndim: usize) -> Shell {
+        let r = ((length + tol) / cell).ceil() as i32 + 1;
+        let zr = if ndim == 3 { -r..=r } else { 0..=0 };
+        let mut offsets = Vec::new();
+        for dz in zr {
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let n = ((dx * dx + dy * dy + dz * dz) as f64).sqrt() * cell;
+                    if (n - length).abs() <= tol {
+                        offsets.push([dx, dy, dz]);
+                    }
+                }
+            }
+        }
+        let side = (2 * r + 1) as usize;
+        let mut lookup = vec![NONE; side * side * if ndim == 3 { side } else { 1 }];
+        let mut s = Shell {
+            offsets: Vec::new(),
+            r,
+            connected: false,
+            lookup: Vec::new(),
+            ndim,
+        };
+        for (i, d) in offsets.iter().enumerate() {
+            lookup[s.slot(*d).expect("inside the cube")] = i as u32;
+        }
+        s.offsets = offsets;
+        s.lookup = lookup;
+        s.connected = s.flood_count() == s.offsets.len();
+        s
+    }
+
+    /// Number of offsets reachable from the first one through adjacent offsets.
+    fn flood_count(&self) -> usize {
+        if self.offsets.is_empty() {
+            return 0;
+        }
+        let mut seen = vec![false; self.offsets.len()];
+        let mut stack = vec![0usize];
+        seen[0] = true;
+        let mut count = 1;
+        let zr = if self.ndim == 3 { -1..=1 } else { 0..=0 };
+        while let Some(i) = stack.pop() {
+            for dz in zr.clone() {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        if let Some(j) = self.find(add(self.offsets[i], [dx, dy, dz]))
+                            && !seen[j]
+                        {
+                            seen[j] = true;
+                            count += 1;
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+        }
+        count
+    }
+
+    #[inline]
+    fn slot(&self, d: Point) -> Option<usize> {
+        let r = self.r;
+        if d[0].abs() > r || d[1].abs() > r || d[2].abs() > r || (self.ndim == 2 && d[2] != 0) {
+            return None;
+        }
+        let side = 2 * r + 1;
+        Some(
+            ((d[0] + r) + side * ((d[1] + r) + side * if self.ndim == 3 { d[2] + r } else { 0 }))
+                as usize,
+        )
+    }
+
+    /// Index of offset `d` in `offsets`, if it belongs to the shell.
+    #[inline]
+    pub fn find(&self, d: Point) -> Option<usize> {
+        let s = self.slot(d)?;
+        let v = self.lookup[s];
+        (v != NONE).then_some(v as usize)
+    }
+
+    /// Number of offsets.
+    pub fn len(&self) -> usize {
+        self.offsets.len()
+    }
+
+    /// Whether the shell is empty.
+    pub fn is_empty(&self) -> bool {
+        self.offsets.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_floors_negative_coordinates_instead_of_truncating() {
+        let g = Grid {
+            origin: Vector3::new(-1.0, -1.0, 0.0),
+            cell: 0.5,
+            dims: [5, 5, 1],
+        };
+        assert_eq!(g.nearest(&Vector3::new(-0.8, -1.2, 0.0)), Some([0, 0, 0]));
+        assert_eq!(
+            g.nearest(&Vector3::new(-1.3, 0.0, 0.0)),
+            None,
+            "outside, not clamped"
+        );
+        assert_eq!(g.nearest(&Vector3::new(1.2, 1.0, 0.0)), Some([4, 4, 0]));
+        assert_eq!(g.nearest(&Vector3::new(1.3, 1.0, 0.0)), None);
+    }
+
+    #[test]
+    fn shell_of_ten_cells_is_a_connected_ring() {
+        let s = Shell::new(0.5, 0.05, 0.025, 2);
+        assert!(s.len() > 50);
+        assert!(s.connected);
+        assert!(s.offsets.iter().all(|d| {
+            let n = ((d[0] * d[0] + d[1] * d[1]) as f64).sqrt() * 0.05;
+            (n - 0.5).abs() <= 0.025
+        }));
+    }
+
+    #[test]
+    fn a_too_thin_shell_is_reported_disconnected() {
+        // Radius 10 cells with tolerance 0.05 cells keeps only a few lattice points.
+        let s = Shell::new(0.5, 0.05, 0.0025, 2);
+        assert!(!s.connected);
+    }
+}

@@ -1,0 +1,24 @@
+//! # bfa — backtrack-free path planning for cooperating manipulators
+//!
+//! Plans collision-free motions for serial manipulators among obstacles with the Backtrack
+//! Free path planning Algorithm (Tamura et al.), replays plans in MuJoCo to classify every
+//! contact, and records them for review in Rerun. See `ARCHITECTURE.md` for the module map.
+//!
+//! Entry points:
+//! - [`mjcf::load`]: MJCF model -> [`scene::Scene`] (+ the compiled MuJoCo model).
+//! - [`planner::solve`]: BFA for one manipulator on the discrete model (grid, shells, attitude
+//!   tables from [`clearance`]), built on [`tower::Tower`].
+//! - [`plan::plan`]: the whole planning run on a scene -> [`plan::PlanFile`] (versioned JSON).
+//! - [`harness::Probe`]: MuJoCo kinematics + collision at a configuration.
+//!
+//! Only [`mjcf`] and [`harness`] touch mujoco-rs types; the planner core sees [`scene`] only.
+
+pub mod clearance;
+pub mod continuous;
+pub mod grid;
+pub mod harness;
+pub mod mjcf;
+pub mod plan;
+pub mod planner;
+pub mod scene;
+pub mod tower;

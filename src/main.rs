@@ -1,0 +1,249 @@
+//! The `bfa` command line. Exit codes: 0 success, 1 collisions found, 2 bad input,
+//! 3 no path exists at this resolution.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code: success.
+const EXIT_OK: u8 = 0;
+/// Exit code: the check ran and found collisions.
+const EXIT_COLLISION: u8 = 1;
+/// Exit code: bad input (unreadable file, model outside the convention, bad flags).
+const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code: no path exists at this resolution.
+const EXIT_NO_PATH: u8 = 3;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "bfa",
+    version,
+    about = "Backtrack-free path planning for cooperating manipulators, with MuJoCo validation",
+    long_about = "bfa plans collision-free motions for serial manipulators among obstacles with the \
+Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
+replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
+Models are MJCF files following the convention in models/README.md.",
+    after_help = "Exit codes:\n  0  success (plan: a path was found)\n  1  collisions found (inspect)\n  2  bad input: unreadable or invalid model, bad flags, keyframe in collision\n  3  no path exists at this resolution (plan)\n\n\
+Planned, not implemented yet: validate, record, check."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Load a model, summarise its manipulators and obstacles, and check the start and goal
+    /// keyframes for contacts in MuJoCo.
+    Inspect {
+        /// MJCF model file.
+        model: PathBuf,
+    },
+    /// Plan a collision-free motion from the `start` to the `goal` keyframe with BFA, or
+    /// prove that none exists at this grid resolution (exit 3, with the reason).
+    Plan {
+        /// MJCF model file.
+        model: PathBuf,
+        /// Grid cell in metres (default: the model's bfa_cell, else 0.05).
+        #[arg(long)]
+        cell: Option<f64>,
+        /// Safety margin added to every arm radius, metres (default: cell * (sqrt(D)/2 + 0.3)).
+        #[arg(long)]
+        margin: Option<f64>,
+        /// Write the plan (JSON) here; default: standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores). The plan is the same for any count.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Memory limit for the tower, e.g. 512M or 4G (default: the available memory).
+        #[arg(long, value_parser = parse_bytes)]
+        max_memory: Option<u64>,
+        /// No progress bars or summary on stderr (errors and no-path reasons still print).
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+/// Parse a byte count with an optional K, M, G or T suffix (powers of 1024).
+fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, mul) = match t.chars().last() {
+        Some('K' | 'k') => (&t[..t.len() - 1], 1u64 << 10),
+        Some('M' | 'm') => (&t[..t.len() - 1], 1 << 20),
+        Some('G' | 'g') => (&t[..t.len() - 1], 1 << 30),
+        Some('T' | 't') => (&t[..t.len() - 1], 1 << 40),
+        _ => (t, 1),
+    };
+    let v: f64 = num
+        .parse()
+        .map_err(|_| format!("'{s}' is not a byte count (examples: 800M, 4G)"))?;
+    if !v.is_finite() || v <= 0.0 {
+        return Err(format!("'{s}' must be positive"));
+    }
+    Ok((v * mul as f64) as u64)
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() {
+                EXIT_BAD_INPUT
+            } else {
+                EXIT_OK
+            };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        Command::Inspect { model } => inspect(&model),
+        Command::Plan {
+            model,
+            cell,
+            margin,
+            out,
+            threads,
+            max_memory,
+            quiet,
+        } => {
+            if let Some(n) = threads {
+                if n == 0 {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
+                let _ = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global();
+            }
+            let opts = bfa::plan::PlanOptions {
+                cell,
+                margin,
+                max_memory,
+            };
+            plan_cmd(&model, &opts, out.as_deref(), quiet)
+        }
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
+    }
+}
+
+fn inspect(path: &std::path::Path) -> anyhow::Result<u8> {
+    let model = bfa::mjcf::load(path)?;
+    let s = &model.scene;
+    println!(
+        "model '{}' ({}), sha256 {}",
+        s.model_name,
+        match s.dim {
+            bfa::scene::Dim::Planar { z } => format!("planar, z = {z}"),
+            bfa::scene::Dim::Spatial => "spatial".to_string(),
+        },
+        s.model_sha256
+    );
+    for m in &s.manipulators {
+        let lengths: Vec<String> = m.arms.iter().map(|a| format!("{:.3}", a.length)).collect();
+        println!(
+            "  manipulator '{}': {} arms (lengths {} m), base ({:.3}, {:.3}, {:.3})",
+            m.name,
+            m.arms.len(),
+            lengths.join(", "),
+            m.base.x,
+            m.base.y,
+            m.base.z
+        );
+    }
+    println!("  {} obstacles", s.obstacles.len());
+    let mut probe = bfa::harness::Probe::new(&model.mj);
+    let mut code = EXIT_OK;
+    for key in ["start", "goal"] {
+        let qpos = keyframe_qpos(&model, key);
+        let contacts = probe.contacts_at(&qpos)?;
+        let touching: Vec<_> = contacts.iter().filter(|c| c.dist < 0.0).collect();
+        if touching.is_empty() {
+            println!("  keyframe '{key}': clear");
+        } else {
+            code = EXIT_COLLISION;
+            println!("  keyframe '{key}': {} contacts", touching.len());
+            for c in touching {
+                println!(
+                    "    {} ({}) - {} ({}): depth {:.4} m at ({:.3}, {:.3}, {:.3})",
+                    c.geom1, c.body1, c.geom2, c.body2, -c.dist, c.pos[0], c.pos[1], c.pos[2]
+                );
+            }
+        }
+    }
+    Ok(code)
+}
+
+fn plan_cmd(
+    path: &std::path::Path,
+    opts: &bfa::plan::PlanOptions,
+    out: Option<&std::path::Path>,
+    quiet: bool,
+) -> anyhow::Result<u8> {
+    use indicatif::{ProgressBar, ProgressStyle};
+    let model = bfa::mjcf::load(path)?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(0);
+        b.set_style(
+            ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} arms ({elapsed})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        b
+    };
+    let plan = bfa::plan::plan(&model.scene, opts, |p| match p {
+        bfa::plan::Progress::Clearance { done, total } => {
+            bar.set_message("clearance");
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+        bfa::plan::Progress::Tower { done, total } => {
+            bar.set_message("tower");
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+    })?;
+    bar.finish_and_clear();
+    let json = serde_json::to_string_pretty(&plan)?;
+    match out {
+        Some(p) => std::fs::write(p, json + "\n")
+            .map_err(|e| anyhow::anyhow!("cannot write the plan to {}: {e}", p.display()))?,
+        None => println!("{json}"),
+    }
+    let f = &plan.figures;
+    match &plan.verdict {
+        bfa::plan::VerdictInfo::Path => {
+            if !quiet {
+                eprintln!(
+                    "path: {} steps; off-line {:.3} s (clearance {:.3} s), real-time {:.3} s, continuous {:.3} s; tower {:.1} MiB; max joint deviation {:.4} m",
+                    plan.steps.len(),
+                    f.offline_seconds,
+                    f.clearance_seconds,
+                    f.realtime_seconds,
+                    f.continuous_seconds,
+                    f.tower_bytes as f64 / (1u64 << 20) as f64,
+                    f.max_joint_deviation
+                );
+            }
+            Ok(EXIT_OK)
+        }
+        bfa::plan::VerdictInfo::NoPath { reason, .. } => {
+            eprintln!("{reason}");
+            Ok(EXIT_NO_PATH)
+        }
+    }
+}
+
+fn keyframe_qpos(model: &bfa::mjcf::LoadedModel, key: &str) -> Vec<f64> {
+    bfa::mjcf::keyframe_qpos(model, key).expect("keyframes are checked on load")
+}

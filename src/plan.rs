@@ -1,0 +1,692 @@
+//! Scene-level planning: settings -> grid -> shells and clearance -> BFA per manipulator ->
+//! continuous configurations -> the plan file (versioned JSON).
+//!
+//! Core module: depends on the scene, grid, clearance, tower and continuous modules only.
+//! Manipulators without a shared work-piece are planned independently (collisions between
+//! arms are the harness's to report, as in the paper); their walks run side by side, a
+//! finished manipulator holding its goal.
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::clearance::{AttitudeTable, Obstacles, distance_field};
+use crate::continuous::{QposTracker, project};
+use crate::grid::{Grid, Point, Shell, add};
+use crate::planner::{NoPath, Verdict, solve};
+use crate::scene::{Bounds, Dim, Manipulator, Scene};
+use crate::tower::{ArmSpace, MapError};
+
+/// Plan file format name and version.
+pub const FORMAT: &str = "bfa-plan";
+/// Current plan file version.
+pub const VERSION: u32 = 1;
+
+/// Options of one planning run (command-line flags override the model's `<custom>` values).
+#[derive(Debug, Clone, Default)]
+pub struct PlanOptions {
+    /// Grid cell (metres); default: the model's `bfa_cell`, else 0.05.
+    pub cell: Option<f64>,
+    /// Safety margin added to every arm radius in the clearance test (metres); default:
+    /// `cell * (sqrt(D)/2 + 0.3)`, which covers the interpolation between grid steps and the
+    /// projection to exact lengths.
+    pub margin: Option<f64>,
+    /// Memory limit for the tower (bytes); default: the machine's available memory.
+    pub max_memory: Option<u64>,
+}
+
+/// Bad input found while setting up a plan. Each names the culprit.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The cell size is not a positive finite number.
+    #[error("cell size {0} must be a positive number of metres")]
+    BadCell(f64),
+    /// The margin is not a non-negative finite number.
+    #[error("margin {0} must be a non-negative number of metres")]
+    BadMargin(f64),
+    /// The cell is larger than an arm.
+    #[error(
+        "cell {cell} m is larger than arm '{arm}' of manipulator '{manipulator}' ({length} m); use a cell of at most {suggest} m"
+    )]
+    CellTooLarge {
+        cell: f64,
+        manipulator: String,
+        arm: String,
+        length: f64,
+        suggest: f64,
+    },
+    /// A keyframe puts an arm into an obstacle.
+    #[error(
+        "keyframe '{key}': arm {arm} ('{geom}') of manipulator '{manipulator}' collides with obstacle '{obstacle}'"
+    )]
+    KeyframeCollision {
+        key: String,
+        manipulator: String,
+        arm: usize,
+        geom: String,
+        obstacle: String,
+    },
+    /// A keyframe joint lies outside the workspace bounds.
+    #[error(
+        "keyframe '{key}': joint {joint} of manipulator '{manipulator}' at ({x:.3}, {y:.3}, {z:.3}) is outside the workspace bounds"
+    )]
+    OutsideBounds {
+        key: String,
+        manipulator: String,
+        joint: usize,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
+    /// The tower would not fit in memory.
+    #[error(
+        "the tower needs about {need_mib} MiB at cell {cell} m, over the limit of {limit_mib} MiB; use a coarser cell (about {suggest:.3} m fits) or raise --max-memory"
+    )]
+    MemoryLimit {
+        need_mib: u64,
+        limit_mib: u64,
+        cell: f64,
+        suggest: f64,
+    },
+    /// The model has a work-piece, which this planner does not handle yet.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// The grid as written in a plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridInfo {
+    /// World position of grid point (0, 0, 0).
+    pub origin: [f64; 3],
+    /// Cell size (metres).
+    pub cell: f64,
+    /// Points per axis.
+    pub dims: [i32; 3],
+}
+
+/// Identity of the model a plan was made for.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelInfo {
+    /// MJCF model name.
+    pub name: String,
+    /// sha256 of the MJCF file.
+    pub sha256: String,
+    /// qpos size.
+    pub nq: usize,
+    /// Joint names in qpos order.
+    pub joint_names: Vec<String>,
+}
+
+/// The verdict as written in a plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum VerdictInfo {
+    /// A path exists and is in `steps`.
+    Path,
+    /// No path at this resolution.
+    NoPath {
+        /// Human reason, the same as printed on stderr.
+        reason: String,
+        /// Manipulator that blocks.
+        manipulator: String,
+        /// Tower level at which start and goal separate (0 = base), when that is the cause.
+        level: Option<usize>,
+        /// Grid point of the stuck joint at the start, when known.
+        point: Option<[i32; 3]>,
+        /// Per level, the grid points reachable from the start (the n-reachable sets).
+        reachable: Vec<Vec<[i32; 3]>>,
+    },
+}
+
+/// One step of a plan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    /// Grid point of every joint (base first), per manipulator.
+    pub grid: Vec<Vec<[i32; 3]>>,
+    /// The continuous configuration: MuJoCo qpos with exact link lengths.
+    pub qpos: Vec<f64>,
+}
+
+/// Per-manipulator figures.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ManipulatorFigures {
+    /// Manipulator name.
+    pub name: String,
+    /// Steps of its own walk.
+    pub steps: usize,
+    /// Nodes per tower level, 0 (base) to N (top).
+    pub nodes_per_level: Vec<usize>,
+    /// Edges per tower level.
+    pub edges_per_level: Vec<usize>,
+    /// Off-line seconds (tower).
+    pub offline_seconds: f64,
+    /// Real-time seconds (mapping keyframes, following).
+    pub realtime_seconds: f64,
+}
+
+/// Measured figures of a planning run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanFigures {
+    /// Seconds for the clearance tables (part of the off-line part).
+    pub clearance_seconds: f64,
+    /// Seconds for the towers of all manipulators (off-line part).
+    pub offline_seconds: f64,
+    /// Seconds for verdicts and following (real-time part).
+    pub realtime_seconds: f64,
+    /// Seconds for projection to exact lengths and qpos.
+    pub continuous_seconds: f64,
+    /// Estimated bytes of towers + tables before allocation.
+    pub estimated_bytes: u64,
+    /// Bytes held by towers + tables at their peak.
+    pub tower_bytes: u64,
+    /// Peak resident memory of the process (VmHWM), when the OS reports it.
+    pub peak_rss_bytes: Option<u64>,
+    /// Exact capsule queries the clearance needed (the rest took the distance-field path).
+    pub exact_clearance_queries: usize,
+    /// Largest distance of a projected joint from its grid point (metres).
+    pub max_joint_deviation: f64,
+    /// Per manipulator.
+    pub manipulators: Vec<ManipulatorFigures>,
+}
+
+/// A plan file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanFile {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// [`VERSION`].
+    pub version: u32,
+    /// The model this plan is for.
+    pub model: ModelInfo,
+    /// The grid.
+    pub grid: GridInfo,
+    /// Safety margin used by the clearance test (metres).
+    pub margin: f64,
+    /// Shell tolerance (metres): an arm's grid offset is within this of its length.
+    pub shell_tolerance: f64,
+    /// Manipulator names, in the order of `Step::grid`.
+    pub manipulators: Vec<String>,
+    /// The verdict.
+    pub verdict: VerdictInfo,
+    /// The steps (empty without a path).
+    pub steps: Vec<Step>,
+    /// Figures (times vary run to run; everything else is deterministic).
+    pub figures: PlanFigures,
+}
+
+/// Progress events of a planning run.
+#[derive(Debug, Clone, Copy)]
+pub enum Progress {
+    /// Building clearance tables: `done` of `total` arms.
+    Clearance { done: usize, total: usize },
+    /// Building towers: `done` of `total` levels over all manipulators.
+    Tower { done: usize, total: usize },
+}
+
+/// Settings resolved from the model and the options.
+struct Setup {
+    grid: Grid,
+    margin: f64,
+    tol: f64,
+}
+
+fn default_bounds(scene: &Scene, cell: f64) -> Bounds {
+    let mut min = Vector3::repeat(f64::INFINITY);
+    let mut max = Vector3::repeat(f64::NEG_INFINITY);
+    for m in &scene.manipulators {
+        let reach: f64 = m.arms.iter().map(|a| a.length).sum::<f64>() + cell;
+        min = min.inf(&(m.base - Vector3::repeat(reach)));
+        max = max.sup(&(m.base + Vector3::repeat(reach)));
+    }
+    if let Dim::Planar { z } = scene.dim {
+        min.z = z;
+        max.z = z;
+    }
+    Bounds { min, max }
+}
+
+fn setup(scene: &Scene, opts: &PlanOptions) -> Result<Setup, PlanError> {
+    let cell = opts.cell.or(scene.settings.cell).unwrap_or(0.05);
+    if !cell.is_finite() || cell <= 0.0 {
+        return Err(PlanError::BadCell(cell));
+    }
+    for m in &scene.manipulators {
+        for a in &m.arms {
+            if a.length < cell {
+                return Err(PlanError::CellTooLarge {
+                    cell,
+                    manipulator: m.name.clone(),
+                    arm: a.body.clone(),
+                    length: a.length,
+                    suggest: scene
+                        .manipulators
+                        .iter()
+                        .map(Manipulator::shortest_arm)
+                        .fold(f64::INFINITY, f64::min)
+                        / 2.0,
+                });
+            }
+        }
+    }
+    let ndim = scene.dim.grid_dims();
+    let margin = opts
+        .margin
+        .unwrap_or(cell * ((ndim as f64).sqrt() / 2.0 + 0.3));
+    if !margin.is_finite() || margin < 0.0 {
+        return Err(PlanError::BadMargin(margin));
+    }
+    let bounds = scene
+        .settings
+        .bounds
+        .unwrap_or_else(|| default_bounds(scene, cell));
+    // Align the grid so the first manipulator's base is a grid point.
+    let b0 = scene.manipulators[0].base;
+    let mut origin = Vector3::zeros();
+    let mut dims = [1i32; 3];
+    for i in 0..3 {
+        if i == 2 && ndim == 2 {
+            origin[2] = b0.z;
+            break;
+        }
+        origin[i] = b0[i] - cell * ((b0[i] - bounds.min[i]) / cell + 1e-9).floor();
+        dims[i] = (((bounds.max[i] - origin[i]) / cell + 1e-9).floor() as i32 + 1).max(1);
+    }
+    Ok(Setup {
+        grid: Grid { origin, cell, dims },
+        margin,
+        tol: 0.5 * cell,
+    })
+}
+
+/// Estimated bytes of clearance tables and towers for this grid and these shells.
+fn estimate_bytes(grid: &Grid, shells: &[Vec<usize>], ndim: usize) -> u64 {
+    let v = grid.len() as u64;
+    let deg = if ndim == 3 { 26 } else { 8 };
+    shells
+        .iter()
+        .flatten()
+        .map(|&r| {
+            let r = r as u64;
+            // table bits + members (u32) + adjacency (u32) + per-node arrays
+            v * (r.div_ceil(64) * 8 + 4 * r + 4 * deg + 16)
+        })
+        .sum::<u64>()
+        + v * (4 * deg + 16) * shells.len() as u64
+}
+
+/// Available memory from /proc/meminfo (bytes), if readable.
+pub fn available_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Peak resident memory of this process (bytes), if the OS reports it.
+pub fn peak_rss() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Snap a keyframe to a grid configuration: the base to its nearest grid point, then every
+/// joint to the shell offset whose end is nearest the true joint.
+fn snap(
+    grid: &Grid,
+    shells: &[Shell],
+    pts: &[Vector3<f64>],
+    key: &str,
+    man: &Manipulator,
+) -> Result<Vec<Point>, PlanError> {
+    let outside = |joint: usize| {
+        let p = pts[joint];
+        PlanError::OutsideBounds {
+            key: key.to_string(),
+            manipulator: man.name.clone(),
+            joint,
+            x: p.x,
+            y: p.y,
+            z: p.z,
+        }
+    };
+    let mut out = vec![grid.nearest(&pts[0]).ok_or_else(|| outside(0))?];
+    for (k, shell) in shells.iter().enumerate() {
+        // The true joint must itself be inside the workspace.
+        grid.nearest(&pts[k + 1]).ok_or_else(|| outside(k + 1))?;
+        let x = out[k];
+        let best = shell
+            .offsets
+            .iter()
+            .map(|d| add(x, *d))
+            .filter(|q| grid.contains(*q))
+            .min_by(|a, b| {
+                let da = (grid.world(*a) - pts[k + 1]).norm();
+                let db = (grid.world(*b) - pts[k + 1]).norm();
+                da.total_cmp(&db)
+            })
+            .ok_or_else(|| outside(k + 1))?;
+        out.push(best);
+    }
+    Ok(out)
+}
+
+fn describe_map_error(e: &MapError, key: &str, man: &Manipulator, margin: f64) -> String {
+    match e {
+        MapError::OutsideGrid { joint } => {
+            format!(
+                "{key} configuration: joint {joint} of manipulator '{}' is outside the grid",
+                man.name
+            )
+        }
+        MapError::NotInShell { arm } => format!(
+            "{key} configuration: arm {arm} of manipulator '{}' does not fit the grid's shell",
+            man.name
+        ),
+        MapError::NotClear { arm } => format!(
+            "{key} attitude of arm {arm} ('{}') of manipulator '{}' is not feasible: on the grid it comes within the safety margin ({margin:.3} m) of an obstacle; use a finer --cell or a smaller --margin",
+            man.arms[arm - 1].body,
+            man.name
+        ),
+        MapError::Unreachable { level } => format!(
+            "{key} configuration of manipulator '{}' is not reachable (level {level})",
+            man.name
+        ),
+        MapError::NoNode { arm } => format!(
+            "{key} attitude of arm {arm} ('{}') of manipulator '{}' is not feasible: the arms above it have no clear attitude from there",
+            man.arms[arm - 1].body,
+            man.name
+        ),
+    }
+}
+
+/// Plan every manipulator of `scene`. Returns the plan (with a path or a no-path verdict) or
+/// a [`PlanError`] for bad input.
+pub fn plan(
+    scene: &Scene,
+    opts: &PlanOptions,
+    mut progress: impl FnMut(Progress),
+) -> Result<PlanFile, PlanError> {
+    let s = setup(scene, opts)?;
+    let grid = &s.grid;
+    let ndim = grid.ndim();
+    let planar = ndim == 2;
+    let obstacles = Obstacles::new(&scene.obstacles);
+
+    // Keyframes must be clear of obstacles (exact capsules, no margin).
+    for m in &scene.manipulators {
+        for (key, pts) in [("start", &m.start), ("goal", &m.goal)] {
+            for (k, a) in m.arms.iter().enumerate() {
+                if let Some(o) = obstacles.capsule_blocker(&pts[k], &pts[k + 1], a.radius) {
+                    return Err(PlanError::KeyframeCollision {
+                        key: key.to_string(),
+                        manipulator: m.name.clone(),
+                        arm: k + 1,
+                        geom: a.geom.clone(),
+                        obstacle: obstacles.names[o].clone(),
+                    });
+                }
+            }
+        }
+    }
+
+    // Shells (shared by arms of equal length).
+    let shells: Vec<Vec<Shell>> = scene
+        .manipulators
+        .iter()
+        .map(|m| {
+            m.arms
+                .iter()
+                .map(|a| Shell::new(a.length, grid.cell, s.tol, ndim))
+                .collect()
+        })
+        .collect();
+    let sizes: Vec<Vec<usize>> = shells
+        .iter()
+        .map(|v| v.iter().map(Shell::len).collect())
+        .collect();
+    let estimated = estimate_bytes(grid, &sizes, ndim);
+    let limit = opts
+        .max_memory
+        .or_else(available_memory)
+        .unwrap_or(u64::MAX);
+    if estimated > limit {
+        let factor = (estimated as f64 / limit as f64).powf(1.0 / (ndim as f64 + 1.0));
+        return Err(PlanError::MemoryLimit {
+            need_mib: estimated >> 20,
+            limit_mib: limit >> 20,
+            cell: grid.cell,
+            suggest: grid.cell * factor * 1.1,
+        });
+    }
+
+    // Clearance tables, one per distinct (length, radius).
+    let t0 = Instant::now();
+    let field = distance_field(grid, &obstacles);
+    let total_arms = scene.total_arms();
+    let mut uniq: Vec<((u64, u64), AttitudeTable)> = Vec::new();
+    let mut table_of: Vec<Vec<usize>> = Vec::new();
+    let mut done = 0;
+    for (mi, m) in scene.manipulators.iter().enumerate() {
+        let mut row = Vec::new();
+        for (k, a) in m.arms.iter().enumerate() {
+            let key = (a.length.to_bits(), a.radius.to_bits());
+            let idx = match uniq.iter().position(|(kk, _)| *kk == key) {
+                Some(i) => i,
+                None => {
+                    let radius = a.radius + s.margin;
+                    let t = AttitudeTable::build(grid, &shells[mi][k], radius, &obstacles, &field);
+                    uniq.push((key, t));
+                    uniq.len() - 1
+                }
+            };
+            row.push(idx);
+            done += 1;
+            progress(Progress::Clearance {
+                done,
+                total: total_arms,
+            });
+        }
+        table_of.push(row);
+    }
+    let clearance_seconds = t0.elapsed().as_secs_f64();
+    let exact_clearance_queries = uniq.iter().map(|(_, t)| t.exact_queries).sum();
+    let table_bytes: usize = uniq.iter().map(|(_, t)| t.bytes()).sum();
+
+    // BFA per manipulator.
+    let mut walks: Vec<Vec<Vec<Point>>> = Vec::new();
+    let mut figs = Vec::new();
+    let mut tower_bytes = 0usize;
+    let mut offline = clearance_seconds;
+    let mut realtime = 0.0;
+    let mut levels_done = 0;
+    let mut no_path: Option<VerdictInfo> = None;
+    for (mi, m) in scene.manipulators.iter().enumerate() {
+        let start = snap(grid, &shells[mi], &m.start, "start", m)?;
+        let goal = snap(grid, &shells[mi], &m.goal, "goal", m)?;
+        let arms: Vec<ArmSpace> = shells[mi]
+            .iter()
+            .zip(&table_of[mi])
+            .map(|(shell, &ti)| ArmSpace {
+                shell,
+                table: &uniq[ti].1,
+            })
+            .collect();
+        let base_done = levels_done;
+        let (verdict, f) = solve(grid, arms, &start, &goal, |l| {
+            progress(Progress::Tower {
+                done: base_done + l,
+                total: total_arms,
+            })
+        });
+        levels_done += m.arms.len();
+        offline += f.offline_seconds;
+        realtime += f.realtime_seconds;
+        tower_bytes = tower_bytes.max(f.tower_bytes);
+        let mut mf = ManipulatorFigures {
+            name: m.name.clone(),
+            steps: 0,
+            nodes_per_level: f.nodes_per_level,
+            edges_per_level: f.edges_per_level,
+            offline_seconds: f.offline_seconds,
+            realtime_seconds: f.realtime_seconds,
+        };
+        match verdict {
+            Verdict::Path(p) => {
+                mf.steps = p.len();
+                walks.push(p);
+            }
+            Verdict::NoPath(reason) if no_path.is_none() => {
+                no_path = Some(no_path_info(&reason, m, grid, s.margin));
+                walks.push(Vec::new());
+            }
+            Verdict::NoPath(_) => walks.push(Vec::new()),
+        }
+        figs.push(mf);
+    }
+
+    // Continuous configurations.
+    let t2 = Instant::now();
+    let mut steps = Vec::new();
+    let mut max_dev: f64 = 0.0;
+    if no_path.is_none() {
+        let total = walks.iter().map(Vec::len).max().unwrap_or(0);
+        let mut trackers: Vec<QposTracker> = scene
+            .manipulators
+            .iter()
+            .map(|m| QposTracker::new(m, &scene.start_qpos))
+            .collect();
+        for t in 0..total {
+            let mut qpos = scene.start_qpos.clone();
+            let mut gridpts = Vec::new();
+            for (mi, m) in scene.manipulators.iter().enumerate() {
+                let w = &walks[mi];
+                let tt = t.min(w.len() - 1);
+                let g = &w[tt];
+                let exact = if tt == 0 {
+                    m.start.clone()
+                } else if tt == w.len() - 1 {
+                    m.goal.clone()
+                } else {
+                    let world: Vec<Vector3<f64>> = g.iter().map(|p| grid.world(*p)).collect();
+                    let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
+                    let y = project(&world, m.base, &lengths, planar);
+                    for (a, b) in y.iter().zip(&world) {
+                        max_dev = max_dev.max((a - b).norm());
+                    }
+                    y
+                };
+                if t == 0 {
+                    // Exactly the start keyframe.
+                } else {
+                    trackers[mi].write(&exact, &mut qpos);
+                }
+                gridpts.push(g.clone());
+            }
+            if t == 0 {
+                qpos.clone_from(&scene.start_qpos);
+            }
+            steps.push(Step {
+                grid: gridpts,
+                qpos,
+            });
+        }
+        // Other coordinates (none yet besides the manipulators) stay at the start keyframe.
+    }
+    let continuous_seconds = t2.elapsed().as_secs_f64();
+
+    Ok(PlanFile {
+        format: FORMAT.to_string(),
+        version: VERSION,
+        model: ModelInfo {
+            name: scene.model_name.clone(),
+            sha256: scene.model_sha256.clone(),
+            nq: scene.nq,
+            joint_names: scene.joint_names.clone(),
+        },
+        grid: GridInfo {
+            origin: [grid.origin.x, grid.origin.y, grid.origin.z],
+            cell: grid.cell,
+            dims: grid.dims,
+        },
+        margin: s.margin,
+        shell_tolerance: s.tol,
+        manipulators: scene.manipulators.iter().map(|m| m.name.clone()).collect(),
+        verdict: no_path.unwrap_or(VerdictInfo::Path),
+        steps,
+        figures: PlanFigures {
+            clearance_seconds,
+            offline_seconds: offline,
+            realtime_seconds: realtime,
+            continuous_seconds,
+            estimated_bytes: estimated,
+            tower_bytes: (tower_bytes + table_bytes) as u64,
+            peak_rss_bytes: peak_rss(),
+            exact_clearance_queries,
+            max_joint_deviation: max_dev,
+            manipulators: figs,
+        },
+    })
+}
+
+fn no_path_info(reason: &NoPath, m: &Manipulator, grid: &Grid, margin: f64) -> VerdictInfo {
+    let (text, level, point, reachable) = match reason {
+        NoPath::StartInvalid(e) => (
+            describe_map_error(e, "start", m, margin),
+            None,
+            None,
+            Vec::new(),
+        ),
+        NoPath::GoalInvalid(e) => (
+            describe_map_error(e, "goal", m, margin),
+            None,
+            None,
+            Vec::new(),
+        ),
+        NoPath::Disconnected {
+            level,
+            start_point,
+            goal_point,
+            reachable,
+            reachable_points,
+        } => {
+            let w = |p: &Point| {
+                let v = grid.world(*p);
+                format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z)
+            };
+            let what = if *level == 0 {
+                "with the base fixed, the arms cannot be brought from the start to the goal configuration"
+                    .to_string()
+            } else if *level == m.arms.len() {
+                format!(
+                    "the tip cannot get from {} to {}",
+                    w(start_point),
+                    w(goal_point)
+                )
+            } else {
+                format!(
+                    "joint {level} (end of arm {level}) cannot get from {} to {} while the arms above it stay clear",
+                    w(start_point),
+                    w(goal_point)
+                )
+            };
+            (
+                format!(
+                    "no path for manipulator '{}': start and goal fall into different components at level {level}: {what} ({reachable} nodes reachable at that level)",
+                    m.name
+                ),
+                Some(*level),
+                Some(*start_point),
+                reachable_points.clone(),
+            )
+        }
+    };
+    VerdictInfo::NoPath {
+        reason: text,
+        manipulator: m.name.clone(),
+        level,
+        point,
+        reachable,
+    }
+}

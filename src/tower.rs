@@ -1,0 +1,651 @@
+//! The BFA tower of component graphs (DESIGN §3) for one manipulator with a fixed base.
+//!
+//! Level `N` has one node per grid point (where the top arm's end may be), edges between
+//! adjacent points. Level `k-1` is built from level `k` with arm `k`:
+//! 1. the *members* of grid point `X` are the level-`k` nodes `u` at `X + d`, `d` in the shell
+//!    of arm `k`, with attitude `(X, pos u)` clear;
+//! 2. the local graph on the members of `X` joins `u` and `v` when `u`-`v` is a level-`k` edge;
+//! 3. every connected component `C` of it is one level-`(k-1)` node `(X, C)` (the paper's
+//!    feasible attitude set, several components at one `X` being its "copies of X");
+//! 4. `(X1, C1)` and `(X2, C2)` at adjacent points are joined when some `u` in `C1` and `v` in
+//!    `C2` are the same node or joined at level `k` (the paper's connecting point pair).
+//!
+//! A configuration maps to one node per level, top-down; a path exists iff start and goal map
+//! to the same level-0 node at the base. Level 0 is built at the base point only.
+//!
+//! Entry points: [`Tower::build`], [`Tower::map_config`], [`Tower::follow`].
+
+use rayon::prelude::*;
+
+use crate::clearance::AttitudeTable;
+use crate::grid::{Grid, Point, Shell, add, sub};
+
+const NONE: u32 = u32::MAX;
+
+/// One level of the tower: nodes grouped by grid point, adjacency, and (below the top) the
+/// members of each node (sorted node ids of the level above).
+#[derive(Debug, Clone, Default)]
+pub struct Level {
+    /// Nodes at grid point `i` are `pos_first[i]..pos_first[i + 1]`.
+    pub pos_first: Vec<u32>,
+    /// Grid index of every node.
+    pub node_pos: Vec<u32>,
+    /// Neighbours of node `n` are `adj[adj_first[n]..adj_first[n + 1]]`, sorted.
+    pub adj_first: Vec<u32>,
+    /// Flattened neighbour lists.
+    pub adj: Vec<u32>,
+    /// Members of node `n` are `mem[mem_first[n]..mem_first[n + 1]]`, sorted (empty on the top).
+    pub mem_first: Vec<u32>,
+    /// Flattened member lists.
+    pub mem: Vec<u32>,
+    /// `complete[n]`: `n` is the only node at its point and is joined to the only node at
+    /// every adjacent grid point. Lets the next level take a fast path in free space.
+    pub complete: Vec<bool>,
+}
+
+impl Level {
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.node_pos.len()
+    }
+    /// Whether the level has no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.node_pos.is_empty()
+    }
+    /// Nodes at grid index `i`.
+    #[inline]
+    pub fn nodes_at(&self, i: usize) -> std::ops::Range<u32> {
+        self.pos_first[i]..self.pos_first[i + 1]
+    }
+    /// Neighbours of node `n`.
+    #[inline]
+    pub fn neighbours(&self, n: u32) -> &[u32] {
+        &self.adj[self.adj_first[n as usize] as usize..self.adj_first[n as usize + 1] as usize]
+    }
+    /// Members of node `n`.
+    #[inline]
+    pub fn members(&self, n: u32) -> &[u32] {
+        &self.mem[self.mem_first[n as usize] as usize..self.mem_first[n as usize + 1] as usize]
+    }
+    /// Number of edges (each counted once).
+    pub fn edges(&self) -> usize {
+        self.adj.len() / 2
+    }
+    /// Bytes used.
+    pub fn bytes(&self) -> usize {
+        4 * (self.pos_first.len()
+            + self.node_pos.len()
+            + self.adj_first.len()
+            + self.adj.len()
+            + self.mem_first.len()
+            + self.mem.len())
+            + self.complete.len()
+    }
+}
+
+/// An arm as the tower sees it: its shell and the clearance of its attitudes.
+pub struct ArmSpace<'a> {
+    /// Offsets `d` with `|cell*|d| - L| <= tol`.
+    pub shell: &'a Shell,
+    /// Clearance of every attitude (point, offset).
+    pub table: &'a AttitudeTable,
+}
+
+/// The tower of one manipulator: `levels[k]` for `k = 0..=N`.
+pub struct Tower<'a> {
+    /// The grid.
+    pub grid: &'a Grid,
+    /// Arm `k` (1-based in the paper) is `arms[k - 1]`.
+    pub arms: Vec<ArmSpace<'a>>,
+    /// The levels, 0 (base) to N (top).
+    pub levels: Vec<Level>,
+    /// Grid index of the base.
+    pub base: usize,
+    /// The start configuration's node at every level.
+    pub start_nodes: Vec<u32>,
+}
+
+/// Why a configuration has no node at some level.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MapError {
+    /// Joint `joint` (0 = base) lies outside the grid.
+    OutsideGrid { joint: usize },
+    /// The offset of arm `arm` (1-based) is not in its shell (length off by more than tol).
+    NotInShell { arm: usize },
+    /// Attitude of arm `arm` (1-based) is not clear.
+    NotClear { arm: usize },
+    /// Arm `arm`'s attitude is clear but no configuration of the arms above it is feasible
+    /// from there (it is not a member of any node).
+    NoNode { arm: usize },
+    /// The configuration is valid but not reachable from the start: it has no node at
+    /// `level` (the highest such level) in the start's reachable part of the tower.
+    Unreachable { level: usize },
+}
+
+struct Local {
+    comps: Vec<Vec<u32>>, // sorted members per component, components by smallest member
+}
+
+impl<'a> Tower<'a> {
+    /// Build the tower, restricted to what is reachable from the start configuration
+    /// `start` (grid points of joints 0..=N, base first). `progress` is called after each
+    /// level with the number of levels done. Fails with the start's [`MapError`] when the
+    /// start configuration has no node.
+    pub fn build(
+        grid: &'a Grid,
+        arms: Vec<ArmSpace<'a>>,
+        start: &[Point],
+        mut progress: impl FnMut(usize),
+    ) -> Result<Tower<'a>, MapError> {
+        let n = arms.len();
+        assert_eq!(start.len(), n + 1, "one point per joint");
+        for (j, p) in start.iter().enumerate() {
+            if !grid.contains(*p) {
+                return Err(MapError::OutsideGrid { joint: j });
+            }
+        }
+        let mut levels = vec![Level::default(); n + 1];
+        levels[n] = top_level(grid);
+        let mut start_nodes = vec![0u32; n + 1];
+        start_nodes[n] = grid.index(start[n]) as u32;
+        for k in (1..=n).rev() {
+            let arm = &arms[k - 1];
+            let x = grid.index(start[k - 1]);
+            let Some(di) = arm.shell.find(sub(start[k], start[k - 1])) else {
+                return Err(MapError::NotInShell { arm: k });
+            };
+            if !arm.table.clear(x, di) {
+                return Err(MapError::NotClear { arm: k });
+            }
+            let Some((below, s)) =
+                build_reachable(grid, arm, &levels[k], x, start_nodes[k], k == 1)
+            else {
+                return Err(MapError::NoNode { arm: k });
+            };
+            if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
+                eprintln!(
+                    "level {} nodes {} edges {} members {}",
+                    k - 1,
+                    below.len(),
+                    below.edges(),
+                    below.mem.len()
+                );
+            }
+            levels[k - 1] = below;
+            start_nodes[k - 1] = s;
+            progress(n - k + 1);
+        }
+        Ok(Tower {
+            grid,
+            arms,
+            levels,
+            base: grid.index(start[0]),
+            start_nodes,
+        })
+    }
+
+    /// Number of arms.
+    pub fn arms(&self) -> usize {
+        self.arms.len()
+    }
+
+    /// Map a configuration (grid points of joints 0..=N, base first) to its node at every
+    /// level, `nodes[k]` for `k = 0..=N`. The tower holds only what the start reaches, so a
+    /// configuration that the start cannot reach maps to `Err(Unreachable { level })`, the
+    /// highest level at which it has no node.
+    pub fn map_config(&self, joints: &[Point]) -> Result<Vec<u32>, MapError> {
+        let n = self.arms();
+        assert_eq!(joints.len(), n + 1, "one point per joint");
+        for (j, p) in joints.iter().enumerate() {
+            if !self.grid.contains(*p) {
+                return Err(MapError::OutsideGrid { joint: j });
+            }
+        }
+        if self.grid.index(joints[0]) != self.base {
+            return Err(MapError::OutsideGrid { joint: 0 });
+        }
+        // Attitudes first, so an infeasible attitude is reported as such.
+        for k in 1..=n {
+            let arm = &self.arms[k - 1];
+            let Some(di) = arm.shell.find(sub(joints[k], joints[k - 1])) else {
+                return Err(MapError::NotInShell { arm: k });
+            };
+            if !arm.table.clear(self.grid.index(joints[k - 1]), di) {
+                return Err(MapError::NotClear { arm: k });
+            }
+        }
+        let mut nodes = vec![0u32; n + 1];
+        nodes[n] = self.grid.index(joints[n]) as u32;
+        for k in (1..=n).rev() {
+            let x = self.grid.index(joints[k - 1]);
+            let lvl = &self.levels[k - 1];
+            let u = nodes[k];
+            match lvl
+                .nodes_at(x)
+                .find(|&c| lvl.members(c).binary_search(&u).is_ok())
+            {
+                Some(c) => nodes[k - 1] = c,
+                None => return Err(MapError::Unreachable { level: k - 1 }),
+            }
+        }
+        Ok(nodes)
+    }
+
+    /// Nodes of level `k` reachable from node `from` (breadth-first), as a boolean mask.
+    pub fn reachable(&self, k: usize, from: u32) -> Vec<bool> {
+        let lvl = &self.levels[k];
+        let mut seen = vec![false; lvl.len()];
+        let mut queue = std::collections::VecDeque::from([from]);
+        seen[from as usize] = true;
+        while let Some(u) = queue.pop_front() {
+            for &v in lvl.neighbours(u) {
+                if !seen[v as usize] {
+                    seen[v as usize] = true;
+                    queue.push_back(v);
+                }
+            }
+        }
+        seen
+    }
+
+    /// The real-time part: given start and goal node chains (from [`Tower::map_config`]) with
+    /// `start[0] == goal[0]`, produce the walk of every level from base to top. Returns the
+    /// configuration at every step as the node of each level, `steps[t][k]`.
+    ///
+    /// Precondition: `start[0] == goal[0]` (the verdict is "path exists").
+    pub fn follow(&self, start: &[u32], goal: &[u32]) -> Vec<Vec<u32>> {
+        assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
+        let n = self.arms();
+        let mut steps: Vec<Vec<u32>> = vec![vec![start[0]]];
+        for k in 1..=n {
+            let below = &self.levels[k - 1];
+            let here = &self.levels[k];
+            let mut out: Vec<Vec<u32>> = Vec::with_capacity(steps.len() * 2);
+            let mut cur = start[k];
+            let with = |s: &Vec<u32>, top: u32| {
+                let mut v = s.clone();
+                v.push(top);
+                v
+            };
+            out.push(with(&steps[0], cur));
+            for t in 1..steps.len() {
+                let (prev, next) = (steps[t - 1][k - 1], steps[t][k - 1]);
+                if prev == next {
+                    out.push(with(&steps[t], cur));
+                    continue;
+                }
+                let next_members = below.members(next);
+                let (path, v) = local_search(here, below.members(prev), cur, |u| {
+                    if next_members.binary_search(&u).is_ok() {
+                        return Some(u);
+                    }
+                    here.neighbours(u)
+                        .iter()
+                        .copied()
+                        .find(|w| next_members.binary_search(w).is_ok())
+                })
+                .expect("off-line part guarantees a witness pair");
+                for &p in &path[1..] {
+                    out.push(with(&steps[t - 1], p));
+                }
+                out.push(with(&steps[t], v));
+                cur = v;
+            }
+            let last = steps.len() - 1;
+            let g = goal[k];
+            let (path, _) = local_search(here, below.members(steps[last][k - 1]), cur, |u| {
+                (u == g).then_some(u)
+            })
+            .expect("goal is in the last component");
+            for &p in &path[1..] {
+                out.push(with(&steps[last], p));
+            }
+            steps = out;
+        }
+        steps
+    }
+
+    /// Grid point of node `node` of level `k`.
+    pub fn point_of(&self, k: usize, node: u32) -> Point {
+        self.grid
+            .point(self.levels[k].node_pos[node as usize] as usize)
+    }
+
+    /// Bytes used by the levels (clearance tables not included).
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(Level::bytes).sum()
+    }
+}
+
+/// Breadth-first search inside one component (`members`, sorted) of level `lvl`, from `from`,
+/// until `target(u)` gives a partner. Returns the path from `from` to that `u` and the partner.
+fn local_search(
+    lvl: &Level,
+    members: &[u32],
+    from: u32,
+    target: impl Fn(u32) -> Option<u32>,
+) -> Option<(Vec<u32>, u32)> {
+    let idx = |u: u32| members.binary_search(&u).ok();
+    let mut parent = vec![NONE; members.len()];
+    let start = idx(from)?;
+    parent[start] = start as u32;
+    let mut queue = std::collections::VecDeque::from([from]);
+    while let Some(u) = queue.pop_front() {
+        if let Some(v) = target(u) {
+            let mut path = vec![u];
+            let mut i = idx(u).unwrap();
+            while parent[i] as usize != i {
+                i = parent[i] as usize;
+                path.push(members[i]);
+            }
+            path.reverse();
+            return Some((path, v));
+        }
+        let iu = idx(u).unwrap();
+        for &w in lvl.neighbours(u) {
+            if let Some(iw) = idx(w)
+                && parent[iw] == NONE
+            {
+                parent[iw] = iu as u32;
+                queue.push_back(w);
+            }
+        }
+    }
+    None
+}
+
+/// Level N: one node per grid point, edges between adjacent points.
+fn top_level(grid: &Grid) -> Level {
+    let v = grid.len();
+    let nbr = grid.neighbour_offsets();
+    let mut adj_first = Vec::with_capacity(v + 1);
+    let mut adj = Vec::with_capacity(v * nbr.len());
+    adj_first.push(0);
+    for i in 0..v {
+        let p = grid.point(i);
+        let mut row: Vec<u32> = nbr
+            .iter()
+            .map(|e| add(p, *e))
+            .filter(|q| grid.contains(*q))
+            .map(|q| grid.index(q) as u32)
+            .collect();
+        row.sort_unstable();
+        adj.extend(row);
+        adj_first.push(adj.len() as u32);
+    }
+    let complete = (0..v)
+        .map(|i| adj_first[i + 1] - adj_first[i] == nbr.len() as u32)
+        .collect();
+    Level {
+        pos_first: (0..=v as u32).collect(),
+        node_pos: (0..v as u32).collect(),
+        adj_first,
+        adj,
+        mem_first: vec![0; v + 1],
+        mem: Vec::new(),
+        complete,
+    }
+}
+
+/// Steps 1-3 at one point `x`: members and their local components.
+fn local_components(grid: &Grid, arm: &ArmSpace, above: &Level, x: usize) -> Local {
+    let shell = arm.shell;
+    let xp = grid.point(x);
+    // Members in shell order; local_start[k] = local index of the first node at X + d_k.
+    let mut members: Vec<u32> = Vec::new();
+    let mut local_start = vec![NONE; shell.len()];
+    let mut all_complete = shell.connected;
+    for (k, d) in shell.offsets.iter().enumerate() {
+        if !arm.table.clear(x, k) {
+            all_complete = false;
+            continue;
+        }
+        let p = grid.index(add(xp, *d));
+        let nodes = above.nodes_at(p);
+        if nodes.len() != 1 || !above.complete[nodes.start as usize] {
+            all_complete = false;
+        }
+        local_start[k] = members.len() as u32;
+        members.extend(nodes);
+    }
+    if members.is_empty() {
+        return Local { comps: Vec::new() };
+    }
+    if all_complete {
+        // Every shell position is clear and holds one complete node: the local graph is the
+        // shell's own adjacency graph, which is connected (`Shell::connected`).
+        members.sort_unstable();
+        return Local {
+            comps: vec![members],
+        };
+    }
+    // Union-find over local indices.
+    let mut parent: Vec<u32> = (0..members.len() as u32).collect();
+    fn find(parent: &mut [u32], mut a: u32) -> u32 {
+        while parent[a as usize] != a {
+            parent[a as usize] = parent[parent[a as usize] as usize];
+            a = parent[a as usize];
+        }
+        a
+    }
+    for (a, &u) in members.iter().enumerate() {
+        for &v in above.neighbours(u) {
+            if v < u {
+                continue; // each edge once
+            }
+            let pv = above.node_pos[v as usize] as usize;
+            let d = sub(grid.point(pv), xp);
+            let Some(kv) = shell.find(d) else { continue };
+            let ls = local_start[kv];
+            if ls == NONE {
+                continue;
+            }
+            let b = ls + (v - above.pos_first[pv]);
+            let (ra, rb) = (find(&mut parent, a as u32), find(&mut parent, b));
+            if ra != rb {
+                let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                parent[hi as usize] = lo;
+            }
+        }
+    }
+    let mut by_root: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    for (a, &u) in members.iter().enumerate() {
+        let r = find(&mut parent, a as u32);
+        by_root.entry(r).or_default().push(u);
+    }
+    let mut comps: Vec<Vec<u32>> = by_root
+        .into_values()
+        .map(|mut c| {
+            c.sort_unstable();
+            c
+        })
+        .collect();
+    comps.sort_unstable_by_key(|c| c[0]);
+    Local { comps }
+}
+
+/// Build the part of level k-1 reachable from the start: breadth-first from the start's node
+/// at `x_start` (the component holding `s_above`), computing local components only at the
+/// points the search reaches. With `only_start`, just that one node (level 0, the base).
+///
+/// Restricting to the reachable part loses nothing: the members of a reachable level-(k-1)
+/// node are all connected, within level k, to the start's level-k node, so they all lie in
+/// the reachable part of level k. This is the paper's n-reachable set R(n).
+fn build_reachable(
+    grid: &Grid,
+    arm: &ArmSpace,
+    above: &Level,
+    x_start: usize,
+    s_above: u32,
+    only_start: bool,
+) -> Option<(Level, u32)> {
+    let v = grid.len();
+    let mut comps: Vec<Option<Vec<Vec<u32>>>> = vec![None; v];
+    let mut ids: Vec<Vec<u32>> = vec![Vec::new(); v];
+    let start_comps = local_components(grid, arm, above, x_start).comps;
+    let c0 = start_comps
+        .iter()
+        .position(|c| c.binary_search(&s_above).is_ok())?;
+    ids[x_start] = vec![NONE; start_comps.len()];
+    ids[x_start][c0] = 0;
+    comps[x_start] = Some(start_comps);
+    let mut nodes: Vec<(u32, u32)> = vec![(x_start as u32, c0 as u32)];
+    let mut adjacency: Vec<Vec<u32>> = vec![Vec::new()];
+    let mut complete: Vec<bool> = vec![false];
+    let nbr = grid.neighbour_offsets();
+    let mut frontier: Vec<u32> = if only_start { Vec::new() } else { vec![0] };
+    while !frontier.is_empty() {
+        // Local components at every new point next to the frontier, in parallel.
+        let mut needed: Vec<usize> = frontier
+            .iter()
+            .flat_map(|&n| {
+                let p = grid.point(nodes[n as usize].0 as usize);
+                nbr.iter().map(move |e| add(p, *e))
+            })
+            .filter(|q| grid.contains(*q))
+            .map(|q| grid.index(q))
+            .filter(|&i| comps[i].is_none())
+            .collect();
+        needed.sort_unstable();
+        needed.dedup();
+        let fresh: Vec<Vec<Vec<u32>>> = needed
+            .par_iter()
+            .map(|&i| local_components(grid, arm, above, i).comps)
+            .collect();
+        for (i, c) in needed.into_iter().zip(fresh) {
+            ids[i] = vec![NONE; c.len()];
+            comps[i] = Some(c);
+        }
+        // Edges of the frontier nodes, in parallel; ids are assigned in order afterwards.
+        let found: Vec<(Vec<(u32, u32)>, bool)> = frontier
+            .par_iter()
+            .map(|&n| {
+                let (x1, c1) = nodes[n as usize];
+                node_edges(grid, arm, above, &comps, &nbr, x1 as usize, c1 as usize)
+            })
+            .collect();
+        let mut next = Vec::new();
+        for (&n, (targets, c)) in frontier.iter().zip(found) {
+            complete[n as usize] = c;
+            for (x2, c2) in targets {
+                let slot = &mut ids[x2 as usize][c2 as usize];
+                if *slot == NONE {
+                    *slot = nodes.len() as u32;
+                    nodes.push((x2, c2));
+                    adjacency.push(Vec::new());
+                    complete.push(false);
+                    next.push(*slot);
+                }
+                let id = *slot;
+                adjacency[n as usize].push(id);
+            }
+        }
+        frontier = next;
+    }
+    // Renumber by (point, component) so nodes are grouped by point.
+    let mut order: Vec<u32> = (0..nodes.len() as u32).collect();
+    order.sort_unstable_by_key(|&n| nodes[n as usize]);
+    let mut new_id = vec![0u32; nodes.len()];
+    for (new, &old) in order.iter().enumerate() {
+        new_id[old as usize] = new as u32;
+    }
+    let mut pos_first = vec![0u32; v + 1];
+    for &(x, _) in &nodes {
+        pos_first[x as usize + 1] += 1;
+    }
+    for i in 0..v {
+        pos_first[i + 1] += pos_first[i];
+    }
+    let mut lvl = Level {
+        pos_first,
+        ..Level::default()
+    };
+    lvl.mem_first.push(0);
+    lvl.adj_first.push(0);
+    for &old in &order {
+        let (x, c) = nodes[old as usize];
+        lvl.node_pos.push(x);
+        let members = &comps[x as usize].as_ref().expect("computed")[c as usize];
+        lvl.mem.extend_from_slice(members);
+        lvl.mem_first.push(lvl.mem.len() as u32);
+        let mut row: Vec<u32> = adjacency[old as usize]
+            .iter()
+            .map(|&o| new_id[o as usize])
+            .collect();
+        row.sort_unstable();
+        row.dedup();
+        lvl.adj.extend(row);
+        lvl.adj_first.push(lvl.adj.len() as u32);
+        lvl.complete.push(complete[old as usize]);
+    }
+    Some((lvl, new_id[0]))
+}
+
+/// Components at the points next to node `(x1, c1)` that it is joined to, and whether the node
+/// is complete (alone at its point and joined to the lone node at every adjacent point).
+fn node_edges(
+    grid: &Grid,
+    arm: &ArmSpace,
+    above: &Level,
+    comps: &[Option<Vec<Vec<u32>>>],
+    nbr: &[Point],
+    x1: usize,
+    c1: usize,
+) -> (Vec<(u32, u32)>, bool) {
+    let p1 = grid.point(x1);
+    let here = comps[x1].as_ref().expect("computed");
+    let members1 = &here[c1];
+    let mut out = Vec::new();
+    let mut complete = here.len() == 1;
+    for e in nbr {
+        let p2 = add(p1, *e);
+        if !grid.contains(p2) {
+            complete = false;
+            continue;
+        }
+        let x2 = grid.index(p2);
+        let targets = comps[x2].as_ref().expect("computed");
+        if targets.len() != 1 {
+            complete = false;
+        }
+        if targets.is_empty() {
+            continue;
+        }
+        let mut joined = vec![false; targets.len()];
+        let mut left = targets.len();
+        // Which component at x2 holds level-k node w (if any)?
+        let holder = |w: u32| -> Option<usize> {
+            let pw = above.node_pos[w as usize] as usize;
+            let k = arm.shell.find(sub(grid.point(pw), p2))?;
+            if !arm.table.clear(x2, k) {
+                return None;
+            }
+            if targets.len() == 1 {
+                return Some(0);
+            }
+            targets.iter().position(|c| c.binary_search(&w).is_ok())
+        };
+        'outer: for &u in members1 {
+            for w in std::iter::once(u).chain(above.neighbours(u).iter().copied()) {
+                if let Some(j) = holder(w)
+                    && !joined[j]
+                {
+                    joined[j] = true;
+                    left -= 1;
+                    if left == 0 {
+                        break 'outer;
+                    }
+                }
+            }
+        }
+        if left > 0 {
+            complete = false;
+        }
+        for (j, &b) in joined.iter().enumerate() {
+            if b {
+                out.push((x2 as u32, j as u32));
+            }
+        }
+    }
+    (out, complete)
+}

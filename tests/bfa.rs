@@ -1,0 +1,4 @@
+//! The one integration-test binary (ripgrep style): each module of tests/ is one concern.
+
+mod mujoco_contacts;
+mod oracle;
