@@ -201,16 +201,17 @@ def fig2(narms, closed=False):
 # A wall splits the workspace at x in [x0, x1]; a corridor of width `gap` through it along
 # y = 0 (a grid line) joins the left and right halves. The chain's base is on the left; at
 # the start the chain is coiled on the left, at the goal it is stretched straight along +x
-# through the corridor. The no-path variant closes the corridor.
+# through the corridor. The no-path variant narrows the corridor to 10 cm: the goal is still
+# clear of the walls (arms of 1 cm radius), but no arm fits at this resolution and margin
+# (2 x (radius + margin) = 12 cm), so no motion exists at this resolution.
 def corridor(name, comment, narms, length, x0, x1, gap, base_x, turn_deg, closed=False):
     r = 0.01
     lengths = [length] * narms
     body = ""
     if closed:
-        body += box("wall", x0, -2.0, x1, 2.0)
-    else:
-        body += box("wall_top", x0, gap / 2, x1, 2.0)
-        body += box("wall_bottom", x0, -2.0, x1, -gap / 2)
+        gap = 0.10
+    body += box("wall_top", x0, gap / 2, x1, 2.0)
+    body += box("wall_bottom", x0, -2.0, x1, -gap / 2)
     body += planar_chain("arm", (base_x, 0, 0), lengths, r)
     # Start: coiled, first arm up, each next arm turning by -turn_deg.
     a0 = math.pi / 2
@@ -223,8 +224,8 @@ def corridor(name, comment, narms, length, x0, x1, gap, base_x, turn_deg, closed
 def fig5(closed=False):
     corridor(
         "fig5_corridor_8arms" + ("_nopath" if closed else ""),
-        "Paper Fig. 5, a narrow corridor: 8 arms of 0.3 m, corridor 25 cm wide and 0.8 m long"
-        + ("; no-path variant (corridor closed)." if closed else "."),
+        "Paper Fig. 5, a narrow corridor: 8 arms of 0.3 m, corridor "
+        + ("10 cm wide (no-path variant: no arm fits at this resolution)." if closed else "25 cm wide and 0.8 m long."),
         8,
         0.3,
         -0.6,
@@ -238,9 +239,9 @@ def fig5(closed=False):
 
 def fig6(gap_cm, closed=False):
     corridor(
-        f"fig6_corridor_18arms_gap{gap_cm}" + ("_nopath" if closed else ""),
-        f"Paper Fig. 6, a long narrow corridor: 18 arms of 0.2 m, corridor {gap_cm} cm wide and 1.2 m long"
-        + ("; no-path variant (corridor closed)." if closed else "."),
+        "fig6_corridor_18arms_nopath" if closed else f"fig6_corridor_18arms_gap{gap_cm}",
+        "Paper Fig. 6, a long narrow corridor: 18 arms of 0.2 m, corridor "
+        + ("10 cm wide (no-path variant: no arm fits at this resolution)." if closed else f"{gap_cm} cm wide and 1.2 m long."),
         18,
         0.2,
         -0.5,

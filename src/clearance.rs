@@ -9,6 +9,7 @@
 //! inflated radius. Only the rest needs an exact capsule query.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, SharedShape};
 use rayon::prelude::*;
@@ -19,6 +20,8 @@ use crate::scene::{Obstacle, Shape};
 /// The obstacles as parry shapes.
 pub struct Obstacles {
     shapes: Vec<(SharedShape, Isometry3<f64>)>,
+    /// World bounding box of every shape (a half-space's is unbounded), for a cheap prefilter.
+    aabbs: Vec<Aabb>,
     /// Obstacle names, index-aligned with the shapes.
     pub names: Vec<String>,
 }
@@ -49,9 +52,11 @@ impl Obstacles {
                 ),
                 Shape::HalfSpace => (SharedShape::new(HalfSpace::new(Vector3::z_axis())), o.pose),
             })
-            .collect();
+            .collect::<Vec<_>>();
+        let aabbs = shapes.iter().map(|(s, iso)| s.compute_aabb(iso)).collect();
         Obstacles {
             shapes,
+            aabbs,
             names: obstacles.iter().map(|o| o.name.clone()).collect(),
         }
     }
@@ -76,13 +81,24 @@ impl Obstacles {
     }
 
     /// The first obstacle (by index) closer than `radius` to the segment `a`-`b`, if any.
+    /// Obstacles whose bounding box is farther than `radius` from the segment's are skipped.
     pub fn capsule_blocker(
         &self,
         a: &Vector3<f64>,
         b: &Vector3<f64>,
         radius: f64,
     ) -> Option<usize> {
-        self.segment_distances(a, b).position(|d| d <= radius)
+        let seg_box = Aabb::new(Point3::from(a.inf(b)), Point3::from(a.sup(b))).loosened(radius);
+        let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
+        (0..self.shapes.len()).find(|&i| {
+            if !self.aabbs[i].intersects(&seg_box) {
+                return false;
+            }
+            let (s, iso) = &self.shapes[i];
+            query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
+                .expect("parry supports capsule against box, ball, capsule, cylinder, half-space")
+                <= radius
+        })
     }
 
     /// Distance from the segment `a`-`b` to each obstacle, in obstacle order.

@@ -13,8 +13,10 @@ use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
 use crate::scene::{JointKind, Manipulator};
 
-/// Exact-length joint positions closest (least squares) to `grid` (base first), with the base
-/// pinned at `base`. `planar` keeps the chain in the plane z = base.z.
+/// Exact-length joint positions close to `grid` (base first), with the base pinned at
+/// `base`. `planar` keeps the chain in the plane z = base.z. First the least-squares fit, then
+/// a few reweighted rounds that trade a little of the sum for a smaller worst joint (a
+/// minimax-like fit), kept only when they lower the worst deviation.
 pub fn project(
     grid: &[Vector3<f64>],
     base: Vector3<f64>,
@@ -24,7 +26,7 @@ pub fn project(
     let n = lengths.len();
     assert_eq!(grid.len(), n + 1);
     // Initial directions from the grid attitudes.
-    let mut dirs: Vec<Vector3<f64>> = (0..n)
+    let dirs: Vec<Vector3<f64>> = (0..n)
         .map(|k| {
             let d = grid[k + 1] - grid[k];
             if d.norm() > 0.0 {
@@ -34,6 +36,43 @@ pub fn project(
             }
         })
         .collect();
+    let worst = |p: &[Vector3<f64>]| (1..=n).map(|k| (p[k] - grid[k]).norm()).fold(0.0, f64::max);
+    let mut w = vec![1.0; n + 1];
+    let (mut cur_dirs, mut cur) = fit(grid, base, lengths, planar, dirs, &w);
+    let mut best = cur.clone();
+    let mut best_worst = worst(&best);
+    for _ in 0..60 {
+        if best_worst < 1e-12 {
+            break;
+        }
+        let m = worst(&cur).max(1e-12);
+        for k in 1..=n {
+            let r = (cur[k] - grid[k]).norm() / m;
+            w[k] = (w[k] * (1e-2 + r.powi(8))).clamp(1e-12, 1e12);
+        }
+        let (d, p) = fit(grid, base, lengths, planar, cur_dirs, &w);
+        cur_dirs = d;
+        cur = p;
+        let wv = worst(&cur);
+        if wv < best_worst {
+            best_worst = wv;
+            best = cur.clone();
+        }
+    }
+    best
+}
+
+/// Damped Gauss-Newton (Levenberg-Marquardt) over the arm directions, minimising
+/// `sum_k w[k] * |p_k - grid_k|^2`. Returns the directions and the joint positions.
+fn fit(
+    grid: &[Vector3<f64>],
+    base: Vector3<f64>,
+    lengths: &[f64],
+    planar: bool,
+    mut dirs: Vec<Vector3<f64>>,
+    w: &[f64],
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    let n = lengths.len();
     let chain = |dirs: &[Vector3<f64>]| {
         let mut p = vec![base];
         for k in 0..n {
@@ -41,8 +80,11 @@ pub fn project(
         }
         p
     };
-    let cost =
-        |p: &[Vector3<f64>]| -> f64 { (1..=n).map(|k| (p[k] - grid[k]).norm_squared()).sum() };
+    let cost = |p: &[Vector3<f64>]| -> f64 {
+        (1..=n)
+            .map(|k| w[k] * (p[k] - grid[k]).norm_squared())
+            .sum()
+    };
     let per = if planar { 1 } else { 2 };
     let mut lambda = 1e-3;
     let mut pts = chain(&dirs);
@@ -71,13 +113,14 @@ pub fn project(
         let mut jac = DMatrix::<f64>::zeros(m, np);
         let mut r = DVector::<f64>::zeros(m);
         for k in 1..=n {
-            let res = pts[k] - grid[k];
+            let sw = w[k].sqrt();
+            let res = sw * (pts[k] - grid[k]);
             for i in 0..3 {
                 r[3 * (k - 1) + i] = res[i];
             }
             for j in 0..k {
                 for b in 0..per {
-                    let col = lengths[j] * basis[j][b];
+                    let col = sw * lengths[j] * basis[j][b];
                     for i in 0..3 {
                         jac[(3 * (k - 1) + i, per * j + b)] = col[i];
                     }
@@ -126,7 +169,7 @@ pub fn project(
             break;
         }
     }
-    pts
+    (dirs, pts)
 }
 
 /// Turns exact joint positions of one manipulator into its qpos coordinates, step by step.

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::clearance::{AttitudeTable, Obstacles, distance_field};
 use crate::continuous::{QposTracker, project};
 use crate::grid::{Grid, Point, Shell, add};
-use crate::planner::{NoPath, Verdict, solve};
+use crate::planner::{NoPath, Verdict, solve_within};
 use crate::scene::{Bounds, Dim, Manipulator, Scene};
 use crate::tower::{ArmSpace, MapError};
 
@@ -88,6 +88,16 @@ pub enum PlanError {
         limit_mib: u64,
         cell: f64,
         suggest: f64,
+    },
+    /// The tower outgrew the memory limit while it was being built.
+    #[error(
+        "the tower of manipulator '{manipulator}' grew past the memory limit of {limit_mib} MiB at level {level} ({nodes} nodes so far). Long narrow passages do this: arms that fold back onto each other inside them (BFA ignores collisions between arms) make very many distinct components. Use a coarser --cell, a larger --margin, or raise --max-memory"
+    )]
+    TowerTooLarge {
+        manipulator: String,
+        level: usize,
+        nodes: usize,
+        limit_mib: u64,
     },
     /// The model has a work-piece, which this planner does not handle yet.
     #[error("{0}")]
@@ -203,8 +213,9 @@ pub struct PlanFile {
     pub grid: GridInfo,
     /// Safety margin used by the clearance test (metres).
     pub margin: f64,
-    /// Shell tolerance (metres): an arm's grid offset is within this of its length.
-    pub shell_tolerance: f64,
+    /// Shell tolerance per manipulator and arm (metres): an arm's grid offsets are within
+    /// this of its length (the thinnest connected shell, 0.3 to 0.5 cells).
+    pub shell_tolerance: Vec<Vec<f64>>,
     /// Manipulator names, in the order of `Step::grid`.
     pub manipulators: Vec<String>,
     /// The verdict.
@@ -228,7 +239,19 @@ pub enum Progress {
 struct Setup {
     grid: Grid,
     margin: f64,
-    tol: f64,
+}
+
+/// The thinnest shell (tolerance 0.30 to 0.50 cells) that is still connected, so an arm in
+/// free space can turn from any attitude to any other. Thinner shells keep grid lengths
+/// closer to the true ones, which keeps the projection to exact lengths small.
+fn shell_for(length: f64, cell: f64, ndim: usize) -> (Shell, f64) {
+    for f in [0.30, 0.35, 0.40, 0.45] {
+        let s = Shell::new(length, cell, f * cell, ndim);
+        if s.connected {
+            return (s, f * cell);
+        }
+    }
+    (Shell::new(length, cell, 0.5 * cell, ndim), 0.5 * cell)
 }
 
 fn default_bounds(scene: &Scene, cell: f64) -> Bounds {
@@ -295,7 +318,6 @@ fn setup(scene: &Scene, opts: &PlanOptions) -> Result<Setup, PlanError> {
     Ok(Setup {
         grid: Grid { origin, cell, dims },
         margin,
-        tol: 0.5 * cell,
     })
 }
 
@@ -432,16 +454,16 @@ pub fn plan(
     }
 
     // Shells (shared by arms of equal length).
-    let shells: Vec<Vec<Shell>> = scene
+    let (shells, tolerances): (Vec<Vec<Shell>>, Vec<Vec<f64>>) = scene
         .manipulators
         .iter()
         .map(|m| {
             m.arms
                 .iter()
-                .map(|a| Shell::new(a.length, grid.cell, s.tol, ndim))
-                .collect()
+                .map(|a| shell_for(a.length, grid.cell, ndim))
+                .unzip()
         })
-        .collect();
+        .unzip();
     let sizes: Vec<Vec<usize>> = shells
         .iter()
         .map(|v| v.iter().map(Shell::len).collect())
@@ -514,12 +536,19 @@ pub fn plan(
             })
             .collect();
         let base_done = levels_done;
-        let (verdict, f) = solve(grid, arms, &start, &goal, |l| {
+        let budget = limit.saturating_sub(table_bytes as u64);
+        let (verdict, f) = solve_within(grid, arms, &start, &goal, budget, |l| {
             progress(Progress::Tower {
                 done: base_done + l,
                 total: total_arms,
             })
-        });
+        })
+        .map_err(|e| PlanError::TowerTooLarge {
+            manipulator: m.name.clone(),
+            level: e.level,
+            nodes: e.nodes,
+            limit_mib: e.bytes >> 20,
+        })?;
         levels_done += m.arms.len();
         offline += f.offline_seconds;
         realtime += f.realtime_seconds;
@@ -611,7 +640,7 @@ pub fn plan(
             dims: grid.dims,
         },
         margin: s.margin,
-        shell_tolerance: s.tol,
+        shell_tolerance: tolerances,
         manipulators: scene.manipulators.iter().map(|m| m.name.clone()).collect(),
         verdict: no_path.unwrap_or(VerdictInfo::Path),
         steps,

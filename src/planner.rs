@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use crate::grid::{Grid, Point, cheb};
-use crate::tower::{ArmSpace, MapError, Tower};
+use crate::tower::{ArmSpace, BuildError, MapError, Tower};
 
 /// Why there is no path.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,7 +53,19 @@ pub struct Figures {
     pub tower_bytes: usize,
 }
 
+/// The tower outgrew its memory budget.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TooLarge {
+    /// Level that was being built.
+    pub level: usize,
+    /// Nodes found at that level so far.
+    pub nodes: usize,
+    /// The budget (bytes).
+    pub bytes: u64,
+}
+
 /// Run BFA on one manipulator. `start` and `goal` are the joints' grid points, base first.
+/// No memory limit; see [`solve_within`].
 pub fn solve(
     grid: &Grid,
     arms: Vec<ArmSpace<'_>>,
@@ -61,15 +73,38 @@ pub fn solve(
     goal: &[Point],
     progress: impl FnMut(usize),
 ) -> (Verdict, Figures) {
+    solve_within(grid, arms, start, goal, u64::MAX, progress).expect("no budget")
+}
+
+/// [`solve`] with a memory budget for the tower (bytes).
+pub fn solve_within(
+    grid: &Grid,
+    arms: Vec<ArmSpace<'_>>,
+    start: &[Point],
+    goal: &[Point],
+    budget_bytes: u64,
+    progress: impl FnMut(usize),
+) -> Result<(Verdict, Figures), TooLarge> {
     let t0 = Instant::now();
-    let tower = match Tower::build(grid, arms, start, progress) {
+    let tower = match Tower::build(grid, arms, start, budget_bytes, progress) {
         Ok(t) => t,
-        Err(e) => {
+        Err(BuildError::TooLarge {
+            level,
+            nodes,
+            bytes,
+        }) => {
+            return Err(TooLarge {
+                level,
+                nodes,
+                bytes,
+            });
+        }
+        Err(BuildError::Start(e)) => {
             let f = Figures {
                 offline_seconds: t0.elapsed().as_secs_f64(),
                 ..Figures::default()
             };
-            return (Verdict::NoPath(NoPath::StartInvalid(e)), f);
+            return Ok((Verdict::NoPath(NoPath::StartInvalid(e)), f));
         }
     };
     let offline = t0.elapsed().as_secs_f64();
@@ -82,7 +117,7 @@ pub fn solve(
         edges_per_level: tower.levels.iter().map(|l| l.edges()).collect(),
         tower_bytes: tower.bytes(),
     };
-    (verdict, figures)
+    Ok((verdict, figures))
 }
 
 /// Verdict for `goal` on a tower built from the start and, when a path exists, the walk.

@@ -105,6 +105,19 @@ pub struct Tower<'a> {
     pub start_nodes: Vec<u32>,
 }
 
+/// Why a tower could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BuildError {
+    /// The start configuration has no node.
+    Start(MapError),
+    /// Level `level` grew past the memory budget (`bytes`) with `nodes` nodes found so far.
+    TooLarge {
+        level: usize,
+        nodes: usize,
+        bytes: u64,
+    },
+}
+
 /// Why a configuration has no node at some level.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MapError {
@@ -126,6 +139,55 @@ struct Local {
     comps: Vec<Vec<u32>>, // sorted members per component, components by smallest member
 }
 
+/// The points where a joint can be: within `radius` cells of the base.
+struct Within {
+    base: Point,
+    radius: f64,
+}
+
+impl Within {
+    #[inline]
+    fn contains(&self, p: Point) -> bool {
+        let d = sub(p, self.base);
+        ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64) <= self.radius * self.radius
+    }
+}
+
+/// The local components at one point, with an index from member to component for points
+/// that hold several (long narrow passages can hold thousands).
+struct PointComps {
+    comps: Vec<Vec<u32>>,
+    /// `(member, component)` sorted by member; empty when there is at most one component.
+    index: Vec<(u32, u32)>,
+}
+
+impl PointComps {
+    fn new(comps: Vec<Vec<u32>>) -> Self {
+        let mut index = Vec::new();
+        if comps.len() > 1 {
+            for (c, m) in comps.iter().enumerate() {
+                index.extend(m.iter().map(|&u| (u, c as u32)));
+            }
+            index.sort_unstable();
+        }
+        PointComps { comps, index }
+    }
+
+    /// Component holding `w`, if any (precondition: `w` is a member of some component).
+    #[inline]
+    fn holder(&self, w: u32) -> Option<usize> {
+        match self.comps.len() {
+            0 => None,
+            1 => Some(0),
+            _ => self
+                .index
+                .binary_search_by_key(&w, |e| e.0)
+                .ok()
+                .map(|i| self.index[i].1 as usize),
+        }
+    }
+}
+
 impl<'a> Tower<'a> {
     /// Build the tower, restricted to what is reachable from the start configuration
     /// `start` (grid points of joints 0..=N, base first). `progress` is called after each
@@ -135,33 +197,63 @@ impl<'a> Tower<'a> {
         grid: &'a Grid,
         arms: Vec<ArmSpace<'a>>,
         start: &[Point],
+        budget_bytes: u64,
         mut progress: impl FnMut(usize),
-    ) -> Result<Tower<'a>, MapError> {
+    ) -> Result<Tower<'a>, BuildError> {
         let n = arms.len();
         assert_eq!(start.len(), n + 1, "one point per joint");
         for (j, p) in start.iter().enumerate() {
             if !grid.contains(*p) {
-                return Err(MapError::OutsideGrid { joint: j });
+                return Err(BuildError::Start(MapError::OutsideGrid { joint: j }));
             }
         }
         let mut levels = vec![Level::default(); n + 1];
+        let mut used = levels[n].bytes() as u64;
         levels[n] = top_level(grid);
+        // Joint k can only be within the reach of arms 1..k from the base (in cells).
+        let reach: Vec<f64> = {
+            let mut r = vec![0.0f64; n + 1];
+            for k in 1..=n {
+                let far = arms[k - 1]
+                    .shell
+                    .offsets
+                    .iter()
+                    .map(|d| ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+                    .fold(0.0, f64::max);
+                r[k] = r[k - 1] + far;
+            }
+            r
+        };
         let mut start_nodes = vec![0u32; n + 1];
         start_nodes[n] = grid.index(start[n]) as u32;
         for k in (1..=n).rev() {
             let arm = &arms[k - 1];
             let x = grid.index(start[k - 1]);
             let Some(di) = arm.shell.find(sub(start[k], start[k - 1])) else {
-                return Err(MapError::NotInShell { arm: k });
+                return Err(BuildError::Start(MapError::NotInShell { arm: k }));
             };
             if !arm.table.clear(x, di) {
-                return Err(MapError::NotClear { arm: k });
+                return Err(BuildError::Start(MapError::NotClear { arm: k }));
             }
-            let Some((below, s)) =
-                build_reachable(grid, arm, &levels[k], x, start_nodes[k], k == 1)
-            else {
-                return Err(MapError::NoNode { arm: k });
+            let left = budget_bytes.saturating_sub(used);
+            let within = Within {
+                base: start[0],
+                radius: reach[k - 1] + 1e-9,
             };
+            let below =
+                match build_reachable(grid, arm, &levels[k], x, start_nodes[k], &within, left) {
+                    Ok(Some(b)) => b,
+                    Ok(None) => return Err(BuildError::Start(MapError::NoNode { arm: k })),
+                    Err(nodes) => {
+                        return Err(BuildError::TooLarge {
+                            level: k - 1,
+                            nodes,
+                            bytes: used + left,
+                        });
+                    }
+                };
+            let (below, s) = below;
+            used += below.bytes() as u64;
             if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
                 eprintln!(
                     "level {} nodes {} edges {} members {}",
@@ -466,34 +558,42 @@ fn local_components(grid: &Grid, arm: &ArmSpace, above: &Level, x: usize) -> Loc
 
 /// Build the part of level k-1 reachable from the start: breadth-first from the start's node
 /// at `x_start` (the component holding `s_above`), computing local components only at the
-/// points the search reaches. With `only_start`, just that one node (level 0, the base).
+/// points the search reaches, and only at points `within` the reach of the arms below from
+/// the base (level 0: the base alone).
 ///
 /// Restricting to the reachable part loses nothing: the members of a reachable level-(k-1)
 /// node are all connected, within level k, to the start's level-k node, so they all lie in
-/// the reachable part of level k. This is the paper's n-reachable set R(n).
+/// the reachable part of level k. This is the paper's n-reachable set R(n). Restricting to
+/// the reach of the arms below loses nothing either: no configuration puts joint k-1 farther
+/// from the base, and every witness of a step lies within the next reach.
 fn build_reachable(
     grid: &Grid,
     arm: &ArmSpace,
     above: &Level,
     x_start: usize,
     s_above: u32,
-    only_start: bool,
-) -> Option<(Level, u32)> {
+    within: &Within,
+    budget_bytes: u64,
+) -> Result<Option<(Level, u32)>, usize> {
     let v = grid.len();
-    let mut comps: Vec<Option<Vec<Vec<u32>>>> = vec![None; v];
+    let mut comps: Vec<Option<PointComps>> = (0..v).map(|_| None).collect();
     let mut ids: Vec<Vec<u32>> = vec![Vec::new(); v];
     let start_comps = local_components(grid, arm, above, x_start).comps;
-    let c0 = start_comps
+    let Some(c0) = start_comps
         .iter()
-        .position(|c| c.binary_search(&s_above).is_ok())?;
+        .position(|c| c.binary_search(&s_above).is_ok())
+    else {
+        return Ok(None);
+    };
+    let mut bytes: u64 = 0;
     ids[x_start] = vec![NONE; start_comps.len()];
     ids[x_start][c0] = 0;
-    comps[x_start] = Some(start_comps);
+    comps[x_start] = Some(PointComps::new(start_comps));
     let mut nodes: Vec<(u32, u32)> = vec![(x_start as u32, c0 as u32)];
     let mut adjacency: Vec<Vec<u32>> = vec![Vec::new()];
     let mut complete: Vec<bool> = vec![false];
     let nbr = grid.neighbour_offsets();
-    let mut frontier: Vec<u32> = if only_start { Vec::new() } else { vec![0] };
+    let mut frontier: Vec<u32> = vec![0];
     while !frontier.is_empty() {
         // Local components at every new point next to the frontier, in parallel.
         let mut needed: Vec<usize> = frontier
@@ -502,19 +602,25 @@ fn build_reachable(
                 let p = grid.point(nodes[n as usize].0 as usize);
                 nbr.iter().map(move |e| add(p, *e))
             })
-            .filter(|q| grid.contains(*q))
+            .filter(|q| grid.contains(*q) && within.contains(*q))
             .map(|q| grid.index(q))
             .filter(|&i| comps[i].is_none())
             .collect();
         needed.sort_unstable();
         needed.dedup();
-        let fresh: Vec<Vec<Vec<u32>>> = needed
+        let fresh: Vec<PointComps> = needed
             .par_iter()
-            .map(|&i| local_components(grid, arm, above, i).comps)
+            .map(|&i| PointComps::new(local_components(grid, arm, above, i).comps))
             .collect();
         for (i, c) in needed.into_iter().zip(fresh) {
-            ids[i] = vec![NONE; c.len()];
+            bytes += c.comps.iter().map(|m| 4 * m.len() as u64 + 48).sum::<u64>()
+                + 8 * c.index.len() as u64
+                + 64;
+            ids[i] = vec![NONE; c.comps.len()];
             comps[i] = Some(c);
+        }
+        if bytes > budget_bytes {
+            return Err(nodes.len());
         }
         // Edges of the frontier nodes, in parallel; ids are assigned in order afterwards.
         let found: Vec<(Vec<(u32, u32)>, bool)> = frontier
@@ -565,7 +671,7 @@ fn build_reachable(
     for &old in &order {
         let (x, c) = nodes[old as usize];
         lvl.node_pos.push(x);
-        let members = &comps[x as usize].as_ref().expect("computed")[c as usize];
+        let members = &comps[x as usize].as_ref().expect("computed").comps[c as usize];
         lvl.mem.extend_from_slice(members);
         lvl.mem_first.push(lvl.mem.len() as u32);
         let mut row: Vec<u32> = adjacency[old as usize]
@@ -578,7 +684,7 @@ fn build_reachable(
         lvl.adj_first.push(lvl.adj.len() as u32);
         lvl.complete.push(complete[old as usize]);
     }
-    Some((lvl, new_id[0]))
+    Ok(Some((lvl, new_id[0])))
 }
 
 /// Components at the points next to node `(x1, c1)` that it is joined to, and whether the node
@@ -587,16 +693,16 @@ fn node_edges(
     grid: &Grid,
     arm: &ArmSpace,
     above: &Level,
-    comps: &[Option<Vec<Vec<u32>>>],
+    comps: &[Option<PointComps>],
     nbr: &[Point],
     x1: usize,
     c1: usize,
 ) -> (Vec<(u32, u32)>, bool) {
     let p1 = grid.point(x1);
     let here = comps[x1].as_ref().expect("computed");
-    let members1 = &here[c1];
+    let members1 = &here.comps[c1];
     let mut out = Vec::new();
-    let mut complete = here.len() == 1;
+    let mut complete = here.comps.len() == 1;
     for e in nbr {
         let p2 = add(p1, *e);
         if !grid.contains(p2) {
@@ -604,15 +710,20 @@ fn node_edges(
             continue;
         }
         let x2 = grid.index(p2);
-        let targets = comps[x2].as_ref().expect("computed");
-        if targets.len() != 1 {
+        // Points beyond the reach of the arms below hold no nodes.
+        let Some(targets) = comps[x2].as_ref() else {
+            complete = false;
+            continue;
+        };
+        let count = targets.comps.len();
+        if count != 1 {
             complete = false;
         }
-        if targets.is_empty() {
+        if count == 0 {
             continue;
         }
-        let mut joined = vec![false; targets.len()];
-        let mut left = targets.len();
+        let mut joined = vec![false; count];
+        let mut left = count;
         // Which component at x2 holds level-k node w (if any)?
         let holder = |w: u32| -> Option<usize> {
             let pw = above.node_pos[w as usize] as usize;
@@ -620,10 +731,7 @@ fn node_edges(
             if !arm.table.clear(x2, k) {
                 return None;
             }
-            if targets.len() == 1 {
-                return Some(0);
-            }
-            targets.iter().position(|c| c.binary_search(&w).is_ok())
+            targets.holder(w)
         };
         'outer: for &u in members1 {
             for w in std::iter::once(u).chain(above.neighbours(u).iter().copied()) {

@@ -2,3 +2,4 @@
 
 mod mujoco_contacts;
 mod oracle;
+mod scenes;

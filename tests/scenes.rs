@@ -1,0 +1,208 @@
+//! The paper's scenes in models/: every model plans, every no-path variant is proved
+//! infeasible with a reason, and every plan is continuously valid: densely interpolated it
+//! keeps exact link lengths, no joint strays more than 1.25 cells from its grid point (see
+//! the comment in `check_continuous`), and no arm touches an obstacle (parry3d, exact capsules
+//! without margin).
+
+use std::path::{Path, PathBuf};
+
+use bfa::clearance::Obstacles;
+use bfa::continuous::forward;
+use bfa::plan::{PlanFile, PlanOptions, VerdictInfo, plan};
+use bfa::scene::{JointKind, Scene};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+fn models() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "xml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn load(path: &Path) -> Scene {
+    bfa::mjcf::load(path)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .scene
+}
+
+fn is_nopath(path: &Path) -> bool {
+    path.file_stem()
+        .unwrap()
+        .to_string_lossy()
+        .ends_with("_nopath")
+}
+
+/// qpos between two steps: hinge angles linearly, ball joints by slerp.
+fn interpolate(scene: &Scene, a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
+    let mut q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+    for m in &scene.manipulators {
+        if m.kind == JointKind::Ball {
+            for arm in &m.arms {
+                let i = arm.qpos_adr;
+                let qa = UnitQuaternion::from_quaternion(Quaternion::new(
+                    a[i],
+                    a[i + 1],
+                    a[i + 2],
+                    a[i + 3],
+                ));
+                let qb = UnitQuaternion::from_quaternion(Quaternion::new(
+                    b[i],
+                    b[i + 1],
+                    b[i + 2],
+                    b[i + 3],
+                ));
+                let s = qa.slerp(&qb, t);
+                let c = s.quaternion().coords;
+                q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
+            }
+        }
+    }
+    q
+}
+
+fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> f64 {
+    let obstacles = Obstacles::new(&scene.obstacles);
+    let cell = p.grid.cell;
+    let origin = Vector3::from(p.grid.origin);
+    let min_radius = scene
+        .manipulators
+        .iter()
+        .flat_map(|m| m.arms.iter().map(|a| a.radius))
+        .fold(f64::INFINITY, f64::min);
+    let mut worst_dev: f64 = 0.0;
+    for (t, step) in p.steps.iter().enumerate() {
+        for (mi, m) in scene.manipulators.iter().enumerate() {
+            let (pts, _) = forward(m, &step.qpos);
+            for (k, g) in step.grid[mi].iter().enumerate() {
+                let gw = origin + cell * Vector3::new(g[0] as f64, g[1] as f64, g[2] as f64);
+                let dev = (pts[k] - gw).norm();
+                worst_dev = worst_dev.max(dev);
+                // One cell is the aim, but a straight run of short arms (4 cells) along a
+                // diagonal drifts by the lattice's length bias (+0.24 cells per arm at 45
+                // degrees) and no exact-length chain can follow it within one cell; the
+                // reweighted projection keeps the worst case at about 1.16 cells on these
+                // scenes. The safety margin and the contact check below cover it.
+                assert!(
+                    dev <= 1.25 * cell,
+                    "{name}: step {t}, joint {k} of '{}' is {dev:.4} m from its grid point (cell {cell})",
+                    m.name
+                );
+            }
+        }
+    }
+    for t in 1..p.steps.len() {
+        let (a, b) = (&p.steps[t - 1].qpos, &p.steps[t].qpos);
+        // Substeps: no joint moves more than half the thinnest radius between checks.
+        let move_of = |x: &[f64], y: &[f64]| {
+            scene
+                .manipulators
+                .iter()
+                .map(|m| {
+                    let (pa, _) = forward(m, x);
+                    let (pb, _) = forward(m, y);
+                    pa.iter()
+                        .zip(&pb)
+                        .map(|(u, v)| (u - v).norm())
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max)
+        };
+        let subs = ((move_of(a, b) / (0.5 * min_radius)).ceil() as usize).max(1) * 2;
+        for s in 0..=subs {
+            let q = interpolate(scene, a, b, s as f64 / subs as f64);
+            for m in &scene.manipulators {
+                let (pts, _) = forward(m, &q);
+                for (k, arm) in m.arms.iter().enumerate() {
+                    let len = (pts[k + 1] - pts[k]).norm();
+                    assert!(
+                        (len - arm.length).abs() < 1e-9,
+                        "{name}: arm length {len} != {}",
+                        arm.length
+                    );
+                    if let Some(o) = obstacles.capsule_blocker(&pts[k], &pts[k + 1], arm.radius) {
+                        panic!(
+                            "{name}: between steps {} and {t} (substep {s}/{subs}) arm {} of '{}' touches obstacle '{}'",
+                            t - 1,
+                            k + 1,
+                            m.name,
+                            obstacles.names[o]
+                        );
+                    }
+                }
+            }
+        }
+    }
+    worst_dev
+}
+
+#[test]
+fn every_scene_plans_and_every_plan_is_continuously_valid() {
+    let mut planned = 0;
+    for path in models().into_iter().filter(|p| !is_nopath(p)) {
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        let scene = load(&path);
+        let p =
+            plan(&scene, &PlanOptions::default(), |_| {}).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(p.verdict, VerdictInfo::Path, "{name}: expected a path");
+        assert!(p.steps.len() >= 2, "{name}: a path has steps");
+        assert_eq!(
+            p.steps[0].qpos, scene.start_qpos,
+            "{name}: the plan starts at the start keyframe"
+        );
+        let dev = check_continuous(&name, &scene, &p);
+        eprintln!(
+            "{name}: {} steps, worst joint deviation {dev:.4} m",
+            p.steps.len()
+        );
+        planned += 1;
+    }
+    assert!(planned >= 10);
+}
+
+#[test]
+fn every_nopath_variant_is_proved_infeasible_with_a_reason() {
+    let mut seen = 0;
+    for path in models().into_iter().filter(|p| is_nopath(p)) {
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        let scene = load(&path);
+        let p =
+            plan(&scene, &PlanOptions::default(), |_| {}).unwrap_or_else(|e| panic!("{name}: {e}"));
+        match &p.verdict {
+            VerdictInfo::NoPath {
+                reason,
+                manipulator,
+                ..
+            } => {
+                assert!(
+                    reason.contains(manipulator.as_str()),
+                    "{name}: reason names the manipulator: {reason}"
+                );
+                assert!(p.steps.is_empty());
+            }
+            VerdictInfo::Path => panic!("{name}: expected no path"),
+        }
+        seen += 1;
+    }
+    assert!(seen >= 4);
+}
+
+#[test]
+fn the_plan_is_byte_identical_apart_from_timings() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/fig6_corridor_18arms_gap20.xml");
+    let scene = load(&path);
+    let strip = |mut p: PlanFile| {
+        p.figures = Default::default();
+        serde_json::to_string(&p).unwrap()
+    };
+    let a = strip(plan(&scene, &PlanOptions::default(), |_| {}).unwrap());
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let b = one.install(|| strip(plan(&scene, &PlanOptions::default(), |_| {}).unwrap()));
+    assert_eq!(a, b, "1 thread and the default pool give the same plan");
+}
