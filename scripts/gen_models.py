@@ -308,7 +308,33 @@ def spatial(closed=False):
     )
 
 
+# --- Benchmark chains: 6 and 24 arms on the same grid ----------------------------------------
+#
+# One planar chain whose total length is 3.6 m either way (6 arms of 0.6 m or 24 of 0.15 m),
+# among a few posts, from stretched along +x to stretched along +y. Used by `bfa bench` for
+# time against the number of arms on the same grid.
+def bench_chain(narms):
+    r = 0.01
+    length = 3.6 / narms
+    body = ""
+    body += box("post_a", 0.5, 0.5, 0.7, 0.7)
+    body += box("post_b", -0.9, 0.9, -0.7, 1.1)
+    body += box("post_c", 1.1, -1.0, 1.3, -0.8)
+    body += planar_chain("arm", (-1.8, -1.8, 0), [length] * narms, r)
+    start = [0.0] * narms
+    goal = [math.pi / 2] + [0.0] * (narms - 1)
+    write(
+        f"bench_chain_{narms}arms",
+        f"Benchmark: a planar chain of {narms} arms of {length:g} m (3.6 m in all) among three posts.",
+        body,
+        start,
+        goal,
+    )
+
+
 if __name__ == "__main__":
+    bench_chain(6)
+    bench_chain(24)
     for n in range(2, 7):
         fig2(n)
     fig2(2, closed=True)

@@ -14,14 +14,16 @@ use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use crate::scene::{JointKind, Manipulator};
 
 /// Exact-length joint positions close to `grid` (base first), with the base pinned at
-/// `base`. `planar` keeps the chain in the plane z = base.z. First the least-squares fit, then
-/// a few reweighted rounds that trade a little of the sum for a smaller worst joint (a
-/// minimax-like fit), kept only when they lower the worst deviation.
+/// `base`. `planar` keeps the chain in the plane z = base.z. First the least-squares fit; when
+/// its worst joint is farther than `good_enough` from its grid point, reweighted rounds trade
+/// a little of the sum for a smaller worst joint (a minimax-like fit), kept only when they
+/// lower the worst deviation.
 pub fn project(
     grid: &[Vector3<f64>],
     base: Vector3<f64>,
     lengths: &[f64],
     planar: bool,
+    good_enough: f64,
 ) -> Vec<Vector3<f64>> {
     let n = lengths.len();
     assert_eq!(grid.len(), n + 1);
@@ -42,7 +44,7 @@ pub fn project(
     let mut best = cur.clone();
     let mut best_worst = worst(&best);
     for _ in 0..60 {
-        if best_worst < 1e-12 {
+        if best_worst < good_enough {
             break;
         }
         let m = worst(&cur).max(1e-12);
@@ -308,7 +310,7 @@ mod tests {
         let grid: Vec<Vector3<f64>> = (0..=n)
             .map(|k| Vector3::new(0.22 * k as f64, 0.0, 0.0))
             .collect();
-        let p = project(&grid, Vector3::zeros(), &lengths, true);
+        let p = project(&grid, Vector3::zeros(), &lengths, true, 0.0);
         for k in 0..n {
             assert!(((p[k + 1] - p[k]).norm() - 0.2).abs() < 1e-12);
         }
@@ -329,7 +331,7 @@ mod tests {
             let last = grid[k];
             grid.push(last + l * Vector3::new(a.cos(), a.sin(), 0.0));
         }
-        let p = project(&grid, Vector3::zeros(), &lengths, true);
+        let p = project(&grid, Vector3::zeros(), &lengths, true, 0.0);
         let worst = (0..=n).map(|k| (p[k] - grid[k]).norm()).fold(0.0, f64::max);
         assert!(worst < 0.03, "worst joint deviation {worst}");
     }

@@ -13,6 +13,7 @@
 //!
 //! Only [`mjcf`] and [`harness`] touch mujoco-rs types; the planner core sees [`scene`] only.
 
+pub mod bench;
 pub mod clearance;
 pub mod continuous;
 pub mod grid;

@@ -25,7 +25,7 @@ Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a 
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
     after_help = "Exit codes:\n  0  success (plan: a path was found)\n  1  collisions found (inspect)\n  2  bad input: unreadable or invalid model, bad flags, keyframe in collision\n  3  no path exists at this resolution (plan)\n\n\
-Planned, not implemented yet: validate, record, check."
+Planned, not implemented yet: validate, record, check.\n\nbench prints a table of planning figures over the paper's scenes."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -63,6 +63,18 @@ enum Command {
         /// No progress bars or summary on stderr (errors and no-path reasons still print).
         #[arg(long)]
         quiet: bool,
+    },
+    /// Plan the paper's scenes (or the given models) several times and print a table of
+    /// off-line and real-time seconds, steps, tower nodes and memory (medians).
+    Bench {
+        /// Models to run (default: the paper's scenes and benchmark chains in models/).
+        models: Vec<PathBuf>,
+        /// Runs per model (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -124,6 +136,18 @@ fn main() -> ExitCode {
                 max_memory,
             };
             plan_cmd(&model, &opts, out.as_deref(), quiet)
+        }
+        Command::Bench {
+            models,
+            repeat,
+            threads,
+        } => {
+            if let Some(n) = threads.filter(|&n| n > 0) {
+                let _ = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global();
+            }
+            bench_cmd(models, repeat)
         }
     };
     match result {
@@ -242,6 +266,31 @@ fn plan_cmd(
             Ok(EXIT_NO_PATH)
         }
     }
+}
+
+fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
+    let models = if models.is_empty() {
+        bfa::bench::default_models(std::path::Path::new("models"))
+    } else {
+        models
+    };
+    if models.is_empty() {
+        anyhow::bail!("no models to run (run from the project folder, or name the models)");
+    }
+    let mut rows = Vec::new();
+    for m in &models {
+        eprintln!("bench: {}", m.display());
+        rows.push(bfa::bench::run_one(m, repeat)?);
+    }
+    print!("{}", bfa::bench::table(&rows));
+    if let Some(peak) = bfa::plan::peak_rss() {
+        println!(
+            "peak resident memory of the run: {:.1} MiB",
+            peak as f64 / (1u64 << 20) as f64
+        );
+    }
+    println!("threads: {}", rayon::current_num_threads());
+    Ok(EXIT_OK)
 }
 
 fn keyframe_qpos(model: &bfa::mjcf::LoadedModel, key: &str) -> Vec<f64> {

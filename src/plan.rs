@@ -600,7 +600,7 @@ pub fn plan(
                 } else {
                     let world: Vec<Vector3<f64>> = g.iter().map(|p| grid.world(*p)).collect();
                     let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
-                    let y = project(&world, m.base, &lengths, planar);
+                    let y = project(&world, m.base, &lengths, planar, 0.5 * grid.cell);
                     for (a, b) in y.iter().zip(&world) {
                         max_dev = max_dev.max((a - b).norm());
                     }

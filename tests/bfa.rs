@@ -1,5 +1,6 @@
 //! The one integration-test binary (ripgrep style): each module of tests/ is one concern.
 
+mod bad_input;
 mod mujoco_contacts;
 mod oracle;
 mod scenes;

@@ -1,0 +1,169 @@
+//! `bfa bench`: plan a set of models several times and report the figures as a table
+//! (median of the repeats): off-line and real-time seconds, steps, nodes, tower memory.
+//! Speed goals live here, not in timed test asserts.
+
+use std::path::{Path, PathBuf};
+
+use crate::plan::{PlanOptions, VerdictInfo, plan};
+
+/// One row of the table.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// Model file stem.
+    pub name: String,
+    /// Total arms.
+    pub arms: usize,
+    /// Grid points.
+    pub grid_points: usize,
+    /// "path" or "no path".
+    pub verdict: &'static str,
+    /// Steps of the plan.
+    pub steps: usize,
+    /// Median off-line seconds (clearance + towers).
+    pub offline: f64,
+    /// Median real-time seconds (verdict + following).
+    pub realtime: f64,
+    /// Median seconds for projection and qpos.
+    pub continuous: f64,
+    /// Nodes over all levels of all towers.
+    pub nodes: usize,
+    /// Largest level.
+    pub max_level_nodes: usize,
+    /// Bytes of towers and tables.
+    pub tower_bytes: u64,
+}
+
+/// The models `bfa bench` runs by default: the paper's scenes and the benchmark chains.
+pub fn default_models(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = [
+        "fig2_2arms",
+        "fig2_3arms",
+        "fig2_4arms",
+        "fig2_5arms",
+        "fig2_6arms",
+        "fig5_corridor_8arms",
+        "fig6_corridor_18arms_gap60",
+        "fig6_corridor_18arms_gap40",
+        "fig6_corridor_18arms_gap25",
+        "fig6_corridor_18arms_gap20",
+        "fig6_corridor_18arms_gap15",
+        "spatial_6arms",
+        "bench_chain_6arms",
+        "bench_chain_24arms",
+    ]
+    .iter()
+    .map(|n| dir.join(format!("{n}.xml")))
+    .collect();
+    v.retain(|p| p.exists());
+    v
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Plan `model` `repeat` times.
+pub fn run_one(model: &Path, repeat: usize) -> anyhow::Result<Row> {
+    let loaded = crate::mjcf::load(model)?;
+    let scene = &loaded.scene;
+    let mut off = Vec::new();
+    let mut rt = Vec::new();
+    let mut cont = Vec::new();
+    let mut last = None;
+    for _ in 0..repeat.max(1) {
+        let p = plan(scene, &PlanOptions::default(), |_| {})?;
+        off.push(p.figures.offline_seconds);
+        rt.push(p.figures.realtime_seconds);
+        cont.push(p.figures.continuous_seconds);
+        last = Some(p);
+    }
+    let p = last.expect("at least one run");
+    let nodes = p
+        .figures
+        .manipulators
+        .iter()
+        .flat_map(|m| m.nodes_per_level.iter())
+        .sum();
+    let max_level_nodes = p
+        .figures
+        .manipulators
+        .iter()
+        .flat_map(|m| m.nodes_per_level.iter().copied())
+        .max()
+        .unwrap_or(0);
+    Ok(Row {
+        name: model
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        arms: scene.total_arms(),
+        grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
+        verdict: match p.verdict {
+            VerdictInfo::Path => "path",
+            VerdictInfo::NoPath { .. } => "no path",
+        },
+        steps: p.steps.len(),
+        offline: median(off),
+        realtime: median(rt),
+        continuous: median(cont),
+        nodes,
+        max_level_nodes,
+        tower_bytes: p.figures.tower_bytes,
+    })
+}
+
+/// The table as text.
+pub fn table(rows: &[Row]) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "{:<28} {:>4} {:>7} {:>7} {:>5} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9}\n",
+        "model",
+        "arms",
+        "points",
+        "verdict",
+        "steps",
+        "offline_s",
+        "realtime_s",
+        "contin_s",
+        "nodes",
+        "max_lvl",
+        "tower_MiB"
+    ));
+    for r in rows {
+        s.push_str(&format!(
+            "{:<28} {:>4} {:>7} {:>7} {:>5} {:>10.4} {:>10.5} {:>10.4} {:>9} {:>9} {:>9.1}\n",
+            r.name,
+            r.arms,
+            r.grid_points,
+            r.verdict,
+            r.steps,
+            r.offline,
+            r.realtime,
+            r.continuous,
+            r.nodes,
+            r.max_level_nodes,
+            r.tower_bytes as f64 / (1u64 << 20) as f64
+        ));
+    }
+    let find = |n: &str| rows.iter().find(|r| r.name == n);
+    let gaps: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.name.starts_with("fig6_corridor_18arms_gap"))
+        .collect();
+    if gaps.len() > 1 {
+        let lo = gaps.iter().map(|r| r.offline).fold(f64::INFINITY, f64::min);
+        let hi = gaps.iter().map(|r| r.offline).fold(0.0, f64::max);
+        s.push_str(&format!(
+            "fig6 18 arms, all gaps: slowest {hi:.4} s, slowest/fastest {:.2}x (targets: <= 0.1 s, <= 1.5x)\n",
+            hi / lo
+        ));
+    }
+    if let (Some(a), Some(b)) = (find("bench_chain_6arms"), find("bench_chain_24arms")) {
+        s.push_str(&format!(
+            "24 arms vs 6 arms on the same grid: off-line {:.2}x (target <= 4.4x)\n",
+            b.offline / a.offline
+        ));
+    }
+    s
+}

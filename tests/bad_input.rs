@@ -1,0 +1,235 @@
+//! Bad input gets a clear error that names the culprit, and the command line maps it to
+//! exit code 2 (no path is 3, a plan 0).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use bfa::mjcf::{ModelError, load};
+use bfa::plan::{PlanError, PlanOptions, plan};
+
+const GOOD: &str = r#"<mujoco model="t">
+  <worldbody>
+    <geom name="post" type="box" pos="0 0.8 0" size="0.1 0.1 0.1"/>
+    <body name="m" pos="0 0 0">
+      <joint name="j1" type="hinge" axis="0 0 1"/>
+      <geom name="a1" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+      <body name="b2" pos="0.4 0 0">
+        <joint name="j2" type="hinge" axis="0 0 1"/>
+        <geom name="a2" type="capsule" fromto="0 0 0 0.3 0 0" size="0.02"/>
+        <site name="tip" pos="0.3 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <keyframe>
+    <key name="start" qpos="0 0"/>
+    <key name="goal" qpos="3.14159 0"/>
+  </keyframe>
+</mujoco>"#;
+
+fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> PathBuf {
+    let p = dir.path().join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn model_err(text: &str) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(&dir, "m.xml", text);
+    let e = load(&p).expect_err("model must be rejected");
+    let s = e.to_string();
+    assert!(s.contains("m.xml"), "the error names the file: {s}");
+    s
+}
+
+#[test]
+fn the_good_fixture_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(&dir, "m.xml", GOOD);
+    load(&p).unwrap();
+}
+
+#[test]
+fn slide_joint_is_rejected_naming_the_joint() {
+    let s = model_err(&GOOD.replace(
+        r#"name="j2" type="hinge" axis="0 0 1""#,
+        r#"name="j2" type="slide" axis="1 0 0""#,
+    ));
+    assert!(s.contains("'j2'") && s.contains("slide"), "{s}");
+}
+
+#[test]
+fn branching_chain_is_rejected_naming_the_body() {
+    let branch = r#"<site name="tip" pos="0.3 0 0"/>
+      </body>
+      <body name="b3" pos="0.4 0 0">
+        <joint name="j3" type="hinge" axis="0 0 1"/>
+        <geom name="a3" type="capsule" fromto="0 0 0 0.3 0 0" size="0.02"/>
+        <site name="tip3" pos="0.3 0 0"/>"#;
+    let text = GOOD
+        .replace(r#"<site name="tip" pos="0.3 0 0"/>"#, branch)
+        .replace(r#"qpos="0 0""#, r#"qpos="0 0 0""#)
+        .replace(r#"qpos="3.14159 0""#, r#"qpos="3.14159 0 0""#);
+    let s = model_err(&text);
+    assert!(s.contains("'m'") && s.contains("branches"), "{s}");
+}
+
+#[test]
+fn spatial_chain_on_hinges_is_rejected_naming_the_joint() {
+    let s = model_err(&GOOD.replace(
+        r#"name="j2" type="hinge" axis="0 0 1""#,
+        r#"name="j2" type="hinge" axis="0 1 0""#,
+    ));
+    assert!(s.contains("'j2'") && s.contains("ball joints"), "{s}");
+}
+
+#[test]
+fn missing_keyframe_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        &dir,
+        "m.xml",
+        &GOOD.replace(r#"<key name="goal" qpos="3.14159 0"/>"#, ""),
+    );
+    match load(&p).unwrap_err() {
+        ModelError::MissingKeyframe { name, .. } => assert_eq!(name, "goal"),
+        e => panic!("unexpected {e}"),
+    }
+}
+
+#[test]
+fn a_file_that_is_not_mjcf_passes_on_mujocos_message() {
+    let s = model_err("this is not xml at all");
+    assert!(s.contains("MuJoCo could not compile"), "{s}");
+}
+
+#[test]
+fn negative_and_nan_sizes_are_rejected() {
+    // MuJoCo's own message names the element.
+    let s = model_err(&GOOD.replace(r#"size="0.1 0.1 0.1""#, r#"size="-0.1 0.1 0.1""#));
+    assert!(
+        s.contains("'post'") && s.contains("must be positive"),
+        "{s}"
+    );
+    let s = model_err(&GOOD.replace(r#"size="0.1 0.1 0.1""#, r#"size="nan 0.1 0.1""#));
+    assert!(s.contains("'post'") && s.contains("nan size"), "{s}");
+}
+
+fn scene(text: &str) -> bfa::scene::Scene {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(&dir, "m.xml", text);
+    load(&p).unwrap().scene
+}
+
+#[test]
+fn start_in_collision_names_the_arm_and_the_obstacle() {
+    // Start with the arm raised into the post.
+    let s = scene(&GOOD.replace(
+        r#"<key name="start" qpos="0 0"/>"#,
+        r#"<key name="start" qpos="1.5708 0"/>"#,
+    ));
+    match plan(&s, &PlanOptions::default(), |_| {}).unwrap_err() {
+        PlanError::KeyframeCollision {
+            key, arm, obstacle, ..
+        } => {
+            assert_eq!((key.as_str(), arm, obstacle.as_str()), ("start", 2, "post"));
+        }
+        e => panic!("unexpected {e}"),
+    }
+}
+
+#[test]
+fn a_cell_larger_than_the_shortest_arm_is_refused() {
+    let s = scene(GOOD);
+    let opts = PlanOptions {
+        cell: Some(0.35),
+        ..Default::default()
+    };
+    let e = plan(&s, &opts, |_| {}).unwrap_err();
+    assert!(matches!(e, PlanError::CellTooLarge { .. }), "{e}");
+    assert!(e.to_string().contains("'b2'"), "names the arm: {e}");
+    let opts = PlanOptions {
+        cell: Some(f64::NAN),
+        ..Default::default()
+    };
+    assert!(matches!(
+        plan(&s, &opts, |_| {}).unwrap_err(),
+        PlanError::BadCell(_)
+    ));
+}
+
+#[test]
+fn a_grid_over_the_memory_limit_is_refused_with_a_coarser_cell_suggested() {
+    let s = scene(GOOD);
+    let opts = PlanOptions {
+        cell: Some(0.01),
+        max_memory: Some(1 << 20),
+        ..Default::default()
+    };
+    match plan(&s, &opts, |_| {}).unwrap_err() {
+        PlanError::MemoryLimit { suggest, cell, .. } => assert!(suggest > cell),
+        e => panic!("unexpected {e}"),
+    }
+}
+
+fn bfa(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_bfa"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn model(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+#[test]
+fn cli_exit_codes_are_0_for_a_plan_3_for_no_path_2_for_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.json");
+    let out_s = out.display().to_string();
+    let (code, _, _) = bfa(&["plan", &model("fig2_2arms.xml"), "--out", &out_s, "--quiet"]);
+    assert_eq!(code, 0);
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(plan["format"], "bfa-plan");
+    assert_eq!(plan["verdict"]["kind"], "path");
+
+    let (code, _, err) = bfa(&[
+        "plan",
+        &model("fig2_2arms_nopath.xml"),
+        "--out",
+        &out_s,
+        "--quiet",
+    ]);
+    assert_eq!(code, 3);
+    assert!(err.contains("no path for manipulator 'arm'"), "{err}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(plan["verdict"]["kind"], "no_path");
+    assert!(
+        err.contains(plan["verdict"]["reason"].as_str().unwrap()),
+        "same reason in the file and on stderr"
+    );
+
+    let bad = write(&dir, "bad.xml", "<mujoco><worldbody/></mujoco>");
+    let (code, _, err) = bfa(&["plan", &bad.display().to_string(), "--quiet"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("bad.xml"), "{err}");
+
+    let (code, _, err) = bfa(&["plan", &model("fig2_2arms.xml"), "--cell", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, _) = bfa(&["frobnicate"]);
+    assert_eq!(code, 2);
+    let (code, out, _) = bfa(&["--help"]);
+    assert_eq!(code, 0);
+    assert!(out.contains("plan") && out.contains("inspect") && out.contains("Exit codes"));
+}
