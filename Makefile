@@ -19,6 +19,7 @@ demo: setup
 	cargo build --release --quiet
 	$(BFA) inspect $(DEMO_MODEL)
 	$(BFA) plan $(DEMO_MODEL) --out recordings/demo.plan.json
+	$(BFA) validate $(DEMO_MODEL) recordings/demo.plan.json --report recordings/demo.report.json
 
 test: setup
 	cargo fmt --check

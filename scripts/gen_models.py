@@ -332,7 +332,49 @@ def bench_chain(narms):
     )
 
 
+# --- Two independent planar manipulators ----------------------------------------------------
+#
+# Two 2-arm chains facing each other across a post; each swings from pointing down to
+# pointing up on its own side. BFA plans them independently (collisions between them are the
+# harness's to report); used for the harness's inter-manipulator checks.
+def two_manipulators():
+    r = 0.02
+    body = box("post", -0.1, 0.9, 0.1, 1.1)
+    body += planar_chain("left", (-0.8, 0, 0), [0.5, 0.35], r, rgba="0.2 0.45 0.85 1")
+    body += planar_chain("right", (0.8, 0, 0), [0.5, 0.35], r, rgba="0.9 0.5 0.15 1")
+    # left: pointing down (-90 deg) to up (+90 deg) through its far side (-x);
+    # right: pointing down to up through +x. qpos order: left j1 j2, right j1 j2.
+    start = [-math.pi / 2, 0.0, -math.pi / 2, 0.0]
+    goal = [math.pi / 2, 0.0, math.pi / 2, 0.0]
+    write(
+        "two_manipulators",
+        "Two independent planar manipulators of two arms (0.5 m, 0.35 m) on either side of a post.",
+        body,
+        start,
+        goal,
+    )
+
+
+# --- A 3-arm chain for the harness's self-collision check -----------------------------------
+def planar_3arm_sweep():
+    r = 0.02
+    body = box("far_post", 1.2, 1.2, 1.4, 1.4)
+    body += planar_chain("arm", (0, 0, 0), [0.4, 0.3, 0.3], r)
+    a2 = math.radians(150.0)
+    start = [0.0, a2, math.radians(60.0) - a2]
+    goal = [0.0, a2, math.radians(-60.0) - a2]
+    write(
+        "planar_3arm_sweep",
+        "A planar chain of three arms (0.4, 0.3, 0.3 m) whose third arm can sweep across the first.",
+        body,
+        start,
+        goal,
+    )
+
+
 if __name__ == "__main__":
+    planar_3arm_sweep()
+    two_manipulators()
     bench_chain(6)
     bench_chain(24)
     for n in range(2, 7):

@@ -167,3 +167,29 @@ pub fn table(rows: &[Row]) -> String {
     }
     s
 }
+
+/// Harness throughput on `model`'s plan: checks per second of [`crate::harness::validate`]
+/// on one thread against the bare kinematics + collision loop over the same configurations.
+/// Returns (checks, validate seconds, bare seconds), medians of `repeat` runs.
+pub fn harness_rate(model: &Path, repeat: usize) -> anyhow::Result<(usize, f64, f64)> {
+    let loaded = crate::mjcf::load(model)?;
+    let p = plan(&loaded.scene, &PlanOptions::default(), |_| {})?;
+    if p.steps.is_empty() {
+        anyhow::bail!("{}: no path to validate", model.display());
+    }
+    let opts = crate::harness::ValidateOptions::default();
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let mut v = Vec::new();
+    let mut b = Vec::new();
+    let mut checks = 0;
+    for _ in 0..repeat.max(1) {
+        let t0 = std::time::Instant::now();
+        let r = one.install(|| crate::harness::validate(&loaded, &p, &opts))?;
+        v.push(t0.elapsed().as_secs_f64());
+        checks = r.checks;
+        let (n, secs) = crate::harness::bare_loop(&loaded, &p, &opts);
+        assert_eq!(n, r.checks, "the same configurations");
+        b.push(secs);
+    }
+    Ok((checks, median(v), median(b)))
+}

@@ -101,6 +101,37 @@ impl Obstacles {
         })
     }
 
+    /// Signed distance between the capsule `a`-`b` of `radius` and obstacle `i`: positive
+    /// gap, or minus the penetration depth (exact, parry's contact query).
+    pub fn capsule_signed_distance(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        radius: f64,
+        i: usize,
+    ) -> f64 {
+        let (s, iso) = &self.shapes[i];
+        let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
+        let d = query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
+            .expect("supported shape pair");
+        if d > 0.0 {
+            return d - radius;
+        }
+        let cap = Capsule::new(Point3::from(*a), Point3::from(*b), radius);
+        query::contact(&Isometry3::identity(), &cap, iso, s.as_ref(), 0.0)
+            .expect("supported shape pair")
+            .map(|c| c.dist)
+            .unwrap_or(-radius)
+    }
+
+    /// Indices of the obstacles whose bounding box comes within `radius` of the segment's.
+    pub fn near(&self, a: &Vector3<f64>, b: &Vector3<f64>, radius: f64) -> Vec<usize> {
+        let seg_box = Aabb::new(Point3::from(a.inf(b)), Point3::from(a.sup(b))).loosened(radius);
+        (0..self.shapes.len())
+            .filter(|&i| self.aabbs[i].intersects(&seg_box))
+            .collect()
+    }
+
     /// Distance from the segment `a`-`b` to each obstacle, in obstacle order.
     pub fn segment_distances<'s>(
         &'s self,

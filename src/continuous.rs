@@ -268,6 +268,37 @@ impl<'a> QposTracker<'a> {
     }
 }
 
+/// The configuration a fraction `t` of the way from qpos `a` to qpos `b`: hinge angles (and
+/// any other scalar coordinate) linearly, ball-joint quaternions by slerp.
+pub fn interpolate_qpos(manipulators: &[Manipulator], a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
+    let mut q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+    for m in manipulators {
+        if m.kind == JointKind::Ball {
+            for arm in &m.arms {
+                let i = arm.qpos_adr;
+                let quat = |v: &[f64]| {
+                    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        v[i],
+                        v[i + 1],
+                        v[i + 2],
+                        v[i + 3],
+                    ))
+                };
+                let (qa, qb) = (quat(a), quat(b));
+                // Shortest way round.
+                let qb = if qa.coords.dot(&qb.coords) < 0.0 {
+                    UnitQuaternion::new_unchecked(-qb.into_inner())
+                } else {
+                    qb
+                };
+                let c = qa.slerp(&qb, t).quaternion().coords;
+                q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
+            }
+        }
+    }
+    q
+}
+
 /// Forward kinematics without MuJoCo: the joint positions (base first, tip last) and the
 /// world orientation of every arm body of `man` at the model configuration `qpos`. Follows
 /// MuJoCo's convention: a body's frame is its parent's, then its `pos`/`quat`, then the joint

@@ -37,7 +37,7 @@ pub enum HarnessError {
 /// Kinematics and collision at single configurations, on per-thread data.
 pub struct Probe<'m> {
     model: &'m MjModel,
-    data: MjData<&'m MjModel>,
+    pub(crate) data: MjData<&'m MjModel>,
 }
 
 impl<'m> Probe<'m> {
@@ -88,4 +88,675 @@ impl<'m> Probe<'m> {
             })
             .collect())
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Plan validation (DESIGN §7).
+
+use std::collections::BTreeMap;
+
+use mujoco_rs::wrappers::mj_model::MjtGeomBase;
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::clearance::Obstacles;
+use crate::continuous::{forward, interpolate_qpos};
+use crate::mjcf::LoadedModel;
+use crate::plan::{FORMAT, PlanFile, VERSION};
+use crate::scene::JointKind;
+
+/// Report file format name and version.
+pub const REPORT_FORMAT: &str = "bfa-report";
+/// Current report version.
+pub const REPORT_VERSION: u32 = 1;
+
+/// Contact classes, by the bodies a contact touches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Class {
+    /// An arm and a static obstacle.
+    ArmObstacle,
+    /// Two arms of one manipulator (not adjacent: MuJoCo filters parent-child pairs).
+    #[serde(rename = "self")]
+    SelfCollision,
+    /// Arms of two different manipulators.
+    InterManipulator,
+    /// The work-piece and an obstacle.
+    WorkpieceObstacle,
+    /// The work-piece and an arm other than the tips holding it.
+    WorkpieceArm,
+}
+
+impl Class {
+    /// The name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Class::ArmObstacle => "arm-obstacle",
+            Class::SelfCollision => "self",
+            Class::InterManipulator => "inter-manipulator",
+            Class::WorkpieceObstacle => "workpiece-obstacle",
+            Class::WorkpieceArm => "workpiece-arm",
+        }
+    }
+}
+
+/// One collision event: a contact deeper than the tolerance at one check.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// Contact class.
+    pub class: Class,
+    /// Path time in steps (step index plus the substep fraction).
+    pub t: f64,
+    /// The plan step the motion is heading to (0 for the first configuration).
+    pub step: usize,
+    /// Substep within the motion into `step`.
+    pub substep: usize,
+    /// Geom names.
+    pub geom1: String,
+    /// Geom names.
+    pub geom2: String,
+    /// Body names.
+    pub body1: String,
+    /// Body names.
+    pub body2: String,
+    /// Penetration depth (metres, positive).
+    pub depth: f64,
+    /// World position.
+    pub pos: [f64; 3],
+    /// Who saw it: "mujoco", "parry" (MuJoCo's contact list missed it), or "both".
+    pub seen_by: String,
+}
+
+/// Per-class summary.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClassSummary {
+    /// Number of events.
+    pub count: usize,
+    /// First event in path order.
+    pub first: Option<Event>,
+    /// Deepest event.
+    pub worst: Option<Event>,
+}
+
+/// Smallest clearance of a class along the path (at the plan's steps).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Clearance {
+    /// Signed distance (metres; negative = penetration).
+    pub distance: f64,
+    /// Step where it occurs.
+    pub step: usize,
+    /// The two geoms.
+    pub geom1: String,
+    /// The two geoms.
+    pub geom2: String,
+}
+
+/// A joint outside its range at a plan step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RangeViolation {
+    /// Joint name.
+    pub joint: String,
+    /// Plan step.
+    pub step: usize,
+    /// The joint's value.
+    pub value: f64,
+    /// Its range.
+    pub range: [f64; 2],
+}
+
+/// The validation report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Always [`REPORT_FORMAT`].
+    pub format: String,
+    /// [`REPORT_VERSION`].
+    pub version: u32,
+    /// sha256 of the model.
+    pub model_sha256: String,
+    /// Steps in the plan.
+    pub steps: usize,
+    /// Kinematics + collision checks run (substeps included).
+    pub checks: usize,
+    /// No arm point moves more than this between two checks (metres).
+    pub max_motion_per_check: f64,
+    /// Contacts shallower than this are not events (metres).
+    pub tolerance: f64,
+    /// Per class (all classes present, sorted by name).
+    pub classes: BTreeMap<String, ClassSummary>,
+    /// Smallest clearance per class at the plan's steps (classes that have pairs).
+    pub min_clearance: BTreeMap<String, Clearance>,
+    /// Joints outside their range.
+    pub joint_range_violations: Vec<RangeViolation>,
+    /// Largest distance between a holding tip and its grasp point (none without work-pieces).
+    pub closure_residual: Option<f64>,
+    /// Arm-obstacle pairs where MuJoCo and parry3d disagree on penetration.
+    pub disagreements: usize,
+    /// The first disagreement, described.
+    pub first_disagreement: Option<String>,
+    /// True when there are no events and no range violations.
+    pub clear: bool,
+}
+
+/// Bad input for validation: the plan does not fit the model or is not a plan.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    /// Not a bfa plan, or of another version.
+    #[error("{0}")]
+    BadPlan(String),
+    /// The plan was made for another model.
+    #[error("the plan was made for another model: {0}")]
+    OtherModel(String),
+}
+
+/// Check that `plan` belongs to `model`.
+pub fn check_plan_fits(model: &LoadedModel, plan: &PlanFile) -> Result<(), ValidateError> {
+    if plan.format != FORMAT || plan.version != VERSION {
+        return Err(ValidateError::BadPlan(format!(
+            "this is a '{}' file of version {}; bfa reads '{FORMAT}' version {VERSION}",
+            plan.format, plan.version
+        )));
+    }
+    let s = &model.scene;
+    if plan.model.sha256 != s.model_sha256 {
+        return Err(ValidateError::OtherModel(format!(
+            "model sha256 {} in the plan, {} for {}",
+            plan.model.sha256,
+            s.model_sha256,
+            model.path.display()
+        )));
+    }
+    if plan.model.nq != s.nq || plan.model.joint_names != s.joint_names {
+        return Err(ValidateError::OtherModel(format!(
+            "qpos size {} and joints {:?} in the plan, {} and {:?} in the model",
+            plan.model.nq, plan.model.joint_names, s.nq, s.joint_names
+        )));
+    }
+    if plan.steps.is_empty() {
+        return Err(ValidateError::BadPlan(
+            "the plan has no steps (its verdict is no path): nothing to validate".into(),
+        ));
+    }
+    if let Some((i, st)) = plan
+        .steps
+        .iter()
+        .enumerate()
+        .find(|(_, st)| st.qpos.len() != s.nq)
+    {
+        return Err(ValidateError::BadPlan(format!(
+            "step {i} has {} qpos values, the model has {}",
+            st.qpos.len(),
+            s.nq
+        )));
+    }
+    if let Some(i) = plan
+        .steps
+        .iter()
+        .position(|st| st.qpos.iter().any(|v| !v.is_finite()))
+    {
+        return Err(ValidateError::BadPlan(format!(
+            "step {i} has a non-finite qpos value"
+        )));
+    }
+    let _ = s;
+    Ok(())
+}
+
+/// Who a geom belongs to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Owner {
+    Obstacle(usize),
+    Arm { man: usize, arm: usize },
+    Other,
+}
+
+struct Geoms {
+    owner: Vec<Owner>,
+    /// (manipulator, arm) -> geom id
+    arm_geom: Vec<Vec<usize>>,
+    /// obstacle index -> geom id
+    obstacle_geom: Vec<usize>,
+}
+
+fn geoms(model: &LoadedModel) -> Geoms {
+    let m = &model.mj;
+    let ngeom = m.ffi().ngeom as usize;
+    let mut owner = vec![Owner::Other; ngeom];
+    let id = |n: &str| m.name_to_id(MjtObjBase::mjOBJ_GEOM, n);
+    let mut arm_geom = Vec::new();
+    for (mi, man) in model.scene.manipulators.iter().enumerate() {
+        let mut row = Vec::new();
+        for (k, a) in man.arms.iter().enumerate() {
+            let g = id(&a.geom).expect("arm geoms are named by the loader");
+            owner[g] = Owner::Arm { man: mi, arm: k };
+            row.push(g);
+        }
+        arm_geom.push(row);
+    }
+    let mut obstacle_geom = Vec::new();
+    for (oi, o) in model.scene.obstacles.iter().enumerate() {
+        // Unnamed obstacles are called geom#<id> by the loader.
+        let g = id(&o.name)
+            .or_else(|| o.name.strip_prefix("geom#").and_then(|s| s.parse().ok()))
+            .expect("obstacle geom exists");
+        owner[g] = Owner::Obstacle(oi);
+        obstacle_geom.push(g);
+    }
+    Geoms {
+        owner,
+        arm_geom,
+        obstacle_geom,
+    }
+}
+
+fn classify(a: Owner, b: Owner) -> Option<Class> {
+    use Owner::*;
+    match (a, b) {
+        (Arm { .. }, Obstacle(_)) | (Obstacle(_), Arm { .. }) => Some(Class::ArmObstacle),
+        (Arm { man: m1, .. }, Arm { man: m2, .. }) if m1 == m2 => Some(Class::SelfCollision),
+        (Arm { .. }, Arm { .. }) => Some(Class::InterManipulator),
+        _ => None,
+    }
+}
+
+/// Options of a validation run.
+#[derive(Debug, Clone)]
+pub struct ValidateOptions {
+    /// Contacts shallower than this are not events (metres).
+    pub tolerance: f64,
+    /// No point of any arm moves more than this fraction of the thinnest capsule radius
+    /// between two checks.
+    pub motion_fraction: f64,
+}
+
+impl Default for ValidateOptions {
+    fn default() -> Self {
+        ValidateOptions {
+            tolerance: 1e-4,
+            motion_fraction: 0.25,
+        }
+    }
+}
+
+/// What one check found.
+struct CheckResult {
+    events: Vec<Event>,
+    disagreements: Vec<String>,
+}
+
+/// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
+/// motion so no arm point moves more than `motion_fraction` of the thinnest radius between
+/// checks; chunks run in parallel (one `MjData` each) and the report is the same for any
+/// thread count.
+pub fn validate(
+    model: &LoadedModel,
+    plan: &PlanFile,
+    opts: &ValidateOptions,
+) -> Result<Report, ValidateError> {
+    check_plan_fits(model, plan)?;
+    let scene = &model.scene;
+    let g = geoms(model);
+    let obstacles = Obstacles::new(&scene.obstacles);
+    let min_radius = scene
+        .manipulators
+        .iter()
+        .flat_map(|m| m.arms.iter().map(|a| a.radius))
+        .fold(f64::INFINITY, f64::min);
+    let step_len = opts.motion_fraction * min_radius;
+    let n = plan.steps.len();
+
+    // Motions: (into step t, number of substeps). Motion 0 is the first configuration alone.
+    let motion = |a: &[f64], b: &[f64]| -> f64 {
+        scene
+            .manipulators
+            .iter()
+            .map(|m| {
+                let (pa, _) = forward(m, a);
+                let (pb, _) = forward(m, b);
+                // Linear interpolation of the joints bounds every arm point's motion by
+                // its joints'; angle interpolation bends it a little: 10% allowance.
+                1.1 * pa
+                    .iter()
+                    .zip(&pb)
+                    .map(|(u, v)| (u - v).norm())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
+    };
+    let subs: Vec<usize> = (0..n)
+        .map(|t| {
+            if t == 0 {
+                1
+            } else {
+                let d = motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+                ((d / step_len).ceil() as usize).max(1)
+            }
+        })
+        .collect();
+    let checks: usize = subs.iter().sum();
+
+    // Per motion, in parallel; results kept in step order.
+    let per_motion: Vec<CheckResult> = (0..n)
+        .into_par_iter()
+        .map_init(
+            || Probe::new(&model.mj),
+            |probe, t| {
+                let mut out = CheckResult {
+                    events: Vec::new(),
+                    disagreements: Vec::new(),
+                };
+                for s in 1..=subs[t] {
+                    let (q, frac) = if t == 0 {
+                        (plan.steps[0].qpos.clone(), 0.0)
+                    } else {
+                        let f = s as f64 / subs[t] as f64;
+                        (
+                            interpolate_qpos(
+                                &scene.manipulators,
+                                &plan.steps[t - 1].qpos,
+                                &plan.steps[t].qpos,
+                                f,
+                            ),
+                            f,
+                        )
+                    };
+                    let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
+                    check_one(probe, model, &g, &obstacles, &q, t, s, time, opts, &mut out);
+                }
+                out
+            },
+        )
+        .collect();
+
+    let mut classes: BTreeMap<String, ClassSummary> = [
+        Class::ArmObstacle,
+        Class::SelfCollision,
+        Class::InterManipulator,
+        Class::WorkpieceObstacle,
+        Class::WorkpieceArm,
+    ]
+    .iter()
+    .map(|c| (c.name().to_string(), ClassSummary::default()))
+    .collect();
+    let mut disagreements = 0;
+    let mut first_disagreement = None;
+    for r in per_motion {
+        disagreements += r.disagreements.len();
+        if first_disagreement.is_none() {
+            first_disagreement = r.disagreements.into_iter().next();
+        }
+        for e in r.events {
+            let c = classes.get_mut(e.class.name()).expect("all classes");
+            c.count += 1;
+            if c.first.is_none() {
+                c.first = Some(e.clone());
+            }
+            if c.worst.as_ref().is_none_or(|w| e.depth > w.depth) {
+                c.worst = Some(e);
+            }
+        }
+    }
+
+    // Clearance and joint ranges at the plan's steps.
+    let mut min_clearance: BTreeMap<String, Clearance> = BTreeMap::new();
+    let mut violations = Vec::new();
+    let mut probe = Probe::new(&model.mj);
+    for (t, st) in plan.steps.iter().enumerate() {
+        probe.data.qpos_mut().copy_from_slice(&st.qpos);
+        probe.data.kinematics();
+        let mut note = |class: Class, d: f64, g1: usize, g2: usize| {
+            let e = min_clearance.entry(class.name().to_string());
+            let cur = e.or_insert(Clearance {
+                distance: f64::INFINITY,
+                step: t,
+                geom1: String::new(),
+                geom2: String::new(),
+            });
+            if d < cur.distance {
+                *cur = Clearance {
+                    distance: d,
+                    step: t,
+                    geom1: obj_name(&model.mj, MjtObjBase::mjOBJ_GEOM, g1, "geom"),
+                    geom2: obj_name(&model.mj, MjtObjBase::mjOBJ_GEOM, g2, "geom"),
+                };
+            }
+        };
+        for (mi, man) in scene.manipulators.iter().enumerate() {
+            let (pts, _) = forward(man, &st.qpos);
+            for (k, a) in man.arms.iter().enumerate() {
+                let ga = g.arm_geom[mi][k];
+                // Arm-obstacle: parry's exact signed distance (MuJoCo's mj_geomDistance is
+                // wrong for a capsule piercing a box), over obstacles near the arm.
+                for oi in obstacles.near(&pts[k], &pts[k + 1], 1.0) {
+                    let d = obstacles.capsule_signed_distance(&pts[k], &pts[k + 1], a.radius, oi);
+                    note(Class::ArmObstacle, d, ga, g.obstacle_geom[oi]);
+                }
+                // Arm-arm: MuJoCo's geom distance (capsule-capsule is exact).
+                for (mj, man2) in scene.manipulators.iter().enumerate().skip(mi) {
+                    for k2 in 0..man2.arms.len() {
+                        if mj == mi && k2 <= k + 1 {
+                            continue; // same or adjacent arm
+                        }
+                        let gb = g.arm_geom[mj][k2];
+                        let d = probe.data.geom_distance(ga, gb, 10.0, None);
+                        let class = if mj == mi {
+                            Class::SelfCollision
+                        } else {
+                            Class::InterManipulator
+                        };
+                        note(class, d, ga, gb);
+                    }
+                }
+                if let (Some([lo, hi]), JointKind::Hinge { .. }) = (a.range, man.kind) {
+                    let v = st.qpos[a.qpos_adr];
+                    if v < lo - 1e-9 || v > hi + 1e-9 {
+                        violations.push(RangeViolation {
+                            joint: a.joint.clone(),
+                            step: t,
+                            value: v,
+                            range: [lo, hi],
+                        });
+                    }
+                }
+            }
+        }
+    }
+    min_clearance.retain(|_, c| c.distance.is_finite());
+
+    let clear = classes.values().all(|c| c.count == 0) && violations.is_empty();
+    Ok(Report {
+        format: REPORT_FORMAT.to_string(),
+        version: REPORT_VERSION,
+        model_sha256: scene.model_sha256.clone(),
+        steps: n,
+        checks,
+        max_motion_per_check: step_len,
+        tolerance: opts.tolerance,
+        classes,
+        min_clearance,
+        joint_range_violations: violations,
+        closure_residual: None,
+        disagreements,
+        first_disagreement,
+        clear,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn check_one(
+    probe: &mut Probe,
+    model: &LoadedModel,
+    g: &Geoms,
+    obstacles: &Obstacles,
+    q: &[f64],
+    step: usize,
+    substep: usize,
+    time: f64,
+    opts: &ValidateOptions,
+    out: &mut CheckResult,
+) {
+    let m = &model.mj;
+    probe.data.qpos_mut().copy_from_slice(q);
+    probe.data.kinematics();
+    probe.data.collision();
+    let body = |gid: usize| {
+        let b = m.geom_bodyid()[gid] as usize;
+        if b == 0 {
+            "world".to_string()
+        } else {
+            obj_name(m, MjtObjBase::mjOBJ_BODY, b, "body")
+        }
+    };
+    let gname = |gid: usize| obj_name(m, MjtObjBase::mjOBJ_GEOM, gid, "geom");
+    // MuJoCo's contacts, deepest per geom pair.
+    let mut seen: BTreeMap<(usize, usize), (f64, [f64; 3])> = BTreeMap::new();
+    for c in probe.data.contact() {
+        let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
+        let key = (g1.min(g2), g1.max(g2));
+        let e = seen.entry(key).or_insert((c.dist, c.pos));
+        if c.dist < e.0 {
+            *e = (c.dist, c.pos);
+        }
+    }
+    // parry3d cross-check of every arm against the obstacles near it: MuJoCo's capsule-box
+    // collider can miss a deep penetration.
+    let xpos = probe.data.geom_xpos();
+    let xmat = probe.data.geom_xmat();
+    let mut parry: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    for (mi, man) in model.scene.manipulators.iter().enumerate() {
+        for (k, a) in man.arms.iter().enumerate() {
+            let ga = g.arm_geom[mi][k];
+            debug_assert_eq!(m.geom_type()[ga], MjtGeomBase::mjGEOM_CAPSULE);
+            let c = Vector3::from(xpos[ga]);
+            let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
+            let half = m.geom_size()[ga][1];
+            let (p0, p1) = (c - half * z, c + half * z);
+            for oi in obstacles.near(&p0, &p1, a.radius + opts.tolerance) {
+                let d = obstacles.capsule_signed_distance(&p0, &p1, a.radius, oi);
+                let go = g.obstacle_geom[oi];
+                parry.insert((ga.min(go), ga.max(go)), d);
+            }
+        }
+    }
+    let mut pairs: Vec<(usize, usize)> = seen.keys().chain(parry.keys()).copied().collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    for (g1, g2) in pairs {
+        let Some(class) = classify(g.owner[g1], g.owner[g2]) else {
+            continue;
+        };
+        let mj = seen.get(&(g1, g2)).filter(|(d, _)| -d > opts.tolerance);
+        let pa = parry
+            .get(&(g1, g2))
+            .copied()
+            .filter(|d| -d > opts.tolerance);
+        if class == Class::ArmObstacle {
+            let mj_any = seen.contains_key(&(g1, g2));
+            if pa.is_some() != mj.is_some() {
+                // A disagreement only when the other side is clearly on the other side of
+                // the tolerance (both near zero is the same verdict).
+                let pd = parry.get(&(g1, g2)).copied().unwrap_or(f64::INFINITY);
+                let md = seen.get(&(g1, g2)).map(|x| x.0).unwrap_or(f64::INFINITY);
+                if (pd + opts.tolerance) * (md + opts.tolerance) < 0.0 || (pa.is_some() && !mj_any)
+                {
+                    out.disagreements.push(format!(
+                        "step {step} substep {substep}: {} - {}: MuJoCo {} , parry3d {}",
+                        gname(g1),
+                        gname(g2),
+                        if mj_any {
+                            format!("depth {:.4}", -md)
+                        } else {
+                            "no contact".into()
+                        },
+                        if pd.is_finite() {
+                            format!("signed distance {pd:.4}")
+                        } else {
+                            "not near".into()
+                        }
+                    ));
+                }
+            }
+        }
+        let (depth, pos, seen_by) = match (mj, pa) {
+            (Some((d, p)), Some(pd)) => ((-d).max(-pd), *p, "both"),
+            (Some((d, p)), None) => (-d, *p, "mujoco"),
+            (None, Some(pd)) => (-pd, [f64::NAN; 3], "parry"),
+            (None, None) => continue,
+        };
+        // parry-only events (MuJoCo saw nothing) are placed at the arm geom's centre.
+        let pos = if pos[0].is_nan() {
+            let arm = if matches!(g.owner[g1], Owner::Arm { .. }) {
+                g1
+            } else {
+                g2
+            };
+            xpos[arm]
+        } else {
+            pos
+        };
+        out.events.push(Event {
+            class,
+            t: time,
+            step,
+            substep,
+            geom1: gname(g1),
+            geom2: gname(g2),
+            body1: body(g1),
+            body2: body(g2),
+            depth,
+            pos,
+            seen_by: seen_by.to_string(),
+        });
+    }
+}
+
+/// The baseline for the harness's overhead: the same configurations as [`validate`] checks
+/// (same substeps), through a bare loop of `mj_kinematics` + `mj_collision` on one thread,
+/// nothing else. Returns (checks, seconds).
+pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
+    let scene = &model.scene;
+    let min_radius = scene
+        .manipulators
+        .iter()
+        .flat_map(|m| m.arms.iter().map(|a| a.radius))
+        .fold(f64::INFINITY, f64::min);
+    let step_len = opts.motion_fraction * min_radius;
+    let mut configs = vec![plan.steps[0].qpos.clone()];
+    for t in 1..plan.steps.len() {
+        let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+        let d = scene
+            .manipulators
+            .iter()
+            .map(|m| {
+                let (pa, _) = forward(m, a);
+                let (pb, _) = forward(m, b);
+                1.1 * pa
+                    .iter()
+                    .zip(&pb)
+                    .map(|(u, v)| (u - v).norm())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        let n = ((d / step_len).ceil() as usize).max(1);
+        for s in 1..=n {
+            configs.push(interpolate_qpos(
+                &scene.manipulators,
+                a,
+                b,
+                s as f64 / n as f64,
+            ));
+        }
+    }
+    let mut data = MjData::new(&model.mj);
+    let t0 = std::time::Instant::now();
+    let mut contacts = 0usize;
+    for q in &configs {
+        data.qpos_mut().copy_from_slice(q);
+        data.kinematics();
+        data.collision();
+        contacts += data.contact().len();
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    std::hint::black_box(contacts);
+    (configs.len(), secs)
 }

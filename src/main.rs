@@ -24,8 +24,8 @@ const EXIT_NO_PATH: u8 = 3;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found)\n  1  collisions found (inspect)\n  2  bad input: unreadable or invalid model, bad flags, keyframe in collision\n  3  no path exists at this resolution (plan)\n\n\
-Planned, not implemented yet: validate, record, check.\n\nbench prints a table of planning figures over the paper's scenes."
+    after_help = "Exit codes:\n  0  success (plan: a path was found)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model, bad flags, keyframe in collision\n  3  no path exists at this resolution (plan)\n\n\
+Planned, not implemented yet: record, check.\n\nbench prints a table of planning figures over the paper's scenes."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -63,6 +63,24 @@ enum Command {
         /// No progress bars or summary on stderr (errors and no-path reasons still print).
         #[arg(long)]
         quiet: bool,
+    },
+    /// Replay a plan kinematically in MuJoCo (substeps between steps), classify every
+    /// contact (arm-obstacle, self, inter-manipulator, work-piece), cross-check arm-obstacle
+    /// contacts with parry3d, and report. Exit 0 when clear, 1 with collision events.
+    Validate {
+        /// MJCF model file the plan was made for.
+        model: PathBuf,
+        /// Plan file (from `bfa plan`).
+        plan: PathBuf,
+        /// Write the report (JSON) here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Contacts shallower than this are not events (metres).
+        #[arg(long, default_value_t = 1e-4)]
+        tolerance: f64,
+        /// Worker threads (default: all cores). The report is the same for any count.
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Plan the paper's scenes (or the given models) several times and print a table of
     /// off-line and real-time seconds, steps, tower nodes and memory (medians).
@@ -136,6 +154,20 @@ fn main() -> ExitCode {
                 max_memory,
             };
             plan_cmd(&model, &opts, out.as_deref(), quiet)
+        }
+        Command::Validate {
+            model,
+            plan,
+            report,
+            tolerance,
+            threads,
+        } => {
+            if let Some(n) = threads.filter(|&n| n > 0) {
+                let _ = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global();
+            }
+            validate_cmd(&model, &plan, report.as_deref(), tolerance)
         }
         Command::Bench {
             models,
@@ -268,6 +300,100 @@ fn plan_cmd(
     }
 }
 
+/// Read a plan file, with errors that say what is wrong with it.
+fn read_plan(path: &std::path::Path) -> anyhow::Result<bfa::plan::PlanFile> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read the plan: {e}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: not a bfa plan (invalid JSON: {e})", path.display()))?;
+    let format = v.get("format").and_then(|f| f.as_str()).unwrap_or("");
+    let version = v.get("version").and_then(|f| f.as_u64()).unwrap_or(0);
+    if format != bfa::plan::FORMAT || version != u64::from(bfa::plan::VERSION) {
+        anyhow::bail!(
+            "{}: this is a '{format}' file of version {version}; bfa reads '{}' version {}",
+            path.display(),
+            bfa::plan::FORMAT,
+            bfa::plan::VERSION
+        );
+    }
+    serde_json::from_value(v)
+        .map_err(|e| anyhow::anyhow!("{}: not a valid bfa plan: {e}", path.display()))
+}
+
+fn validate_cmd(
+    model_path: &std::path::Path,
+    plan_path: &std::path::Path,
+    report_path: Option<&std::path::Path>,
+    tolerance: f64,
+) -> anyhow::Result<u8> {
+    if !tolerance.is_finite() || tolerance < 0.0 {
+        anyhow::bail!("--tolerance {tolerance} must be a non-negative number of metres");
+    }
+    let model = bfa::mjcf::load(model_path)?;
+    let plan = read_plan(plan_path)?;
+    let opts = bfa::harness::ValidateOptions {
+        tolerance,
+        ..Default::default()
+    };
+    let report = bfa::harness::validate(&model, &plan, &opts)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", plan_path.display()))?;
+    if let Some(p) = report_path {
+        std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")
+            .map_err(|e| anyhow::anyhow!("cannot write the report to {}: {e}", p.display()))?;
+    }
+    println!(
+        "{}: {} steps, {} checks (no arm point moves more than {:.4} m between checks)",
+        plan_path.display(),
+        report.steps,
+        report.checks,
+        report.max_motion_per_check
+    );
+    for (name, c) in &report.classes {
+        match &c.worst {
+            None => println!("  {name:<19} 0 events"),
+            Some(w) => println!(
+                "  {name:<19} {} events; first at step {} ({} - {}), worst depth {:.4} m at step {} ({} - {})",
+                c.count,
+                c.first.as_ref().map_or(0, |f| f.step),
+                c.first.as_ref().map_or("", |f| f.geom1.as_str()),
+                c.first.as_ref().map_or("", |f| f.geom2.as_str()),
+                w.depth,
+                w.step,
+                w.geom1,
+                w.geom2
+            ),
+        }
+    }
+    for (name, c) in &report.min_clearance {
+        println!(
+            "  min clearance {name:<19} {:.4} m at step {} ({} - {})",
+            c.distance, c.step, c.geom1, c.geom2
+        );
+    }
+    if !report.joint_range_violations.is_empty() {
+        println!(
+            "  {} joint-range violations",
+            report.joint_range_violations.len()
+        );
+    }
+    if report.disagreements > 0 {
+        println!(
+            "  MuJoCo and parry3d disagree on {} checks; first: {}",
+            report.disagreements,
+            report.first_disagreement.as_deref().unwrap_or("")
+        );
+    }
+    println!(
+        "  verdict: {}",
+        if report.clear { "clear" } else { "COLLISIONS" }
+    );
+    Ok(if report.clear {
+        EXIT_OK
+    } else {
+        EXIT_COLLISION
+    })
+}
+
 fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
     let models = if models.is_empty() {
         bfa::bench::default_models(std::path::Path::new("models"))
@@ -283,6 +409,22 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
         rows.push(bfa::bench::run_one(m, repeat)?);
     }
     print!("{}", bfa::bench::table(&rows));
+    println!(
+        "\nharness (one thread): checks/s of validate vs a bare mj_kinematics + mj_collision loop"
+    );
+    for name in ["fig6_corridor_18arms_gap20", "two_manipulators"] {
+        let m = std::path::Path::new("models").join(format!("{name}.xml"));
+        if !m.exists() {
+            continue;
+        }
+        let (checks, v, b) = bfa::bench::harness_rate(&m, repeat)?;
+        println!(
+            "  {name:<28} {checks} checks: validate {:.0}/s, bare loop {:.0}/s, overhead {:.2}x (target <= 1.3x)",
+            checks as f64 / v,
+            checks as f64 / b,
+            v / b
+        );
+    }
     if let Some(peak) = bfa::plan::peak_rss() {
         println!(
             "peak resident memory of the run: {:.1} MiB",

@@ -233,3 +233,63 @@ fn cli_exit_codes_are_0_for_a_plan_3_for_no_path_2_for_bad_input() {
     assert_eq!(code, 0);
     assert!(out.contains("plan") && out.contains("inspect") && out.contains("Exit codes"));
 }
+
+#[test]
+fn validate_refuses_truncated_foreign_and_mismatched_plans_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("p.json");
+    let plan_s = plan.display().to_string();
+    let (code, _, _) = bfa(&[
+        "plan",
+        &model("fig2_2arms.xml"),
+        "--out",
+        &plan_s,
+        "--quiet",
+    ]);
+    assert_eq!(code, 0);
+    let (code, out, _) = bfa(&["validate", &model("fig2_2arms.xml"), &plan_s]);
+    assert_eq!(code, 0, "the plan validates clean: {out}");
+    assert!(out.contains("verdict: clear"));
+
+    let text = std::fs::read_to_string(&plan).unwrap();
+    let cut = write(&dir, "cut.json", &text[..text.len() / 2]);
+    let (code, _, err) = bfa(&[
+        "validate",
+        &model("fig2_2arms.xml"),
+        &cut.display().to_string(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("cut.json") && err.contains("invalid JSON"),
+        "{err}"
+    );
+
+    let other = write(
+        &dir,
+        "v9.json",
+        &text.replacen("\"version\": 1", "\"version\": 9", 1),
+    );
+    let (code, _, err) = bfa(&[
+        "validate",
+        &model("fig2_2arms.xml"),
+        &other.display().to_string(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("version 9"), "{err}");
+
+    let (code, _, err) = bfa(&["validate", &model("fig2_3arms.xml"), &plan_s]);
+    assert_eq!(code, 2);
+    assert!(err.contains("another model"), "{err}");
+
+    let broken = write(
+        &dir,
+        "broken.xml",
+        "<mujoco><worldbody><geom type=\"box\"/></worldbody></mujoco>",
+    );
+    let (code, _, err) = bfa(&["validate", &broken.display().to_string(), &plan_s]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("broken.xml") && err.contains("MuJoCo could not compile"),
+        "{err}"
+    );
+}

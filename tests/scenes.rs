@@ -7,10 +7,10 @@
 use std::path::{Path, PathBuf};
 
 use bfa::clearance::Obstacles;
-use bfa::continuous::forward;
+use bfa::continuous::{forward, interpolate_qpos};
 use bfa::plan::{PlanFile, PlanOptions, VerdictInfo, plan};
-use bfa::scene::{JointKind, Scene};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use bfa::scene::Scene;
+use nalgebra::Vector3;
 
 fn models() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
@@ -34,34 +34,6 @@ fn is_nopath(path: &Path) -> bool {
         .unwrap()
         .to_string_lossy()
         .ends_with("_nopath")
-}
-
-/// qpos between two steps: hinge angles linearly, ball joints by slerp.
-fn interpolate(scene: &Scene, a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
-    let mut q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
-    for m in &scene.manipulators {
-        if m.kind == JointKind::Ball {
-            for arm in &m.arms {
-                let i = arm.qpos_adr;
-                let qa = UnitQuaternion::from_quaternion(Quaternion::new(
-                    a[i],
-                    a[i + 1],
-                    a[i + 2],
-                    a[i + 3],
-                ));
-                let qb = UnitQuaternion::from_quaternion(Quaternion::new(
-                    b[i],
-                    b[i + 1],
-                    b[i + 2],
-                    b[i + 3],
-                ));
-                let s = qa.slerp(&qb, t);
-                let c = s.quaternion().coords;
-                q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
-            }
-        }
-    }
-    q
 }
 
 fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> f64 {
@@ -114,7 +86,7 @@ fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> f64 {
         };
         let subs = ((move_of(a, b) / (0.5 * min_radius)).ceil() as usize).max(1) * 2;
         for s in 0..=subs {
-            let q = interpolate(scene, a, b, s as f64 / subs as f64);
+            let q = interpolate_qpos(&scene.manipulators, a, b, s as f64 / subs as f64);
             for m in &scene.manipulators {
                 let (pts, _) = forward(m, &q);
                 for (k, arm) in m.arms.iter().enumerate() {

@@ -1,0 +1,260 @@
+//! The MuJoCo harness: plans of the bundled scenes validate clean, injected faults are caught
+//! with the right class, deep penetrations that MuJoCo's collider misses are caught by the
+//! parry3d cross-check, and plans for another model are refused.
+
+use std::path::{Path, PathBuf};
+
+use bfa::continuous::forward;
+use bfa::harness::{Class, Report, ValidateOptions, validate};
+use bfa::mjcf::{LoadedModel, load};
+use bfa::plan::{PlanFile, PlanOptions, Step, VerdictInfo, plan};
+
+fn path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(name)
+}
+
+fn model(name: &str) -> LoadedModel {
+    load(&path(name)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn planned(m: &LoadedModel) -> PlanFile {
+    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    assert_eq!(p.verdict, VerdictInfo::Path);
+    p
+}
+
+fn count(r: &Report, c: Class) -> usize {
+    r.classes[c.name()].count
+}
+
+#[test]
+fn every_bundled_plan_validates_with_no_arm_obstacle_event() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".xml") && !n.contains("_nopath"))
+        .collect();
+    names.sort();
+    for n in &names {
+        let m = model(n);
+        let p = planned(&m);
+        let r = validate(&m, &p, &ValidateOptions::default()).unwrap();
+        assert_eq!(
+            count(&r, Class::ArmObstacle),
+            0,
+            "{n}: {:?}",
+            r.classes["arm-obstacle"].first
+        );
+        assert_eq!(r.disagreements, 0, "{n}: {:?}", r.first_disagreement);
+        assert!(r.checks > p.steps.len(), "{n}: substeps are checked");
+        eprintln!(
+            "{n}: {} checks, self {}, inter {}",
+            r.checks,
+            count(&r, Class::SelfCollision),
+            count(&r, Class::InterManipulator)
+        );
+    }
+    assert!(names.len() >= 10);
+}
+
+/// Set hinge `arm` (0-based) of manipulator `man` to `angle` in `qpos`.
+fn set(m: &LoadedModel, qpos: &mut [f64], man: usize, arm: usize, angle: f64) {
+    qpos[m.scene.manipulators[man].arms[arm].qpos_adr] = angle;
+}
+
+/// A one-step plan at `qpos` (the harness checks the first configuration alone).
+fn at(p: &PlanFile, qpos: Vec<f64>) -> PlanFile {
+    let mut q = p.clone();
+    q.steps = vec![Step {
+        grid: p.steps[0].grid.clone(),
+        qpos,
+    }];
+    q
+}
+
+#[test]
+fn injected_faults_are_caught_with_the_right_class_and_no_false_alarms() {
+    let (mut injected, mut caught, mut false_alarms) = (0, 0, 0);
+    // 1. Configurations pushed into obstacles: fig2, arm 1 pointing straight down into the floor.
+    let m = model("fig2_2arms.xml");
+    let p = planned(&m);
+    let clean = validate(&m, &p, &ValidateOptions::default()).unwrap();
+    false_alarms += clean.classes.values().map(|c| c.count).sum::<usize>();
+    for t in [5, p.steps.len() / 2, p.steps.len() - 3] {
+        let mut bad = p.clone();
+        set(
+            &m,
+            &mut bad.steps[t].qpos,
+            0,
+            0,
+            -std::f64::consts::FRAC_PI_2,
+        );
+        let r = validate(&m, &bad, &ValidateOptions::default()).unwrap();
+        injected += 1;
+        let first = r.classes["arm-obstacle"].first.as_ref();
+        let worst = r.classes["arm-obstacle"].worst.as_ref();
+        if first.is_some_and(|e| e.step == t || e.step == t + 1)
+            && worst.is_some_and(|e| e.geom1 == "D" || e.geom2 == "D")
+        {
+            caught += 1;
+        } else {
+            eprintln!("floor injection at step {t} reported as {first:?}");
+        }
+        assert!(
+            count(&r, Class::ArmObstacle) > 0,
+            "step {t}: arm in the floor is caught"
+        );
+        assert_eq!(count(&r, Class::InterManipulator), 0);
+    }
+    // 2. Two manipulators pushed into each other: both arms pointing at the centre.
+    let m2 = model("two_manipulators.xml");
+    let p2 = planned(&m2);
+    let clean2 = validate(&m2, &p2, &ValidateOptions::default()).unwrap();
+    false_alarms += clean2.classes.values().map(|c| c.count).sum::<usize>();
+    let mut q = p2.steps[0].qpos.clone();
+    set(&m2, &mut q, 0, 0, 0.0); // left points +x: reaches x = +0.05
+    set(&m2, &mut q, 1, 0, std::f64::consts::PI); // right points -x: reaches x = -0.05
+    let r = validate(&m2, &at(&p2, q), &ValidateOptions::default()).unwrap();
+    injected += 1;
+    if count(&r, Class::InterManipulator) > 0 && count(&r, Class::ArmObstacle) == 0 {
+        caught += 1;
+    } else {
+        eprintln!("inter-manipulator injection: {:?}", r.classes);
+    }
+    // 3. A chain folded so a later arm crosses an earlier one: arm 3 of the sweep chain
+    // pointing down across arm 1.
+    let m3 = model("planar_3arm_sweep.xml");
+    let p3 = planned(&m3);
+    let mut q = p3.steps[0].qpos.clone();
+    set(&m3, &mut q, 0, 0, 0.0);
+    set(&m3, &mut q, 0, 1, 150f64.to_radians());
+    set(&m3, &mut q, 0, 2, (230f64 - 150.0).to_radians());
+    let r = validate(&m3, &at(&p3, q), &ValidateOptions::default()).unwrap();
+    injected += 1;
+    if count(&r, Class::SelfCollision) > 0 && count(&r, Class::ArmObstacle) == 0 {
+        caught += 1;
+    }
+    eprintln!("fault injection: {injected} injected, {caught} caught, {false_alarms} false alarms");
+    assert_eq!(caught, injected);
+    assert_eq!(false_alarms, 0);
+}
+
+#[test]
+fn a_third_arm_sweeping_across_the_first_is_self_at_the_right_step() {
+    // Arm 1 along +x, arm 2 at 150 degrees, arm 3 sweeping its absolute direction from 60 to
+    // 270 degrees in 21 steps: it crosses arm 1 on the way down.
+    let m = model("planar_3arm_sweep.xml");
+    let p = planned(&m);
+    let man = &m.scene.manipulators[0];
+    let mut hand = p.clone();
+    hand.steps.clear();
+    let n = 21;
+    for i in 0..=n {
+        let mut q = p.steps[0].qpos.clone();
+        let a3 = 60.0 + 10.0 * i as f64;
+        q[man.arms[0].qpos_adr] = 0.0;
+        q[man.arms[1].qpos_adr] = 150f64.to_radians();
+        q[man.arms[2].qpos_adr] = (a3 - 150.0).to_radians();
+        hand.steps.push(Step {
+            grid: p.steps[0].grid.clone(),
+            qpos: q,
+        });
+    }
+    // Geometry: the first step at which arm 3 touches arm 1 (exact segment distance).
+    let touching = |q: &[f64]| {
+        let (pts, _) = forward(man, q);
+        seg_dist(pts[0], pts[1], pts[2], pts[3]) < man.arms[0].radius + man.arms[2].radius
+    };
+    let first_touch = (0..=n)
+        .find(|&i| touching(&hand.steps[i].qpos))
+        .expect("the sweep crosses arm 1");
+    assert!(first_touch > 0 && !touching(&hand.steps[first_touch - 1].qpos));
+    let r = validate(&m, &hand, &ValidateOptions::default()).unwrap();
+    let first = r.classes["self"]
+        .first
+        .as_ref()
+        .expect("self collision reported");
+    let mut pair = [first.geom1.as_str(), first.geom2.as_str()];
+    pair.sort();
+    assert_eq!(pair, ["arm_arm1", "arm_arm3"]);
+    // Reported during the motion into the first touching step (substeps may see it earlier
+    // than the step itself, never before the previous step).
+    assert_eq!(
+        first.step, first_touch,
+        "reported at step {} substep {}",
+        first.step, first.substep
+    );
+    assert_eq!(count(&r, Class::ArmObstacle), 0);
+}
+
+fn seg_dist(
+    a0: nalgebra::Vector3<f64>,
+    a1: nalgebra::Vector3<f64>,
+    b0: nalgebra::Vector3<f64>,
+    b1: nalgebra::Vector3<f64>,
+) -> f64 {
+    // Sampled segment-segment distance (fine enough for the test's 1-cm radii).
+    let mut best = f64::INFINITY;
+    for i in 0..=200 {
+        let p = a0 + (a1 - a0) * (i as f64 / 200.0);
+        for j in 0..=200 {
+            let q = b0 + (b1 - b0) * (j as f64 / 200.0);
+            best = best.min((p - q).norm());
+        }
+    }
+    best
+}
+
+#[test]
+fn piercing_configuration_is_caught_by_the_parry_cross_check() {
+    // Arm 2 of planar_2arm_block pointing straight up pierces the box from below along its
+    // axis, right through it: a case MuJoCo's capsule-box collider can get wrong.
+    let m = model("planar_2arm_block.xml");
+    let p = planned(&m);
+    let q = vec![std::f64::consts::FRAC_PI_2, 0.0];
+    let r = validate(&m, &at(&p, q), &ValidateOptions::default()).unwrap();
+    let e = r.classes["arm-obstacle"].worst.as_ref().expect("caught");
+    assert!(e.geom1 == "block" || e.geom2 == "block");
+    assert!(
+        e.depth >= 0.02 - 1e-9,
+        "at least the radius deep: {}",
+        e.depth
+    );
+    assert!(
+        e.seen_by == "parry" || e.seen_by == "both",
+        "parry saw it: {}",
+        e.seen_by
+    );
+}
+
+#[test]
+fn a_plan_for_another_model_is_refused() {
+    let a = model("fig2_2arms.xml");
+    let b = model("fig2_3arms.xml");
+    let p = planned(&a);
+    let e = validate(&b, &p, &ValidateOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("another model"), "{e}");
+    let mut wrong_version = p.clone();
+    wrong_version.version = 99;
+    let e = validate(&a, &wrong_version, &ValidateOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("version 99"), "{e}");
+}
+
+#[test]
+fn the_report_is_the_same_for_any_thread_count() {
+    let m = model("fig6_corridor_18arms_gap20.xml");
+    let p = planned(&m);
+    let r = validate(&m, &p, &ValidateOptions::default()).unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let r1 = one.install(|| validate(&m, &p, &ValidateOptions::default()).unwrap());
+    assert_eq!(
+        serde_json::to_string(&r).unwrap(),
+        serde_json::to_string(&r1).unwrap()
+    );
+}
