@@ -1,6 +1,7 @@
 # bfa: the two commands of the README.
 #   make demo   run the main job on a bundled model
-#   make test   fmt + clippy (-D warnings) + the whole test suite (what CI runs)
+#   make test   fmt + clippy (-D warnings) + the whole test suite + `rerun rrd verify` of
+#               fresh recordings (what CI runs)
 # Both first install MuJoCo 3.17.0 from its PyPI wheel into .mujoco/ (a no-op once done).
 
 # Builds go to a persistent folder outside the clone so repeated runs (and CI) are incremental.
@@ -20,8 +21,11 @@ demo: setup
 	$(BFA) inspect $(DEMO_MODEL)
 	$(BFA) plan $(DEMO_MODEL) --out recordings/demo.plan.json
 	$(BFA) validate $(DEMO_MODEL) recordings/demo.plan.json --report recordings/demo.report.json
+	$(BFA) record $(DEMO_MODEL) recordings/demo.plan.json --report recordings/demo.report.json --save recordings/demo.rrd
 
 test: setup
 	cargo fmt --check
 	cargo clippy --release --all-targets --quiet -- -D warnings
 	cargo test --release
+	cargo build --release --quiet
+	scripts/verify-recordings.sh

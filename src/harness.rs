@@ -226,6 +226,9 @@ pub struct Report {
     pub classes: BTreeMap<String, ClassSummary>,
     /// Smallest clearance per class at the plan's steps (classes that have pairs).
     pub min_clearance: BTreeMap<String, Clearance>,
+    /// Smallest clearance per class at every plan step (for plots; none where the class has
+    /// no pair near).
+    pub step_clearance: BTreeMap<String, Vec<Option<f64>>>,
     /// Joints outside their range.
     pub joint_range_violations: Vec<RangeViolation>,
     /// Largest distance between a holding tip and its grasp point (none without work-pieces).
@@ -499,12 +502,17 @@ pub fn validate(
 
     // Clearance and joint ranges at the plan's steps.
     let mut min_clearance: BTreeMap<String, Clearance> = BTreeMap::new();
+    let mut step_clearance: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
     let mut violations = Vec::new();
     let mut probe = Probe::new(&model.mj);
     for (t, st) in plan.steps.iter().enumerate() {
         probe.data.qpos_mut().copy_from_slice(&st.qpos);
         probe.data.kinematics();
         let mut note = |class: Class, d: f64, g1: usize, g2: usize| {
+            let per = step_clearance
+                .entry(class.name().to_string())
+                .or_insert_with(|| vec![None; n]);
+            per[t] = Some(per[t].map_or(d, |v: f64| v.min(d)));
             let e = min_clearance.entry(class.name().to_string());
             let cur = e.or_insert(Clearance {
                 distance: f64::INFINITY,
@@ -574,6 +582,7 @@ pub fn validate(
         tolerance: opts.tolerance,
         classes,
         min_clearance,
+        step_clearance,
         joint_range_violations: violations,
         closure_residual: None,
         disagreements,

@@ -11,7 +11,10 @@
 //! - [`plan::plan`]: the whole planning run on a scene -> [`plan::PlanFile`] (versioned JSON).
 //! - [`harness::Probe`]: MuJoCo kinematics + collision at a configuration.
 //!
-//! Only [`mjcf`] and [`harness`] touch mujoco-rs types; the planner core sees [`scene`] only.
+//! - [`record::record`]: a plan and its report as a Rerun recording.
+//!
+//! Only [`mjcf`] and [`harness`] touch mujoco-rs types and only [`record`] touches rerun
+//! types; the planner core sees [`scene`] only.
 
 pub mod bench;
 pub mod clearance;
@@ -21,5 +24,6 @@ pub mod harness;
 pub mod mjcf;
 pub mod plan;
 pub mod planner;
+pub mod record;
 pub mod scene;
 pub mod tower;

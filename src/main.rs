@@ -25,7 +25,7 @@ Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a 
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
     after_help = "Exit codes:\n  0  success (plan: a path was found)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model, bad flags, keyframe in collision\n  3  no path exists at this resolution (plan)\n\n\
-Planned, not implemented yet: record, check.\n\nbench prints a table of planning figures over the paper's scenes."
+Planned, not implemented yet: check.\n\nbench prints a table of planning figures over the paper's scenes."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -81,6 +81,20 @@ enum Command {
         /// Worker threads (default: all cores). The report is the same for any count.
         #[arg(long)]
         threads: Option<usize>,
+    },
+    /// Record a plan (and its validation report) for the Rerun viewer: obstacles, arms per
+    /// step, contacts, clearance plots, reachable sets of a no-path verdict. Use --save FILE
+    /// to write an .rrd file; without it a viewer is spawned (or use --connect).
+    Record {
+        /// MJCF model file the plan was made for.
+        model: PathBuf,
+        /// Plan file (from `bfa plan`).
+        plan: PathBuf,
+        /// Validation report (from `bfa validate --report`), for contacts and clearance.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        #[command(flatten)]
+        rerun: rerun::clap::RerunArgs,
     },
     /// Plan the paper's scenes (or the given models) several times and print a table of
     /// off-line and real-time seconds, steps, tower nodes and memory (medians).
@@ -169,6 +183,12 @@ fn main() -> ExitCode {
             }
             validate_cmd(&model, &plan, report.as_deref(), tolerance)
         }
+        Command::Record {
+            model,
+            plan,
+            report,
+            rerun,
+        } => record_cmd(&model, &plan, report.as_deref(), &rerun),
         Command::Bench {
             models,
             repeat,
@@ -392,6 +412,47 @@ fn validate_cmd(
     } else {
         EXIT_COLLISION
     })
+}
+
+fn record_cmd(
+    model_path: &std::path::Path,
+    plan_path: &std::path::Path,
+    report_path: Option<&std::path::Path>,
+    args: &rerun::clap::RerunArgs,
+) -> anyhow::Result<u8> {
+    let model = bfa::mjcf::load(model_path)?;
+    let plan = read_plan(plan_path)?;
+    if plan.model.sha256 != model.scene.model_sha256 {
+        anyhow::bail!(
+            "{}: the plan was made for another model (sha256 {} in the plan, {} for {})",
+            plan_path.display(),
+            plan.model.sha256,
+            model.scene.model_sha256,
+            model_path.display()
+        );
+    }
+    let report: Option<bfa::harness::Report> = match report_path {
+        None => None,
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("{}: cannot read the report: {e}", p.display()))?;
+            let r: bfa::harness::Report = serde_json::from_str(&text)
+                .map_err(|e| anyhow::anyhow!("{}: not a bfa report: {e}", p.display()))?;
+            if r.model_sha256 != model.scene.model_sha256 {
+                anyhow::bail!("{}: the report was made for another model", p.display());
+            }
+            Some(r)
+        }
+    };
+    let (rec, _guard) = args.init("bfa")?;
+    bfa::record::record(&rec, &model, &plan, report.as_ref())?;
+    rec.flush_blocking()?;
+    eprintln!(
+        "recorded {} steps of {}",
+        plan.steps.len(),
+        plan_path.display()
+    );
+    Ok(EXIT_OK)
 }
 
 fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {

@@ -4,4 +4,5 @@ mod bad_input;
 mod harness;
 mod mujoco_contacts;
 mod oracle;
+mod record;
 mod scenes;

@@ -1,0 +1,236 @@
+//! Rerun recordings of plans and validation reports. The only module that touches rerun
+//! types.
+//!
+//! Entity paths (stable; listed in the README):
+//! - `world/bounds`: the grid's extent (wireframe box), static;
+//! - `world/obstacles/<geom>`: every obstacle with its real shape and pose, static;
+//! - `world/bases`: the manipulators' bases, static;
+//! - `manipulators/<name>/arm<k>`: arm k as a capsule, one colour per manipulator, per step;
+//! - `manipulators/<name>/joints`: the joints as points, per step;
+//! - `contacts/<class>`: the first and worst event of each contact class from the report,
+//!   at its position, labelled with the two geoms;
+//! - `clearance/<class>`: the smallest clearance of each class per step (scalar plot);
+//! - `reachable/level<k>`: for a no-path verdict, the points each level reaches from the
+//!   start (the paper's n-reachable sets), static.
+//!
+//! Timelines: `step` (plan step) and `time` (0.1 s per step, nominal).
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rerun::RecordingStream;
+
+use crate::continuous::forward;
+use crate::harness::Report;
+use crate::mjcf::LoadedModel;
+use crate::plan::{PlanFile, VerdictInfo};
+use crate::scene::Shape;
+
+/// Nominal seconds per plan step on the `time` timeline.
+pub const SECONDS_PER_STEP: f64 = 0.1;
+
+/// Colours per manipulator (RGBA).
+const PALETTE: [[u8; 4]; 6] = [
+    [40, 110, 220, 255],
+    [235, 130, 30, 255],
+    [40, 170, 90, 255],
+    [170, 60, 190, 255],
+    [200, 60, 60, 255],
+    [30, 170, 180, 255],
+];
+
+/// Colour per contact class.
+fn class_colour(class: &str) -> [u8; 4] {
+    match class {
+        "arm-obstacle" => [230, 30, 30, 255],
+        "self" => [250, 200, 0, 255],
+        "inter-manipulator" => [240, 0, 200, 255],
+        "workpiece-obstacle" => [255, 120, 0, 255],
+        _ => [0, 200, 255, 255],
+    }
+}
+
+fn p3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
+    let c = q.quaternion().coords; // i j k w
+    rerun::Quaternion::from_xyzw([c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32])
+}
+
+/// Log everything about `plan` (and `report`, if given) for `model` to `rec`.
+pub fn record(
+    rec: &RecordingStream,
+    model: &LoadedModel,
+    plan: &PlanFile,
+    report: Option<&Report>,
+) -> anyhow::Result<()> {
+    let scene = &model.scene;
+    let grey = [150u8, 155, 165, 255];
+    // Static scene.
+    let o = Vector3::from(plan.grid.origin);
+    let cell = plan.grid.cell;
+    let ext = Vector3::new(
+        (plan.grid.dims[0] - 1) as f64 * cell,
+        (plan.grid.dims[1] - 1) as f64 * cell,
+        (plan.grid.dims[2] - 1) as f64 * cell,
+    );
+    rec.log_static(
+        "world/bounds",
+        &rerun::Boxes3D::from_centers_and_half_sizes([p3(&(o + ext / 2.0))], [p3(&(ext / 2.0))])
+            .with_colors([[120u8, 120, 120, 255]]),
+    )?;
+    for ob in &scene.obstacles {
+        let path = format!("world/obstacles/{}", ob.name);
+        let c = ob.pose.translation.vector;
+        let r = ob.pose.rotation;
+        match ob.shape {
+            Shape::Box { half } => rec.log_static(
+                path,
+                &rerun::Boxes3D::from_centers_and_half_sizes([p3(&c)], [p3(&half)])
+                    .with_quaternions([quat(&r)])
+                    .with_fill_mode(rerun::FillMode::Solid)
+                    .with_colors([grey]),
+            )?,
+            Shape::Sphere { radius } => rec.log_static(
+                path,
+                &rerun::Ellipsoids3D::from_centers_and_radii([p3(&c)], [radius as f32])
+                    .with_fill_mode(rerun::FillMode::Solid)
+                    .with_colors([grey]),
+            )?,
+            Shape::Capsule {
+                radius,
+                half_length,
+            } => {
+                let z = r * Vector3::z();
+                rec.log_static(
+                    path,
+                    &rerun::Capsules3D::from_endpoints_and_radii(
+                        [p3(&(c - half_length * z))],
+                        [p3(&(c + half_length * z))],
+                        [radius as f32],
+                    )
+                    .with_colors([grey]),
+                )?
+            }
+            Shape::Cylinder {
+                radius,
+                half_length,
+            } => rec.log_static(
+                path,
+                &rerun::Cylinders3D::from_lengths_and_radii(
+                    [2.0 * half_length as f32],
+                    [radius as f32],
+                )
+                .with_centers([p3(&c)])
+                .with_quaternions([quat(&r)])
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_colors([grey]),
+            )?,
+            Shape::HalfSpace => {
+                // A thin slab under the plane, as large as the workspace.
+                let half = Vector3::new(ext.x.max(1.0), ext.y.max(1.0), 0.005);
+                rec.log_static(
+                    path,
+                    &rerun::Boxes3D::from_centers_and_half_sizes(
+                        [p3(&(c - r * Vector3::new(0.0, 0.0, 0.005)))],
+                        [p3(&half)],
+                    )
+                    .with_quaternions([quat(&r)])
+                    .with_fill_mode(rerun::FillMode::Solid)
+                    .with_colors([[110u8, 110, 110, 120]]),
+                )?
+            }
+        }
+    }
+    rec.log_static(
+        "world/bases",
+        &rerun::Points3D::new(scene.manipulators.iter().map(|m| p3(&m.base)))
+            .with_radii([0.03f32])
+            .with_labels(scene.manipulators.iter().map(|m| m.name.clone()))
+            .with_colors((0..scene.manipulators.len()).map(|i| PALETTE[i % PALETTE.len()])),
+    )?;
+
+    // The plan, step by step.
+    for (t, st) in plan.steps.iter().enumerate() {
+        rec.set_time_sequence("step", t as i64);
+        rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+        for (mi, m) in scene.manipulators.iter().enumerate() {
+            let colour = PALETTE[mi % PALETTE.len()];
+            let (pts, _) = forward(m, &st.qpos);
+            for (k, a) in m.arms.iter().enumerate() {
+                rec.log(
+                    format!("manipulators/{}/arm{}", m.name, k + 1),
+                    &rerun::Capsules3D::from_endpoints_and_radii(
+                        [p3(&pts[k])],
+                        [p3(&pts[k + 1])],
+                        [a.radius as f32],
+                    )
+                    .with_colors([colour]),
+                )?;
+            }
+            rec.log(
+                format!("manipulators/{}/joints", m.name),
+                &rerun::Points3D::new(pts.iter().map(p3))
+                    .with_radii([(m.arms[0].radius * 1.4) as f32])
+                    .with_colors([[30u8, 30, 30, 255]]),
+            )?;
+        }
+        if let Some(r) = report {
+            for (class, per_step) in &r.step_clearance {
+                if let Some(d) = per_step.get(t).copied().flatten() {
+                    rec.log(format!("clearance/{class}"), &rerun::Scalars::single(d))?;
+                }
+            }
+        }
+    }
+
+    // Contacts from the report.
+    if let Some(r) = report {
+        for (class, c) in &r.classes {
+            let mut events: Vec<&crate::harness::Event> =
+                c.first.iter().chain(c.worst.iter()).collect();
+            events.dedup_by(|a, b| a == b);
+            for e in events {
+                rec.set_time_sequence("step", e.step as i64);
+                rec.set_duration_secs("time", e.t * SECONDS_PER_STEP);
+                rec.log(
+                    format!("contacts/{class}"),
+                    &rerun::Points3D::new([[e.pos[0] as f32, e.pos[1] as f32, e.pos[2] as f32]])
+                        .with_radii([0.03f32])
+                        .with_colors([class_colour(class)])
+                        .with_labels([format!("{} - {} ({:.3} m)", e.geom1, e.geom2, e.depth)]),
+                )?;
+            }
+        }
+    }
+
+    // Reachable sets of a no-path verdict.
+    if let VerdictInfo::NoPath { reachable, .. } = &plan.verdict {
+        let n = reachable.len().max(1);
+        for (k, pts) in reachable.iter().enumerate() {
+            let shade = (60 + 180 * k / n) as u8;
+            rec.log_static(
+                format!("reachable/level{k}"),
+                &rerun::Points3D::new(pts.iter().map(|g| {
+                    p3(&(o + cell * Vector3::new(g[0] as f64, g[1] as f64, g[2] as f64)))
+                }))
+                .with_radii([(cell * 0.25) as f32])
+                .with_colors([[shade, 80, 255 - shade, 200]]),
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Record to an `.rrd` file.
+pub fn save(
+    path: &std::path::Path,
+    model: &LoadedModel,
+    plan: &PlanFile,
+    report: Option<&Report>,
+) -> anyhow::Result<()> {
+    let rec = rerun::RecordingStreamBuilder::new("bfa").save(path)?;
+    record(&rec, model, plan, report)?;
+    rec.flush_blocking()?;
+    Ok(())
+}

@@ -1,0 +1,110 @@
+//! Rerun recordings: decoded with rerun's own decoder, a recording holds the documented entity
+//! paths, one `step` per plan step, the report's contact classes, and for a no-path verdict
+//! the reachable sets.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use bfa::harness::{ValidateOptions, validate};
+use bfa::mjcf::load;
+use bfa::plan::{PlanOptions, plan};
+use rerun::external::re_log_encoding::DecoderApp;
+use rerun::log::{Chunk, LogMsg};
+
+fn model_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(name)
+}
+
+/// Entity path -> the `step` values logged for it (empty for static data).
+fn decode(rrd: &Path) -> BTreeMap<String, BTreeSet<i64>> {
+    let file = std::io::BufReader::new(std::fs::File::open(rrd).unwrap());
+    let mut out: BTreeMap<String, BTreeSet<i64>> = BTreeMap::new();
+    for msg in DecoderApp::decode_eager(file).unwrap() {
+        if let LogMsg::ArrowMsg(_, arrow) = msg.unwrap() {
+            let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+            let entry = out.entry(chunk.entity_path().to_string()).or_default();
+            if let Some(col) = chunk.timelines().get(&"step".into()) {
+                entry.extend(col.times_raw().iter().copied());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_recording_holds_the_scene_the_steps_and_the_reports_contacts() {
+    let path = model_path("fig5_corridor_8arms.xml");
+    let m = load(&path).unwrap();
+    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    let r = validate(&m, &p, &ValidateOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("fig5.rrd");
+    bfa::record::save(&rrd, &m, &p, Some(&r)).unwrap();
+    let e = decode(&rrd);
+    for o in &m.scene.obstacles {
+        assert!(
+            e.contains_key(&format!("/world/obstacles/{}", o.name)),
+            "obstacle {} in {:?}",
+            o.name,
+            e.keys()
+        );
+    }
+    assert!(e.contains_key("/world/bounds") && e.contains_key("/world/bases"));
+    let man = &m.scene.manipulators[0];
+    for k in 1..=man.arms.len() {
+        let steps = &e[&format!("/manipulators/{}/arm{k}", man.name)];
+        assert_eq!(
+            steps.len(),
+            p.steps.len(),
+            "one capsule per step for arm {k}"
+        );
+        assert_eq!(*steps.iter().next_back().unwrap(), p.steps.len() as i64 - 1);
+    }
+    // Contact entities are exactly the classes with events in the report.
+    let in_report: BTreeSet<String> = r
+        .classes
+        .iter()
+        .filter(|(_, c)| c.count > 0)
+        .map(|(k, _)| format!("/contacts/{k}"))
+        .collect();
+    let in_rrd: BTreeSet<String> = e
+        .keys()
+        .filter(|k| k.starts_with("/contacts/"))
+        .cloned()
+        .collect();
+    assert_eq!(in_rrd, in_report);
+    assert!(
+        !in_report.is_empty(),
+        "the folded corridor chain shows self contacts"
+    );
+    for (class, c) in &r.classes {
+        if let Some(w) = &c.worst {
+            assert!(e[&format!("/contacts/{class}")].contains(&(w.step as i64)));
+        }
+    }
+    assert!(
+        e.keys().any(|k| k.starts_with("/clearance/")),
+        "clearance plots"
+    );
+}
+
+#[test]
+fn a_no_path_recording_holds_the_reachable_sets() {
+    let path = model_path("fig2_2arms_nopath.xml");
+    let m = load(&path).unwrap();
+    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("nopath.rrd");
+    bfa::record::save(&rrd, &m, &p, None).unwrap();
+    let e = decode(&rrd);
+    let levels = m.scene.manipulators[0].arms.len() + 1;
+    for k in 0..levels {
+        assert!(
+            e.contains_key(&format!("/reachable/level{k}")),
+            "level {k} in {:?}",
+            e.keys()
+        );
+    }
+}
