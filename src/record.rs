@@ -65,7 +65,8 @@ pub fn record(
     report: Option<&Report>,
 ) -> anyhow::Result<()> {
     let scene = &model.scene;
-    let grey = [150u8, 155, 165, 255];
+    // Translucent, so arms inside planar obstacles' thickness (they share the plane) stay visible.
+    let grey = [150u8, 155, 165, 110];
     // Static scene.
     let o = Vector3::from(plan.grid.origin);
     let cell = plan.grid.cell;
