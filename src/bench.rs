@@ -193,3 +193,25 @@ pub fn harness_rate(model: &Path, repeat: usize) -> anyhow::Result<(usize, f64, 
     }
     Ok((checks, median(v), median(b)))
 }
+
+/// Seconds to plan, validate and record (to a scratch `.rrd`) `model`, in-process, medians of
+/// `repeat` runs: (plan, validate, record).
+pub fn chain_seconds(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64, f64)> {
+    let loaded = crate::mjcf::load(model)?;
+    let dir = std::env::temp_dir().join(format!("bfa-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..repeat.max(1) {
+        let t0 = std::time::Instant::now();
+        let p = plan(&loaded.scene, &PlanOptions::default(), |_| {})?;
+        a.push(t0.elapsed().as_secs_f64());
+        let t1 = std::time::Instant::now();
+        let r = crate::harness::validate(&loaded, &p, &crate::harness::ValidateOptions::default())?;
+        b.push(t1.elapsed().as_secs_f64());
+        let t2 = std::time::Instant::now();
+        crate::record::save(&dir.join(format!("{i}.rrd")), &loaded, &p, Some(&r))?;
+        c.push(t2.elapsed().as_secs_f64());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok((median(a), median(b), median(c)))
+}

@@ -383,8 +383,47 @@ impl Default for ValidateOptions {
 
 /// What one check found.
 struct CheckResult {
-    events: Vec<Event>,
+    events: Vec<RawEvent>,
     disagreements: Vec<String>,
+}
+
+/// An event before names are looked up (most events are only counted).
+struct RawEvent {
+    class: Class,
+    t: f64,
+    step: usize,
+    substep: usize,
+    g1: usize,
+    g2: usize,
+    depth: f64,
+    pos: [f64; 3],
+    seen_by: &'static str,
+}
+
+impl RawEvent {
+    fn named(&self, m: &MjModel) -> Event {
+        let body = |gid: usize| {
+            let b = m.geom_bodyid()[gid] as usize;
+            if b == 0 {
+                "world".to_string()
+            } else {
+                obj_name(m, MjtObjBase::mjOBJ_BODY, b, "body")
+            }
+        };
+        Event {
+            class: self.class,
+            t: self.t,
+            step: self.step,
+            substep: self.substep,
+            geom1: obj_name(m, MjtObjBase::mjOBJ_GEOM, self.g1, "geom"),
+            geom2: obj_name(m, MjtObjBase::mjOBJ_GEOM, self.g2, "geom"),
+            body1: body(self.g1),
+            body2: body(self.g2),
+            depth: self.depth,
+            pos: self.pos,
+            seen_by: self.seen_by.to_string(),
+        }
+    }
 }
 
 /// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
@@ -492,10 +531,10 @@ pub fn validate(
             let c = classes.get_mut(e.class.name()).expect("all classes");
             c.count += 1;
             if c.first.is_none() {
-                c.first = Some(e.clone());
+                c.first = Some(e.named(&model.mj));
             }
             if c.worst.as_ref().is_none_or(|w| e.depth > w.depth) {
-                c.worst = Some(e);
+                c.worst = Some(e.named(&model.mj));
             }
         }
     }
@@ -608,14 +647,6 @@ fn check_one(
     probe.data.qpos_mut().copy_from_slice(q);
     probe.data.kinematics();
     probe.data.collision();
-    let body = |gid: usize| {
-        let b = m.geom_bodyid()[gid] as usize;
-        if b == 0 {
-            "world".to_string()
-        } else {
-            obj_name(m, MjtObjBase::mjOBJ_BODY, b, "body")
-        }
-    };
     let gname = |gid: usize| obj_name(m, MjtObjBase::mjOBJ_GEOM, gid, "geom");
     // MuJoCo's contacts, deepest per geom pair.
     let mut seen: BTreeMap<(usize, usize), (f64, [f64; 3])> = BTreeMap::new();
@@ -703,18 +734,16 @@ fn check_one(
         } else {
             pos
         };
-        out.events.push(Event {
+        out.events.push(RawEvent {
             class,
             t: time,
             step,
             substep,
-            geom1: gname(g1),
-            geom2: gname(g2),
-            body1: body(g1),
-            body2: body(g2),
+            g1,
+            g2,
             depth,
             pos,
-            seen_by: seen_by.to_string(),
+            seen_by,
         });
     }
 }

@@ -486,6 +486,14 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
             v / b
         );
     }
+    let corridor = std::path::Path::new("models/fig6_corridor_18arms_gap20.xml");
+    if corridor.exists() {
+        let (p, v, r) = bfa::bench::chain_seconds(corridor, repeat)?;
+        println!(
+            "\nrecording cost on the 18-arm corridor (gap 20): plan {p:.4} s, validate {v:.4} s, record {r:.4} s = {:.1}% of plan + validate (target <= 10%)",
+            100.0 * r / (p + v)
+        );
+    }
     if let Some(peak) = bfa::plan::peak_rss() {
         println!(
             "peak resident memory of the run: {:.1} MiB",

@@ -480,38 +480,46 @@ fn top_level(grid: &Grid) -> Level {
 }
 
 /// Steps 1-3 at one point `x`: members and their local components.
+///
+/// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
+/// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
 fn local_components(grid: &Grid, arm: &ArmSpace, above: &Level, x: usize) -> Local {
     let shell = arm.shell;
     let xp = grid.point(x);
-    // Members in shell order; local_start[k] = local index of the first node at X + d_k.
-    let mut members: Vec<u32> = Vec::new();
-    let mut local_start = vec![NONE; shell.len()];
+    let mut members: Vec<u32> = Vec::with_capacity(shell.len());
     let mut all_complete = shell.connected;
     for (k, d) in shell.offsets.iter().enumerate() {
         if !arm.table.clear(x, k) {
             all_complete = false;
             continue;
         }
-        let p = grid.index(add(xp, *d));
-        let nodes = above.nodes_at(p);
+        let nodes = above.nodes_at(grid.index(add(xp, *d)));
         if nodes.len() != 1 || !above.complete[nodes.start as usize] {
             all_complete = false;
         }
-        local_start[k] = members.len() as u32;
         members.extend(nodes);
     }
+    debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members sorted");
     if members.is_empty() {
         return Local { comps: Vec::new() };
     }
     if all_complete {
         // Every shell position is clear and holds one complete node: the local graph is the
         // shell's own adjacency graph, which is connected (`Shell::connected`).
-        members.sort_unstable();
         return Local {
             comps: vec![members],
         };
     }
-    // Union-find over local indices.
+    // local_start[k] = local index of the first member at x + d_k.
+    let mut local_start = vec![NONE; shell.len()];
+    let mut at = 0u32;
+    for (k, d) in shell.offsets.iter().enumerate() {
+        if arm.table.clear(x, k) {
+            local_start[k] = at;
+            at += above.nodes_at(grid.index(add(xp, *d))).len() as u32;
+        }
+    }
+    // Union-find over local indices; the root of a set is its smallest index.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
     fn find(parent: &mut [u32], mut a: u32) -> u32 {
         while parent[a as usize] != a {
@@ -540,19 +548,17 @@ fn local_components(grid: &Grid, arm: &ArmSpace, above: &Level, x: usize) -> Loc
             }
         }
     }
-    let mut by_root: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    // Components in order of their smallest member, members in order: no sorting needed.
+    let mut comp_of = vec![NONE; members.len()];
+    let mut comps: Vec<Vec<u32>> = Vec::new();
     for (a, &u) in members.iter().enumerate() {
-        let r = find(&mut parent, a as u32);
-        by_root.entry(r).or_default().push(u);
+        let r = find(&mut parent, a as u32) as usize;
+        if comp_of[r] == NONE {
+            comp_of[r] = comps.len() as u32;
+            comps.push(Vec::new());
+        }
+        comps[comp_of[r] as usize].push(u);
     }
-    let mut comps: Vec<Vec<u32>> = by_root
-        .into_values()
-        .map(|mut c| {
-            c.sort_unstable();
-            c
-        })
-        .collect();
-    comps.sort_unstable_by_key(|c| c[0]);
     Local { comps }
 }
 
