@@ -310,25 +310,27 @@ def spatial(closed=False):
 
 # --- Benchmark chains: 6 and 24 arms on the same grid ----------------------------------------
 #
-# One planar chain whose total length is 3.6 m either way (6 arms of 0.6 m or 24 of 0.15 m),
-# among a few posts, from stretched along +x to stretched along +y. Used by `bfa bench` for
-# time against the number of arms on the same grid.
+# One planar chain 6 m long either way (6 arms of 1 m or 24 of 0.25 m), among a few posts,
+# from coiled clockwise (each arm turning right by 300/N degrees) to coiled anticlockwise.
+# Used by `bfa bench` for time against the number of arms on the same grid (5 m x 5 m, 5 cm).
 def bench_chain(narms):
     r = 0.01
-    length = 3.6 / narms
+    length = 6.0 / narms
     body = ""
-    body += box("post_a", 0.5, 0.5, 0.7, 0.7)
-    body += box("post_b", -0.9, 0.9, -0.7, 1.1)
-    body += box("post_c", 1.1, -1.0, 1.3, -0.8)
-    body += planar_chain("arm", (-1.8, -1.8, 0), [length] * narms, r)
-    start = [0.0] * narms
-    goal = [math.pi / 2] + [0.0] * (narms - 1)
+    body += box("post_a", -0.1, 2.1, 0.1, 2.3)
+    body += box("post_b", -0.1, -2.3, 0.1, -2.1)
+    body += box("post_c", 2.1, 2.0, 2.3, 2.2)
+    body += planar_chain("arm", (0.0, 0.0, 0), [length] * narms, r)
+    turn = math.radians(300.0 / narms)
+    start = rel_angles([math.pi / 2 - turn * k for k in range(narms)])
+    goal = rel_angles([math.pi / 2 + turn * k for k in range(narms)])
     write(
         f"bench_chain_{narms}arms",
-        f"Benchmark: a planar chain of {narms} arms of {length:g} m (3.6 m in all) among three posts.",
+        f"Benchmark: a planar chain of {narms} arms of {length:g} m (6 m in all) among three posts, from coiled clockwise to coiled anticlockwise.",
         body,
         start,
         goal,
+        bounds=(-2.5, -2.5, 2.5, 2.5),
     )
 
 

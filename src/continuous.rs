@@ -15,9 +15,9 @@ use crate::scene::{JointKind, Manipulator};
 
 /// Exact-length joint positions close to `grid` (base first), with the base pinned at
 /// `base`. `planar` keeps the chain in the plane z = base.z. First the least-squares fit; when
-/// its worst joint is farther than `good_enough` from its grid point, reweighted rounds trade
-/// a little of the sum for a smaller worst joint (a minimax-like fit), kept only when they
-/// lower the worst deviation.
+/// its worst joint is farther than `good_enough` from its grid point (per coordinate, the
+/// grid's Chebyshev metric), reweighted rounds trade a little of the sum for a smaller worst
+/// joint (a minimax-like fit), kept only when they lower the worst deviation.
 pub fn project(
     grid: &[Vector3<f64>],
     base: Vector3<f64>,
@@ -38,7 +38,9 @@ pub fn project(
             }
         })
         .collect();
-    let worst = |p: &[Vector3<f64>]| (1..=n).map(|k| (p[k] - grid[k]).norm()).fold(0.0, f64::max);
+    // Deviation per joint in the grid's metric (Chebyshev: every coordinate within a cell).
+    let cheb = |v: Vector3<f64>| v.x.abs().max(v.y.abs()).max(v.z.abs());
+    let worst = |p: &[Vector3<f64>]| (1..=n).map(|k| cheb(p[k] - grid[k])).fold(0.0, f64::max);
     let mut w = vec![1.0; n + 1];
     let (mut cur_dirs, mut cur) = fit(grid, base, lengths, planar, dirs, &w);
     let mut best = cur.clone();
@@ -47,7 +49,12 @@ pub fn project(
         if best_worst < good_enough {
             break;
         }
-        let m = worst(&cur).max(1e-12);
+        // Reweight by the Euclidean deviation (it converges better); keep the iterate that is
+        // best in the grid's metric.
+        let m = (1..=n)
+            .map(|k| (cur[k] - grid[k]).norm())
+            .fold(0.0, f64::max)
+            .max(1e-12);
         for k in 1..=n {
             let r = (cur[k] - grid[k]).norm() / m;
             w[k] = (w[k] * (1e-2 + r.powi(8))).clamp(1e-12, 1e12);

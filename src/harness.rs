@@ -426,6 +426,47 @@ impl RawEvent {
     }
 }
 
+/// The largest motion allowed between two checks (metres) and the number of checks of every
+/// motion: into step `t`, enough substeps that no arm point moves more than
+/// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
+fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f64, Vec<usize>) {
+    let scene = &model.scene;
+    let min_radius = scene
+        .manipulators
+        .iter()
+        .flat_map(|m| m.arms.iter().map(|a| a.radius))
+        .fold(f64::INFINITY, f64::min);
+    let step_len = opts.motion_fraction * min_radius;
+    let motion = |a: &[f64], b: &[f64]| -> f64 {
+        scene
+            .manipulators
+            .iter()
+            .map(|m| {
+                let (pa, _) = forward(m, a);
+                let (pb, _) = forward(m, b);
+                // Linear interpolation of the joints bounds every arm point's motion by its
+                // joints'; angle interpolation bends it a little: 10% allowance.
+                1.1 * pa
+                    .iter()
+                    .zip(&pb)
+                    .map(|(u, v)| (u - v).norm())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
+    };
+    let subs = (0..plan.steps.len())
+        .map(|t| {
+            if t == 0 {
+                1
+            } else {
+                let d = motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+                ((d / step_len).ceil() as usize).max(1)
+            }
+        })
+        .collect();
+    (step_len, subs)
+}
+
 /// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
 /// motion so no arm point moves more than `motion_fraction` of the thinnest radius between
 /// checks; chunks run in parallel (one `MjData` each) and the report is the same for any
@@ -439,42 +480,8 @@ pub fn validate(
     let scene = &model.scene;
     let g = geoms(model);
     let obstacles = Obstacles::new(&scene.obstacles);
-    let min_radius = scene
-        .manipulators
-        .iter()
-        .flat_map(|m| m.arms.iter().map(|a| a.radius))
-        .fold(f64::INFINITY, f64::min);
-    let step_len = opts.motion_fraction * min_radius;
+    let (step_len, subs) = substeps(model, plan, opts);
     let n = plan.steps.len();
-
-    // Motions: (into step t, number of substeps). Motion 0 is the first configuration alone.
-    let motion = |a: &[f64], b: &[f64]| -> f64 {
-        scene
-            .manipulators
-            .iter()
-            .map(|m| {
-                let (pa, _) = forward(m, a);
-                let (pb, _) = forward(m, b);
-                // Linear interpolation of the joints bounds every arm point's motion by
-                // its joints'; angle interpolation bends it a little: 10% allowance.
-                1.1 * pa
-                    .iter()
-                    .zip(&pb)
-                    .map(|(u, v)| (u - v).norm())
-                    .fold(0.0, f64::max)
-            })
-            .fold(0.0, f64::max)
-    };
-    let subs: Vec<usize> = (0..n)
-        .map(|t| {
-            if t == 0 {
-                1
-            } else {
-                let d = motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-                ((d / step_len).ceil() as usize).max(1)
-            }
-        })
-        .collect();
     let checks: usize = subs.iter().sum();
 
     // Per motion, in parallel; results kept in step order.
@@ -753,35 +760,16 @@ fn check_one(
 /// nothing else. Returns (checks, seconds).
 pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
     let scene = &model.scene;
-    let min_radius = scene
-        .manipulators
-        .iter()
-        .flat_map(|m| m.arms.iter().map(|a| a.radius))
-        .fold(f64::INFINITY, f64::min);
-    let step_len = opts.motion_fraction * min_radius;
+    let (_, subs) = substeps(model, plan, opts);
     let mut configs = vec![plan.steps[0].qpos.clone()];
     for t in 1..plan.steps.len() {
         let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-        let d = scene
-            .manipulators
-            .iter()
-            .map(|m| {
-                let (pa, _) = forward(m, a);
-                let (pb, _) = forward(m, b);
-                1.1 * pa
-                    .iter()
-                    .zip(&pb)
-                    .map(|(u, v)| (u - v).norm())
-                    .fold(0.0, f64::max)
-            })
-            .fold(0.0, f64::max);
-        let n = ((d / step_len).ceil() as usize).max(1);
-        for s in 1..=n {
+        for s in 1..=subs[t] {
             configs.push(interpolate_qpos(
                 &scene.manipulators,
                 a,
                 b,
-                s as f64 / n as f64,
+                s as f64 / subs[t] as f64,
             ));
         }
     }

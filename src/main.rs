@@ -110,6 +110,15 @@ enum Command {
     },
 }
 
+/// Size rayon's global pool (`--threads`); 0 or none keeps the default (all cores).
+fn use_threads(threads: Option<usize>) {
+    if let Some(n) = threads.filter(|&n| n > 0) {
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
+    }
+}
+
 /// Parse a byte count with an optional K, M, G or T suffix (powers of 1024).
 fn parse_bytes(s: &str) -> Result<u64, String> {
     let t = s.trim();
@@ -176,11 +185,7 @@ fn main() -> ExitCode {
             tolerance,
             threads,
         } => {
-            if let Some(n) = threads.filter(|&n| n > 0) {
-                let _ = rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global();
-            }
+            use_threads(threads);
             validate_cmd(&model, &plan, report.as_deref(), tolerance)
         }
         Command::Record {
@@ -194,11 +199,7 @@ fn main() -> ExitCode {
             repeat,
             threads,
         } => {
-            if let Some(n) = threads.filter(|&n| n > 0) {
-                let _ = rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global();
-            }
+            use_threads(threads);
             bench_cmd(models, repeat)
         }
     };
