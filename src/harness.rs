@@ -762,14 +762,14 @@ pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -
     let scene = &model.scene;
     let (_, subs) = substeps(model, plan, opts);
     let mut configs = vec![plan.steps[0].qpos.clone()];
-    for t in 1..plan.steps.len() {
-        let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-        for s in 1..=subs[t] {
+    for (w, &n) in plan.steps.windows(2).zip(&subs[1..]) {
+        for s in 1..=n {
+            let f = s as f64 / n as f64;
             configs.push(interpolate_qpos(
                 &scene.manipulators,
-                a,
-                b,
-                s as f64 / subs[t] as f64,
+                &w[0].qpos,
+                &w[1].qpos,
+                f,
             ));
         }
     }
