@@ -24,8 +24,8 @@ const EXIT_NO_PATH: u8 = 3;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model, bad flags, keyframe in collision\n  3  no path exists at this resolution (plan)\n\n\
-Planned, not implemented yet: check.\n\nbench prints a table of planning figures over the paper's scenes."
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, bad flags\n  3  no path exists at this resolution (plan)\n\n\
+Not implemented yet: held work-pieces and cooperating manipulators, and the regression suite (check)."
 )]
 struct Cli {
     #[command(subcommand)]
