@@ -585,22 +585,6 @@ pub fn validate(
                     let d = obstacles.capsule_signed_distance(&pts[k], &pts[k + 1], a.radius, oi);
                     note(Class::ArmObstacle, d, ga, g.obstacle_geom[oi]);
                 }
-                // Arm-arm: MuJoCo's geom distance (capsule-capsule is exact).
-                for (mj, man2) in scene.manipulators.iter().enumerate().skip(mi) {
-                    for k2 in 0..man2.arms.len() {
-                        if mj == mi && k2 <= k + 1 {
-                            continue; // same or adjacent arm
-                        }
-                        let gb = g.arm_geom[mj][k2];
-                        let d = probe.data.geom_distance(ga, gb, 10.0, None);
-                        let class = if mj == mi {
-                            Class::SelfCollision
-                        } else {
-                            Class::InterManipulator
-                        };
-                        note(class, d, ga, gb);
-                    }
-                }
                 if let (Some([lo, hi]), JointKind::Hinge { .. }) = (a.range, man.kind) {
                     let v = st.qpos[a.qpos_adr];
                     if v < lo - 1e-9 || v > hi + 1e-9 {
@@ -611,6 +595,46 @@ pub fn validate(
                             range: [lo, hi],
                         });
                     }
+                }
+            }
+        }
+        // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
+        // exact), for the pairs that matter: in order of a cheap lower bound (bounding
+        // spheres), stopping once the bound exceeds the smallest distance found.
+        let mut segs = Vec::new();
+        for (mi, man) in scene.manipulators.iter().enumerate() {
+            let (pts, _) = forward(man, &st.qpos);
+            for (k, a) in man.arms.iter().enumerate() {
+                segs.push((
+                    mi,
+                    k,
+                    (pts[k] + pts[k + 1]) / 2.0,
+                    a.length / 2.0 + a.radius,
+                ));
+            }
+        }
+        for class in [Class::SelfCollision, Class::InterManipulator] {
+            let mut cands: Vec<(f64, usize, usize)> = Vec::new();
+            for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
+                for &(m2, k2, c2, r2) in &segs[i + 1..] {
+                    let same = m1 == m2;
+                    if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
+                        continue; // other class, or the same or adjacent arm
+                    }
+                    let lb = (c1 - c2).norm() - r1 - r2;
+                    cands.push((lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
+                }
+            }
+            cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+            let mut best = f64::INFINITY;
+            for (lb, ga, gb) in cands {
+                if lb > best {
+                    break;
+                }
+                let d = probe.data.geom_distance(ga, gb, 10.0, None);
+                if d < best {
+                    best = d;
+                    note(class, d, ga, gb);
                 }
             }
         }
