@@ -151,37 +151,65 @@ pub fn record(
             .with_colors((0..scene.manipulators.len()).map(|i| PALETTE[i % PALETTE.len()])),
     )?;
 
-    // The plan, step by step.
-    for (t, st) in plan.steps.iter().enumerate() {
-        rec.set_time_sequence("step", t as i64);
-        rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
-        for (mi, m) in scene.manipulators.iter().enumerate() {
-            let colour = PALETTE[mi % PALETTE.len()];
-            let (pts, _) = forward(m, &st.qpos);
-            for (k, a) in m.arms.iter().enumerate() {
-                rec.log(
-                    format!("manipulators/{}/arm{}", m.name, k + 1),
-                    &rerun::Capsules3D::from_endpoints_and_radii(
-                        [p3(&pts[k])],
-                        [p3(&pts[k + 1])],
-                        [a.radius as f32],
-                    )
-                    .with_colors([colour]),
-                )?;
-            }
-            rec.log(
-                format!("manipulators/{}/joints", m.name),
-                &rerun::Points3D::new(pts.iter().map(p3))
-                    .with_radii([(m.arms[0].radius * 1.4) as f32])
-                    .with_colors([[30u8, 30, 30, 255]]),
+    // The plan: one column per entity over all steps (send_columns), not one log call per
+    // arm per step, which keeps recording cheap next to planning and validation.
+    let steps = plan.steps.len();
+    let step_col = || rerun::log::TimeColumn::new_sequence("step", 0..steps as i64);
+    let time_col = || {
+        rerun::log::TimeColumn::new_duration_secs(
+            "time",
+            (0..steps).map(|t| t as f64 * SECONDS_PER_STEP),
+        )
+    };
+    for (mi, m) in scene.manipulators.iter().enumerate() {
+        let colour = PALETTE[mi % PALETTE.len()];
+        let fk: Vec<Vec<Vector3<f64>>> =
+            plan.steps.iter().map(|st| forward(m, &st.qpos).0).collect();
+        for (k, a) in m.arms.iter().enumerate() {
+            let caps = rerun::Capsules3D::from_endpoints_and_radii(
+                fk.iter().map(|pts| p3(&pts[k])),
+                fk.iter().map(|pts| p3(&pts[k + 1])),
+                std::iter::repeat_n(a.radius as f32, steps),
+            )
+            .with_colors(std::iter::repeat_n(colour, steps));
+            rec.send_columns(
+                format!("manipulators/{}/arm{}", m.name, k + 1),
+                [step_col(), time_col()],
+                caps.columns_of_unit_batches()?,
             )?;
         }
-        if let Some(r) = report {
-            for (class, per_step) in &r.step_clearance {
-                if let Some(d) = per_step.get(t).copied().flatten() {
-                    rec.log(format!("clearance/{class}"), &rerun::Scalars::single(d))?;
-                }
+        let per = m.arms.len() + 1;
+        let joints = rerun::Points3D::new(fk.iter().flat_map(|pts| pts.iter().map(p3)))
+            .with_radii(std::iter::repeat_n(
+                (m.arms[0].radius * 1.4) as f32,
+                per * steps,
+            ))
+            .with_colors(std::iter::repeat_n([30u8, 30, 30, 255], per * steps));
+        rec.send_columns(
+            format!("manipulators/{}/joints", m.name),
+            [step_col(), time_col()],
+            joints.columns(std::iter::repeat_n(per, steps))?,
+        )?;
+    }
+    if let Some(r) = report {
+        for (class, per_step) in &r.step_clearance {
+            let (ts, vs): (Vec<i64>, Vec<f64>) = per_step
+                .iter()
+                .enumerate()
+                .filter_map(|(t, d)| d.map(|d| (t as i64, d)))
+                .unzip();
+            if ts.is_empty() {
+                continue;
             }
+            let secs: Vec<f64> = ts.iter().map(|&t| t as f64 * SECONDS_PER_STEP).collect();
+            rec.send_columns(
+                format!("clearance/{class}"),
+                [
+                    rerun::log::TimeColumn::new_sequence("step", ts),
+                    rerun::log::TimeColumn::new_duration_secs("time", secs),
+                ],
+                rerun::Scalars::new(vs).columns_of_unit_batches()?,
+            )?;
         }
     }
 
