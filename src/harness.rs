@@ -106,6 +106,9 @@ use crate::mjcf::LoadedModel;
 use crate::plan::{FORMAT, PlanFile, VERSION};
 use crate::scene::JointKind;
 
+/// The most events a report lists one by one (counts are always complete).
+pub const MAX_LISTED_EVENTS: usize = 5000;
+
 /// Report file format name and version.
 pub const REPORT_FORMAT: &str = "bfa-report";
 /// Current report version.
@@ -224,6 +227,12 @@ pub struct Report {
     pub tolerance: f64,
     /// Per class (all classes present, sorted by name).
     pub classes: BTreeMap<String, ClassSummary>,
+    /// The contacts for review: per plan step and geom pair the deepest event of the motion
+    /// into that step, in (step, geoms) order, at most [`MAX_LISTED_EVENTS`] (first and worst
+    /// of every class always included).
+    pub events: Vec<Event>,
+    /// Whether `events` was cut at [`MAX_LISTED_EVENTS`].
+    pub events_truncated: bool,
     /// Smallest clearance per class at the plan's steps (classes that have pairs).
     pub min_clearance: BTreeMap<String, Clearance>,
     /// Smallest clearance per class at every plan step (for plots; none where the class has
@@ -529,22 +538,51 @@ pub fn validate(
     .collect();
     let mut disagreements = 0;
     let mut first_disagreement = None;
+    // Deepest event per (step, geom pair), for the list.
+    let mut deepest: BTreeMap<(usize, usize, usize), (f64, usize)> = BTreeMap::new();
+    let mut raw: Vec<RawEvent> = Vec::new();
     for r in per_motion {
         disagreements += r.disagreements.len();
         if first_disagreement.is_none() {
             first_disagreement = r.disagreements.into_iter().next();
         }
         for e in r.events {
-            let c = classes.get_mut(e.class.name()).expect("all classes");
-            c.count += 1;
-            if c.first.is_none() {
-                c.first = Some(e.named(&model.mj));
+            let key = (e.step, e.g1.min(e.g2), e.g1.max(e.g2));
+            let idx = raw.len();
+            let slot = deepest.entry(key).or_insert((e.depth, idx));
+            if e.depth > slot.0 {
+                *slot = (e.depth, idx);
             }
-            if c.worst.as_ref().is_none_or(|w| e.depth > w.depth) {
-                c.worst = Some(e.named(&model.mj));
+            raw.push(e);
+        }
+    }
+    let mut events_truncated = false;
+    let mut listed: Vec<usize> = deepest.values().map(|v| v.1).collect();
+    if listed.len() > MAX_LISTED_EVENTS {
+        listed.truncate(MAX_LISTED_EVENTS);
+        events_truncated = true;
+    }
+    for e in &raw {
+        let c = classes.get_mut(e.class.name()).expect("all classes");
+        c.count += 1;
+        if c.first.is_none() {
+            c.first = Some(e.named(&model.mj));
+        }
+        if c.worst.as_ref().is_none_or(|w| e.depth > w.depth) {
+            c.worst = Some(e.named(&model.mj));
+        }
+    }
+    let mut events: Vec<Event> = listed.iter().map(|&i| raw[i].named(&model.mj)).collect();
+    for c in classes.values() {
+        for e in c.first.iter().chain(c.worst.iter()) {
+            if !events.contains(e) {
+                events.push(e.clone());
             }
         }
     }
+    events.sort_by(|a, b| {
+        (a.step, &a.geom1, &a.geom2, a.substep).cmp(&(b.step, &b.geom1, &b.geom2, b.substep))
+    });
 
     // Clearance and joint ranges at the plan's steps.
     let mut min_clearance: BTreeMap<String, Clearance> = BTreeMap::new();
@@ -651,6 +689,8 @@ pub fn validate(
         max_motion_per_check: step_len,
         tolerance: opts.tolerance,
         classes,
+        events,
+        events_truncated,
         min_clearance,
         step_clearance,
         joint_range_violations: violations,

@@ -7,8 +7,9 @@
 //! - `world/bases`: the manipulators' bases, static;
 //! - `manipulators/<name>/arm<k>`: arm k as a capsule, one colour per manipulator, per step;
 //! - `manipulators/<name>/joints`: the joints as points, per step;
-//! - `contacts/<class>`: the first and worst event of each contact class from the report,
-//!   at its position, labelled with the two geoms;
+//! - `contacts/<class>`: every contact the report lists (the deepest per step and geom pair,
+//!   first and worst of each class included), at its position, coloured by class, labelled
+//!   with the two geoms and the depth, at its step;
 //! - `clearance/<class>`: the smallest clearance of each class per step (scalar plot);
 //! - `reachable/level<k>`: for a no-path verdict, the points each level reaches from the
 //!   start (the paper's n-reachable sets), static.
@@ -191,45 +192,43 @@ pub fn record(
             joints.columns(std::iter::repeat_n(per, steps))?,
         )?;
     }
+    // Clearance plots: logged row by row (few rows; the viewer builds its time-series view
+    // from them).
     if let Some(r) = report {
         for (class, per_step) in &r.step_clearance {
-            let (ts, vs): (Vec<i64>, Vec<f64>) = per_step
-                .iter()
-                .enumerate()
-                .filter_map(|(t, d)| d.map(|d| (t as i64, d)))
-                .unzip();
-            if ts.is_empty() {
-                continue;
+            for (t, d) in per_step.iter().enumerate() {
+                if let Some(d) = d {
+                    rec.set_time_sequence("step", t as i64);
+                    rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+                    rec.log(format!("clearance/{class}"), &rerun::Scalars::single(*d))?;
+                }
             }
-            let secs: Vec<f64> = ts.iter().map(|&t| t as f64 * SECONDS_PER_STEP).collect();
-            rec.send_columns(
-                format!("clearance/{class}"),
-                [
-                    rerun::log::TimeColumn::new_sequence("step", ts),
-                    rerun::log::TimeColumn::new_duration_secs("time", secs),
-                ],
-                rerun::Scalars::new(vs).columns_of_unit_batches()?,
-            )?;
         }
     }
 
-    // Contacts from the report.
+    // Contacts from the report: every listed event, grouped by class and step.
     if let Some(r) = report {
-        for (class, c) in &r.classes {
-            let mut events: Vec<&crate::harness::Event> =
-                c.first.iter().chain(c.worst.iter()).collect();
-            events.dedup_by(|a, b| a == b);
-            for e in events {
-                rec.set_time_sequence("step", e.step as i64);
-                rec.set_duration_secs("time", e.t * SECONDS_PER_STEP);
-                rec.log(
-                    format!("contacts/{class}"),
-                    &rerun::Points3D::new([[e.pos[0] as f32, e.pos[1] as f32, e.pos[2] as f32]])
-                        .with_radii([0.03f32])
-                        .with_colors([class_colour(class)])
-                        .with_labels([format!("{} - {} ({:.3} m)", e.geom1, e.geom2, e.depth)]),
-                )?;
-            }
+        let mut groups: std::collections::BTreeMap<(&str, usize), Vec<&crate::harness::Event>> =
+            Default::default();
+        for e in &r.events {
+            groups.entry((e.class.name(), e.step)).or_default().push(e);
+        }
+        for ((class, step), evs) in groups {
+            rec.set_time_sequence("step", step as i64);
+            rec.set_duration_secs("time", step as f64 * SECONDS_PER_STEP);
+            rec.log(
+                format!("contacts/{class}"),
+                &rerun::Points3D::new(
+                    evs.iter()
+                        .map(|e| [e.pos[0] as f32, e.pos[1] as f32, e.pos[2] as f32]),
+                )
+                .with_radii([0.03f32])
+                .with_colors([class_colour(class)])
+                .with_labels(
+                    evs.iter()
+                        .map(|e| format!("{} - {} ({:.3} m)", e.geom1, e.geom2, e.depth)),
+                ),
+            )?;
         }
     }
 

@@ -83,6 +83,16 @@ fn a_recording_holds_the_scene_the_steps_and_the_reports_contacts() {
         if let Some(w) = &c.worst {
             assert!(e[&format!("/contacts/{class}")].contains(&(w.step as i64)));
         }
+        // Every listed contact of the class is on the timeline at its step.
+        let steps: BTreeSet<i64> = r
+            .events
+            .iter()
+            .filter(|ev| ev.class.name() == class)
+            .map(|ev| ev.step as i64)
+            .collect();
+        if !steps.is_empty() {
+            assert_eq!(e[&format!("/contacts/{class}")], steps, "{class}");
+        }
     }
     assert!(
         e.keys().any(|k| k.starts_with("/clearance/")),
