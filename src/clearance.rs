@@ -131,19 +131,6 @@ impl Obstacles {
             .filter(|&i| self.aabbs[i].intersects(&seg_box))
             .collect()
     }
-
-    /// Distance from the segment `a`-`b` to each obstacle, in obstacle order.
-    pub fn segment_distances<'s>(
-        &'s self,
-        a: &Vector3<f64>,
-        b: &Vector3<f64>,
-    ) -> impl Iterator<Item = f64> + 's {
-        let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
-        self.shapes.iter().map(move |(s, iso)| {
-            query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
-                .expect("parry supports capsule against box, ball, capsule, cylinder, half-space")
-        })
-    }
 }
 
 /// Distance from every grid point to the nearest obstacle.
@@ -219,46 +206,10 @@ impl AttitudeTable {
         }
     }
 
-    /// A table in which every in-grid attitude is clear (no obstacles).
-    pub fn all_clear(grid: &Grid, shell: &Shell) -> AttitudeTable {
-        Self::from_fn(grid, shell, |_, _| true)
-    }
-
-    /// A table from an arbitrary predicate on `(point index, offset index)`; used by tests and
-    /// by constraints. Out-of-grid attitudes are never clear.
-    pub fn from_fn(grid: &Grid, shell: &Shell, f: impl Fn(usize, usize) -> bool) -> AttitudeTable {
-        let wpp = shell.len().div_ceil(64).max(1);
-        let mut bits = vec![0u64; wpp * grid.len()];
-        for i in 0..grid.len() {
-            let x = grid.point(i);
-            for (k, d) in shell.offsets.iter().enumerate() {
-                if grid.contains(add(x, *d)) && f(i, k) {
-                    bits[i * wpp + k / 64] |= 1 << (k % 64);
-                }
-            }
-        }
-        AttitudeTable {
-            words_per_point: wpp,
-            bits,
-            exact_queries: 0,
-        }
-    }
-
     /// Whether attitude (point `i`, offset `k`) is clear.
     #[inline]
     pub fn clear(&self, i: usize, k: usize) -> bool {
         self.bits[i * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
-    }
-
-    /// Remove attitudes for which `keep` is false (constraints).
-    pub fn retain(&mut self, grid: &Grid, shell: &Shell, keep: impl Fn(usize, usize) -> bool) {
-        for i in 0..grid.len() {
-            for k in 0..shell.len() {
-                if self.clear(i, k) && !keep(i, k) {
-                    self.bits[i * self.words_per_point + k / 64] &= !(1 << (k % 64));
-                }
-            }
-        }
     }
 
     /// Bytes used.

@@ -99,9 +99,6 @@ pub enum PlanError {
         nodes: usize,
         limit_mib: u64,
     },
-    /// The model has a work-piece, which this planner does not handle yet.
-    #[error("{0}")]
-    Unsupported(String),
 }
 
 /// The grid as written in a plan.

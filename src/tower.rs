@@ -323,23 +323,6 @@ impl<'a> Tower<'a> {
         Ok(nodes)
     }
 
-    /// Nodes of level `k` reachable from node `from` (breadth-first), as a boolean mask.
-    pub fn reachable(&self, k: usize, from: u32) -> Vec<bool> {
-        let lvl = &self.levels[k];
-        let mut seen = vec![false; lvl.len()];
-        let mut queue = std::collections::VecDeque::from([from]);
-        seen[from as usize] = true;
-        while let Some(u) = queue.pop_front() {
-            for &v in lvl.neighbours(u) {
-                if !seen[v as usize] {
-                    seen[v as usize] = true;
-                    queue.push_back(v);
-                }
-            }
-        }
-        seen
-    }
-
     /// The real-time part: given start and goal node chains (from [`Tower::map_config`]) with
     /// `start[0] == goal[0]`, produce the walk of every level from base to top. Returns the
     /// configuration at every step as the node of each level, `steps[t][k]`.
