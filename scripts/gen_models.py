@@ -374,7 +374,32 @@ def planar_3arm_sweep():
     )
 
 
+# --- Three independent planar manipulators --------------------------------------------------
+#
+# Three 3-arm chains around a central post, each swinging from pointing outwards-down to
+# outwards-up on its own side. Used by the harness benchmark (a 3-manipulator model).
+def three_manipulators():
+    r = 0.02
+    body = box("post", -0.15, -0.15, 0.15, 0.15)
+    colours = ["0.2 0.45 0.85 1", "0.9 0.5 0.15 1", "0.2 0.7 0.35 1"]
+    bases = [(-1.0, -0.6), (1.0, -0.6), (0.0, 1.0)]
+    start, goal = [], []
+    for i, (b, c) in enumerate(zip(bases, colours)):
+        body += planar_chain(f"m{i + 1}", (b[0], b[1], 0), [0.3, 0.25, 0.2], r, rgba=c)
+        out = math.atan2(b[1], b[0])  # pointing away from the centre
+        start += rel_angles([out - 0.6, out - 0.6, out - 0.6])
+        goal += rel_angles([out + 0.6, out + 0.6, out + 0.6])
+    write(
+        "three_manipulators",
+        "Three independent planar manipulators of three arms (0.3, 0.25, 0.2 m) around a post.",
+        body,
+        start,
+        goal,
+    )
+
+
 if __name__ == "__main__":
+    three_manipulators()
     planar_3arm_sweep()
     two_manipulators()
     bench_chain(6)

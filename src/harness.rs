@@ -394,7 +394,13 @@ impl Default for ValidateOptions {
 struct CheckResult {
     events: Vec<RawEvent>,
     disagreements: Vec<String>,
+    /// At the plan step itself (the motion's last check): the smallest arm-obstacle signed
+    /// distance and its geoms.
+    step_obstacle_min: Option<(f64, usize, usize)>,
 }
+
+/// How far from an arm obstacles are measured for the clearance figures (metres).
+const CLEARANCE_RANGE: f64 = 1.0;
 
 /// An event before names are looked up (most events are only counted).
 struct RawEvent {
@@ -502,6 +508,7 @@ pub fn validate(
                 let mut out = CheckResult {
                     events: Vec::new(),
                     disagreements: Vec::new(),
+                    step_obstacle_min: None,
                 };
                 for s in 1..=subs[t] {
                     let (q, frac) = if t == 0 {
@@ -519,7 +526,10 @@ pub fn validate(
                         )
                     };
                     let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
-                    check_one(probe, model, &g, &obstacles, &q, t, s, time, opts, &mut out);
+                    let at_step = s == subs[t];
+                    check_one(
+                        probe, model, &g, &obstacles, &q, t, s, time, at_step, opts, &mut out,
+                    );
                 }
                 out
             },
@@ -541,6 +551,8 @@ pub fn validate(
     // Deepest event per (step, geom pair), for the list.
     let mut deepest: BTreeMap<(usize, usize, usize), (f64, usize)> = BTreeMap::new();
     let mut raw: Vec<RawEvent> = Vec::new();
+    let step_obstacle_min: Vec<Option<(f64, usize, usize)>> =
+        per_motion.iter().map(|r| r.step_obstacle_min).collect();
     for r in per_motion {
         disagreements += r.disagreements.len();
         if first_disagreement.is_none() {
@@ -613,16 +625,13 @@ pub fn validate(
                 };
             }
         };
-        for (mi, man) in scene.manipulators.iter().enumerate() {
-            let (pts, _) = forward(man, &st.qpos);
-            for (k, a) in man.arms.iter().enumerate() {
-                let ga = g.arm_geom[mi][k];
-                // Arm-obstacle: parry's exact signed distance (MuJoCo's mj_geomDistance is
-                // wrong for a capsule piercing a box), over obstacles near the arm.
-                for oi in obstacles.near(&pts[k], &pts[k + 1], 1.0) {
-                    let d = obstacles.capsule_signed_distance(&pts[k], &pts[k + 1], a.radius, oi);
-                    note(Class::ArmObstacle, d, ga, g.obstacle_geom[oi]);
-                }
+        // Arm-obstacle: parry's exact signed distance (MuJoCo's mj_geomDistance is wrong for
+        // a capsule piercing a box), measured by the check at the step itself.
+        if let Some((d, ga, go)) = step_obstacle_min[t] {
+            note(Class::ArmObstacle, d, ga, go);
+        }
+        for man in &scene.manipulators {
+            for a in &man.arms {
                 if let (Some([lo, hi]), JointKind::Hinge { .. }) = (a.range, man.kind) {
                     let v = st.qpos[a.qpos_adr];
                     if v < lo - 1e-9 || v > hi + 1e-9 {
@@ -711,6 +720,7 @@ fn check_one(
     step: usize,
     substep: usize,
     time: f64,
+    at_step: bool,
     opts: &ValidateOptions,
     out: &mut CheckResult,
 ) {
@@ -742,10 +752,19 @@ fn check_one(
             let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
             let half = m.geom_size()[ga][1];
             let (p0, p1) = (c - half * z, c + half * z);
-            for oi in obstacles.near(&p0, &p1, a.radius + opts.tolerance) {
+            // At the plan step itself also measure the clearance of farther obstacles.
+            let range = if at_step {
+                CLEARANCE_RANGE
+            } else {
+                a.radius + opts.tolerance
+            };
+            for oi in obstacles.near(&p0, &p1, range) {
                 let d = obstacles.capsule_signed_distance(&p0, &p1, a.radius, oi);
                 let go = g.obstacle_geom[oi];
                 parry.insert((ga.min(go), ga.max(go)), d);
+                if at_step && out.step_obstacle_min.is_none_or(|(best, _, _)| d < best) {
+                    out.step_obstacle_min = Some((d, ga, go));
+                }
             }
         }
     }

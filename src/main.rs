@@ -474,7 +474,11 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
     println!(
         "\nharness (one thread): checks/s of validate vs a bare mj_kinematics + mj_collision loop"
     );
-    for name in ["fig6_corridor_18arms_gap20", "two_manipulators"] {
+    for name in [
+        "fig6_corridor_18arms_gap20",
+        "three_manipulators",
+        "two_manipulators",
+    ] {
         let m = std::path::Path::new("models").join(format!("{name}.xml"));
         if !m.exists() {
             continue;
