@@ -500,40 +500,43 @@ pub fn validate(
     let checks: usize = subs.iter().sum();
 
     // Per motion, in parallel; results kept in step order.
-    let per_motion: Vec<CheckResult> = (0..n)
-        .into_par_iter()
-        .map_init(
-            || Probe::new(&model.mj),
-            |probe, t| {
-                let mut out = CheckResult {
-                    events: Vec::new(),
-                    disagreements: Vec::new(),
-                    step_obstacle_min: None,
-                };
-                for s in 1..=subs[t] {
-                    let (q, frac) = if t == 0 {
-                        (plan.steps[0].qpos.clone(), 0.0)
-                    } else {
-                        let f = s as f64 / subs[t] as f64;
-                        (
-                            interpolate_qpos(
-                                &scene.manipulators,
-                                &plan.steps[t - 1].qpos,
-                                &plan.steps[t].qpos,
-                                f,
-                            ),
-                            f,
-                        )
-                    };
-                    let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
-                    let at_step = s == subs[t];
-                    check_one(
-                        probe, model, &g, &obstacles, &q, t, s, time, at_step, opts, &mut out,
-                    );
-                }
-                out
-            },
-        )
+    // Contiguous chunks of motions, one MjData per chunk (an MjData is a large allocation; a
+    // new one per rayon split would cost more than the checks of a short plan).
+    let motion = |probe: &mut Probe, t: usize| {
+        let mut out = CheckResult {
+            events: Vec::new(),
+            disagreements: Vec::new(),
+            step_obstacle_min: None,
+        };
+        for s in 1..=subs[t] {
+            let (q, frac) = if t == 0 {
+                (plan.steps[0].qpos.clone(), 0.0)
+            } else {
+                let f = s as f64 / subs[t] as f64;
+                let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+                (interpolate_qpos(&scene.manipulators, a, b, f), f)
+            };
+            let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
+            let at_step = s == subs[t];
+            check_one(
+                probe, model, &g, &obstacles, &q, t, s, time, at_step, opts, &mut out,
+            );
+        }
+        out
+    };
+    let chunk = n.div_ceil(2 * rayon::current_num_threads()).max(1);
+    let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+    let per_motion: Vec<CheckResult> = starts
+        .par_iter()
+        .map(|&a| {
+            let mut probe = Probe::new(&model.mj);
+            (a..(a + chunk).min(n))
+                .map(|t| motion(&mut probe, t))
+                .collect::<Vec<_>>()
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
         .collect();
 
     let mut classes: BTreeMap<String, ClassSummary> = [
