@@ -188,7 +188,11 @@ pub fn harness_rate(model: &Path, repeat: usize) -> anyhow::Result<(usize, f64, 
         v.push(t0.elapsed().as_secs_f64());
         checks = r.checks;
         let (n, secs) = crate::harness::bare_loop(&loaded, &p, &opts);
-        assert_eq!(n, r.checks, "the same configurations");
+        anyhow::ensure!(
+            n == r.checks,
+            "bare loop ran {n} checks, validate {}",
+            r.checks
+        );
         b.push(secs);
     }
     Ok((checks, median(v), median(b)))
