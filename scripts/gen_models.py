@@ -398,6 +398,473 @@ def three_manipulators():
     )
 
 
+# === Cooperative scenes: held work-pieces (paper section III) ===============================
+#
+# Work-piece convention (models/README.md): the work-piece is the last body under <worldbody>,
+# with a free joint, collidable primitive geoms and one site per grasp point; each grasp is a
+# `connect` equality between a tip and the work-piece (site form `site1=tip site2=grasp`, or
+# body form `body1=<work-piece> body2=<last arm body> anchor=<grasp in the work-piece frame>`);
+# contacts between the work-piece and each holding arm are excluded. qpos is every
+# manipulator's joints in body order, then the free joint (x y z qw qx qy qz). Keyframe tips
+# are put on the grasp points by numerical inverse kinematics (damped least squares with a
+# pull towards a hand-drawn posture, then Newton to 1e-13 m) and printed at full precision.
+#
+# `_nopath` variants: a planar chain that holds a point which crosses a wall through a gap
+# must itself pass through that gap at the start or the goal (the loop made of the chain at
+# the start, the point's path and the chain at the goal must enclose no obstacle), so a gap
+# cannot simply be closed without putting a keyframe in collision. As in fig5's no-path
+# variant, the gap is instead narrowed to 12 cm slots exactly where the keyframe arms cross
+# the wall: the real arms are clear there, but no arm inflated by the safety margin (about
+# 5 cm) and no work-piece fits, and the wall spans the whole workspace, so no motion exists.
+#
+# Names: a manipulator "m1" has bodies m1, m1_b2, m1_b3 (the last carries site m1_tip) and
+# arm geoms m1_arm1..m1_arm3; contact exclusions and body-form grasps name the last body.
+
+import numpy as np
+
+WP_RGBA = "0.85 0.2 0.2 1"
+COLOURS = ["0.2 0.45 0.85 1", "0.9 0.5 0.15 1", "0.2 0.7 0.35 1"]
+SLOT = 0.12  # slot width of the no-path variants (an inflated arm needs 0.14 m)
+
+
+def fmtq(v):
+    """Full precision (shortest round trip) for keyframes that must close to 1e-7 m."""
+    return " ".join(repr(float(x)) for x in v)
+
+
+def last_body(prefix, narms):
+    return prefix if narms == 1 else f"{prefix}_b{narms}"
+
+
+def planar_ik(base, lengths, target, guess):
+    """Absolute arm angles of a planar chain with its tip at `target`.
+
+    `guess` lists the hand-drawn joint points J1..J(n-1) (the tip is `target`); the solver
+    starts from the directions of that polyline, takes damped least-squares steps with a
+    null-space pull towards it, then Newton (minimum-norm) steps to 1e-13 m."""
+    b = np.array(base[:2], float)
+    L = np.array(lengths, float)
+    t = np.array(target[:2], float)
+    pts = np.vstack([b] + [np.array(p[:2], float) for p in guess] + [t])
+    d = np.diff(pts, axis=0)
+    a0 = np.arctan2(d[:, 1], d[:, 0])
+    a = a0.copy()
+    n = len(L)
+    for it in range(400):
+        tip = b + (L[:, None] * np.stack([np.cos(a), np.sin(a)], 1)).sum(0)
+        e = t - tip
+        if it >= 200 and np.linalg.norm(e) < 1e-13:
+            break
+        J = np.stack([-L * np.sin(a), L * np.cos(a)])
+        if it < 200:
+            Jp = J.T @ np.linalg.inv(J @ J.T + 1e-3 * np.eye(2))
+            step = Jp @ e + (np.eye(n) - Jp @ J) @ (0.2 * (a0 - a))
+        else:
+            step = np.linalg.pinv(J) @ e
+        s = np.abs(step).max()
+        a = a + (step * (0.2 / s) if s > 0.2 else step)
+    tip = b + (L[:, None] * np.stack([np.cos(a), np.sin(a)], 1)).sum(0)
+    assert np.linalg.norm(t - tip) < 1e-10, (base, target, np.linalg.norm(t - tip))
+    return list(a)
+
+
+def planar_points(base, lengths, angles):
+    pts = [np.array(base[:2], float)]
+    for L, a in zip(lengths, angles):
+        pts.append(pts[-1] + L * np.array([math.cos(a), math.sin(a)]))
+    return pts
+
+
+def spatial_ik(base, lengths, target, guess):
+    """Arm directions (unit vectors) of a spatial chain with its tip at `target`; as
+    planar_ik, with each arm's direction turned by a small rotation vector per step."""
+    b = np.array(base, float)
+    L = np.array(lengths, float)
+    t = np.array(target, float)
+    pts = np.vstack([b] + [np.array(p, float) for p in guess] + [t])
+    d0 = np.diff(pts, axis=0)
+    d0 /= np.linalg.norm(d0, axis=1)[:, None]
+    d = d0.copy()
+    n = len(L)
+
+    def skew(v):
+        return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+    def rot(v, w):
+        th = np.linalg.norm(w)
+        if th < 1e-300:
+            return v
+        k = w / th
+        return v * math.cos(th) + np.cross(k, v) * math.sin(th) + k * np.dot(k, v) * (1 - math.cos(th))
+
+    for it in range(400):
+        e = t - (b + (L[:, None] * d).sum(0))
+        if it >= 200 and np.linalg.norm(e) < 1e-13:
+            break
+        J = np.hstack([-L[k] * skew(d[k]) for k in range(n)])  # d tip = sum L w x d
+        if it < 200:
+            Jp = J.T @ np.linalg.inv(J @ J.T + 1e-3 * np.eye(3))
+            pull = np.concatenate([np.cross(d[k], d0[k]) for k in range(n)]) * 0.2
+            step = Jp @ e + (np.eye(3 * n) - Jp @ J) @ pull
+        else:
+            step = np.linalg.pinv(J) @ e
+        s = np.abs(step).max()
+        if s > 0.2:
+            step = step * (0.2 / s)
+        for k in range(n):
+            d[k] = rot(d[k], step[3 * k:3 * k + 3])
+            d[k] /= np.linalg.norm(d[k])
+    e = t - (b + (L[:, None] * d).sum(0))
+    assert np.linalg.norm(e) < 1e-10, (base, target, np.linalg.norm(e))
+    return [tuple(x) for x in d]
+
+
+def zquat(theta):
+    return (math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2))
+
+
+def planar_pose_point(pos, theta, local):
+    c, s = math.cos(theta), math.sin(theta)
+    return (pos[0] + c * local[0] - s * local[1], pos[1] + s * local[0] + c * local[1], pos[2])
+
+
+def wp_body(name, pos, quat, geoms, sites):
+    """The work-piece body: free joint, geoms (already formatted), sites {name: local pos}."""
+    out = f'    <body name="{name}" pos="{fmt(pos)}" quat="{fmt(quat)}">\n'
+    out += f'      <freejoint name="{name}_free"/>\n'
+    out += geoms
+    for sname, p in sites.items():
+        out += f'      <site name="{sname}" pos="{fmtq(p)}" size="0.012" rgba="1 1 0 1"/>\n'
+    out += "    </body>\n"
+    return out
+
+
+def write_coop(name, comment, body, start, goal, cell, bounds, equality="", contact="", texts=()):
+    custom = f'    <numeric name="bfa_cell" data="{cell:g}"/>\n'
+    custom += f'    <numeric name="bfa_bounds" data="{fmt(bounds)}"/>\n'
+    for label, data in texts:
+        custom += f'    <text name="bfa_constraint_{label}" data="{data}"/>\n'
+    extra = ""
+    if contact:
+        extra += f"  <contact>\n{contact}  </contact>\n"
+    if equality:
+        extra += f"  <equality>\n{equality}  </equality>\n"
+    xml = f"""<!-- {comment}
+     Generated by scripts/gen_models.py; edit the script, not this file. -->
+<mujoco model="{name}">
+  <compiler angle="radian"/>
+  <option gravity="0 0 0"/>
+  <custom>
+{custom}  </custom>
+  <worldbody>
+{body}  </worldbody>
+{extra}  <keyframe>
+    <key name="start" qpos="{fmtq(start)}"/>
+    <key name="goal" qpos="{fmtq(goal)}"/>
+  </keyframe>
+</mujoco>
+"""
+    with open(os.path.join(MODELS, name + ".xml"), "w") as f:
+        f.write(xml)
+
+
+def wall_with_openings(prefix, y0, y1, x0, x1, openings):
+    """Boxes filling [x0, x1] x [y0, y1] except the open x-intervals `openings`."""
+    out, cur, i = "", x0, 0
+    for lo, hi in sorted(openings):
+        if lo > cur + 1e-9:
+            out += box(f"{prefix}{i}", cur, y0, lo, y1)
+            i += 1
+        cur = max(cur, hi)
+    if x1 > cur + 1e-9:
+        out += box(f"{prefix}{i}", cur, y0, x1, y1)
+    return out
+
+
+def crossing_x(pts, y):
+    """Where a planar polyline first crosses the line at height y."""
+    for p, q in zip(pts, pts[1:]):
+        if (p[1] - y) * (q[1] - y) <= 0 and p[1] != q[1]:
+            s = (y - p[1]) / (q[1] - p[1])
+            return p[0] + s * (q[0] - p[0])
+    return None
+
+
+def planar_coop(mans, wp_name, wp_geoms, wp_sites, grasps, poses, guesses, wall, bounds,
+                wall_y=(-0.05, 0.05)):
+    """Shared builder of the planar cooperative scenes.
+
+    mans: [(prefix, base, lengths)]; grasps: [(prefix, site name, form)] with form "site" or
+    "body"; poses: {"start": (pos, theta), "goal": ...} of the work-piece; guesses:
+    {"start": [joint guesses per manipulator], ...}; wall: (x0, x1, gap) with gap an
+    x-interval, or None. Returns (body, start, goal, equality, contact, crossings)."""
+    qpos, crossings = {}, []
+    for key in ("start", "goal"):
+        pos, th = poses[key]
+        q = []
+        for (prefix, base, lengths), g in zip(mans, guesses[key]):
+            site = next(s for p, s, _ in grasps if p == prefix)
+            target = planar_pose_point(pos, th, wp_sites[site])
+            ang = planar_ik(base, lengths, target, g)
+            q += rel_angles(ang)
+            if wall is not None:
+                cx = crossing_x(planar_points(base, lengths, ang), (wall_y[0] + wall_y[1]) / 2)
+                if cx is not None:
+                    crossings.append(cx)
+        q += list(pos) + list(zquat(th))
+        qpos[key] = q
+    # body-form grasps need the anchor on the tip at qpos0 (chains straight along +x):
+    # MuJoCo computes body2's anchor from the reference pose.
+    wp_pos, wp_quat = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
+    for prefix, site, form in grasps:
+        if form == "body":
+            base, lengths = next((b, l) for p, b, l in mans if p == prefix)
+            tip = (base[0] + sum(lengths), base[1], base[2])
+            g = wp_sites[site]
+            wp_pos = (tip[0] - g[0], tip[1] - g[1], tip[2] - g[2])
+    body = ""
+    for i, (prefix, base, lengths) in enumerate(mans):
+        body += planar_chain(prefix, base, lengths, 0.02, rgba=COLOURS[i % 3])
+    body += wp_body(wp_name, wp_pos, wp_quat, wp_geoms, wp_sites)
+    equality, contact = "", ""
+    for i, (prefix, site, form) in enumerate(grasps):
+        lb = last_body(prefix, len(next(l for p, b, l in mans if p == prefix)))
+        if form == "site":
+            equality += f'    <connect name="grasp{i + 1}" site1="{prefix}_tip" site2="{site}"/>\n'
+        else:
+            equality += (f'    <connect name="grasp{i + 1}" body1="{wp_name}" body2="{lb}" '
+                         f'anchor="{fmtq(wp_sites[site])}"/>\n')
+        contact += f'    <exclude body1="{wp_name}" body2="{lb}"/>\n'
+    return body, qpos["start"], qpos["goal"], equality, contact, crossings
+
+
+def slots(crossings, gap):
+    """The no-path openings: SLOT-wide intervals centred on the keyframe crossings."""
+    out = []
+    for c in crossings:
+        assert gap[0] + SLOT / 2 <= c <= gap[1] - SLOT / 2, (c, gap)
+        out.append((c - SLOT / 2, c + SLOT / 2))
+    return out
+
+
+# --- Paper Fig. 8: three manipulators holding one point -------------------------------------
+#
+# A wall across the whole 3 m x 3 m workspace (y in [-0.05, 0.05]) with a 70 cm gap; m1 and
+# m2 stand below it, m3 above. The point (a 3 cm sphere, all three grasps at its one site)
+# goes from (0, -0.5) below the wall through the gap to (0, 0.5) above it: at the start m3
+# reaches down through the gap, at the goal m1 and m2 reach up through it. The three top
+# arms meet at the point, so they also exclude each other's contacts. No-path: the gap
+# narrowed to three 12 cm slots where the keyframe arms cross.
+def fig8(closed=False):
+    mans = [("m1", (-0.6, -1.25, 0.0), [0.6, 0.7, 0.7]),
+            ("m2", (0.6, -1.25, 0.0), [0.6, 0.7, 0.7]),
+            ("m3", (0.0, 1.25, 0.0), [0.7, 0.6, 0.6])]
+    sites = {"point_g": (0.0, 0.0, 0.0)}
+    geoms = f'      <geom name="point_ball" type="sphere" size="0.03" rgba="{WP_RGBA}"/>\n'
+    grasps = [("m1", "point_g", "site"), ("m2", "point_g", "site"), ("m3", "point_g", "site")]
+    poses = {"start": ((0.0, -0.5, 0.0), 0.0), "goal": ((0.0, 0.5, 0.0), 0.0)}
+    guesses = {
+        "start": [[(-1.1, -0.9), (-0.6, -0.55)],
+                  [(1.1, -0.9), (0.6, -0.55)],
+                  [(0.35, 0.65), (0.0, 0.1)]],
+        "goal": [[(-0.735, -0.665), (-0.26, -0.15)],
+                 [(0.735, -0.665), (0.26, -0.15)],
+                 [(0.6, 0.9), (0.45, 1.1)]],
+    }
+    gap = (-0.35, 0.35)
+    body, start, goal, eq, contact, cross = planar_coop(
+        mans, "point", geoms, sites, grasps, poses, guesses, True, None)
+    contact += '    <exclude body1="m1_b3" body2="m2_b3"/>\n'
+    contact += '    <exclude body1="m1_b3" body2="m3_b3"/>\n'
+    contact += '    <exclude body1="m2_b3" body2="m3_b3"/>\n'
+    openings = slots(cross, gap) if closed else [gap]
+    walls = wall_with_openings("wall_", -0.05, 0.05, -1.5, 1.5, openings)
+    write_coop(
+        "fig8_three_point" + ("_nopath" if closed else ""),
+        "Paper Fig. 8: three planar manipulators of 3 arms (0.6, 0.7, 0.7 m and 0.7, 0.6, 0.6 m) holding one point, carried "
+        "from below a wall to above it "
+        + ("(no-path variant: the 70 cm gap narrowed to 12 cm slots where the keyframe arms cross)."
+           if closed else "through a 70 cm gap."),
+        walls + body, start, goal, 0.05, (-1.5, -1.5, 1.5, 1.5), eq, contact)
+
+
+# --- Paper Fig. 10: two manipulators carrying a bar (the virtual arm) ---------------------
+#
+# A wall across the workspace with a 45 cm gap: the 0.6 m bar (grasps 5 cm from its ends)
+# cannot pass lying along x and must turn to 90 degrees. m1 stands above the wall and holds
+# the bar's right end (site form), m2 below holds its left end (body form). Start: the bar
+# level below the wall, m1 reaching down through the gap; goal: the bar level above the wall,
+# m2 reaching up through it. The bar turns so that m1's end goes up first, rises through the
+# gap on end, and turns back. No-path: the gap narrowed to two 12 cm slots.
+def fig10(closed=False):
+    mans = [("m1", (-0.4, 1.2, 0.0), [0.7, 0.7, 0.6]),
+            ("m2", (0.4, -1.2, 0.0), [0.7, 0.7, 0.6])]
+    sites = {"bar_g1": (0.25, 0.0, 0.0), "bar_g2": (-0.25, 0.0, 0.0)}
+    geoms = f'      <geom name="bar_box" type="box" size="0.3 0.02 0.02" rgba="{WP_RGBA}"/>\n'
+    grasps = [("m1", "bar_g1", "site"), ("m2", "bar_g2", "body")]
+    poses = {"start": ((0.0, -0.5, 0.0), 0.0), "goal": ((0.0, 0.5, 0.0), 0.0)}
+    guesses = {
+        "start": [[(0.154, 0.771), (0.078, 0.075)],
+                  [(0.95, -0.85), (0.3, -0.9)]],
+        "goal": [[(-0.95, 0.85), (-0.3, 0.9)],
+                 [(-0.154, -0.771), (-0.078, -0.075)]],
+    }
+    gap = (-0.225, 0.225)
+    body, start, goal, eq, contact, cross = planar_coop(
+        mans, "bar", geoms, sites, grasps, poses, guesses, True, None)
+    openings = slots(cross, gap) if closed else [gap]
+    walls = wall_with_openings("wall_", -0.05, 0.05, -1.5, 1.5, openings)
+    write_coop(
+        "fig10_bar_gap" + ("_nopath" if closed else ""),
+        "Paper Fig. 10: two planar manipulators of 3 arms (0.7, 0.7, 0.6 m) carrying a 0.6 m bar "
+        + ("(no-path variant: the 45 cm gap narrowed to 12 cm slots where the keyframe arms cross)."
+           if closed else "through a 45 cm gap it can pass only turned on end."),
+        walls + body, start, goal, 0.05, (-1.5, -1.5, 1.5, 1.5), eq, contact)
+
+
+# --- Paper Fig. 11: three manipulators carrying a triangular plate ------------------------
+#
+# An equilateral plate of side 0.45 m (three capsules along its edges, grasp sites at the
+# corners) goes from below a wall to above it through a 90 cm gap. m1 above holds the top
+# corner, m2 and m3 below hold the lower corners; at the start m1 reaches down through the
+# gap, at the goal m2 and m3 reach up through it. No-path: three 12 cm slots.
+def fig11(closed=False):
+    mans = [("m1", (0.0, 1.25, 0.0), [0.6, 0.6, 0.5]),
+            ("m2", (-0.7, -1.2, 0.0), [0.7, 0.6, 0.6]),
+            ("m3", (0.7, -1.2, 0.0), [0.7, 0.6, 0.6])]
+    s = 0.45
+    R = s / math.sqrt(3.0)
+    v = [(0.0, R, 0.0), (-s / 2, -R / 2, 0.0), (s / 2, -R / 2, 0.0)]
+    sites = {"plate_g1": v[0], "plate_g2": v[1], "plate_g3": v[2]}
+    geoms = ""
+    for i in range(3):
+        a, b = v[i], v[(i + 1) % 3]
+        geoms += (f'      <geom name="plate_edge{i + 1}" type="capsule" fromto="{fmtq(a)} {fmtq(b)}" '
+                  f'size="0.02" rgba="{WP_RGBA}"/>\n')
+    grasps = [("m1", "plate_g1", "site"), ("m2", "plate_g2", "site"), ("m3", "plate_g3", "site")]
+    poses = {"start": ((0.0, -0.55, 0.0), 0.0), "goal": ((0.0, 0.55, 0.0), 0.0)}
+    guesses = {
+        "start": [[(0.3, 0.75), (0.0, 0.21)],
+                  [(-1.2, -0.85), (-0.75, -0.45)],
+                  [(1.2, -0.85), (0.75, -0.45)]],
+        "goal": [[(-0.574, 1.074), (-0.4, 0.5)],
+                 [(-0.732, -0.501), (-0.225, -0.18)],
+                 [(0.732, -0.501), (0.225, -0.18)]],
+    }
+    gap = (-0.45, 0.45)
+    body, start, goal, eq, contact, cross = planar_coop(
+        mans, "plate", geoms, sites, grasps, poses, guesses, True, None)
+    openings = slots(cross, gap) if closed else [gap]
+    walls = wall_with_openings("wall_", -0.05, 0.05, -1.5, 1.5, openings)
+    write_coop(
+        "fig11_plate" + ("_nopath" if closed else ""),
+        "Paper Fig. 11: three planar manipulators of 3 arms carrying a triangular plate (side 0.45 m) "
+        + ("(no-path variant: the 90 cm gap narrowed to 12 cm slots where the keyframe arms cross)."
+           if closed else "from below a wall to above it through a 90 cm gap."),
+        walls + body, start, goal, 0.05, (-1.5, -1.5, 1.5, 1.5), eq, contact)
+
+
+# --- Spatial: two ball-joint manipulators carrying a level box through a window -----------
+#
+# Workspace 1.6 x 1.2 x 1.0 m at 5 cm (33 x 25 x 21 points). A wall (x in [-0.05, 0.05])
+# spans the whole workspace except a window y in [-0.3, 0.3], z in [0.2, 0.6]; the part
+# above the window is the overhang the box must pass under. m1 stands left of the wall and
+# holds the box's left end (site form), m2 right of it holds the right end (body form). The
+# box (0.3 x 0.15 x 0.1 m) must stay level. Start: the box left of the wall, m2's last arm
+# reaching through the window along the x axis; goal: mirrored. No-path: the window shrunk
+# to a 12 cm square around that axis (the real arm passes, an inflated one cannot).
+def spatial_box(closed=False):
+    r = 0.02
+    lengths = [0.35, 0.35, 0.35]
+    mans = [("m1", (-0.5, 0.0, 0.0)), ("m2", (0.5, 0.0, 0.0))]
+    sites = {"box_g1": (-0.15, 0.0, 0.0), "box_g2": (0.15, 0.0, 0.0)}
+    pos = {"start": (-0.4, 0.0, 0.4), "goal": (0.4, 0.0, 0.4)}
+    guesses = {
+        # m1 at the start holds the near end from below-left; m2 reaches through the window.
+        "start": [[(-0.6125, -0.328, 0.0485), (-0.725, 0.0, 0.097)],
+                  [(0.446, 0.0, 0.346), (0.1, 0.0, 0.4)]],
+        "goal": [[(-0.446, 0.0, 0.346), (-0.1, 0.0, 0.4)],
+                 [(0.6125, 0.328, 0.0485), (0.725, 0.0, 0.097)]],
+    }
+    qpos = {}
+    for key in ("start", "goal"):
+        q = []
+        for (prefix, base), g, site in zip(mans, guesses[key], ("box_g1", "box_g2")):
+            target = tuple(a + b for a, b in zip(pos[key], sites[site]))
+            q += ball_qpos(spatial_ik(base, lengths, target, g))
+        q += list(pos[key]) + [1.0, 0.0, 0.0, 0.0]
+        qpos[key] = q
+
+    def sbox(name, lo, hi):
+        c = tuple((a + b) / 2 for a, b in zip(lo, hi))
+        h = tuple((b - a) / 2 for a, b in zip(lo, hi))
+        return f'    <geom name="{name}" type="box" pos="{fmt(c)}" size="{fmt(h)}" rgba="{GREY}"/>\n'
+
+    x0, x1, ylo, yhi, zlo, zhi = -0.05, 0.05, -0.6, 0.6, 0.0, 1.0
+    wy, wz0, wz1 = (0.06, 0.34, 0.46) if closed else (0.3, 0.2, 0.6)
+    body = ""
+    body += sbox("wall_low", (x0, ylo, zlo), (x1, yhi, wz0))
+    body += sbox("wall_high", (x0, ylo, wz1), (x1, yhi, zhi))
+    body += sbox("wall_left", (x0, ylo, wz0), (x1, -wy, wz1))
+    body += sbox("wall_right", (x0, wy, wz0), (x1, yhi, wz1))
+    for i, (prefix, base) in enumerate(mans):
+        body += spatial_chain(prefix, base, lengths, r, rgba=COLOURS[i])
+    # m2's grasp is in body form: at qpos0 (chains straight up) the anchor is on m2's tip.
+    tip2 = (0.5, 0.0, sum(lengths))
+    wp_pos = (tip2[0] - sites["box_g2"][0], tip2[1], tip2[2])
+    geoms = f'      <geom name="box_body" type="box" size="0.15 0.075 0.05" rgba="{WP_RGBA}"/>\n'
+    body += wp_body("box", wp_pos, (1, 0, 0, 0), geoms, sites)
+    eq = '    <connect name="grasp1" site1="m1_tip" site2="box_g1"/>\n'
+    eq += f'    <connect name="grasp2" body1="box" body2="m2_b3" anchor="{fmt(sites["box_g2"])}"/>\n'
+    contact = '    <exclude body1="box" body2="m1_b3"/>\n    <exclude body1="box" body2="m2_b3"/>\n'
+    write_coop(
+        "spatial_box_overhang" + ("_nopath" if closed else ""),
+        "Spatial scene: two ball-joint manipulators of 3 arms of 0.35 m carrying a level box "
+        "(0.3 x 0.15 x 0.1 m) through a window in a wall, under its overhang; 33 x 25 x 21 grid (5 cm)"
+        + ("; no-path variant: the window shrunk to a 12 cm square the box cannot pass." if closed else "."),
+        body, qpos["start"], qpos["goal"], 0.05, (-0.8, -0.6, 0.0, 0.8, 0.6, 1.0), eq, contact,
+        texts=[("level", "workpiece orientation=level")])
+
+
+# --- Paper Fig. 7: locus and attitude constraints on one manipulator ----------------------
+#
+# Locus: a 3-arm chain (0.7, 0.6, 0.4 m) beside a block whose top edge is y = 0.2; while the
+# joint of arm 3 is in H = [0.3, 1.05] x [0.45, 0.95], arm 3's tip must stay in the band
+# [0.3, 1.0] x [0.275, 0.375] (grid rows y = 0.30 and 0.35, just clear of the edge): the tip
+# slides along the edge from x = 0.4 to x = 0.95, arm 3 hanging down onto it.
+# Attitude: a 3-arm chain (0.6, 0.5, 0.4 m) over a block; while the joint of arm 3 is in
+# [0.3, 1.0] x [0.3, 0.8], arm 3 must be parallel to x within 10 degrees.
+def constraint_tip_locus():
+    lengths = [0.7, 0.6, 0.4]
+    base = (0.0, 0.0, 0.0)
+    body = box("block", 0.3, -0.4, 1.0, 0.2)
+    body += planar_chain("m1", base, lengths, 0.02)
+    start = rel_angles(planar_ik(base, lengths, (0.4, 0.3), [(-0.15, 0.68), (0.4, 0.7)]))
+    goal = rel_angles(planar_ik(base, lengths, (0.95, 0.3), [(0.45, 0.55), (0.95, 0.7)]))
+    write_coop(
+        "constraint_tip_locus",
+        "Paper Fig. 7, locus constraint: one planar 3-arm manipulator (0.7, 0.6, 0.4 m) whose tip "
+        "must follow the top edge of a block while the joint of its top arm is above it.",
+        body, start, goal, 0.05, (-1.0, -1.0, 1.5, 1.5),
+        texts=[("edge", "manipulator=m1 arm=3 when=0.3,0.45,1.05,0.95 end_in=0.3,0.275,1.0,0.375")])
+
+
+def constraint_top_parallel():
+    lengths = [0.6, 0.5, 0.4]
+    base = (0.0, 0.0, 0.0)
+    body = box("block", 0.4, -0.4, 1.2, 0.15)
+    body += box("ceiling", 0.2, 1.0, 1.5, 1.2)
+    body += planar_chain("m1", base, lengths, 0.02)
+    start = rel_angles(planar_ik(base, lengths, (0.8, 0.5), [(-0.1, 0.59), (0.4, 0.5)]))
+    goal = rel_angles(planar_ik(base, lengths, (1.3, 0.4), [(0.45, 0.4), (0.9, 0.4)]))
+    write_coop(
+        "constraint_top_parallel",
+        "Paper Fig. 7, attitude constraint: one planar 3-arm manipulator (0.6, 0.5, 0.4 m) whose top "
+        "arm must stay parallel to x (within 10 degrees) while its joint is in a region over a block.",
+        body, start, goal, 0.05, (-1.0, -1.0, 1.5, 1.5),
+        texts=[("parallel", "manipulator=m1 arm=3 when=0.3,0.3,1.0,0.8 axis=1,0,0 tolerance_deg=10")])
+
+
 if __name__ == "__main__":
     three_manipulators()
     planar_3arm_sweep()
@@ -414,3 +881,13 @@ if __name__ == "__main__":
     fig6(15, closed=True)
     spatial()
     spatial(closed=True)
+    fig8()
+    fig8(closed=True)
+    fig10()
+    fig10(closed=True)
+    fig11()
+    fig11(closed=True)
+    spatial_box()
+    spatial_box(closed=True)
+    constraint_tip_locus()
+    constraint_top_parallel()
