@@ -50,6 +50,10 @@ pub fn default_models(dir: &Path) -> Vec<PathBuf> {
         "spatial_6arms",
         "bench_chain_6arms",
         "bench_chain_24arms",
+        "fig8_three_point",
+        "fig10_bar_gap",
+        "fig11_plate",
+        "spatial_box_overhang",
     ]
     .iter()
     .map(|n| dir.join(format!("{n}.xml")))
@@ -218,4 +222,23 @@ pub fn chain_seconds(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64, f
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok((median(a), median(b), median(c)))
+}
+
+/// Off-line seconds (clearance + towers) of planning `model` on a pool of 1 thread and on one
+/// of 2 threads, medians of `repeat` runs: the cooperative towers are built in parallel.
+pub fn thread_scaling(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64)> {
+    let loaded = crate::mjcf::load(model)?;
+    let mut out = Vec::new();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
+        let mut v = Vec::new();
+        for _ in 0..repeat.max(1) {
+            let p = pool.install(|| plan(&loaded.scene, &PlanOptions::default(), |_| {}))?;
+            v.push(p.figures.offline_seconds);
+        }
+        out.push(median(v));
+    }
+    Ok((out[0], out[1]))
 }

@@ -29,29 +29,9 @@ pub struct Obstacles {
 impl Obstacles {
     /// Convert the scene's obstacles (MuJoCo frames: capsules and cylinders along local z).
     pub fn new(obstacles: &[Obstacle]) -> Obstacles {
-        let y_to_z =
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
         let shapes = obstacles
             .iter()
-            .map(|o| match o.shape {
-                Shape::Box { half } => (SharedShape::new(Cuboid::new(half)), o.pose),
-                Shape::Sphere { radius } => (SharedShape::new(Ball::new(radius)), o.pose),
-                Shape::Capsule {
-                    radius,
-                    half_length,
-                } => (
-                    SharedShape::new(Capsule::new_z(half_length, radius)),
-                    o.pose,
-                ),
-                Shape::Cylinder {
-                    radius,
-                    half_length,
-                } => (
-                    SharedShape::new(Cylinder::new(half_length, radius)),
-                    o.pose * y_to_z,
-                ),
-                Shape::HalfSpace => (SharedShape::new(HalfSpace::new(Vector3::z_axis())), o.pose),
-            })
+            .map(|o| to_parry(&o.shape, &o.pose))
             .collect::<Vec<_>>();
         let aabbs = shapes.iter().map(|(s, iso)| s.compute_aabb(iso)).collect();
         Obstacles {
@@ -59,6 +39,27 @@ impl Obstacles {
             aabbs,
             names: obstacles.iter().map(|o| o.name.clone()).collect(),
         }
+    }
+
+    /// The first obstacle (by index) within `margin` of `shape` placed at `pose` (MuJoCo
+    /// frame conventions), if any.
+    pub fn shape_blocker(
+        &self,
+        shape: &Shape,
+        pose: &Isometry3<f64>,
+        margin: f64,
+    ) -> Option<usize> {
+        let (s, iso) = to_parry(shape, pose);
+        let aabb = s.compute_aabb(&iso).loosened(margin);
+        (0..self.shapes.len()).find(|&i| {
+            if !self.aabbs[i].intersects(&aabb) {
+                return false;
+            }
+            let (o, oiso) = &self.shapes[i];
+            query::distance(&iso, s.as_ref(), oiso, o.as_ref())
+                .expect("parry supports every pair of box, ball, capsule, cylinder, half-space")
+                <= margin
+        })
     }
 
     /// Number of obstacles.
@@ -133,6 +134,28 @@ impl Obstacles {
     }
 }
 
+/// A scene shape at a pose as a parry shape (MuJoCo's cylinders run along local z, parry's
+/// along y).
+pub fn to_parry(shape: &Shape, pose: &Isometry3<f64>) -> (SharedShape, Isometry3<f64>) {
+    let y_to_z = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+    match *shape {
+        Shape::Box { half } => (SharedShape::new(Cuboid::new(half)), *pose),
+        Shape::Sphere { radius } => (SharedShape::new(Ball::new(radius)), *pose),
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => (SharedShape::new(Capsule::new_z(half_length, radius)), *pose),
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => (
+            SharedShape::new(Cylinder::new(half_length, radius)),
+            pose * y_to_z,
+        ),
+        Shape::HalfSpace => (SharedShape::new(HalfSpace::new(Vector3::z_axis())), *pose),
+    }
+}
+
 /// Distance from every grid point to the nearest obstacle.
 pub fn distance_field(grid: &Grid, obstacles: &Obstacles) -> Vec<f64> {
     (0..grid.len())
@@ -204,6 +227,32 @@ impl AttitudeTable {
             bits,
             exact_queries,
         }
+    }
+
+    /// Remove (mark not clear) every attitude `(X, X + d_k)` for which `allowed(X, X + d_k)`
+    /// is false: how locus and attitude constraints are applied.
+    pub fn restrict(
+        &mut self,
+        grid: &Grid,
+        shell: &Shell,
+        allowed: impl Fn(&Vector3<f64>, &Vector3<f64>) -> bool + Sync,
+    ) {
+        let wpp = self.words_per_point;
+        self.bits
+            .par_chunks_mut(wpp)
+            .enumerate()
+            .for_each(|(i, words)| {
+                let x = grid.point(i);
+                let wx = grid.world(x);
+                for (k, d) in shell.offsets.iter().enumerate() {
+                    if words[k / 64] >> (k % 64) & 1 == 1 {
+                        let y = add(x, *d);
+                        if !allowed(&wx, &grid.world(y)) {
+                            words[k / 64] &= !(1 << (k % 64));
+                        }
+                    }
+                }
+            });
     }
 
     /// Whether attitude (point `i`, offset `k`) is clear.

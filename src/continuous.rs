@@ -11,7 +11,7 @@
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
-use crate::scene::{JointKind, Manipulator};
+use crate::scene::{JointKind, Manipulator, Workpiece};
 
 /// Exact-length joint positions close to `grid` (base first), with the base pinned at
 /// `base`. `planar` keeps the chain in the plane z = base.z. First the least-squares fit; when
@@ -25,7 +25,23 @@ pub fn project(
     planar: bool,
     good_enough: f64,
 ) -> Vec<Vector3<f64>> {
+    project_weighted(grid, base, lengths, planar, good_enough, false)
+}
+
+/// [`project`], optionally with the tip pinned (`pinned`: the tip's target `grid[N]` gets a
+/// very large fixed weight and does not count in the worst deviation, so the minimax rounds
+/// optimise the joints between the two pinned ends).
+fn project_weighted(
+    grid: &[Vector3<f64>],
+    base: Vector3<f64>,
+    lengths: &[f64],
+    planar: bool,
+    good_enough: f64,
+    pinned: bool,
+) -> Vec<Vector3<f64>> {
     let n = lengths.len();
+    let last = if pinned { n - 1 } else { n };
+    let tip_weight = 1e6;
     assert_eq!(grid.len(), n + 1);
     // Initial directions from the grid attitudes.
     let dirs: Vec<Vector3<f64>> = (0..n)
@@ -40,8 +56,11 @@ pub fn project(
         .collect();
     // Deviation per joint in the grid's metric (Chebyshev: every coordinate within a cell).
     let cheb = |v: Vector3<f64>| v.x.abs().max(v.y.abs()).max(v.z.abs());
-    let worst = |p: &[Vector3<f64>]| (1..=n).map(|k| cheb(p[k] - grid[k])).fold(0.0, f64::max);
+    let worst = |p: &[Vector3<f64>]| (1..=last).map(|k| cheb(p[k] - grid[k])).fold(0.0, f64::max);
     let mut w = vec![1.0; n + 1];
+    if pinned {
+        w[n] = tip_weight;
+    }
     let (mut cur_dirs, mut cur) = fit(grid, base, lengths, planar, dirs, &w);
     let mut best = cur.clone();
     let mut best_worst = worst(&best);
@@ -51,13 +70,18 @@ pub fn project(
         }
         // Reweight by the Euclidean deviation (it converges better); keep the iterate that is
         // best in the grid's metric.
-        let m = (1..=n)
+        let m = (1..=last)
             .map(|k| (cur[k] - grid[k]).norm())
             .fold(0.0, f64::max)
             .max(1e-12);
-        for k in 1..=n {
+        for k in 1..=last {
             let r = (cur[k] - grid[k]).norm() / m;
             w[k] = (w[k] * (1e-2 + r.powi(8))).clamp(1e-12, 1e12);
+        }
+        if pinned {
+            // Keep the tip's weight far above the joints' as theirs change.
+            let top = w[1..n].iter().copied().fold(0.0, f64::max);
+            w[n] = tip_weight * top.max(1.0);
         }
         let (d, p) = fit(grid, base, lengths, planar, cur_dirs, &w);
         cur_dirs = d;
@@ -69,6 +93,129 @@ pub fn project(
         }
     }
     best
+}
+
+/// Exact-length joint positions for a closed chain: like [`project`], with the tip pinned at
+/// `tip` (the grasp point). The free fit runs first with the grid tip replaced by `tip`; then
+/// damped Gauss-Newton steps of least norm in the arm directions move the tip onto `tip`
+/// (the minimal-norm correction disturbs the other joints least). Returns the positions and
+/// the remaining tip residual (metres; below 1e-9 unless `tip` is out of reach).
+pub fn project_closed(
+    grid: &[Vector3<f64>],
+    base: Vector3<f64>,
+    lengths: &[f64],
+    planar: bool,
+    tip: Vector3<f64>,
+    good_enough: f64,
+) -> (Vec<Vector3<f64>>, f64) {
+    let n = lengths.len();
+    let mut g = grid.to_vec();
+    g[n] = tip;
+    let p = project_weighted(&g, base, lengths, planar, good_enough, n > 1);
+    close_chain(&p, base, lengths, planar, tip)
+}
+
+/// Move the tip of the exact-length chain `pts` onto `tip` by least-norm damped Gauss-Newton
+/// steps over the arm directions; returns the chain and the remaining residual.
+pub fn close_chain(
+    pts: &[Vector3<f64>],
+    base: Vector3<f64>,
+    lengths: &[f64],
+    planar: bool,
+    tip: Vector3<f64>,
+) -> (Vec<Vector3<f64>>, f64) {
+    let n = lengths.len();
+    let mut dirs: Vec<Vector3<f64>> = (0..n)
+        .map(|k| {
+            let d = pts[k + 1] - pts[k];
+            if d.norm() > 0.0 {
+                d.normalize()
+            } else {
+                Vector3::x()
+            }
+        })
+        .collect();
+    let chain = |dirs: &[Vector3<f64>]| {
+        let mut p = vec![base];
+        for k in 0..n {
+            p.push(p[k] + lengths[k] * dirs[k]);
+        }
+        p
+    };
+    let rows = if planar { 2 } else { 3 };
+    let per = if planar { 1 } else { 2 };
+    let mut cur = chain(&dirs);
+    let mut res = (tip - cur[n]).norm();
+    for _ in 0..100 {
+        if res < 1e-12 {
+            break;
+        }
+        let basis: Vec<[Vector3<f64>; 2]> = dirs
+            .iter()
+            .map(|u| {
+                if planar {
+                    [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
+                } else {
+                    let a = if u.x.abs() < 0.9 {
+                        Vector3::x()
+                    } else {
+                        Vector3::y()
+                    };
+                    let e1 = u.cross(&a).normalize();
+                    [e1, u.cross(&e1)]
+                }
+            })
+            .collect();
+        let np = per * n;
+        let mut jac = DMatrix::<f64>::zeros(rows, np);
+        for j in 0..n {
+            for b in 0..per {
+                let col = lengths[j] * basis[j][b];
+                for i in 0..rows {
+                    jac[(i, per * j + b)] = col[i];
+                }
+            }
+        }
+        let r = tip - cur[n];
+        let rv = DVector::from_iterator(rows, (0..rows).map(|i| r[i]));
+        let jjt = &jac * jac.transpose();
+        let mut improved = false;
+        let mut lambda = 1e-9;
+        for _ in 0..12 {
+            let mut a = jjt.clone();
+            for i in 0..rows {
+                a[(i, i)] += lambda;
+            }
+            let Some(y) = a.cholesky().map(|c| c.solve(&rv)) else {
+                lambda = (lambda * 100.0).max(1e-6);
+                continue;
+            };
+            let step = jac.transpose() * y;
+            let trial: Vec<Vector3<f64>> = (0..n)
+                .map(|j| {
+                    let mut u = dirs[j];
+                    for b in 0..per {
+                        u += step[per * j + b] * basis[j][b];
+                    }
+                    u.normalize()
+                })
+                .collect();
+            let tp = chain(&trial);
+            let tr = (tip - tp[n]).norm();
+            if tr < res {
+                dirs = trial;
+                cur = tp;
+                res = tr;
+                improved = true;
+                break;
+            }
+            lambda = (lambda * 100.0).max(1e-6);
+        }
+        if !improved {
+            break;
+        }
+    }
+    (cur, res)
 }
 
 /// Damped Gauss-Newton (Levenberg-Marquardt) over the arm directions, minimising
@@ -277,33 +424,47 @@ impl<'a> QposTracker<'a> {
 
 /// The configuration a fraction `t` of the way from qpos `a` to qpos `b`: hinge angles (and
 /// any other scalar coordinate) linearly, ball-joint quaternions by slerp.
-pub fn interpolate_qpos(manipulators: &[Manipulator], a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
+pub fn interpolate_qpos(
+    manipulators: &[Manipulator],
+    workpiece: Option<&Workpiece>,
+    a: &[f64],
+    b: &[f64],
+    t: f64,
+) -> Vec<f64> {
     let mut q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+    if let Some(w) = workpiece {
+        // Free joint: position linearly (done above), orientation by slerp.
+        slerp_into(&mut q, a, b, w.qpos_adr + 3, t);
+    }
     for m in manipulators {
         if m.kind == JointKind::Ball {
             for arm in &m.arms {
-                let i = arm.qpos_adr;
-                let quat = |v: &[f64]| {
-                    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                        v[i],
-                        v[i + 1],
-                        v[i + 2],
-                        v[i + 3],
-                    ))
-                };
-                let (qa, qb) = (quat(a), quat(b));
-                // Shortest way round.
-                let qb = if qa.coords.dot(&qb.coords) < 0.0 {
-                    UnitQuaternion::new_unchecked(-qb.into_inner())
-                } else {
-                    qb
-                };
-                let c = qa.slerp(&qb, t).quaternion().coords;
-                q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
+                slerp_into(&mut q, a, b, arm.qpos_adr, t);
             }
         }
     }
     q
+}
+
+/// Write into `q[i..i + 4]` the slerp (shortest way round) of the quaternions (w x y z) at
+/// `a[i..]` and `b[i..]`.
+fn slerp_into(q: &mut [f64], a: &[f64], b: &[f64], i: usize, t: f64) {
+    let quat = |v: &[f64]| {
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            v[i],
+            v[i + 1],
+            v[i + 2],
+            v[i + 3],
+        ))
+    };
+    let (qa, qb) = (quat(a), quat(b));
+    let qb = if qa.coords.dot(&qb.coords) < 0.0 {
+        UnitQuaternion::new_unchecked(-qb.into_inner())
+    } else {
+        qb
+    };
+    let c = qa.slerp(&qb, t).quaternion().coords;
+    q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
 }
 
 /// Forward kinematics without MuJoCo: the joint positions (base first, tip last) and the

@@ -318,12 +318,22 @@ pub fn check_plan_fits(model: &LoadedModel, plan: &PlanFile) -> Result<(), Valid
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Owner {
     Obstacle(usize),
-    Arm { man: usize, arm: usize },
+    Arm {
+        man: usize,
+        arm: usize,
+    },
+    /// A geom of the held work-piece.
+    Workpiece,
     Other,
 }
 
 struct Geoms {
     owner: Vec<Owner>,
+    /// (manipulator, arm) pairs that hold the work-piece (the last arm of each grasping
+    /// manipulator): their contacts with it are the grasp, not events.
+    holding: Vec<(usize, usize)>,
+    /// Geom ids of the work-piece.
+    workpiece_geom: Vec<usize>,
     /// (manipulator, arm) -> geom id
     arm_geom: Vec<Vec<usize>>,
     /// obstacle index -> geom id
@@ -354,17 +364,36 @@ fn geoms(model: &LoadedModel) -> Geoms {
         owner[g] = Owner::Obstacle(oi);
         obstacle_geom.push(g);
     }
+    let mut holding = Vec::new();
+    let mut workpiece_geom = Vec::new();
+    if let Some(wp) = &model.scene.workpiece {
+        for geom in &wp.geoms {
+            let g = id(&geom.name).expect("work-piece geoms are named by the loader");
+            owner[g] = Owner::Workpiece;
+            workpiece_geom.push(g);
+        }
+        for gr in &wp.grasps {
+            let arms = model.scene.manipulators[gr.manipulator].arms.len();
+            holding.push((gr.manipulator, arms - 1));
+        }
+    }
     Geoms {
         owner,
+        holding,
+        workpiece_geom,
         arm_geom,
         obstacle_geom,
     }
 }
 
-fn classify(a: Owner, b: Owner) -> Option<Class> {
+fn classify(g: &Geoms, a: Owner, b: Owner) -> Option<Class> {
     use Owner::*;
     match (a, b) {
         (Arm { .. }, Obstacle(_)) | (Obstacle(_), Arm { .. }) => Some(Class::ArmObstacle),
+        (Workpiece, Obstacle(_)) | (Obstacle(_), Workpiece) => Some(Class::WorkpieceObstacle),
+        (Workpiece, Arm { man, arm }) | (Arm { man, arm }, Workpiece) => {
+            (!g.holding.contains(&(man, arm))).then_some(Class::WorkpieceArm)
+        }
         (Arm { man: m1, .. }, Arm { man: m2, .. }) if m1 == m2 => Some(Class::SelfCollision),
         (Arm { .. }, Arm { .. }) => Some(Class::InterManipulator),
         _ => None,
@@ -452,6 +481,28 @@ fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f6
         .flat_map(|m| m.arms.iter().map(|a| a.radius))
         .fold(f64::INFINITY, f64::min);
     let step_len = opts.motion_fraction * min_radius;
+    // A work-piece point moves at most |translation| + extent * rotation angle.
+    let workpiece_motion = |a: &[f64], b: &[f64]| -> f64 {
+        let Some(wp) = &scene.workpiece else {
+            return 0.0;
+        };
+        let i = wp.qpos_adr;
+        let extent = wp
+            .geoms
+            .iter()
+            .map(|g| g.local.translation.vector.norm() + shape_extent(&g.shape))
+            .fold(0.0, f64::max);
+        let quat = |v: &[f64]| {
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                v[i + 3],
+                v[i + 4],
+                v[i + 5],
+                v[i + 6],
+            ))
+        };
+        let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
+        dp + extent * quat(a).angle_to(&quat(b))
+    };
     let motion = |a: &[f64], b: &[f64]| -> f64 {
         scene
             .manipulators
@@ -468,6 +519,7 @@ fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f6
                     .fold(0.0, f64::max)
             })
             .fold(0.0, f64::max)
+            .max(workpiece_motion(a, b))
     };
     let subs = (0..plan.steps.len())
         .map(|t| {
@@ -480,6 +532,24 @@ fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f6
         })
         .collect();
     (step_len, subs)
+}
+
+/// Radius of a shape's bounding sphere about its own origin.
+fn shape_extent(shape: &crate::scene::Shape) -> f64 {
+    use crate::scene::Shape;
+    match *shape {
+        Shape::Box { half } => half.norm(),
+        Shape::Sphere { radius } => radius,
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => radius + half_length,
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => (radius * radius + half_length * half_length).sqrt(),
+        Shape::HalfSpace => 0.0,
+    }
 }
 
 /// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
@@ -514,7 +584,10 @@ pub fn validate(
             } else {
                 let f = s as f64 / subs[t] as f64;
                 let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-                (interpolate_qpos(&scene.manipulators, a, b, f), f)
+                (
+                    interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f),
+                    f,
+                )
             };
             let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
             let at_step = s == subs[t];
@@ -603,10 +676,43 @@ pub fn validate(
     let mut min_clearance: BTreeMap<String, Clearance> = BTreeMap::new();
     let mut step_clearance: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
     let mut violations = Vec::new();
+    let mut closure: Option<f64> = None;
+    let grasp_sites: Vec<(usize, usize, Vector3<f64>)> = match &scene.workpiece {
+        Some(wp) => {
+            let body = model
+                .mj
+                .name_to_id(MjtObjBase::mjOBJ_BODY, &wp.body)
+                .expect("work-piece body is named");
+            wp.grasps
+                .iter()
+                .map(|gr| {
+                    let site = model
+                        .mj
+                        .name_to_id(
+                            MjtObjBase::mjOBJ_SITE,
+                            &scene.manipulators[gr.manipulator].tip_site,
+                        )
+                        .expect("tip site is named");
+                    (site, body, gr.local)
+                })
+                .collect()
+        }
+        None => Vec::new(),
+    };
     let mut probe = Probe::new(&model.mj);
     for (t, st) in plan.steps.iter().enumerate() {
         probe.data.qpos_mut().copy_from_slice(&st.qpos);
         probe.data.kinematics();
+        // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
+        for &(site, body, local) in &grasp_sites {
+            let tip = probe.data.site_xpos()[site];
+            let bp = probe.data.xpos()[body];
+            let m = probe.data.xmat()[body];
+            let rot = nalgebra::Matrix3::new(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
+            let want = Vector3::new(bp[0], bp[1], bp[2]) + rot * local;
+            let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
+            closure = Some(closure.unwrap_or(0.0).max(r));
+        }
         let mut note = |class: Class, d: f64, g1: usize, g2: usize| {
             let per = step_clearance
                 .entry(class.name().to_string())
@@ -663,6 +769,15 @@ pub fn validate(
                 ));
             }
         }
+        // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
+        for &gw in &g.workpiece_geom {
+            for &go in &g.obstacle_geom {
+                let d = probe.data.geom_distance(gw, go, 10.0, None);
+                if d < 10.0 {
+                    note(Class::WorkpieceObstacle, d, gw, go);
+                }
+            }
+        }
         for class in [Class::SelfCollision, Class::InterManipulator] {
             let mut cands: Vec<(f64, usize, usize)> = Vec::new();
             for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
@@ -706,7 +821,7 @@ pub fn validate(
         min_clearance,
         step_clearance,
         joint_range_violations: violations,
-        closure_residual: None,
+        closure_residual: closure,
         disagreements,
         first_disagreement,
         clear,
@@ -775,7 +890,7 @@ fn check_one(
     pairs.sort_unstable();
     pairs.dedup();
     for (g1, g2) in pairs {
-        let Some(class) = classify(g.owner[g1], g.owner[g2]) else {
+        let Some(class) = classify(g, g.owner[g1], g.owner[g2]) else {
             continue;
         };
         let mj = seen.get(&(g1, g2)).filter(|(d, _)| -d > opts.tolerance);
@@ -853,6 +968,7 @@ pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -
             let f = s as f64 / n as f64;
             configs.push(interpolate_qpos(
                 &scene.manipulators,
+                scene.workpiece.as_ref(),
                 &w[0].qpos,
                 &w[1].qpos,
                 f,

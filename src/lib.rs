@@ -8,6 +8,8 @@
 //! - [`mjcf::load`]: MJCF model -> [`scene::Scene`] (+ the compiled MuJoCo model).
 //! - [`planner::solve`]: BFA for one manipulator on the discrete model (grid, shells, attitude
 //!   tables from [`clearance`]), built on [`tower::Tower`].
+//! - [`coop::solve`]: cooperative BFA (several manipulators holding one work-piece) on
+//!   tip-rooted towers ([`tower::TipTower`]) and the product graph over work-piece poses.
 //! - [`plan::plan`]: the whole planning run on a scene -> [`plan::PlanFile`] (versioned JSON).
 //! - [`harness::Probe`]: MuJoCo kinematics + collision at a configuration.
 //!
@@ -19,6 +21,7 @@
 pub mod bench;
 pub mod clearance;
 pub mod continuous;
+pub mod coop;
 pub mod grid;
 pub mod harness;
 pub mod mjcf;
@@ -27,3 +30,4 @@ pub mod planner;
 pub mod record;
 pub mod scene;
 pub mod tower;
+pub mod workpiece;

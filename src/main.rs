@@ -491,6 +491,18 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
             v / b
         );
     }
+    println!("\ncooperative towers: off-line seconds on 1 vs 2 threads (target >= 1.7x)");
+    for name in ["fig8_three_point", "fig11_plate"] {
+        let m = std::path::Path::new("models").join(format!("{name}.xml"));
+        if !m.exists() {
+            continue;
+        }
+        let (one, two) = bfa::bench::thread_scaling(&m, repeat)?;
+        println!(
+            "  {name:<28} 1 thread {one:.4} s, 2 threads {two:.4} s, speed-up {:.2}x",
+            one / two
+        );
+    }
     let corridor = std::path::Path::new("models/fig6_corridor_18arms_gap20.xml");
     if corridor.exists() {
         let (p, v, r) = bfa::bench::chain_seconds(corridor, repeat)?;

@@ -19,12 +19,13 @@
 use std::path::{Path, PathBuf};
 
 use mujoco_rs::prelude::*;
-use mujoco_rs::wrappers::mj_model::{MjtGeomBase, MjtJoint, MjtObjBase};
+use mujoco_rs::wrappers::mj_model::{MjtEq, MjtGeomBase, MjtJoint, MjtObjBase};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use sha2::{Digest, Sha256};
 
 use crate::scene::{
-    Arm, Bounds, Dim, JointKind, Manipulator, ModelSettings, Obstacle, Scene, Shape,
+    Arm, Bounds, Constraint, Dim, DirectionRule, Grasp, JointKind, Manipulator, ModelSettings,
+    Obstacle, OrientationRule, Scene, Shape, Workpiece, WorkpieceGeom,
 };
 
 /// Errors from loading a model. Every variant names the file; convention errors also name
@@ -129,6 +130,8 @@ struct Extractor<'a> {
 }
 
 const LEN_TOL: f64 = 1e-6;
+/// How far a keyframe's tip may sit from its grasp point (metres).
+const GRASP_TOL: f64 = 1e-6;
 
 impl Extractor<'_> {
     fn err(&self, element: impl Into<String>, message: impl Into<String>) -> ModelError {
@@ -171,6 +174,7 @@ impl Extractor<'_> {
             children[parent[b] as usize].push(b);
         }
         let mut joint_kinds = Vec::new();
+        let mut free_bodies: Vec<usize> = Vec::new();
         for b in 1..nbody {
             let n = jntnum[b] as usize;
             if n == 0 {
@@ -192,10 +196,32 @@ impl Extractor<'_> {
                     ));
                 }
                 MjtJoint::mjJNT_FREE => {
-                    return Err(self.err(
-                        format!("body '{}'", self.body_name(b)),
-                        "has a free joint: held work-pieces are not supported by this version of bfa yet",
-                    ));
+                    if parent[b] != 0 {
+                        return Err(self.err(
+                            format!("body '{}'", self.body_name(b)),
+                            "has a free joint but is not directly under <worldbody>; a work-piece is a body of the world with a free joint",
+                        ));
+                    }
+                    if let Some(&c) = children[b].first() {
+                        return Err(self.err(
+                            format!("body '{}'", self.body_name(c)),
+                            format!(
+                                "hangs from work-piece '{}'; a work-piece is one rigid body (put its geoms in one body)",
+                                self.body_name(b)
+                            ),
+                        ));
+                    }
+                    if let Some(&other) = free_bodies.first() {
+                        return Err(self.err(
+                            format!("body '{}'", self.body_name(b)),
+                            format!(
+                                "is a second work-piece (after '{}'); bfa plans for one held work-piece",
+                                self.body_name(other)
+                            ),
+                        ));
+                    }
+                    free_bodies.push(b);
+                    continue;
                 }
                 _ => {}
             }
@@ -215,7 +241,10 @@ impl Extractor<'_> {
         let mut manipulators = Vec::new();
         let mut arm_bodies = vec![false; nbody];
         for b in 1..nbody {
-            if jntnum[b] == 1 && (parent[b] == 0 || jntnum[parent[b] as usize] == 0) {
+            if jntnum[b] == 1
+                && !free_bodies.contains(&b)
+                && (parent[b] == 0 || jntnum[parent[b] as usize] == 0)
+            {
                 // Only bodies welded to the world can carry a manipulator.
                 let p = parent[b] as usize;
                 if p != 0 && weld[p] != 0 {
@@ -274,8 +303,22 @@ impl Extractor<'_> {
 
         // Obstacles: collidable geoms of bodies welded to the world.
         let mut obstacles = Vec::new();
+        let mut wp_geoms: Vec<WorkpieceGeom> = Vec::new();
         for g in 0..ngeom {
             let b = m.geom_bodyid()[g] as usize;
+            if free_bodies.contains(&b) {
+                if m.geom_contype()[g] == 0 && m.geom_conaffinity()[g] == 0 {
+                    continue;
+                }
+                let name = self.geom_name(g);
+                let shape = self.shape_of(g)?;
+                let local = Isometry3::from_parts(
+                    Translation3::from(v3(&m.geom_pos()[g])),
+                    quat(&m.geom_quat()[g]),
+                );
+                wp_geoms.push(WorkpieceGeom { name, shape, local });
+                continue;
+            }
             if weld[b] != 0 {
                 if !arm_bodies[b] {
                     return Err(self.err(
@@ -291,34 +334,8 @@ impl Extractor<'_> {
             if m.geom_contype()[g] == 0 && m.geom_conaffinity()[g] == 0 {
                 continue; // visual only
             }
-            let size = m.geom_size()[g];
             let name = self.geom_name(g);
-            for s in size {
-                if !s.is_finite() || s < 0.0 {
-                    return Err(self.err(format!("geom '{name}'"), format!("has size {size:?}")));
-                }
-            }
-            let shape = match m.geom_type()[g] {
-                MjtGeomBase::mjGEOM_BOX => Shape::Box { half: v3(&size) },
-                MjtGeomBase::mjGEOM_SPHERE => Shape::Sphere { radius: size[0] },
-                MjtGeomBase::mjGEOM_CAPSULE => Shape::Capsule {
-                    radius: size[0],
-                    half_length: size[1],
-                },
-                MjtGeomBase::mjGEOM_CYLINDER => Shape::Cylinder {
-                    radius: size[0],
-                    half_length: size[1],
-                },
-                MjtGeomBase::mjGEOM_PLANE => Shape::HalfSpace,
-                other => {
-                    return Err(self.err(
-                        format!("geom '{name}'"),
-                        format!(
-                            "has type {other:?}; obstacles may be box, sphere, capsule, cylinder or plane"
-                        ),
-                    ));
-                }
-            };
+            let shape = self.shape_of(g)?;
             let pose = Isometry3::from_parts(
                 Translation3::from(v3(&data.geom_xpos()[g])),
                 mat_quat(&data.geom_xmat()[g]),
@@ -327,6 +344,8 @@ impl Extractor<'_> {
         }
 
         let settings = self.settings(dim)?;
+        let grasps = self.grasps(&free_bodies, &manipulators, &arm_bodies)?;
+        let mut wp_poses: Vec<Isometry3<f64>> = Vec::new();
 
         // Keyframes.
         let key = |name: &str| -> Result<usize, ModelError> {
@@ -375,7 +394,77 @@ impl Extractor<'_> {
                     mm.goal = pts;
                 }
             }
+            if let Some(&wb) = free_bodies.first() {
+                let pose = Isometry3::from_parts(
+                    Translation3::from(v3(&data.xpos()[wb])),
+                    quat(&data.xquat()[wb]),
+                );
+                if let Dim::Planar { .. } = dim {
+                    let up = pose.rotation * Vector3::z();
+                    if (up - Vector3::z()).norm() > 1e-6 {
+                        return Err(self.err(
+                            format!("keyframe '{label}'"),
+                            format!(
+                                "tilts work-piece '{}' out of the plane (its z axis points along {up:?}); in planar models it turns about world z only",
+                                self.body_name(wb)
+                            ),
+                        ));
+                    }
+                }
+                for gr in &grasps {
+                    let mm = &manipulators[gr.manipulator];
+                    let tip = if label == "start" {
+                        mm.start.last()
+                    } else {
+                        mm.goal.last()
+                    }
+                    .copied()
+                    .expect("tip");
+                    let want = pose * nalgebra::Point3::from(gr.local);
+                    let off = (tip - want.coords).norm();
+                    if off > GRASP_TOL {
+                        return Err(self.err(
+                            format!("keyframe '{label}'"),
+                            format!(
+                                "puts the tip of manipulator '{}' {off:.3e} m from its grasp point on '{}' (equality '{}'); the tips must sit on the grasp points (within {GRASP_TOL:e} m)",
+                                mm.name,
+                                self.body_name(wb),
+                                gr.equality
+                            ),
+                        ));
+                    }
+                }
+                wp_poses.push(pose);
+            }
         }
+        let workpiece = match free_bodies.first() {
+            None => None,
+            Some(&wb) => {
+                if grasps.is_empty() {
+                    return Err(self.err(
+                        format!("body '{}'", self.body_name(wb)),
+                        "is a work-piece (free joint) that no manipulator holds; add a <connect> equality between a manipulator's tip and it",
+                    ));
+                }
+                if wp_geoms.is_empty() {
+                    return Err(self.err(
+                        format!("body '{}'", self.body_name(wb)),
+                        "is a work-piece without a collidable geom",
+                    ));
+                }
+                let j = m.body_jntadr()[wb] as usize;
+                Some(Workpiece {
+                    body: self.body_name(wb),
+                    joint: self.joint_name(j),
+                    qpos_adr: m.jnt_qposadr()[j] as usize,
+                    geoms: wp_geoms,
+                    grasps,
+                    start: wp_poses[0],
+                    goal: wp_poses[1],
+                })
+            }
+        };
+        let constraints = self.constraints(dim, &manipulators)?;
 
         let nq = m.ffi().nq as usize;
         let njnt = m.ffi().njnt as usize;
@@ -398,6 +487,380 @@ impl Extractor<'_> {
             start_qpos: key_slice(m, ks).to_vec(),
             goal_qpos: key_slice(m, kg).to_vec(),
             joint_names,
+            workpiece,
+            constraints,
+        })
+    }
+
+    /// The grasps: every equality must be a `connect` between a manipulator's tip and the
+    /// work-piece (site form: the tip site and a site of the work-piece; body form: the
+    /// work-piece and the manipulator's last arm body, anchored at its tip).
+    fn grasps(
+        &self,
+        free_bodies: &[usize],
+        manipulators: &[Manipulator],
+        arm_bodies: &[bool],
+    ) -> Result<Vec<Grasp>, ModelError> {
+        let m = self.m;
+        let neq = m.ffi().neq as usize;
+        let mut out: Vec<Grasp> = Vec::new();
+        let wp = free_bodies.first().copied();
+        let last_body = |mi: usize| {
+            let a = manipulators[mi].arms.last().expect("arms");
+            m.name_to_id(MjtObjBase::mjOBJ_BODY, &a.body)
+        };
+        for e in 0..neq {
+            let name = obj_name(m, MjtObjBase::mjOBJ_EQUALITY, e, "equality");
+            let elem = format!("equality '{name}'");
+            let ty = m.eq_type()[e];
+            let (o1, o2) = (m.eq_obj1id()[e] as usize, m.eq_obj2id()[e] as usize);
+            let objtype = m.eq_objtype()[e];
+            if ty == MjtEq::mjEQ_WELD {
+                return Err(self.err(
+                    elem,
+                    "is a weld: bfa models a point grasp with a free wrist (the paper's virtual arm hinges at the grasp point); use <connect> at the grasp point, or make the last arm part of the work-piece",
+                ));
+            }
+            if ty != MjtEq::mjEQ_CONNECT {
+                return Err(self.err(
+                    elem,
+                    format!("is a {ty:?} equality; bfa models only <connect> grasps between a tip and the work-piece"),
+                ));
+            }
+            let Some(wb) = wp else {
+                return Err(self.err(
+                    elem,
+                    "connects two bodies but the model has no work-piece (a body with a free joint) to hold",
+                ));
+            };
+            let (manipulator, local) = if objtype == MjtObjBase::mjOBJ_SITE {
+                let (s1, s2) = (o1, o2);
+                let tip_of = |s: usize| {
+                    let n = obj_name(m, MjtObjBase::mjOBJ_SITE, s, "site");
+                    manipulators.iter().position(|mm| mm.tip_site == n)
+                };
+                let on_wp = |s: usize| m.site_bodyid()[s] as usize == wb;
+                let (tip, other) = match (tip_of(s1), tip_of(s2)) {
+                    (Some(t), _) if on_wp(s2) => (t, s2),
+                    (_, Some(t)) if on_wp(s1) => (t, s1),
+                    _ => {
+                        return Err(self.err(
+                            elem,
+                            format!(
+                                "connects sites '{}' and '{}'; a grasp connects a manipulator's tip site with a site of the work-piece '{}'",
+                                obj_name(m, MjtObjBase::mjOBJ_SITE, s1, "site"),
+                                obj_name(m, MjtObjBase::mjOBJ_SITE, s2, "site"),
+                                self.body_name(wb)
+                            ),
+                        ));
+                    }
+                };
+                (tip, v3(&m.site_pos()[other]))
+            } else {
+                let data = m.eq_data()[e];
+                let a1 = Vector3::new(data[0], data[1], data[2]);
+                let a2 = Vector3::new(data[3], data[4], data[5]);
+                let (arm_body, wp_anchor, arm_anchor) = if o1 == wb {
+                    (o2, a1, a2)
+                } else if o2 == wb {
+                    (o1, a2, a1)
+                } else {
+                    return Err(self.err(
+                        elem,
+                        format!(
+                            "connects bodies '{}' and '{}', neither of which is the work-piece '{}'",
+                            self.body_name(o1),
+                            self.body_name(o2),
+                            self.body_name(wb)
+                        ),
+                    ));
+                };
+                let Some(mi) = (0..manipulators.len()).find(|&i| last_body(i) == Some(arm_body))
+                else {
+                    let what = if arm_bodies[arm_body] {
+                        "an arm that is not the last of its chain"
+                    } else {
+                        "not a manipulator's last arm"
+                    };
+                    return Err(self.err(
+                        elem,
+                        format!(
+                            "holds the work-piece with body '{}', which is {what}; a grasp is at a tip",
+                            self.body_name(arm_body)
+                        ),
+                    ));
+                };
+                let tip = manipulators[mi].arms.last().expect("arms").local_vector;
+                if (arm_anchor - tip).norm() > GRASP_TOL {
+                    return Err(self.err(
+                        elem,
+                        format!(
+                            "holds arm body '{}' at {arm_anchor:?} in its frame, which is not its tip {tip:?} (MuJoCo takes that point from the model's reference configuration qpos0: put the work-piece where the tip is at qpos0, or use the site form site1=\"{}\")",
+                            self.body_name(arm_body),
+                            manipulators[mi].tip_site
+                        ),
+                    ));
+                }
+                (mi, wp_anchor)
+            };
+            if let Some(prev) = out.iter().find(|g| g.manipulator == manipulator) {
+                return Err(self.err(
+                    elem,
+                    format!(
+                        "is a second grasp of manipulator '{}' (after '{}'); a manipulator holds the work-piece at one point",
+                        manipulators[manipulator].name, prev.equality
+                    ),
+                ));
+            }
+            out.push(Grasp {
+                manipulator,
+                equality: name,
+                local,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Constraints from `<custom>` text entries named `bfa_constraint_*`: space-separated
+    /// `key=value` tokens (see `models/README.md`).
+    fn constraints(
+        &self,
+        dim: Dim,
+        manipulators: &[Manipulator],
+    ) -> Result<Vec<Constraint>, ModelError> {
+        let m = self.m;
+        let ntext = m.ffi().ntext as usize;
+        let planar = matches!(dim, Dim::Planar { .. });
+        let mut out = Vec::new();
+        for t in 0..ntext {
+            let label = obj_name(m, MjtObjBase::mjOBJ_TEXT, t, "text");
+            if !label.starts_with("bfa_constraint") {
+                continue;
+            }
+            let elem = format!("custom text '{label}'");
+            let adr = m.text_adr()[t] as usize;
+            let size = m.text_size()[t] as usize;
+            let raw: String = m.text_data()[adr..adr + size]
+                .iter()
+                .take_while(|&&c| c != 0)
+                .map(|&c| c as u8 as char)
+                .collect();
+            let mut tokens = raw.split_whitespace();
+            let head = tokens.next().unwrap_or("");
+            let mut kv: Vec<(String, String)> = Vec::new();
+            let rest: Vec<&str> = if head == "workpiece" {
+                tokens.collect()
+            } else {
+                std::iter::once(head).chain(tokens).collect()
+            };
+            for tok in rest {
+                let Some((k, v)) = tok.split_once('=') else {
+                    return Err(self.err(&elem, format!("token '{tok}' is not key=value")));
+                };
+                kv.push((k.to_string(), v.to_string()));
+            }
+            let get = |k: &str| kv.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.as_str());
+            let nums = |k: &str, v: &str| -> Result<Vec<f64>, ModelError> {
+                v.split(',')
+                    .map(|x| {
+                        x.trim()
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|f| f.is_finite())
+                            .ok_or_else(|| {
+                                self.err(&elem, format!("{k}={v}: '{x}' is not a finite number"))
+                            })
+                    })
+                    .collect()
+            };
+            let region = |k: &str| -> Result<Option<Bounds>, ModelError> {
+                let Some(v) = get(k) else { return Ok(None) };
+                let n = nums(k, v)?;
+                let b = match (planar, n.len()) {
+                    (true, 4) => Bounds {
+                        min: Vector3::new(n[0], n[1], f64::NEG_INFINITY),
+                        max: Vector3::new(n[2], n[3], f64::INFINITY),
+                    },
+                    (false, 6) => Bounds {
+                        min: Vector3::new(n[0], n[1], n[2]),
+                        max: Vector3::new(n[3], n[4], n[5]),
+                    },
+                    _ => {
+                        return Err(self.err(
+                            &elem,
+                            format!(
+                                "{k}={v}: a region is xmin,ymin,xmax,ymax (planar) or xmin,ymin,zmin,xmax,ymax,zmax (spatial)"
+                            ),
+                        ));
+                    }
+                };
+                if (0..3).any(|i| b.max[i] < b.min[i]) {
+                    return Err(self.err(&elem, format!("{k}={v}: maximum below minimum")));
+                }
+                Ok(Some(b))
+            };
+            let allowed: &[&str] = if head == "workpiece" {
+                &["when", "orientation", "angle_deg"]
+            } else {
+                &[
+                    "manipulator",
+                    "arm",
+                    "when",
+                    "end_in",
+                    "axis",
+                    "direction",
+                    "tolerance_deg",
+                ]
+            };
+            if let Some((k, _)) = kv.iter().find(|(k, _)| !allowed.contains(&k.as_str())) {
+                return Err(self.err(
+                    &elem,
+                    format!("unknown key '{k}' (allowed here: {})", allowed.join(", ")),
+                ));
+            }
+            if head == "workpiece" {
+                let rule = match (get("orientation"), get("angle_deg")) {
+                    (Some("fixed"), None) => OrientationRule::Fixed,
+                    (Some("level"), None) => OrientationRule::Level,
+                    (None, Some(v)) if planar => {
+                        let n = nums("angle_deg", v)?;
+                        if n.len() != 2 || n[1] < n[0] {
+                            return Err(
+                                self.err(&elem, format!("angle_deg={v}: give lo,hi with lo <= hi"))
+                            );
+                        }
+                        OrientationRule::Angle {
+                            lo: n[0].to_radians(),
+                            hi: n[1].to_radians(),
+                        }
+                    }
+                    _ => {
+                        return Err(self.err(
+                            &elem,
+                            "a work-piece constraint needs orientation=fixed, orientation=level, or (planar) angle_deg=lo,hi",
+                        ));
+                    }
+                };
+                out.push(Constraint::Workpiece {
+                    label,
+                    when: region("when")?,
+                    rule,
+                });
+                continue;
+            }
+            let Some(mname) = get("manipulator") else {
+                return Err(self.err(
+                    &elem,
+                    "needs manipulator=<name> (or start with 'workpiece')",
+                ));
+            };
+            let Some(mi) = manipulators.iter().position(|mm| mm.name == mname) else {
+                return Err(self.err(
+                    &elem,
+                    format!(
+                        "names manipulator '{mname}', which the model does not have (it has {})",
+                        manipulators
+                            .iter()
+                            .map(|mm| format!("'{}'", mm.name))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            };
+            let n_arms = manipulators[mi].arms.len();
+            let arm = match get("arm").map(|v| v.parse::<usize>()) {
+                Some(Ok(a)) if (1..=n_arms).contains(&a) => a,
+                _ => {
+                    return Err(self.err(
+                        &elem,
+                        format!(
+                            "needs arm=<1..{n_arms}> (manipulator '{mname}' has {n_arms} arms)"
+                        ),
+                    ));
+                }
+            };
+            let dir = |k: &str| -> Result<Option<Vector3<f64>>, ModelError> {
+                let Some(v) = get(k) else { return Ok(None) };
+                let n = nums(k, v)?;
+                let u = match n.len() {
+                    2 => Vector3::new(n[0], n[1], 0.0),
+                    3 => Vector3::new(n[0], n[1], n[2]),
+                    _ => return Err(self.err(&elem, format!("{k}={v}: give x,y,z"))),
+                };
+                if u.norm() < 1e-12 {
+                    return Err(self.err(&elem, format!("{k}={v}: zero vector")));
+                }
+                Ok(Some(u.normalize()))
+            };
+            let direction = match (dir("axis")?, dir("direction")?) {
+                (Some(_), Some(_)) => {
+                    return Err(self.err(&elem, "give axis= or direction=, not both"));
+                }
+                (Some(u), None) => Some(DirectionRule::Axis(u)),
+                (None, Some(u)) => Some(DirectionRule::Direction(u)),
+                (None, None) => None,
+            };
+            let tolerance = match get("tolerance_deg") {
+                None => 5f64.to_radians(),
+                Some(v) => match v.parse::<f64>() {
+                    Ok(t) if t.is_finite() && (0.0..=180.0).contains(&t) => t.to_radians(),
+                    _ => {
+                        return Err(
+                            self.err(&elem, format!("tolerance_deg={v}: give degrees in 0..180"))
+                        );
+                    }
+                },
+            };
+            let end_in = region("end_in")?;
+            if end_in.is_none() && direction.is_none() {
+                return Err(self.err(
+                    &elem,
+                    "constrains nothing: give end_in=, axis= or direction=",
+                ));
+            }
+            out.push(Constraint::Arm {
+                label,
+                manipulator: mi,
+                arm,
+                when: region("when")?,
+                end_in,
+                direction,
+                tolerance,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The shape of geom `g`, checked (finite, non-negative sizes; a supported type).
+    fn shape_of(&self, g: usize) -> Result<Shape, ModelError> {
+        let m = self.m;
+        let size = m.geom_size()[g];
+        let name = self.geom_name(g);
+        for s in size {
+            if !s.is_finite() || s < 0.0 {
+                return Err(self.err(format!("geom '{name}'"), format!("has size {size:?}")));
+            }
+        }
+        Ok(match m.geom_type()[g] {
+            MjtGeomBase::mjGEOM_BOX => Shape::Box { half: v3(&size) },
+            MjtGeomBase::mjGEOM_SPHERE => Shape::Sphere { radius: size[0] },
+            MjtGeomBase::mjGEOM_CAPSULE => Shape::Capsule {
+                radius: size[0],
+                half_length: size[1],
+            },
+            MjtGeomBase::mjGEOM_CYLINDER => Shape::Cylinder {
+                radius: size[0],
+                half_length: size[1],
+            },
+            MjtGeomBase::mjGEOM_PLANE => Shape::HalfSpace,
+            other => {
+                return Err(self.err(
+                    format!("geom '{name}'"),
+                    format!(
+                        "has type {other:?}; obstacles and work-pieces may be box, sphere, capsule, cylinder or plane"
+                    ),
+                ));
+            }
         })
     }
 

@@ -12,11 +12,13 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::clearance::{AttitudeTable, Obstacles, distance_field};
-use crate::continuous::{QposTracker, project};
+use crate::continuous::{QposTracker, project, project_closed};
+use crate::coop::{CoopNoPath, CoopVerdict, Member, Pose, PoseSpace, solve as coop_solve};
 use crate::grid::{Grid, Point, Shell, add};
 use crate::planner::{NoPath, Verdict, solve_within};
-use crate::scene::{Bounds, Dim, Manipulator, Scene};
+use crate::scene::{Bounds, Constraint, Dim, Manipulator, Scene, Workpiece};
 use crate::tower::{ArmSpace, MapError};
+use crate::workpiece::{PoseSet, PoseSetError, snap_closed};
 
 /// Plan file format name and version.
 pub const FORMAT: &str = "bfa-plan";
@@ -66,6 +68,39 @@ pub enum PlanError {
         arm: usize,
         geom: String,
         obstacle: String,
+    },
+    /// A keyframe puts the work-piece into an obstacle.
+    #[error("keyframe '{key}': work-piece geom '{geom}' collides with obstacle '{obstacle}'")]
+    WorkpieceCollision {
+        key: String,
+        geom: String,
+        obstacle: String,
+    },
+    /// The work-piece's reference point lies outside the workspace at a keyframe.
+    #[error(
+        "keyframe '{key}': work-piece '{body}' at ({x:.3}, {y:.3}, {z:.3}) is outside the workspace bounds"
+    )]
+    WorkpieceOutside {
+        key: String,
+        body: String,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
+    /// The goal orientation of the work-piece is not in its orientation set.
+    #[error("keyframe 'goal': work-piece '{body}': {message}")]
+    WorkpieceOrientation { body: String, message: String },
+    /// A keyframe cannot be put on the grid with its tip on its grasp point.
+    #[error(
+        "keyframe '{key}': manipulator '{manipulator}' cannot be put on the grid with its tip on the grasp point (no chain of grid offsets near the keyframe closes); use a finer --cell"
+    )]
+    GraspSnap { key: String, manipulator: String },
+    /// A keyframe breaks a constraint.
+    #[error("keyframe '{key}' breaks constraint '{label}' ({what})")]
+    KeyframeConstraint {
+        key: String,
+        label: String,
+        what: String,
     },
     /// A keyframe joint lies outside the workspace bounds.
     #[error(
@@ -151,8 +186,38 @@ pub enum VerdictInfo {
 pub struct Step {
     /// Grid point of every joint (base first), per manipulator.
     pub grid: Vec<Vec<[i32; 3]>>,
+    /// The work-piece's grid pose (reference point, orientation index), when there is one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<PoseInfo>,
     /// The continuous configuration: MuJoCo qpos with exact link lengths.
     pub qpos: Vec<f64>,
+}
+
+/// A work-piece pose on the grid.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseInfo {
+    /// Grid point of the work-piece body's origin.
+    pub point: [i32; 3],
+    /// Orientation index: a turn of `orientation * step_radians` about world z from the start
+    /// orientation.
+    pub orientation: usize,
+}
+
+/// How the work-piece was planned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorkpieceInfo {
+    /// Work-piece body.
+    pub body: String,
+    /// Manipulators holding it, in grasp order.
+    pub held_by: Vec<String>,
+    /// Number of discrete orientations (turns about world z from the start orientation).
+    pub orientations: usize,
+    /// Angle of one orientation step (radians).
+    pub step_radians: f64,
+    /// Safety margin of the work-piece's clearance test (metres).
+    pub margin: f64,
+    /// Grasp offsets per orientation and grasp, in cells.
+    pub grasp_offsets: Vec<Vec<[i32; 3]>>,
 }
 
 /// Per-manipulator figures.
@@ -195,6 +260,13 @@ pub struct PlanFigures {
     pub max_joint_deviation: f64,
     /// Per manipulator.
     pub manipulators: Vec<ManipulatorFigures>,
+    /// Nodes of the product graph (cooperative plans) reached by the search.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub product_nodes: Option<usize>,
+    /// Largest distance of a holding tip from its grasp point over the plan's steps (metres;
+    /// cooperative plans).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_closure_residual: Option<f64>,
 }
 
 /// A plan file.
@@ -215,6 +287,9 @@ pub struct PlanFile {
     pub shell_tolerance: Vec<Vec<f64>>,
     /// Manipulator names, in the order of `Step::grid`.
     pub manipulators: Vec<String>,
+    /// The held work-piece, when the model has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workpiece: Option<WorkpieceInfo>,
     /// The verdict.
     pub verdict: VerdictInfo,
     /// The steps (empty without a path).
@@ -450,6 +525,38 @@ pub fn plan(
         }
     }
 
+    if let Some(wp) = &scene.workpiece {
+        for (key, pose) in [("start", &wp.start), ("goal", &wp.goal)] {
+            for g in &wp.geoms {
+                if let Some(o) = obstacles.shape_blocker(&g.shape, &(pose * g.local), 0.0) {
+                    return Err(PlanError::WorkpieceCollision {
+                        key: key.to_string(),
+                        geom: g.name.clone(),
+                        obstacle: obstacles.names[o].clone(),
+                    });
+                }
+            }
+        }
+    }
+    // Keyframes must obey the arm constraints.
+    for c in &scene.constraints {
+        if let Constraint::Arm {
+            manipulator, arm, ..
+        } = c
+        {
+            let m = &scene.manipulators[*manipulator];
+            for (key, pts) in [("start", &m.start), ("goal", &m.goal)] {
+                if !c.allows_attitude(*manipulator, *arm, &pts[arm - 1], &pts[*arm], planar) {
+                    return Err(PlanError::KeyframeConstraint {
+                        key: key.to_string(),
+                        label: c.label().to_string(),
+                        what: format!("arm {arm} of manipulator '{}'", m.name),
+                    });
+                }
+            }
+        }
+    }
+
     // Shells (shared by arms of equal length).
     let (shells, tolerances): (Vec<Vec<Shell>>, Vec<Vec<f64>>) = scene
         .manipulators
@@ -484,18 +591,36 @@ pub fn plan(
     let t0 = Instant::now();
     let field = distance_field(grid, &obstacles);
     let total_arms = scene.total_arms();
-    let mut uniq: Vec<((u64, u64), AttitudeTable)> = Vec::new();
+    let mut uniq: Vec<((u64, u64, usize), AttitudeTable)> = Vec::new();
     let mut table_of: Vec<Vec<usize>> = Vec::new();
     let mut done = 0;
     for (mi, m) in scene.manipulators.iter().enumerate() {
         let mut row = Vec::new();
         for (k, a) in m.arms.iter().enumerate() {
-            let key = (a.length.to_bits(), a.radius.to_bits());
+            let constrained: Vec<&Constraint> = scene
+                .constraints
+                .iter()
+                .filter(|c| matches!(c, Constraint::Arm { manipulator, arm, .. } if *manipulator == mi && *arm == k + 1))
+                .collect();
+            // Constrained arms get a table of their own.
+            let key = if constrained.is_empty() {
+                (a.length.to_bits(), a.radius.to_bits(), usize::MAX)
+            } else {
+                (a.length.to_bits(), a.radius.to_bits(), mi * 1000 + k)
+            };
             let idx = match uniq.iter().position(|(kk, _)| *kk == key) {
                 Some(i) => i,
                 None => {
                     let radius = a.radius + s.margin;
-                    let t = AttitudeTable::build(grid, &shells[mi][k], radius, &obstacles, &field);
+                    let mut t =
+                        AttitudeTable::build(grid, &shells[mi][k], radius, &obstacles, &field);
+                    if !constrained.is_empty() {
+                        t.restrict(grid, &shells[mi][k], |lo, hi| {
+                            constrained
+                                .iter()
+                                .all(|c| c.allows_attitude(mi, k + 1, lo, hi, planar))
+                        });
+                    }
                     uniq.push((key, t));
                     uniq.len() - 1
                 }
@@ -521,7 +646,20 @@ pub fn plan(
     let mut realtime = 0.0;
     let mut levels_done = 0;
     let mut no_path: Option<VerdictInfo> = None;
+    let held: Vec<usize> = scene
+        .workpiece
+        .as_ref()
+        .map(|w| w.grasps.iter().map(|g| g.manipulator).collect())
+        .unwrap_or_default();
     for (mi, m) in scene.manipulators.iter().enumerate() {
+        if held.contains(&mi) {
+            walks.push(Vec::new());
+            figs.push(ManipulatorFigures {
+                name: m.name.clone(),
+                ..ManipulatorFigures::default()
+            });
+            continue;
+        }
         let start = snap(grid, &shells[mi], &m.start, "start", m)?;
         let goal = snap(grid, &shells[mi], &m.goal, "goal", m)?;
         let arms: Vec<ArmSpace> = shells[mi]
@@ -572,8 +710,121 @@ pub fn plan(
         figs.push(mf);
     }
 
+    // The work-piece and the manipulators holding it: cooperative BFA.
+    let mut coop: Option<CoopRun> = None;
+    let pose_set = match &scene.workpiece {
+        Some(wp) => Some(
+            PoseSet::new(scene, wp, grid, s.margin).map_err(|e| match e {
+                PoseSetError::Outside { key, at } => PlanError::WorkpieceOutside {
+                    key: key.to_string(),
+                    body: wp.body.clone(),
+                    x: at.x,
+                    y: at.y,
+                    z: at.z,
+                },
+                PoseSetError::Orientation(message) => PlanError::WorkpieceOrientation {
+                    body: wp.body.clone(),
+                    message,
+                },
+            })?,
+        ),
+        None => None,
+    };
+    if let (Some(wp), Some(ps)) = (&scene.workpiece, &pose_set)
+        && no_path.is_none()
+    {
+        let mut members = Vec::new();
+        for (gi, g) in wp.grasps.iter().enumerate() {
+            let mi = g.manipulator;
+            let m = &scene.manipulators[mi];
+            let tables: Vec<&AttitudeTable> = table_of[mi].iter().map(|&ti| &uniq[ti].1).collect();
+            let clear = |k: usize, p: Point, d: usize| {
+                grid.contains(p) && tables[k].clear(grid.index(p), d)
+            };
+            let mut ends = Vec::new();
+            for (key, pts, pose) in [("start", &m.start, ps.start), ("goal", &m.goal, ps.goal)] {
+                let tip = add(pose.point, ps.grasp[pose.orientation][gi]);
+                let chain = if grid.contains(tip) {
+                    snap_closed(grid, &shells[mi], &clear, pts, tip)
+                } else {
+                    None
+                };
+                ends.push(chain.ok_or_else(|| PlanError::GraspSnap {
+                    key: key.to_string(),
+                    manipulator: m.name.clone(),
+                })?);
+            }
+            let goal = ends.pop().expect("goal");
+            let start = ends.pop().expect("start");
+            members.push(Member {
+                arms: shells[mi]
+                    .iter()
+                    .zip(&table_of[mi])
+                    .map(|(shell, &ti)| ArmSpace {
+                        shell,
+                        table: &uniq[ti].1,
+                    })
+                    .collect(),
+                start,
+                goal,
+            });
+        }
+        let clear = |w: Pose| ps.clear(w, &obstacles);
+        let space = PoseSpace {
+            orientations: ps.orientations,
+            cyclic: ps.orientations > 1,
+            grasp: ps.grasp.clone(),
+            clear: &clear,
+            start: ps.start,
+            goal: ps.goal,
+        };
+        let budget = limit.saturating_sub(table_bytes as u64);
+        let (verdict, f) = coop_solve(grid, members, &space, budget, || {
+            progress(Progress::Tower {
+                done: total_arms,
+                total: total_arms,
+            })
+        })
+        .map_err(|e| PlanError::TowerTooLarge {
+            manipulator: format!("{} (cooperative)", wp.body),
+            level: e.level,
+            nodes: e.nodes,
+            limit_mib: e.bytes >> 20,
+        })?;
+        offline += f.tower_seconds;
+        realtime += f.product_seconds + f.follow_seconds;
+        tower_bytes = tower_bytes.max(f.tower_bytes);
+        for (gi, g) in wp.grasps.iter().enumerate() {
+            let mf = &mut figs[g.manipulator];
+            mf.nodes_per_level = f.nodes_per_level.get(gi).cloned().unwrap_or_default();
+            mf.edges_per_level = f.edges_per_level.get(gi).cloned().unwrap_or_default();
+            mf.offline_seconds = f.tower_seconds;
+            mf.realtime_seconds = f.product_seconds + f.follow_seconds;
+        }
+        match verdict {
+            CoopVerdict::Path(steps) => {
+                for (gi, g) in wp.grasps.iter().enumerate() {
+                    walks[g.manipulator] = steps.iter().map(|st| st.joints[gi].clone()).collect();
+                    figs[g.manipulator].steps = steps.len();
+                }
+                coop = Some(CoopRun {
+                    poses: steps.iter().map(|st| st.pose).collect(),
+                    product_nodes: f.product_nodes,
+                });
+            }
+            CoopVerdict::NoPath(reason) => {
+                no_path = Some(coop_no_path_info(&reason, scene, wp, ps, grid, s.margin));
+                coop = Some(CoopRun {
+                    poses: Vec::new(),
+                    product_nodes: f.product_nodes,
+                });
+            }
+        }
+    }
+
     // Continuous configurations.
     let t2 = Instant::now();
+    let mut max_closure: Option<f64> = None;
     let mut steps = Vec::new();
     let mut max_dev: f64 = 0.0;
     if no_path.is_none() {
@@ -597,7 +848,23 @@ pub fn plan(
                 } else {
                     let world: Vec<Vector3<f64>> = g.iter().map(|p| grid.world(*p)).collect();
                     let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
-                    let y = project(&world, m.base, &lengths, planar, 0.5 * grid.cell);
+                    let grasp = held.iter().position(|&h| h == mi);
+                    let y = match (grasp, &coop, &pose_set) {
+                        (Some(gi), Some(run), Some(ps)) => {
+                            let target = ps.grasp_world(run.poses[tt], gi);
+                            let (y, res) = project_closed(
+                                &world,
+                                m.base,
+                                &lengths,
+                                planar,
+                                target,
+                                0.5 * grid.cell,
+                            );
+                            max_closure = Some(max_closure.unwrap_or(0.0).max(res));
+                            y
+                        }
+                        _ => project(&world, m.base, &lengths, planar, 0.5 * grid.cell),
+                    };
                     for (a, b) in y.iter().zip(&world) {
                         max_dev = max_dev.max((a - b).norm());
                     }
@@ -610,11 +877,30 @@ pub fn plan(
                 }
                 gridpts.push(g.clone());
             }
+            let mut pose = None;
+            if let (Some(wp), Some(run), Some(ps)) = (&scene.workpiece, &coop, &pose_set) {
+                let tt = t.min(run.poses.len() - 1);
+                let a = wp.qpos_adr;
+                if tt == run.poses.len() - 1 {
+                    qpos[a..a + 7].copy_from_slice(&scene.goal_qpos[a..a + 7]);
+                } else if tt > 0 {
+                    let iso = ps.iso(run.poses[tt]);
+                    let q = iso.rotation.quaternion();
+                    let v = iso.translation.vector;
+                    qpos[a..a + 7].copy_from_slice(&[v.x, v.y, v.z, q.w, q.i, q.j, q.k]);
+                }
+                let w = run.poses[tt];
+                pose = Some(PoseInfo {
+                    point: w.point,
+                    orientation: w.orientation,
+                });
+            }
             if t == 0 {
                 qpos.clone_from(&scene.start_qpos);
             }
             steps.push(Step {
                 grid: gridpts,
+                pose,
                 qpos,
             });
         }
@@ -639,6 +925,20 @@ pub fn plan(
         margin: s.margin,
         shell_tolerance: tolerances,
         manipulators: scene.manipulators.iter().map(|m| m.name.clone()).collect(),
+        workpiece: match (&scene.workpiece, &pose_set) {
+            (Some(wp), Some(ps)) => Some(WorkpieceInfo {
+                body: wp.body.clone(),
+                held_by: held
+                    .iter()
+                    .map(|&mi| scene.manipulators[mi].name.clone())
+                    .collect(),
+                orientations: ps.orientations,
+                step_radians: ps.step,
+                margin: ps.margin,
+                grasp_offsets: ps.grasp.clone(),
+            }),
+            _ => None,
+        },
         verdict: no_path.unwrap_or(VerdictInfo::Path),
         steps,
         figures: PlanFigures {
@@ -652,6 +952,8 @@ pub fn plan(
             exact_clearance_queries,
             max_joint_deviation: max_dev,
             manipulators: figs,
+            product_nodes: coop.as_ref().map(|c| c.product_nodes),
+            max_closure_residual: max_closure,
         },
     })
 }
@@ -713,6 +1015,109 @@ fn no_path_info(reason: &NoPath, m: &Manipulator, grid: &Grid, margin: f64) -> V
         manipulator: m.name.clone(),
         level,
         point,
+        reachable,
+    }
+}
+
+/// What the cooperative part produced.
+struct CoopRun {
+    /// Work-piece pose per step of the cooperative walk.
+    poses: Vec<Pose>,
+    /// Product nodes reached.
+    product_nodes: usize,
+}
+
+fn coop_no_path_info(
+    reason: &CoopNoPath,
+    scene: &Scene,
+    wp: &Workpiece,
+    ps: &PoseSet,
+    grid: &Grid,
+    margin: f64,
+) -> VerdictInfo {
+    let man = |gi: usize| &scene.manipulators[wp.grasps[gi].manipulator];
+    let wname = format!("work-piece '{}'", wp.body);
+    let w = |p: &Point| {
+        let v = grid.world(*p);
+        format!("({:.3}, {:.3}, {:.3})", v.x, v.y, v.z)
+    };
+    let (text, who, reachable) = match reason {
+        CoopNoPath::StartInvalid { manipulator, error } => (
+            describe_map_error(error, "start", man(*manipulator), margin),
+            man(*manipulator).name.clone(),
+            Vec::new(),
+        ),
+        CoopNoPath::GoalInvalid { manipulator, error } => {
+            let m = man(*manipulator);
+            let text = match error {
+                MapError::Unreachable { level } => format!(
+                    "the work-piece pose at the goal is not reachable by manipulator '{}': its tip cannot get from the start to the goal grasp point {} (no node at level {level} of its tower built from the start)",
+                    m.name,
+                    w(&ps.goal_grasp(*manipulator))
+                ),
+                e => describe_map_error(e, "goal", m, margin),
+            };
+            (text, m.name.clone(), Vec::new())
+        }
+        CoopNoPath::WorkpieceStart => (
+            format!(
+                "the {wname} is not clear at its start pose on the grid: it comes within its safety margin ({:.3} m) of an obstacle; use a finer --cell or a smaller --margin",
+                ps.margin
+            ),
+            wname.clone(),
+            Vec::new(),
+        ),
+        CoopNoPath::WorkpieceGoal => (
+            format!(
+                "the {wname} is not clear at its goal pose on the grid: it comes within its safety margin ({:.3} m) of an obstacle, or a constraint forbids that pose",
+                ps.margin
+            ),
+            wname.clone(),
+            Vec::new(),
+        ),
+        CoopNoPath::Disconnected {
+            reached,
+            blockers,
+            reached_points,
+        } => {
+            let names: Vec<String> = blockers
+                .iter()
+                .map(|b| match b {
+                    crate::coop::Blocker::Manipulator(i) => {
+                        format!("manipulator '{}'", man(*i).name)
+                    }
+                    crate::coop::Blocker::Workpiece => wname.clone(),
+                })
+                .collect();
+            let blame = if names.is_empty() {
+                "no single manipulator or the work-piece alone is to blame: they block it together"
+                    .to_string()
+            } else {
+                format!(
+                    "blocked by {} (without {}, the goal pose would be reachable)",
+                    names.join(" and "),
+                    if names.len() == 1 {
+                        "it"
+                    } else {
+                        "any one of them"
+                    }
+                )
+            };
+            let who = names.first().cloned().unwrap_or_else(|| wname.clone());
+            (
+                format!(
+                    "no path: the {wname} cannot be carried from its start pose to its goal pose at this resolution; {blame} ({reached} product nodes reachable from the start)"
+                ),
+                who,
+                vec![reached_points.clone()],
+            )
+        }
+    };
+    VerdictInfo::NoPath {
+        reason: text,
+        manipulator: who,
+        level: None,
+        point: None,
         reachable,
     }
 }

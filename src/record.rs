@@ -7,6 +7,8 @@
 //! - `world/bases`: the manipulators' bases, static;
 //! - `manipulators/<name>/arm<k>`: arm k as a capsule, one colour per manipulator, per step;
 //! - `manipulators/<name>/joints`: the joints as points, per step;
+//! - `workpiece`: the held work-piece's pose per step (a transform), with its geoms at
+//!   `workpiece/<geom>` and its grasp points at `workpiece/grasps` (static, in its frame);
 //! - `contacts/<class>`: every contact the report lists (the deepest per step and geom pair,
 //!   first and worst of each class included), at its position, coloured by class, labelled
 //!   with the two geoms and the depth, at its step;
@@ -191,6 +193,87 @@ pub fn record(
             [step_col(), time_col()],
             joints.columns(std::iter::repeat_n(per, steps))?,
         )?;
+    }
+    // The work-piece: its geoms and grasp points static in its own frame, its pose per step
+    // (a transform; the viewer moves the children with it).
+    if let Some(wp) = &scene.workpiece {
+        let colour = [220u8, 60, 60, 230];
+        for g in &wp.geoms {
+            let path = format!("workpiece/{}", g.name);
+            let c = g.local.translation.vector;
+            let r = g.local.rotation;
+            match g.shape {
+                Shape::Box { half } => rec.log_static(
+                    path,
+                    &rerun::Boxes3D::from_centers_and_half_sizes([p3(&c)], [p3(&half)])
+                        .with_quaternions([quat(&r)])
+                        .with_fill_mode(rerun::FillMode::Solid)
+                        .with_colors([colour]),
+                )?,
+                Shape::Sphere { radius } => rec.log_static(
+                    path,
+                    &rerun::Ellipsoids3D::from_centers_and_radii([p3(&c)], [radius as f32])
+                        .with_fill_mode(rerun::FillMode::Solid)
+                        .with_colors([colour]),
+                )?,
+                Shape::Capsule {
+                    radius,
+                    half_length,
+                } => {
+                    let z = r * Vector3::z();
+                    rec.log_static(
+                        path,
+                        &rerun::Capsules3D::from_endpoints_and_radii(
+                            [p3(&(c - half_length * z))],
+                            [p3(&(c + half_length * z))],
+                            [radius as f32],
+                        )
+                        .with_colors([colour]),
+                    )?
+                }
+                Shape::Cylinder {
+                    radius,
+                    half_length,
+                } => rec.log_static(
+                    path,
+                    &rerun::Cylinders3D::from_lengths_and_radii(
+                        [2.0 * half_length as f32],
+                        [radius as f32],
+                    )
+                    .with_centers([p3(&c)])
+                    .with_quaternions([quat(&r)])
+                    .with_fill_mode(rerun::FillMode::Solid)
+                    .with_colors([colour]),
+                )?,
+                Shape::HalfSpace => {}
+            }
+        }
+        rec.log_static(
+            "workpiece/grasps",
+            &rerun::Points3D::new(wp.grasps.iter().map(|g| p3(&g.local)))
+                .with_radii([0.015f32])
+                .with_colors([[250u8, 230, 0, 255]])
+                .with_labels(wp.grasps.iter().map(|g| g.equality.clone())),
+        )?;
+        let a = wp.qpos_adr;
+        for (t, st) in plan.steps.iter().enumerate() {
+            let q = &st.qpos;
+            let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                q[a + 3],
+                q[a + 4],
+                q[a + 5],
+                q[a + 6],
+            ));
+            rec.set_time_sequence("step", t as i64);
+            rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+            rec.log(
+                "workpiece",
+                &rerun::Transform3D::from_translation_rotation(
+                    [q[a] as f32, q[a + 1] as f32, q[a + 2] as f32],
+                    quat(&rot),
+                ),
+            )?;
+        }
     }
     // Clearance plots: logged row by row (few rows; the viewer builds its time-series view
     // from them).

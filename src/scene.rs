@@ -171,11 +171,183 @@ pub struct Scene {
     /// Names of all joints in qpos order (a plan records them so it cannot be replayed on
     /// another model by mistake).
     pub joint_names: Vec<String>,
+    /// The held work-piece, if the model has one.
+    pub workpiece: Option<Workpiece>,
+    /// Locus and attitude constraints (`<custom>` text entries `bfa_constraint_*`).
+    pub constraints: Vec<Constraint>,
 }
 
 impl Scene {
     /// Total number of arms over all manipulators.
     pub fn total_arms(&self) -> usize {
         self.manipulators.iter().map(|m| m.arms.len()).sum()
+    }
+}
+
+/// A geom of the work-piece, in the work-piece body's frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkpieceGeom {
+    /// MJCF geom name.
+    pub name: String,
+    /// Its shape (as for obstacles).
+    pub shape: Shape,
+    /// Pose of the shape's frame in the work-piece body's frame.
+    pub local: Isometry3<f64>,
+}
+
+/// One grasp: a `connect` equality between a manipulator's tip and the work-piece.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grasp {
+    /// Index of the manipulator in [`Scene::manipulators`].
+    pub manipulator: usize,
+    /// Name of the equality (or `equality#<id>`).
+    pub equality: String,
+    /// The grasp point in the work-piece body's frame.
+    pub local: Vector3<f64>,
+}
+
+/// A held work-piece: a body with a free joint, held by `connect` grasps (point grasps with a
+/// free wrist, the paper's model).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Workpiece {
+    /// Body name.
+    pub body: String,
+    /// Free joint name.
+    pub joint: String,
+    /// Address of the free joint's 7 coordinates (position, then quaternion w x y z) in qpos.
+    pub qpos_adr: usize,
+    /// Collidable geoms.
+    pub geoms: Vec<WorkpieceGeom>,
+    /// The grasps, in equality order, at most one per manipulator.
+    pub grasps: Vec<Grasp>,
+    /// World pose of the body at the `start` keyframe.
+    pub start: Isometry3<f64>,
+    /// World pose of the body at the `goal` keyframe.
+    pub goal: Isometry3<f64>,
+}
+
+/// An axis-aligned region (planar regions span the plane's height).
+pub type Region = Bounds;
+
+impl Bounds {
+    /// Whether `p` lies inside (bounds included; z ignored when `planar`).
+    pub fn contains(&self, p: &Vector3<f64>, planar: bool) -> bool {
+        let n = if planar { 2 } else { 3 };
+        (0..n).all(|i| p[i] >= self.min[i] - 1e-12 && p[i] <= self.max[i] + 1e-12)
+    }
+}
+
+/// A direction requirement of an arm constraint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DirectionRule {
+    /// The arm is parallel to this unit axis (either way).
+    Axis(Vector3<f64>),
+    /// The arm points along this unit direction.
+    Direction(Vector3<f64>),
+}
+
+/// What a work-piece constraint allows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OrientationRule {
+    /// The start orientation only.
+    Fixed,
+    /// Spatial: no roll or pitch (rotation about the vertical only). Planar: always true.
+    Level,
+    /// Planar: rotation from the start orientation within `[lo, hi]` radians.
+    Angle { lo: f64, hi: f64 },
+}
+
+/// A locus or attitude constraint (paper Fig. 7), applied by removing attitudes (or
+/// work-piece poses) that break it, so plans obey it by construction.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Constraint {
+    /// While arm `arm` (1-based) of manipulator `manipulator` (index) has its own joint inside
+    /// `when`, its upper end must lie in `end_in` and its direction must obey `direction`
+    /// within `tolerance` radians.
+    Arm {
+        /// Label (the text entry's name).
+        label: String,
+        /// Manipulator index.
+        manipulator: usize,
+        /// Arm, 1-based.
+        arm: usize,
+        /// Where the constraint applies (the arm's lower joint); `None`: everywhere.
+        when: Option<Region>,
+        /// Locus of the arm's upper end.
+        end_in: Option<Region>,
+        /// Direction rule.
+        direction: Option<DirectionRule>,
+        /// Angular tolerance of the direction rule (radians).
+        tolerance: f64,
+    },
+    /// While the work-piece's reference point is inside `when`, its orientation obeys `rule`.
+    Workpiece {
+        /// Label.
+        label: String,
+        /// Where it applies; `None`: everywhere.
+        when: Option<Region>,
+        /// The rule.
+        rule: OrientationRule,
+    },
+}
+
+impl Constraint {
+    /// The label (name of the `<custom>` text entry).
+    pub fn label(&self) -> &str {
+        match self {
+            Constraint::Arm { label, .. } | Constraint::Workpiece { label, .. } => label,
+        }
+    }
+
+    /// For an arm constraint on (`manipulator`, `arm`): whether the attitude from `lower` to
+    /// `upper` is allowed. Other constraints allow everything.
+    pub fn allows_attitude(
+        &self,
+        manipulator: usize,
+        arm: usize,
+        lower: &Vector3<f64>,
+        upper: &Vector3<f64>,
+        planar: bool,
+    ) -> bool {
+        let Constraint::Arm {
+            manipulator: m,
+            arm: a,
+            when,
+            end_in,
+            direction,
+            tolerance,
+            ..
+        } = self
+        else {
+            return true;
+        };
+        if *m != manipulator || *a != arm {
+            return true;
+        }
+        if let Some(w) = when
+            && !w.contains(lower, planar)
+        {
+            return true;
+        }
+        if let Some(e) = end_in
+            && !e.contains(upper, planar)
+        {
+            return false;
+        }
+        if let Some(rule) = direction {
+            let d = upper - lower;
+            let n = d.norm();
+            if n == 0.0 {
+                return false;
+            }
+            let cos = match rule {
+                DirectionRule::Axis(u) => (d.dot(u) / n).abs(),
+                DirectionRule::Direction(u) => d.dot(u) / n,
+            };
+            if cos < tolerance.cos() - 1e-12 {
+                return false;
+            }
+        }
+        true
     }
 }

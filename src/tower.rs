@@ -211,19 +211,7 @@ impl<'a> Tower<'a> {
         let mut used = levels[n].bytes() as u64;
         levels[n] = top_level(grid);
         // Joint k can only be within the reach of arms 1..k from the base (in cells).
-        let reach: Vec<f64> = {
-            let mut r = vec![0.0f64; n + 1];
-            for k in 1..=n {
-                let far = arms[k - 1]
-                    .shell
-                    .offsets
-                    .iter()
-                    .map(|d| ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
-                    .fold(0.0, f64::max);
-                r[k] = r[k - 1] + far;
-            }
-            r
-        };
+        let reach = reach(&arms);
         let mut start_nodes = vec![0u32; n + 1];
         start_nodes[n] = grid.index(start[n]) as u32;
         for k in (1..=n).rev() {
@@ -332,50 +320,16 @@ impl<'a> Tower<'a> {
         assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
         let n = self.arms();
         let mut steps: Vec<Vec<u32>> = vec![vec![start[0]]];
+        let mut origin = vec![0usize];
         for k in 1..=n {
-            let below = &self.levels[k - 1];
-            let here = &self.levels[k];
-            let mut out: Vec<Vec<u32>> = Vec::with_capacity(steps.len() * 2);
-            let mut cur = start[k];
-            let with = |s: &Vec<u32>, top: u32| {
-                let mut v = s.clone();
-                v.push(top);
-                v
-            };
-            out.push(with(&steps[0], cur));
-            for t in 1..steps.len() {
-                let (prev, next) = (steps[t - 1][k - 1], steps[t][k - 1]);
-                if prev == next {
-                    out.push(with(&steps[t], cur));
-                    continue;
-                }
-                let next_members = below.members(next);
-                let (path, v) = local_search(here, below.members(prev), cur, |u| {
-                    if next_members.binary_search(&u).is_ok() {
-                        return Some(u);
-                    }
-                    here.neighbours(u)
-                        .iter()
-                        .copied()
-                        .find(|w| next_members.binary_search(w).is_ok())
-                })
-                .expect("off-line part guarantees a witness pair");
-                for &p in &path[1..] {
-                    out.push(with(&steps[t - 1], p));
-                }
-                out.push(with(&steps[t], v));
-                cur = v;
-            }
-            let last = steps.len() - 1;
-            let g = goal[k];
-            let (path, _) = local_search(here, below.members(steps[last][k - 1]), cur, |u| {
-                (u == g).then_some(u)
-            })
-            .expect("goal is in the last component");
-            for &p in &path[1..] {
-                out.push(with(&steps[last], p));
-            }
-            steps = out;
+            (steps, origin) = expand(
+                &self.levels[k - 1],
+                &self.levels[k],
+                &steps,
+                &origin,
+                start[k],
+                goal[k],
+            );
         }
         steps
     }
@@ -390,6 +344,288 @@ impl<'a> Tower<'a> {
     pub fn bytes(&self) -> usize {
         self.levels.iter().map(Level::bytes).sum()
     }
+}
+
+/// Reach of the arms from the base, in cells: `r[k]` bounds how far joint `k` can be from the
+/// base (sum of the longest shell offsets of arms `1..=k`).
+fn reach(arms: &[ArmSpace]) -> Vec<f64> {
+    let mut r = vec![0.0f64; arms.len() + 1];
+    for (k, arm) in arms.iter().enumerate() {
+        let far = arm
+            .shell
+            .offsets
+            .iter()
+            .map(|d| ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+            .fold(0.0, f64::max);
+        r[k + 1] = r[k] + far;
+    }
+    r
+}
+
+/// The tip-rooted tower of one manipulator (DESIGN §4), the base-rooted [`Tower`] built the
+/// other way round: level 0 is the single node at the base, and level `k` is built from level
+/// `k-1` by arm `k` with the same four steps (the members of `X` are the level-`(k-1)` nodes at
+/// `X + d`, `d` in the shell, whose attitude to `X` is clear; shells are symmetric and a
+/// capsule is the same from either end, so the arm's [`AttitudeTable`] serves unchanged). A
+/// top-level node `(P, C)` is a connected family of configurations with the base at the base
+/// and the tip at `P`; an edge says the tip can step to an adjacent point while the arms below
+/// follow. Only the part reachable from the start configuration is built (the argument of
+/// [`build_reachable`] holds level by level: a reachable level-`k` node's members are all
+/// connected, at level `k-1`, to the start's node).
+///
+/// Entry points: [`TipTower::build`], [`TipTower::map_config`], [`TipTower::follow`].
+pub struct TipTower<'a> {
+    /// The grid.
+    pub grid: &'a Grid,
+    /// Arm `k` (1-based) is `arms[k - 1]`.
+    pub arms: Vec<ArmSpace<'a>>,
+    /// `levels[k]`: nodes over the positions of joint `k`; `levels[0]` is the base alone and
+    /// `levels[N]` is over tip positions.
+    pub levels: Vec<Level>,
+    /// Grid index of the base.
+    pub base: usize,
+    /// The start configuration's node at every level.
+    pub start_nodes: Vec<u32>,
+}
+
+impl<'a> TipTower<'a> {
+    /// Build the tower from the base up, restricted to what the start configuration `start`
+    /// (grid points of joints 0..=N, base first) reaches. `progress` is called after each
+    /// level with the number of levels done.
+    pub fn build(
+        grid: &'a Grid,
+        arms: Vec<ArmSpace<'a>>,
+        start: &[Point],
+        budget_bytes: u64,
+        mut progress: impl FnMut(usize),
+    ) -> Result<TipTower<'a>, BuildError> {
+        let n = arms.len();
+        assert_eq!(start.len(), n + 1, "one point per joint");
+        for (j, p) in start.iter().enumerate() {
+            if !grid.contains(*p) {
+                return Err(BuildError::Start(MapError::OutsideGrid { joint: j }));
+            }
+        }
+        let base = grid.index(start[0]);
+        let v = grid.len();
+        let mut pos_first = vec![0u32; v + 1];
+        for slot in pos_first.iter_mut().skip(base + 1) {
+            *slot = 1;
+        }
+        let mut levels = vec![Level {
+            pos_first,
+            node_pos: vec![base as u32],
+            adj_first: vec![0, 0],
+            adj: Vec::new(),
+            mem_first: vec![0, 0],
+            mem: Vec::new(),
+            complete: vec![false],
+        }];
+        let mut used = levels[0].bytes() as u64;
+        let reach = reach(&arms);
+        let mut start_nodes = vec![0u32];
+        for k in 1..=n {
+            let arm = &arms[k - 1];
+            let x = grid.index(start[k]);
+            let Some(di) = arm.shell.find(sub(start[k - 1], start[k])) else {
+                return Err(BuildError::Start(MapError::NotInShell { arm: k }));
+            };
+            if !arm.table.clear(x, di) {
+                return Err(BuildError::Start(MapError::NotClear { arm: k }));
+            }
+            let left = budget_bytes.saturating_sub(used);
+            let within = Within {
+                base: start[0],
+                radius: reach[k] + 1e-9,
+            };
+            let (level, s) = match build_reachable(
+                grid,
+                arm,
+                &levels[k - 1],
+                x,
+                start_nodes[k - 1],
+                &within,
+                left,
+            ) {
+                Ok(Some(b)) => b,
+                Ok(None) => return Err(BuildError::Start(MapError::NoNode { arm: k })),
+                Err(nodes) => {
+                    return Err(BuildError::TooLarge {
+                        level: k,
+                        nodes,
+                        bytes: used + left,
+                    });
+                }
+            };
+            used += level.bytes() as u64;
+            levels.push(level);
+            start_nodes.push(s);
+            progress(k);
+        }
+        Ok(TipTower {
+            grid,
+            arms,
+            levels,
+            base,
+            start_nodes,
+        })
+    }
+
+    /// Number of arms.
+    pub fn arms(&self) -> usize {
+        self.arms.len()
+    }
+
+    /// The top level (over tip positions).
+    pub fn top(&self) -> &Level {
+        &self.levels[self.arms()]
+    }
+
+    /// Map a configuration (joints 0..=N, base first) to its node at every level, bottom-up.
+    /// A configuration the start cannot reach maps to `Err(Unreachable { level })`, the lowest
+    /// level at which it has no node.
+    pub fn map_config(&self, joints: &[Point]) -> Result<Vec<u32>, MapError> {
+        let n = self.arms();
+        assert_eq!(joints.len(), n + 1, "one point per joint");
+        for (j, p) in joints.iter().enumerate() {
+            if !self.grid.contains(*p) {
+                return Err(MapError::OutsideGrid { joint: j });
+            }
+        }
+        if self.grid.index(joints[0]) != self.base {
+            return Err(MapError::OutsideGrid { joint: 0 });
+        }
+        for k in 1..=n {
+            let arm = &self.arms[k - 1];
+            let Some(di) = arm.shell.find(sub(joints[k], joints[k - 1])) else {
+                return Err(MapError::NotInShell { arm: k });
+            };
+            if !arm.table.clear(self.grid.index(joints[k - 1]), di) {
+                return Err(MapError::NotClear { arm: k });
+            }
+        }
+        let mut nodes = vec![0u32; n + 1];
+        for k in 1..=n {
+            let x = self.grid.index(joints[k]);
+            let lvl = &self.levels[k];
+            let u = nodes[k - 1];
+            match lvl
+                .nodes_at(x)
+                .find(|&c| lvl.members(c).binary_search(&u).is_ok())
+            {
+                Some(c) => nodes[k] = c,
+                None => return Err(MapError::Unreachable { level: k }),
+            }
+        }
+        Ok(nodes)
+    }
+
+    /// The real-time part for one manipulator: given a walk of top-level nodes (consecutive
+    /// nodes equal or joined) from `start[N]` to `goal[N]`, and the start and goal node chains
+    /// (from [`TipTower::map_config`]), produce the walk of every level from the tip down to
+    /// the base. Returns `steps[t][k]` (node of level `k`, base first) and, per step, the index
+    /// of the walk step it belongs to (steps that move the arms while the tip holds still
+    /// belong to the walk step they follow).
+    pub fn follow(&self, walk: &[u32], start: &[u32], goal: &[u32]) -> (Vec<Vec<u32>>, Vec<usize>) {
+        let n = self.arms();
+        assert_eq!(walk.first(), Some(&start[n]), "walk starts at the start");
+        assert_eq!(walk.last(), Some(&goal[n]), "walk ends at the goal");
+        let mut steps: Vec<Vec<u32>> = walk.iter().map(|&u| vec![u]).collect();
+        let mut origin: Vec<usize> = (0..walk.len()).collect();
+        for k in (1..=n).rev() {
+            (steps, origin) = expand(
+                &self.levels[k],
+                &self.levels[k - 1],
+                &steps,
+                &origin,
+                start[k - 1],
+                goal[k - 1],
+            );
+        }
+        for s in &mut steps {
+            s.reverse();
+        }
+        (steps, origin)
+    }
+
+    /// Grid point of node `node` of level `k`.
+    pub fn point_of(&self, k: usize, node: u32) -> Point {
+        self.grid
+            .point(self.levels[k].node_pos[node as usize] as usize)
+    }
+
+    /// Bytes used by the levels.
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(Level::bytes).sum()
+    }
+}
+
+/// One level of the following. `steps` is a walk whose last entry per step is a node of
+/// `walk_lvl` (consecutive nodes equal or joined); `origin[t]` tags step `t`. Returns the walk
+/// extended by one entry per step, a node of `member_lvl` (the members of the walk's nodes),
+/// from `start_member` to `goal_member`: where the walk steps `(X1,C1) -> (X2,C2)` the new
+/// entry first moves inside `C1` to a witness `u` (everything else holding still), then steps
+/// to its partner `v` in `C2`; at the end it moves inside the last component to the goal.
+/// Inserted steps inherit the origin of the step they extend.
+///
+/// Preconditions: `start_member` is a member of the first walk node, `goal_member` of the
+/// last, and every step of the walk has a witness pair (the off-line part guarantees all).
+pub(crate) fn expand(
+    walk_lvl: &Level,
+    member_lvl: &Level,
+    steps: &[Vec<u32>],
+    origin: &[usize],
+    start_member: u32,
+    goal_member: u32,
+) -> (Vec<Vec<u32>>, Vec<usize>) {
+    let mut out: Vec<Vec<u32>> = Vec::with_capacity(steps.len() * 2);
+    let mut out_origin = Vec::with_capacity(steps.len() * 2);
+    let with = |s: &Vec<u32>, top: u32| {
+        let mut v = s.clone();
+        v.push(top);
+        v
+    };
+    let node = |t: usize| *steps[t].last().expect("non-empty step");
+    let mut cur = start_member;
+    out.push(with(&steps[0], cur));
+    out_origin.push(origin[0]);
+    for t in 1..steps.len() {
+        let (prev, next) = (node(t - 1), node(t));
+        if prev == next {
+            out.push(with(&steps[t], cur));
+            out_origin.push(origin[t]);
+            continue;
+        }
+        let next_members = walk_lvl.members(next);
+        let (path, v) = local_search(member_lvl, walk_lvl.members(prev), cur, |u| {
+            if next_members.binary_search(&u).is_ok() {
+                return Some(u);
+            }
+            member_lvl
+                .neighbours(u)
+                .iter()
+                .copied()
+                .find(|w| next_members.binary_search(w).is_ok())
+        })
+        .expect("off-line part guarantees a witness pair");
+        for &p in &path[1..] {
+            out.push(with(&steps[t - 1], p));
+            out_origin.push(origin[t - 1]);
+        }
+        out.push(with(&steps[t], v));
+        out_origin.push(origin[t]);
+        cur = v;
+    }
+    let last = steps.len() - 1;
+    let (path, _) = local_search(member_lvl, walk_lvl.members(node(last)), cur, |u| {
+        (u == goal_member).then_some(u)
+    })
+    .expect("goal is in the last component");
+    for &p in &path[1..] {
+        out.push(with(&steps[last], p));
+        out_origin.push(origin[last]);
+    }
+    (out, out_origin)
 }
 
 /// Breadth-first search inside one component (`members`, sorted) of level `lvl`, from `from`,
@@ -692,6 +928,7 @@ fn node_edges(
     let members1 = &here.comps[c1];
     let mut out = Vec::new();
     let mut complete = here.comps.len() == 1;
+    let mut near: Option<Vec<u32>> = None;
     for e in nbr {
         let p2 = add(p1, *e);
         if !grid.contains(p2) {
@@ -722,16 +959,35 @@ fn node_edges(
             }
             targets.holder(w)
         };
-        'outer: for &u in members1 {
-            for w in std::iter::once(u).chain(above.neighbours(u).iter().copied()) {
-                if let Some(j) = holder(w)
-                    && !joined[j]
-                {
-                    joined[j] = true;
-                    left -= 1;
-                    if left == 0 {
+        if count == 1 {
+            // One component (free space, mostly): the first witness decides.
+            'outer: for &u in members1 {
+                for w in std::iter::once(u).chain(above.neighbours(u).iter().copied()) {
+                    if holder(w).is_some() {
+                        joined[0] = true;
+                        left = 0;
                         break 'outer;
                     }
+                }
+            }
+        } else {
+            // Several components ("copies"): some are usually not joined, and proving that
+            // by scanning members x neighbours for every adjacent point is what costs. Instead
+            // gather once the members and their neighbours, and test each component's
+            // members against that set: C2 is joined iff it meets it.
+            let near = near.get_or_insert_with(|| {
+                let mut v: Vec<u32> = members1
+                    .iter()
+                    .flat_map(|&u| std::iter::once(u).chain(above.neighbours(u).iter().copied()))
+                    .collect();
+                v.sort_unstable();
+                v.dedup();
+                v
+            });
+            for (j, c2) in targets.comps.iter().enumerate() {
+                if c2.iter().any(|v| near.binary_search(v).is_ok()) {
+                    joined[j] = true;
+                    left -= 1;
                 }
             }
         }

@@ -70,6 +70,7 @@ fn at(p: &PlanFile, qpos: Vec<f64>) -> PlanFile {
     let mut q = p.clone();
     q.steps = vec![Step {
         grid: p.steps[0].grid.clone(),
+        pose: None,
         qpos,
     }];
     q
@@ -160,6 +161,7 @@ fn a_third_arm_sweeping_across_the_first_is_self_at_the_right_step() {
         q[man.arms[2].qpos_adr] = (a3 - 150.0).to_radians();
         hand.steps.push(Step {
             grid: p.steps[0].grid.clone(),
+            pose: None,
             qpos: q,
         });
     }

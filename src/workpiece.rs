@@ -1,0 +1,341 @@
+//! The held work-piece on the grid: its discrete poses, grasp offsets, clearance and the
+//! snapping of closed keyframes (DESIGN §4).
+//!
+//! A pose is the grid point of the work-piece body's origin plus an orientation index `o`:
+//! a turn of `o * step` about world z applied to the start orientation (planar chains turn
+//! about z anyway; spatial work-pieces keep their start's roll and pitch, which keeps a level
+//! work-piece level). `K` orientations make a full turn; `K` is the smallest multiple of 4
+//! for which one step moves no grasp point by more than one cell (chord `2 rho sin(pi/K) <=
+//! cell`, `rho` the farthest grasp from the origin), so a rounded grasp point moves at most
+//! one cell too. A `workpiece orientation=fixed` constraint without a region makes `K = 1`.
+//!
+//! Core module: geometry and the grid only.
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::clearance::Obstacles;
+use crate::coop::Pose;
+use crate::grid::{Grid, Point, Shell, add};
+use crate::scene::{Constraint, Dim, OrientationRule, Scene, Workpiece};
+
+/// The work-piece's pose set on a grid.
+pub struct PoseSet<'s> {
+    /// The work-piece.
+    pub workpiece: &'s Workpiece,
+    /// The grid.
+    pub grid: Grid,
+    /// Planar or spatial.
+    pub dim: Dim,
+    /// Number of orientations.
+    pub orientations: usize,
+    /// Angle of one orientation step (radians).
+    pub step: f64,
+    /// Height of the body origin (planar models keep it).
+    pub z: f64,
+    /// Margin of the work-piece's clearance test (metres).
+    pub margin: f64,
+    /// `grasp[o][g]`: grid offset of grasp `g` at orientation `o`.
+    pub grasp: Vec<Vec<Point>>,
+    /// The start and goal poses.
+    pub start: Pose,
+    /// The goal pose.
+    pub goal: Pose,
+    constraints: Vec<Constraint>,
+    cache: Vec<AtomicU8>,
+}
+
+/// Why a pose set could not be made.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PoseSetError {
+    /// The body origin lies outside the grid at keyframe `key`.
+    Outside { key: &'static str, at: Vector3<f64> },
+    /// The goal orientation is not a turn about world z of the start orientation, or the
+    /// constraints forbid it.
+    Orientation(String),
+}
+
+impl<'s> PoseSet<'s> {
+    /// Build the pose set. `arm_margin` is the arms' clearance margin; the work-piece's adds
+    /// half of the largest displacement one orientation step gives any of its points.
+    pub fn new(
+        scene: &'s Scene,
+        workpiece: &'s Workpiece,
+        grid: &Grid,
+        arm_margin: f64,
+    ) -> Result<PoseSet<'s>, PoseSetError> {
+        let cell = grid.cell;
+        let r0 = workpiece.start.rotation;
+        let fixed = scene.constraints.iter().any(|c| {
+            matches!(
+                c,
+                Constraint::Workpiece {
+                    when: None,
+                    rule: OrientationRule::Fixed,
+                    ..
+                }
+            )
+        });
+        let rho = workpiece
+            .grasps
+            .iter()
+            .map(|g| {
+                let v = r0 * g.local;
+                (v.x * v.x + v.y * v.y).sqrt() / cell
+            })
+            .fold(0.0, f64::max);
+        let orientations = if fixed || rho < 1e-9 {
+            1
+        } else {
+            let need = std::f64::consts::PI / (1.0 / (2.0 * rho)).min(1.0).asin();
+            (((need - 1e-9) / 4.0).ceil() as usize * 4).max(4)
+        };
+        let step = std::f64::consts::TAU / orientations as f64;
+        // Farthest point of the work-piece's geoms from its origin (bounding spheres).
+        let extent = workpiece
+            .geoms
+            .iter()
+            .map(|g| {
+                let r = match g.shape {
+                    crate::scene::Shape::Box { half } => half.norm(),
+                    crate::scene::Shape::Sphere { radius } => radius,
+                    crate::scene::Shape::Capsule {
+                        radius,
+                        half_length,
+                    } => radius + half_length,
+                    crate::scene::Shape::Cylinder {
+                        radius,
+                        half_length,
+                    } => (radius * radius + half_length * half_length).sqrt(),
+                    crate::scene::Shape::HalfSpace => 0.0,
+                };
+                g.local.translation.vector.norm() + r
+            })
+            .fold(0.0, f64::max);
+        let margin = if orientations > 1 {
+            arm_margin + 0.5 * extent * 2.0 * (step / 2.0).sin()
+        } else {
+            arm_margin
+        };
+        let planar = matches!(scene.dim, Dim::Planar { .. });
+        let grasp: Vec<Vec<Point>> = (0..orientations)
+            .map(|o| {
+                let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), o as f64 * step) * r0;
+                workpiece
+                    .grasps
+                    .iter()
+                    .map(|g| {
+                        let v = rot * g.local / cell;
+                        let r = |x: f64| (x + 0.5).floor() as i32;
+                        [r(v.x), r(v.y), if planar { 0 } else { r(v.z) }]
+                    })
+                    .collect()
+            })
+            .collect();
+        let point = |key: &'static str, at: Vector3<f64>| {
+            let mut q = at;
+            if planar {
+                q.z = grid.origin.z;
+            }
+            grid.nearest(&q).ok_or(PoseSetError::Outside { key, at })
+        };
+        let start = Pose {
+            point: point("start", workpiece.start.translation.vector)?,
+            orientation: 0,
+        };
+        // Goal orientation: a turn about z of the start orientation.
+        let turn = workpiece.goal.rotation * r0.inverse();
+        let up = turn * Vector3::z();
+        if (up - Vector3::z()).norm() > 1e-6 {
+            return Err(PoseSetError::Orientation(format!(
+                "the goal orientation is not a turn about world z of the start orientation (bfa's orientations turn about the vertical; the goal tilts it, world z goes to {up:?})"
+            )));
+        }
+        let angle = {
+            let x = turn * Vector3::x();
+            x.y.atan2(x.x)
+        };
+        let o_goal = ((angle / step).round() as i64).rem_euclid(orientations as i64) as usize;
+        let snapped = o_goal as f64 * step;
+        let err = ((angle - snapped + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI)
+            .abs();
+        if orientations == 1 && err > 1e-6 {
+            return Err(PoseSetError::Orientation(format!(
+                "the orientation is fixed (constraint or point grasp), but the goal turns the work-piece by {:.2} deg",
+                angle.to_degrees()
+            )));
+        }
+        let goal = Pose {
+            point: point("goal", workpiece.goal.translation.vector)?,
+            orientation: o_goal,
+        };
+        let n = grid.len() * orientations;
+        Ok(PoseSet {
+            workpiece,
+            grid: grid.clone(),
+            dim: scene.dim,
+            orientations,
+            step,
+            z: workpiece.start.translation.z,
+            margin,
+            grasp,
+            start,
+            goal,
+            constraints: scene.constraints.clone(),
+            cache: (0..n).map(|_| AtomicU8::new(0)).collect(),
+        })
+    }
+
+    /// Grid point of grasp `g` at the goal pose.
+    pub fn goal_grasp(&self, g: usize) -> Point {
+        add(self.goal.point, self.grasp[self.goal.orientation][g])
+    }
+
+    /// World pose of the work-piece body at a grid pose.
+    pub fn iso(&self, w: Pose) -> Isometry3<f64> {
+        let mut p = self.grid.world(w.point);
+        if matches!(self.dim, Dim::Planar { .. }) {
+            p.z = self.z;
+        }
+        let rot =
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), w.orientation as f64 * self.step)
+                * self.workpiece.start.rotation;
+        Isometry3::from_parts(Translation3::from(p), rot)
+    }
+
+    /// Exact world position of grasp `g` at pose `w`.
+    pub fn grasp_world(&self, w: Pose, g: usize) -> Vector3<f64> {
+        (self.iso(w) * Point3::from(self.workpiece.grasps[g].local)).coords
+    }
+
+    /// Whether the work-piece constraints allow pose `w`.
+    pub fn allowed(&self, w: Pose) -> bool {
+        let planar = matches!(self.dim, Dim::Planar { .. });
+        let at = self.iso(w).translation.vector;
+        let angle = {
+            let a = w.orientation as f64 * self.step;
+            (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        };
+        self.constraints.iter().all(|c| match c {
+            Constraint::Workpiece { when, rule, .. } => {
+                if let Some(r) = when
+                    && !r.contains(&at, planar)
+                {
+                    return true;
+                }
+                match rule {
+                    OrientationRule::Fixed => w.orientation == 0,
+                    // Orientations turn about the vertical only; the start is checked level.
+                    OrientationRule::Level => true,
+                    OrientationRule::Angle { lo, hi } => angle >= lo - 1e-9 && angle <= hi + 1e-9,
+                }
+            }
+            Constraint::Arm { .. } => true,
+        })
+    }
+
+    /// Whether the work-piece, inflated by the margin, is clear of every obstacle at `w` and
+    /// allowed by the constraints. Evaluated once per pose and cached.
+    pub fn clear(&self, w: Pose, obstacles: &Obstacles) -> bool {
+        let i = self.grid.index(w.point) * self.orientations + w.orientation;
+        match self.cache[i].load(Ordering::Relaxed) {
+            1 => return true,
+            2 => return false,
+            _ => {}
+        }
+        let ok = self.allowed(w) && self.blocker(w, obstacles, self.margin).is_none();
+        self.cache[i].store(if ok { 1 } else { 2 }, Ordering::Relaxed);
+        ok
+    }
+
+    /// The first (geom, obstacle) pair closer than `margin` at pose `w`.
+    pub fn blocker(&self, w: Pose, obstacles: &Obstacles, margin: f64) -> Option<(usize, usize)> {
+        let iso = self.iso(w);
+        self.workpiece
+            .geoms
+            .iter()
+            .enumerate()
+            .find_map(|(g, geom)| {
+                obstacles
+                    .shape_blocker(&geom.shape, &(iso * geom.local), margin)
+                    .map(|o| (g, o))
+            })
+    }
+}
+
+/// Snap a closed keyframe to the grid: the base to its nearest grid point, the tip to
+/// `tip` (the grasp point's grid point), and every joint between to one of the grid points
+/// around its true position so that every arm offset is in its shell; among those chains the
+/// one nearest the true joints (sum of squares), preferring chains whose attitudes are all
+/// `clear`. Dynamic programming over the joints. `None` when no chain closes.
+pub fn snap_closed(
+    grid: &Grid,
+    shells: &[Shell],
+    clear: &dyn Fn(usize, Point, usize) -> bool,
+    pts: &[Vector3<f64>],
+    tip: Point,
+) -> Option<Vec<Point>> {
+    let n = shells.len();
+    let base = grid.nearest(&pts[0])?;
+    for require_clear in [true, false] {
+        // Candidates per joint.
+        let mut cands: Vec<Vec<Point>> = vec![vec![base]];
+        for p in &pts[1..n] {
+            let c = grid.nearest(p);
+            let mut v = Vec::new();
+            if let Some(c) = c {
+                for d in grid.neighbour_offsets().into_iter().chain([[0, 0, 0]]) {
+                    let q = add(c, d);
+                    if grid.contains(q) {
+                        v.push(q);
+                    }
+                }
+                v.sort_unstable();
+            }
+            cands.push(v);
+        }
+        cands.push(vec![tip]);
+        let cost = |j: usize, q: Point| (grid.world(q) - pts[j]).norm_squared();
+        // best[j][i] = (cost, previous candidate index)
+        let mut best: Vec<Vec<(f64, usize)>> = vec![vec![(0.0, 0)]];
+        for j in 1..=n {
+            let row: Vec<(f64, usize)> = cands[j]
+                .iter()
+                .map(|&q| {
+                    let mut b = (f64::INFINITY, 0);
+                    for (i, &p) in cands[j - 1].iter().enumerate() {
+                        let prev = best[j - 1][i].0;
+                        if !prev.is_finite() {
+                            continue;
+                        }
+                        let Some(k) = shells[j - 1].find(crate::grid::sub(q, p)) else {
+                            continue;
+                        };
+                        if require_clear && !clear(j - 1, p, k) {
+                            continue;
+                        }
+                        let c = prev + cost(j, q);
+                        if c < b.0 {
+                            b = (c, i);
+                        }
+                    }
+                    b
+                })
+                .collect();
+            best.push(row);
+        }
+        if best[n][0].0.is_finite() {
+            let mut out = vec![tip];
+            let mut i = best[n][0].1;
+            for j in (0..n).rev() {
+                out.push(cands[j][i]);
+                i = best[j][i].1;
+            }
+            out.reverse();
+            return Some(out);
+        }
+    }
+    None
+}
