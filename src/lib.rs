@@ -12,11 +12,13 @@
 //! - [`harness::Probe`]: MuJoCo kinematics + collision at a configuration.
 //!
 //! - [`record::record`]: a plan and its report as a Rerun recording.
+//! - [`check::run`]: the regression suite (`bfa check`) over the case files of `validation/`.
 //!
 //! Only [`mjcf`] and [`harness`] touch mujoco-rs types and only [`record`] touches rerun
 //! types; the planner core sees [`scene`] only.
 
 pub mod bench;
+pub mod check;
 pub mod clearance;
 pub mod continuous;
 pub mod grid;

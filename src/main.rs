@@ -24,8 +24,9 @@ const EXIT_NO_PATH: u8 = 3;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, bad flags\n  3  no path exists at this resolution (plan)\n\n\
-Not implemented yet: held work-pieces and cooperating manipulators, and the regression suite (check)."
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, bad flags\n  3  no path exists at this resolution (plan)\n\
+check: 0 every case meets its expectation, 1 a regression, 2 a broken case file\n\n\
+Not implemented yet: held work-pieces and cooperating manipulators."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -95,6 +96,42 @@ enum Command {
         report: Option<PathBuf>,
         #[command(flatten)]
         rerun: rerun::clap::RerunArgs,
+    },
+    /// Run the collision-regression suite: plan and validate every case (JSON files naming a
+    /// model and its expected outcome, see validation/README.md), cases in parallel; one line
+    /// per case and a summary table. A failing case is recorded for Rerun.
+    #[command(
+        after_help = "Exit codes:\n  0  every case meets its expectation (with --bless: every case was blessed)\n  1  a regression: some case differs from its expectation (the line says what changed and\n     names the recording)\n  2  a broken case file (invalid JSON, unknown field, missing model, a model or setting the\n     planner rejects) or bad flags; the message names the file\n\n\
+Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit junit.xml --record-failures failures/\n  bfa check validation/ --bless"
+    )]
+    Check {
+        /// Case files, or folders whose *.json files are cases (not recursive).
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// Write JUnit XML here (one testcase per case).
+        #[arg(long, value_name = "FILE")]
+        junit: Option<PathBuf>,
+        /// Run only shard I of N: with the cases sorted by name, case k (from 0) is in shard
+        /// k mod N + 1, so the shards 1/N .. N/N cover every case exactly once.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<bfa::check::Shard>,
+        /// Cases at once, as worker threads shared with the planner and harness (default: all
+        /// cores). Results are the same for any count.
+        #[arg(long, value_name = "N")]
+        jobs: Option<usize>,
+        /// Rewrite the expectations from the current results and print what changed.
+        #[arg(long)]
+        bless: bool,
+        /// Write the plan, report and Rerun recording (<case>.rrd) of every failing case here.
+        #[arg(long, value_name = "DIR", default_value = "recordings/check")]
+        record_failures: PathBuf,
+        /// Write every case's plan (<case>.plan.json, timing figures zeroed so runs compare
+        /// byte for byte) and report (<case>.report.json) here.
+        #[arg(long, value_name = "DIR")]
+        keep_plans: Option<PathBuf>,
+        /// Only list the cases (of the shard) and exit.
+        #[arg(long)]
+        list: bool,
     },
     /// Plan the paper's scenes (or the given models) several times and print a table of
     /// off-line and real-time seconds, steps, tower nodes and memory (medians).
@@ -194,6 +231,25 @@ fn main() -> ExitCode {
             report,
             rerun,
         } => record_cmd(&model, &plan, report.as_deref(), &rerun),
+        Command::Check {
+            paths,
+            junit,
+            shard,
+            jobs,
+            bless,
+            record_failures,
+            keep_plans,
+            list,
+        } => check_cmd(CheckArgs {
+            paths,
+            junit,
+            shard,
+            jobs,
+            bless,
+            record_failures,
+            keep_plans,
+            list,
+        }),
         Command::Bench {
             models,
             repeat,
@@ -454,6 +510,88 @@ fn record_cmd(
         plan_path.display()
     );
     Ok(EXIT_OK)
+}
+
+/// The flags of `bfa check`.
+struct CheckArgs {
+    paths: Vec<PathBuf>,
+    junit: Option<PathBuf>,
+    shard: Option<bfa::check::Shard>,
+    jobs: Option<usize>,
+    bless: bool,
+    record_failures: PathBuf,
+    keep_plans: Option<PathBuf>,
+    list: bool,
+}
+
+fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
+    use bfa::check;
+    if a.jobs == Some(0) {
+        anyhow::bail!("--jobs must be at least 1");
+    }
+    let mut entries = check::discover(&a.paths);
+    let found = entries.len();
+    if let Some(s) = a.shard {
+        entries = check::select_shard(entries, s);
+    }
+    let shard = a.shard.map(|s| format!(" (shard {s})")).unwrap_or_default();
+    if a.list {
+        for e in &entries {
+            println!("{}\t{}", e.name, e.path.display());
+        }
+        return Ok(EXIT_OK);
+    }
+    if found == 0 {
+        anyhow::bail!(
+            "no case files (*.json) in {}",
+            a.paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let t0 = std::time::Instant::now();
+    let opts = check::RunOptions {
+        jobs: a.jobs.unwrap_or(0),
+        record_failures: Some(a.record_failures),
+        keep_plans: a.keep_plans,
+    };
+    let results =
+        check::run(&entries, &opts, |line| println!("{line}")).map_err(anyhow::Error::msg)?;
+    let wall = t0.elapsed().as_secs_f64();
+    println!();
+    print!("{}", check::table(&results));
+    let (passed, failed, broken) = check::tally(&results);
+    println!(
+        "{} cases{shard}: {passed} ok, {failed} failed, {broken} broken; {wall:.1} s",
+        results.len()
+    );
+    if let Some(p) = &a.junit {
+        let suite = format!("bfa check{shard}");
+        std::fs::write(p, check::junit(&suite, &results))
+            .map_err(|e| anyhow::anyhow!("cannot write the JUnit file {}: {e}", p.display()))?;
+    }
+    if a.bless {
+        let changed = check::bless(&entries, &results).map_err(anyhow::Error::msg)?;
+        if changed.is_empty() {
+            println!("bless: no expectation changed");
+        }
+        for (name, path, lines) in &changed {
+            println!("blessed {name} ({}):", path.display());
+            for l in lines {
+                println!("  {l}");
+            }
+        }
+        return Ok(if broken > 0 { EXIT_BAD_INPUT } else { EXIT_OK });
+    }
+    Ok(if broken > 0 {
+        EXIT_BAD_INPUT
+    } else if failed > 0 {
+        EXIT_COLLISION
+    } else {
+        EXIT_OK
+    })
 }
 
 fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
