@@ -2,6 +2,7 @@
 #   make demo   run the main job on a bundled model
 #   make test   fmt + clippy (-D warnings) + the whole test suite + `rerun rrd verify` of
 #               fresh recordings (what CI runs)
+#   make check  the collision-regression suite: bfa check validation/ (CI runs it after test)
 # Both first install MuJoCo 3.17.0 from its PyPI wheel into .mujoco/ (a no-op once done).
 
 # Builds go to a persistent folder outside the clone so repeated runs (and CI) are incremental.
@@ -11,7 +12,7 @@ export CARGO_TARGET_DIR
 DEMO_MODEL ?= models/fig2_2arms.xml
 BFA := $(CARGO_TARGET_DIR)/release/bfa
 
-.PHONY: demo test setup
+.PHONY: demo test check setup
 
 setup:
 	@scripts/setup-mujoco.sh
@@ -29,3 +30,8 @@ test: setup
 	cargo test --release
 	cargo build --release --quiet
 	scripts/verify-recordings.sh
+
+# CHECK_FLAGS adds flags, e.g. make check CHECK_FLAGS="--junit junit.xml --shard 1/3".
+check: setup
+	cargo build --release --quiet
+	$(BFA) check validation/ $(CHECK_FLAGS)

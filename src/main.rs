@@ -1,5 +1,5 @@
-//! The `bfa` command line. Exit codes: 0 success, 1 collisions found, 2 bad input,
-//! 3 no path exists at this resolution.
+//! The `bfa` command line. Exit codes: 0 success, 1 collisions found (check: a regression),
+//! 2 bad input (check: a broken case file), 3 no path exists at this resolution.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,8 +24,7 @@ const EXIT_NO_PATH: u8 = 3;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, bad flags\n  3  no path exists at this resolution (plan)\n\
-check: 0 every case meets its expectation, 1 a regression, 2 a broken case file\n\n\
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n\n\
 Not implemented yet: held work-pieces and cooperating manipulators."
 )]
 struct Cli {
