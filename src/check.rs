@@ -380,7 +380,11 @@ impl Observed {
                 reason,
                 manipulator,
                 ..
-            } => format!("no path ('{manipulator}'): {}", shorten(reason, 90)),
+            } => {
+                let prefix = format!("no path for manipulator '{manipulator}': ");
+                let r = reason.strip_prefix(&prefix).unwrap_or(reason);
+                format!("no path ('{manipulator}'): {}", shorten(r, 90))
+            }
             VerdictInfo::Path => {
                 let counts = self.counts();
                 let contacts = if counts.is_empty() {
@@ -607,7 +611,25 @@ pub fn run(
             .par_iter()
             .enumerate()
             .map(|(k, e)| {
-                let r = run_case(e, opts);
+                // A panic in the planner or harness is that case's regression, not the end
+                // of the suite.
+                let r =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_case(e, opts)))
+                        .unwrap_or_else(|p| {
+                            let msg = p
+                                .downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                                .unwrap_or_default();
+                            CaseResult {
+                                name: e.name.clone(),
+                                path: e.path.clone(),
+                                outcome: Outcome::Fail(vec![format!("bfa panicked: {msg}")]),
+                                observed: None,
+                                seconds: 0.0,
+                                recording: None,
+                            }
+                        });
                 let mut g = pending.lock().unwrap_or_else(|p| p.into_inner());
                 g.1.insert(k, r.line());
                 loop {

@@ -525,6 +525,11 @@ struct CheckArgs {
 
 fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     use bfa::check;
+    use std::io::Write;
+    // Output goes through here so a closed pipe (`bfa check ... | head`) is not a panic.
+    let say = |line: &str| {
+        let _ = writeln!(std::io::stdout().lock(), "{line}");
+    };
     if a.jobs == Some(0) {
         anyhow::bail!("--jobs must be at least 1");
     }
@@ -536,7 +541,7 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     let shard = a.shard.map(|s| format!(" (shard {s})")).unwrap_or_default();
     if a.list {
         for e in &entries {
-            println!("{}\t{}", e.name, e.path.display());
+            say(&format!("{}\t{}", e.name, e.path.display()));
         }
         return Ok(EXIT_OK);
     }
@@ -556,16 +561,15 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
         record_failures: Some(a.record_failures),
         keep_plans: a.keep_plans,
     };
-    let results =
-        check::run(&entries, &opts, |line| println!("{line}")).map_err(anyhow::Error::msg)?;
+    let results = check::run(&entries, &opts, say).map_err(anyhow::Error::msg)?;
     let wall = t0.elapsed().as_secs_f64();
-    println!();
-    print!("{}", check::table(&results));
+    say("");
+    say(check::table(&results).trim_end());
     let (passed, failed, broken) = check::tally(&results);
-    println!(
+    say(&format!(
         "{} cases{shard}: {passed} ok, {failed} failed, {broken} broken; {wall:.1} s",
         results.len()
-    );
+    ));
     if let Some(p) = &a.junit {
         let suite = format!("bfa check{shard}");
         std::fs::write(p, check::junit(&suite, &results))
@@ -574,12 +578,12 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     if a.bless {
         let changed = check::bless(&entries, &results).map_err(anyhow::Error::msg)?;
         if changed.is_empty() {
-            println!("bless: no expectation changed");
+            say("bless: no expectation changed");
         }
         for (name, path, lines) in &changed {
-            println!("blessed {name} ({}):", path.display());
+            say(&format!("blessed {name} ({}):", path.display()));
             for l in lines {
-                println!("  {l}");
+                say(&format!("  {l}"));
             }
         }
         return Ok(if broken > 0 { EXIT_BAD_INPUT } else { EXIT_OK });
