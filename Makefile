@@ -9,7 +9,7 @@
 CARGO_TARGET_DIR ?= $(HOME)/.cache/bfa-target
 export CARGO_TARGET_DIR
 
-DEMO_MODEL ?= models/fig2_2arms.xml
+DEMO_MODEL ?= models/spatial_box_overhang.xml
 BFA := $(CARGO_TARGET_DIR)/release/bfa
 
 .PHONY: demo test check setup

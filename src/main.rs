@@ -25,7 +25,7 @@ Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a 
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
     after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n\n\
-Not implemented yet: held work-pieces and cooperating manipulators."
+Not implemented yet: avoiding collisions between arms (BFA ignores them, like the paper; validate reports them)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -41,7 +41,9 @@ enum Command {
         model: PathBuf,
     },
     /// Plan a collision-free motion from the `start` to the `goal` keyframe with BFA, or
-    /// prove that none exists at this grid resolution (exit 3, with the reason).
+    /// prove that none exists at this grid resolution (exit 3, with the reason). Manipulators
+    /// that hold a work-piece (connect grasps) are planned together over its poses; the others
+    /// on their own.
     Plan {
         /// MJCF model file.
         model: PathBuf,
@@ -292,6 +294,21 @@ fn inspect(path: &std::path::Path) -> anyhow::Result<u8> {
         );
     }
     println!("  {} obstacles", s.obstacles.len());
+    if let Some(w) = &s.workpiece {
+        println!(
+            "  work-piece '{}': {} geoms, held by {}",
+            w.body,
+            w.geoms.len(),
+            w.grasps
+                .iter()
+                .map(|g| format!("'{}' ({})", s.manipulators[g.manipulator].name, g.equality))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    for c in &s.constraints {
+        println!("  constraint '{}'", c.label());
+    }
     let mut probe = bfa::harness::Probe::new(&model.mj);
     let mut code = EXIT_OK;
     for key in ["start", "goal"] {
@@ -445,6 +462,9 @@ fn validate_cmd(
             "  min clearance {name:<19} {:.4} m at step {} ({} - {})",
             c.distance, c.step, c.geom1, c.geom2
         );
+    }
+    if let Some(r) = report.closure_residual {
+        println!("  closure residual (tips vs grasp points, worst step) {r:.1e} m");
     }
     if !report.joint_range_violations.is_empty() {
         println!(

@@ -928,7 +928,9 @@ fn node_edges(
     let members1 = &here.comps[c1];
     let mut out = Vec::new();
     let mut complete = here.comps.len() == 1;
-    let mut near: Option<Vec<u32>> = None;
+    // Members of node (x1, c1) and their neighbours, marked in a per-thread bitset over the
+    // level above (only when some adjacent point holds several components).
+    let mut marked = false;
     for e in nbr {
         let p2 = add(p1, *e);
         if !grid.contains(p2) {
@@ -975,21 +977,28 @@ fn node_edges(
             // by scanning members x neighbours for every adjacent point is what costs. Instead
             // gather once the members and their neighbours, and test each component's
             // members against that set: C2 is joined iff it meets it.
-            let near = near.get_or_insert_with(|| {
-                let mut v: Vec<u32> = members1
-                    .iter()
-                    .flat_map(|&u| std::iter::once(u).chain(above.neighbours(u).iter().copied()))
-                    .collect();
-                v.sort_unstable();
-                v.dedup();
-                v
-            });
-            for (j, c2) in targets.comps.iter().enumerate() {
-                if c2.iter().any(|v| near.binary_search(v).is_ok()) {
-                    joined[j] = true;
-                    left -= 1;
-                }
+            if !marked {
+                NEAR.with_borrow_mut(|bits| {
+                    bits.resize(above.len().div_ceil(64).max(bits.len()), 0);
+                    for &u in members1 {
+                        for &w in std::iter::once(&u).chain(above.neighbours(u)) {
+                            bits[w as usize / 64] |= 1 << (w % 64);
+                        }
+                    }
+                });
+                marked = true;
             }
+            NEAR.with_borrow(|bits| {
+                for (j, c2) in targets.comps.iter().enumerate() {
+                    if c2
+                        .iter()
+                        .any(|&v| bits[v as usize / 64] >> (v % 64) & 1 == 1)
+                    {
+                        joined[j] = true;
+                        left -= 1;
+                    }
+                }
+            });
         }
         if left > 0 {
             complete = false;
@@ -1000,5 +1009,19 @@ fn node_edges(
             }
         }
     }
+    if marked {
+        NEAR.with_borrow_mut(|bits| {
+            for &u in members1 {
+                for &w in std::iter::once(&u).chain(above.neighbours(u)) {
+                    bits[w as usize / 64] = 0;
+                }
+            }
+        });
+    }
     (out, complete)
+}
+
+thread_local! {
+    /// Scratch bitset of [`node_edges`] (cleared after every use).
+    static NEAR: std::cell::RefCell<Vec<u64>> = const { std::cell::RefCell::new(Vec::new()) };
 }

@@ -293,3 +293,91 @@ fn validate_refuses_truncated_foreign_and_mismatched_plans_with_exit_2() {
         "{err}"
     );
 }
+
+// ---- Work-pieces (issue: cooperating manipulators). The fixture is the bundled Fig. 10 model.
+
+fn bar_model() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("models/fig10_bar_gap.xml"))
+        .unwrap()
+}
+
+#[test]
+fn the_bar_fixture_loads_with_both_grasp_forms() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(&dir, "m.xml", &bar_model());
+    let m = load(&p).unwrap();
+    let wp = m.scene.workpiece.expect("work-piece");
+    assert_eq!(wp.body, "bar");
+    assert_eq!(wp.grasps.len(), 2);
+    assert!((wp.grasps[0].local.x - 0.25).abs() < 1e-12, "site form");
+    assert!(
+        (wp.grasps[1].local.x + 0.25).abs() < 1e-12,
+        "body form anchor"
+    );
+}
+
+#[test]
+fn a_grasp_on_something_that_is_not_a_tip_is_rejected_naming_the_equality() {
+    // The site form with the work-piece's own two sites.
+    let s = model_err(&bar_model().replace(
+        r#"site1="m1_tip" site2="bar_g1""#,
+        r#"site1="bar_g2" site2="bar_g1""#,
+    ));
+    assert!(s.contains("equality 'grasp1'") && s.contains("tip"), "{s}");
+    // The body form holding a middle arm.
+    let s = model_err(&bar_model().replace(r#"body2="m2_b3""#, r#"body2="m2_b2""#));
+    assert!(
+        s.contains("equality 'grasp2'") && s.contains("m2_b2"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_weld_grasp_is_rejected_with_the_reason() {
+    let s = model_err(&bar_model().replace(
+        r#"<connect name="grasp1" site1="m1_tip" site2="bar_g1"/>"#,
+        r#"<weld name="grasp1" site1="m1_tip" site2="bar_g1"/>"#,
+    ));
+    assert!(
+        s.contains("'grasp1'") && s.contains("weld") && s.contains("point grasp"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_keyframe_with_a_tip_off_its_grasp_point_is_rejected_naming_the_manipulator() {
+    let text = bar_model();
+    // Move the bar in the start keyframe by 5 cm (x of its free joint: qpos[6]).
+    let start = text
+        .lines()
+        .find(|l| l.contains(r#"key name="start""#))
+        .unwrap();
+    let q: Vec<&str> = start.split('"').nth(3).unwrap().split(' ').collect();
+    let mut moved: Vec<String> = q.iter().map(|s| s.to_string()).collect();
+    moved[6] = format!("{}", q[6].parse::<f64>().unwrap() + 0.05);
+    let bad = text.replace(start, &start.replace(&q.join(" "), &moved.join(" ")));
+    let s = model_err(&bad);
+    assert!(
+        s.contains("keyframe 'start'") && s.contains("manipulator 'm1'") && s.contains("grasp"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_constraint_naming_an_unknown_manipulator_or_key_is_rejected() {
+    let with = |data: &str| {
+        bar_model().replace(
+            "<custom>",
+            &format!(r#"<custom><text name="bfa_constraint_x" data="{data}"/>"#),
+        )
+    };
+    let s = model_err(&with("manipulator=m9 arm=1 axis=1,0,0"));
+    assert!(s.contains("bfa_constraint_x") && s.contains("'m9'"), "{s}");
+    let s = model_err(&with("manipulator=m1 arm=1 colour=red"));
+    assert!(
+        s.contains("bfa_constraint_x") && s.contains("colour"),
+        "{s}"
+    );
+    let s = model_err(&with("workpiece orientation=sideways"));
+    assert!(s.contains("bfa_constraint_x"), "{s}");
+}

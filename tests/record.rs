@@ -118,3 +118,34 @@ fn a_no_path_recording_holds_the_reachable_sets() {
         );
     }
 }
+
+#[test]
+fn a_cooperative_recording_moves_the_work_piece_at_every_step() {
+    let path = model_path("fig10_bar_gap.xml");
+    let m = load(&path).unwrap();
+    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("bar.rrd");
+    bfa::record::save(&rrd, &m, &p, None).unwrap();
+    let e = decode(&rrd);
+    let wp = m.scene.workpiece.as_ref().unwrap();
+    assert_eq!(
+        e["/workpiece"].len(),
+        p.steps.len(),
+        "one work-piece pose per step"
+    );
+    for g in &wp.geoms {
+        assert!(
+            e.contains_key(&format!("/workpiece/{}", g.name)),
+            "{:?}",
+            e.keys()
+        );
+    }
+    assert!(e.contains_key("/workpiece/grasps"));
+    for man in &m.scene.manipulators {
+        assert_eq!(
+            e[&format!("/manipulators/{}/arm1", man.name)].len(),
+            p.steps.len()
+        );
+    }
+}
