@@ -678,3 +678,85 @@ pub fn check_walk(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clearance::{AttitudeTable, Obstacles, distance_field};
+    use crate::grid::Shell;
+    use nalgebra::Vector3;
+
+    /// Two one-arm manipulators (length 2 cells) with bases 4 cells apart hold one point: the
+    /// tips meet only near the middle column, and the point must pass (4, 2) to get from
+    /// (4, 1) to (4, 3).
+    fn two_rings(forbid_middle: bool) -> CoopVerdict {
+        let grid = Grid {
+            origin: Vector3::zeros(),
+            cell: 1.0,
+            dims: [9, 5, 1],
+        };
+        let shell = Shell::new(2.0, 1.0, 0.5, 2);
+        let obstacles = Obstacles::new(&[]);
+        let field = distance_field(&grid, &obstacles);
+        let table = AttitudeTable::build(&grid, &shell, 0.1, &obstacles, &field);
+        let member = |base: Point, start: Point, goal: Point| Member {
+            arms: vec![ArmSpace {
+                shell: &shell,
+                table: &table,
+            }],
+            start: vec![base, start],
+            goal: vec![base, goal],
+        };
+        let members = vec![
+            member([2, 2, 0], [4, 1, 0], [4, 3, 0]),
+            member([6, 2, 0], [4, 1, 0], [4, 3, 0]),
+        ];
+        let clear = move |w: Pose| !(forbid_middle && w.point == [4, 2, 0]);
+        let poses = PoseSpace {
+            orientations: 1,
+            cyclic: false,
+            grasp: vec![vec![[0, 0, 0]; 2]],
+            clear: &clear,
+            start: Pose {
+                point: [4, 1, 0],
+                orientation: 0,
+            },
+            goal: Pose {
+                point: [4, 3, 0],
+                orientation: 0,
+            },
+        };
+        solve(&grid, members, &poses, u64::MAX, || {}).unwrap().0
+    }
+
+    #[test]
+    fn the_held_point_passes_the_middle() {
+        let CoopVerdict::Path(steps) = two_rings(false) else {
+            panic!("expected a path");
+        };
+        assert!(steps.iter().any(|s| s.pose.point == [4, 2, 0]));
+        for s in &steps {
+            assert_eq!(s.joints[0][1], s.joints[1][1], "both tips on the point");
+        }
+    }
+
+    /// With the middle forbidden to the work-piece, each part alone is to blame: without the
+    /// work-piece's restriction the point passes the middle, and without either manipulator
+    /// the point could go round the other's ring.
+    #[test]
+    fn a_blocked_middle_is_blamed_on_every_part_that_alone_would_free_it() {
+        match two_rings(true) {
+            CoopVerdict::NoPath(CoopNoPath::Disconnected { blockers, .. }) => {
+                assert_eq!(
+                    blockers,
+                    vec![
+                        Blocker::Manipulator(0),
+                        Blocker::Manipulator(1),
+                        Blocker::Workpiece
+                    ]
+                );
+            }
+            other => panic!("expected a disconnection, got {other:?}"),
+        }
+    }
+}
