@@ -242,3 +242,148 @@ pub fn thread_scaling(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64)>
     }
     Ok((out[0], out[1]))
 }
+
+/// Cooperative tower building and search against the number of arms: `m` manipulators of `n`
+/// arms (0.3 m each) holding one point in free space on a 4 m x 4 m grid of 5 cm cells,
+/// bases on a circle around the point, which moves 0.5 m. Returns the median seconds of
+/// `repeat` runs of [`crate::coop::solve`] (towers + product search + following) and the
+/// number of steps.
+pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> anyhow::Result<(f64, usize)> {
+    use crate::clearance::{AttitudeTable, Obstacles, distance_field};
+    use crate::coop::{CoopVerdict, Member, Pose, PoseSpace, solve};
+    use crate::grid::{Grid, Shell};
+    use crate::tower::ArmSpace;
+    use crate::workpiece::snap_closed;
+    use nalgebra::Vector3;
+
+    let cell = 0.05;
+    let grid = Grid {
+        origin: Vector3::new(-2.0, -2.0, 0.0),
+        cell,
+        dims: [81, 81, 1],
+    };
+    let length = 0.3;
+    let shell = [0.30, 0.35, 0.40, 0.45, 0.5]
+        .iter()
+        .map(|f| Shell::new(length, cell, f * cell, 2))
+        .find(|s| s.connected)
+        .expect("a connected shell");
+    let obstacles = Obstacles::new(&[]);
+    let field = distance_field(&grid, &obstacles);
+    let table = AttitudeTable::build(&grid, &shell, 0.02, &obstacles, &field);
+    let shells = vec![shell.clone(); n];
+    let p_start = Vector3::new(0.0, -0.25, 0.0);
+    let p_goal = Vector3::new(0.0, 0.25, 0.0);
+    // Bases on a circle at 60% of the reach; joints on a zig-zag of exact lengths.
+    let radius = 0.6 * length * n as f64;
+    // Joints on a circular arc of exact-length chords from the base to the tip.
+    let chain = |base: Vector3<f64>, tip: Vector3<f64>| -> Vec<Vector3<f64>> {
+        let d = tip - base;
+        let dist = d.norm();
+        let ratio = (dist / length).min(n as f64 - 1e-9);
+        // sin(n t / 2) / sin(t / 2) falls from n (t -> 0) to 0 (t = 2 pi / n): bisect.
+        let f = |t: f64| (n as f64 * t / 2.0).sin() / (t / 2.0).sin();
+        let (mut lo, mut hi) = (1e-9, std::f64::consts::TAU / n as f64);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) > ratio { lo = mid } else { hi = mid }
+        }
+        let t = 0.5 * (lo + hi);
+        let r = length / (2.0 * (t / 2.0).sin());
+        let mid = base + d / 2.0;
+        let perp = Vector3::new(-d.y, d.x, 0.0).normalize();
+        let off = (r * r - dist * dist / 4.0).max(0.0).sqrt();
+        // The arc spans n t; beyond a half turn the centre lies on the other side.
+        let centre = if n as f64 * t > std::f64::consts::PI {
+            mid - perp * off
+        } else {
+            mid + perp * off
+        };
+        let rot = |v: Vector3<f64>, a: f64| {
+            Vector3::new(
+                v.x * a.cos() - v.y * a.sin(),
+                v.x * a.sin() + v.y * a.cos(),
+                0.0,
+            )
+        };
+        let v0 = base - centre;
+        let best_sign = [1.0, -1.0]
+            .into_iter()
+            .min_by(|a, b| {
+                let ea = (centre + rot(v0, a * n as f64 * t) - tip).norm();
+                let eb = (centre + rot(v0, b * n as f64 * t) - tip).norm();
+                ea.total_cmp(&eb)
+            })
+            .expect("two signs");
+        (0..=n)
+            .map(|k| centre + rot(v0, best_sign * k as f64 * t))
+            .collect()
+    };
+    let clear = |_: Pose| true;
+    let start_pose = Pose {
+        point: grid.nearest(&p_start).expect("on grid"),
+        orientation: 0,
+    };
+    let goal_pose = Pose {
+        point: grid.nearest(&p_goal).expect("on grid"),
+        orientation: 0,
+    };
+    let clear_att = |_: usize, p: crate::grid::Point, k: usize| {
+        grid.contains(p) && table.clear(grid.index(p), k)
+    };
+    let mut times = Vec::new();
+    let mut steps = 0;
+    for _ in 0..repeat.max(1) {
+        let mut members = Vec::new();
+        for i in 0..m {
+            let a = std::f64::consts::TAU * i as f64 / m as f64;
+            let base = grid.world(
+                grid.nearest(&Vector3::new(radius * a.cos(), radius * a.sin(), 0.0))
+                    .expect("base on grid"),
+            );
+            let start = snap_closed(
+                &grid,
+                &shells,
+                &clear_att,
+                &chain(base, p_start),
+                start_pose.point,
+            )
+            .ok_or_else(|| anyhow::anyhow!("no start chain for manipulator {i}"))?;
+            let goal = snap_closed(
+                &grid,
+                &shells,
+                &clear_att,
+                &chain(base, p_goal),
+                goal_pose.point,
+            )
+            .ok_or_else(|| anyhow::anyhow!("no goal chain for manipulator {i}"))?;
+            members.push(Member {
+                arms: (0..n)
+                    .map(|_| ArmSpace {
+                        shell: &shell,
+                        table: &table,
+                    })
+                    .collect(),
+                start,
+                goal,
+            });
+        }
+        let poses = PoseSpace {
+            orientations: 1,
+            cyclic: false,
+            grasp: vec![vec![[0, 0, 0]; m]],
+            clear: &clear,
+            start: start_pose,
+            goal: goal_pose,
+        };
+        let t0 = std::time::Instant::now();
+        let (v, _) = solve(&grid, members, &poses, u64::MAX, || {})
+            .map_err(|e| anyhow::anyhow!("tower too large: {e:?}"))?;
+        times.push(t0.elapsed().as_secs_f64());
+        steps = match v {
+            CoopVerdict::Path(s) => s.len(),
+            CoopVerdict::NoPath(r) => anyhow::bail!("no path in free space: {r:?}"),
+        };
+    }
+    Ok((median(times), steps))
+}

@@ -145,6 +145,9 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Run only these parts (default: all): planner (the table), harness, coop, record.
+        #[arg(long, value_delimiter = ',', value_parser = ["planner", "harness", "coop", "record"])]
+        only: Vec<String>,
     },
 }
 
@@ -255,9 +258,10 @@ fn main() -> ExitCode {
             models,
             repeat,
             threads,
+            only,
         } => {
             use_threads(threads);
-            bench_cmd(models, repeat)
+            bench_cmd(models, repeat, &only)
         }
     };
     match result {
@@ -617,7 +621,8 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     })
 }
 
-fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
+fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Result<u8> {
+    let part = |p: &str| only.is_empty() || only.iter().any(|o| o == p);
     let models = if models.is_empty() {
         bfa::bench::default_models(std::path::Path::new("models"))
     } else {
@@ -626,22 +631,26 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
     if models.is_empty() {
         anyhow::bail!("no models to run (run from the project folder, or name the models)");
     }
-    let mut rows = Vec::new();
-    for m in &models {
-        eprintln!("bench: {}", m.display());
-        rows.push(bfa::bench::run_one(m, repeat)?);
+    if part("planner") {
+        let mut rows = Vec::new();
+        for m in &models {
+            eprintln!("bench: {}", m.display());
+            rows.push(bfa::bench::run_one(m, repeat)?);
+        }
+        print!("{}", bfa::bench::table(&rows));
     }
-    print!("{}", bfa::bench::table(&rows));
-    println!(
-        "\nharness (one thread): checks/s of validate vs a bare mj_kinematics + mj_collision loop"
-    );
+    if part("harness") {
+        println!(
+            "\nharness (one thread): checks/s of validate vs a bare mj_kinematics + mj_collision loop"
+        );
+    }
     for name in [
         "fig6_corridor_18arms_gap20",
         "three_manipulators",
         "two_manipulators",
     ] {
         let m = std::path::Path::new("models").join(format!("{name}.xml"));
-        if !m.exists() {
+        if !m.exists() || !part("harness") {
             continue;
         }
         let (checks, v, b) = bfa::bench::harness_rate(&m, repeat)?;
@@ -652,10 +661,12 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
             v / b
         );
     }
-    println!("\ncooperative towers: off-line seconds on 1 vs 2 threads (target >= 1.7x)");
+    if part("coop") {
+        println!("\ncooperative towers: off-line seconds on 1 vs 2 threads (target >= 1.7x)");
+    }
     for name in ["fig8_three_point", "fig11_plate"] {
         let m = std::path::Path::new("models").join(format!("{name}.xml"));
-        if !m.exists() {
+        if !m.exists() || !part("coop") {
             continue;
         }
         let (one, two) = bfa::bench::thread_scaling(&m, repeat)?;
@@ -664,8 +675,30 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize) -> anyhow::Result<u8> {
             one / two
         );
     }
+    if part("coop") {
+        println!(
+            "\ncooperative planning against the number of arms (M manipulators x N arms of 0.3 m holding one point, free space, 81 x 81 grid; target: linear)"
+        );
+    }
+    for m in (2..=4).filter(|_| part("coop")) {
+        let mut row = format!("  M = {m}:");
+        for n in 2..=6 {
+            match bfa::bench::coop_scaling(m, n, repeat) {
+                Ok((secs, steps)) => {
+                    row += &format!(
+                        "  N={n} ({} arms) {secs:.3} s = {:.4} s/arm, {steps} steps;",
+                        m * n,
+                        secs / (m * n) as f64
+                    )
+                }
+                // Two thin shells do not always meet at a grid point: no closed keyframe.
+                Err(e) => row += &format!("  N={n}: n/a ({e});"),
+            }
+        }
+        println!("{row}");
+    }
     let corridor = std::path::Path::new("models/fig6_corridor_18arms_gap20.xml");
-    if corridor.exists() {
+    if corridor.exists() && part("record") {
         let (p, v, r) = bfa::bench::chain_seconds(corridor, repeat)?;
         println!(
             "\nrecording cost on the 18-arm corridor (gap 20): plan {p:.4} s, validate {v:.4} s, record {r:.4} s = {:.1}% of plan + validate (target <= 10%)",

@@ -267,7 +267,8 @@ impl<'s> PoseSet<'s> {
 
 /// Snap a closed keyframe to the grid: the base to its nearest grid point, the tip to
 /// `tip` (the grasp point's grid point), and every joint between to one of the grid points
-/// around its true position so that every arm offset is in its shell; among those chains the
+/// around its true position (within one cell, else two) so that every arm offset is in its
+/// shell; among those chains the
 /// one nearest the true joints (sum of squares), preferring chains whose attitudes are all
 /// `clear`. Dynamic programming over the joints. `None` when no chain closes.
 pub fn snap_closed(
@@ -279,17 +280,28 @@ pub fn snap_closed(
 ) -> Option<Vec<Point>> {
     let n = shells.len();
     let base = grid.nearest(&pts[0])?;
-    for require_clear in [true, false] {
+    // Joints within one cell of their true positions first (clear, then any), then within
+    // two: thin shells do not always close within one.
+    for (reach, require_clear) in [(1, true), (1, false), (2, true), (2, false)] {
         // Candidates per joint.
         let mut cands: Vec<Vec<Point>> = vec![vec![base]];
+        let zr = if grid.ndim() == 3 {
+            -reach..=reach
+        } else {
+            0..=0
+        };
         for p in &pts[1..n] {
             let c = grid.nearest(p);
             let mut v = Vec::new();
             if let Some(c) = c {
-                for d in grid.neighbour_offsets().into_iter().chain([[0, 0, 0]]) {
-                    let q = add(c, d);
-                    if grid.contains(q) {
-                        v.push(q);
+                for dz in zr.clone() {
+                    for dy in -reach..=reach {
+                        for dx in -reach..=reach {
+                            let q = add(c, [dx, dy, dz]);
+                            if grid.contains(q) {
+                                v.push(q);
+                            }
+                        }
                     }
                 }
                 v.sort_unstable();
