@@ -194,7 +194,15 @@ fn every_nopath_variant_is_proved_infeasible_with_a_reason() {
 
 #[test]
 fn the_plan_is_byte_identical_apart_from_timings() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/fig6_corridor_18arms_gap20.xml");
+    for name in ["fig6_corridor_18arms_gap20", "fig11_plate"] {
+        byte_identical(name);
+    }
+}
+
+/// One thread and the default pool give the same plan bytes (cooperative towers are built in
+/// parallel, the product search and the merge are sequential and ordered).
+fn byte_identical(name: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.xml"));
     let scene = load(&path);
     let strip = |mut p: PlanFile| {
         p.figures = Default::default();
@@ -206,7 +214,10 @@ fn the_plan_is_byte_identical_apart_from_timings() {
         .build()
         .unwrap();
     let b = one.install(|| strip(plan(&scene, &PlanOptions::default(), |_| {}).unwrap()));
-    assert_eq!(a, b, "1 thread and the default pool give the same plan");
+    assert_eq!(
+        a, b,
+        "{name}: 1 thread and the default pool give the same plan"
+    );
 }
 
 /// The cooperative scenes: every plan validates in MuJoCo with zero arm-obstacle and zero
