@@ -318,7 +318,26 @@ fn inspect(path: &std::path::Path) -> anyhow::Result<u8> {
     for key in ["start", "goal"] {
         let qpos = keyframe_qpos(&model, key);
         let contacts = probe.contacts_at(&qpos)?;
-        let touching: Vec<_> = contacts.iter().filter(|c| c.dist < 0.0).collect();
+        // A holding arm touching the work-piece is the grasp, not a collision.
+        let grasp: Vec<(String, String)> = s
+            .workpiece
+            .iter()
+            .flat_map(|w| {
+                w.grasps.iter().map(|g| {
+                    let arm = s.manipulators[g.manipulator].arms.last().expect("arms");
+                    (w.body.clone(), arm.body.clone())
+                })
+            })
+            .collect();
+        let is_grasp = |a: &str, b: &str| {
+            grasp
+                .iter()
+                .any(|(w, h)| (a == w && b == h) || (a == h && b == w))
+        };
+        let touching: Vec<_> = contacts
+            .iter()
+            .filter(|c| c.dist < 0.0 && !is_grasp(&c.body1, &c.body2))
+            .collect();
         if touching.is_empty() {
             println!("  keyframe '{key}': clear");
         } else {
