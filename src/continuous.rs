@@ -150,22 +150,7 @@ pub fn close_chain(
         if res < 1e-12 {
             break;
         }
-        let basis: Vec<[Vector3<f64>; 2]> = dirs
-            .iter()
-            .map(|u| {
-                if planar {
-                    [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
-                } else {
-                    let a = if u.x.abs() < 0.9 {
-                        Vector3::x()
-                    } else {
-                        Vector3::y()
-                    };
-                    let e1 = u.cross(&a).normalize();
-                    [e1, u.cross(&e1)]
-                }
-            })
-            .collect();
+        let basis = tangent_basis(&dirs, planar);
         let np = per * n;
         let mut jac = DMatrix::<f64>::zeros(rows, np);
         for j in 0..n {
@@ -218,6 +203,26 @@ pub fn close_chain(
     (cur, res)
 }
 
+/// Tangent directions of every unit arm direction: one (in the plane) for planar chains, two
+/// for spatial ones (the second is zero for planar chains).
+fn tangent_basis(dirs: &[Vector3<f64>], planar: bool) -> Vec<[Vector3<f64>; 2]> {
+    dirs.iter()
+        .map(|u| {
+            if planar {
+                [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
+            } else {
+                let a = if u.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
+                let e1 = u.cross(&a).normalize();
+                [e1, u.cross(&e1)]
+            }
+        })
+        .collect()
+}
+
 /// Damped Gauss-Newton (Levenberg-Marquardt) over the arm directions, minimising
 /// `sum_k w[k] * |p_k - grid_k|^2`. Returns the directions and the joint positions.
 fn fit(
@@ -247,22 +252,7 @@ fn fit(
     let mut c = cost(&pts);
     for _ in 0..30 {
         // Tangent basis per arm.
-        let basis: Vec<[Vector3<f64>; 2]> = dirs
-            .iter()
-            .map(|u| {
-                if planar {
-                    [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
-                } else {
-                    let a = if u.x.abs() < 0.9 {
-                        Vector3::x()
-                    } else {
-                        Vector3::y()
-                    };
-                    let e1 = u.cross(&a).normalize();
-                    [e1, u.cross(&e1)]
-                }
-            })
-            .collect();
+        let basis = tangent_basis(&dirs, planar);
         // Residual r = p - grid (3n), Jacobian d p_k / d param_(j, b) = L_j * e_(j, b), j <= k.
         let m = 3 * n;
         let np = per * n;

@@ -85,66 +85,7 @@ pub fn record(
     )?;
     for ob in &scene.obstacles {
         let path = format!("world/obstacles/{}", ob.name);
-        let c = ob.pose.translation.vector;
-        let r = ob.pose.rotation;
-        match ob.shape {
-            Shape::Box { half } => rec.log_static(
-                path,
-                &rerun::Boxes3D::from_centers_and_half_sizes([p3(&c)], [p3(&half)])
-                    .with_quaternions([quat(&r)])
-                    .with_fill_mode(rerun::FillMode::Solid)
-                    .with_colors([grey]),
-            )?,
-            Shape::Sphere { radius } => rec.log_static(
-                path,
-                &rerun::Ellipsoids3D::from_centers_and_radii([p3(&c)], [radius as f32])
-                    .with_fill_mode(rerun::FillMode::Solid)
-                    .with_colors([grey]),
-            )?,
-            Shape::Capsule {
-                radius,
-                half_length,
-            } => {
-                let z = r * Vector3::z();
-                rec.log_static(
-                    path,
-                    &rerun::Capsules3D::from_endpoints_and_radii(
-                        [p3(&(c - half_length * z))],
-                        [p3(&(c + half_length * z))],
-                        [radius as f32],
-                    )
-                    .with_colors([grey]),
-                )?
-            }
-            Shape::Cylinder {
-                radius,
-                half_length,
-            } => rec.log_static(
-                path,
-                &rerun::Cylinders3D::from_lengths_and_radii(
-                    [2.0 * half_length as f32],
-                    [radius as f32],
-                )
-                .with_centers([p3(&c)])
-                .with_quaternions([quat(&r)])
-                .with_fill_mode(rerun::FillMode::Solid)
-                .with_colors([grey]),
-            )?,
-            Shape::HalfSpace => {
-                // A thin slab under the plane, as large as the workspace.
-                let half = Vector3::new(ext.x.max(1.0), ext.y.max(1.0), 0.005);
-                rec.log_static(
-                    path,
-                    &rerun::Boxes3D::from_centers_and_half_sizes(
-                        [p3(&(c - r * Vector3::new(0.0, 0.0, 0.005)))],
-                        [p3(&half)],
-                    )
-                    .with_quaternions([quat(&r)])
-                    .with_fill_mode(rerun::FillMode::Solid)
-                    .with_colors([[110u8, 110, 110, 120]]),
-                )?
-            }
-        }
+        log_shape(rec, path, &ob.shape, &ob.pose, grey, &ext)?;
     }
     rec.log_static(
         "world/bases",
@@ -200,52 +141,8 @@ pub fn record(
         let colour = [220u8, 60, 60, 230];
         for g in &wp.geoms {
             let path = format!("workpiece/{}", g.name);
-            let c = g.local.translation.vector;
-            let r = g.local.rotation;
-            match g.shape {
-                Shape::Box { half } => rec.log_static(
-                    path,
-                    &rerun::Boxes3D::from_centers_and_half_sizes([p3(&c)], [p3(&half)])
-                        .with_quaternions([quat(&r)])
-                        .with_fill_mode(rerun::FillMode::Solid)
-                        .with_colors([colour]),
-                )?,
-                Shape::Sphere { radius } => rec.log_static(
-                    path,
-                    &rerun::Ellipsoids3D::from_centers_and_radii([p3(&c)], [radius as f32])
-                        .with_fill_mode(rerun::FillMode::Solid)
-                        .with_colors([colour]),
-                )?,
-                Shape::Capsule {
-                    radius,
-                    half_length,
-                } => {
-                    let z = r * Vector3::z();
-                    rec.log_static(
-                        path,
-                        &rerun::Capsules3D::from_endpoints_and_radii(
-                            [p3(&(c - half_length * z))],
-                            [p3(&(c + half_length * z))],
-                            [radius as f32],
-                        )
-                        .with_colors([colour]),
-                    )?
-                }
-                Shape::Cylinder {
-                    radius,
-                    half_length,
-                } => rec.log_static(
-                    path,
-                    &rerun::Cylinders3D::from_lengths_and_radii(
-                        [2.0 * half_length as f32],
-                        [radius as f32],
-                    )
-                    .with_centers([p3(&c)])
-                    .with_quaternions([quat(&r)])
-                    .with_fill_mode(rerun::FillMode::Solid)
-                    .with_colors([colour]),
-                )?,
-                Shape::HalfSpace => {}
+            if g.shape != Shape::HalfSpace {
+                log_shape(rec, path, &g.shape, &g.local, colour, &ext)?;
             }
         }
         rec.log_static(
@@ -328,6 +225,78 @@ pub fn record(
                 .with_radii([(cell * 0.25) as f32])
                 .with_colors([[shade, 80, 255 - shade, 200]]),
             )?;
+        }
+    }
+    Ok(())
+}
+
+/// Log one static shape (MuJoCo frame conventions) at `pose`. A half-space is drawn as a thin
+/// slab under its plane, as large as the workspace `ext`.
+fn log_shape(
+    rec: &RecordingStream,
+    path: String,
+    shape: &Shape,
+    pose: &nalgebra::Isometry3<f64>,
+    colour: [u8; 4],
+    ext: &Vector3<f64>,
+) -> anyhow::Result<()> {
+    let c = pose.translation.vector;
+    let r = pose.rotation;
+    match *shape {
+        Shape::Box { half } => rec.log_static(
+            path,
+            &rerun::Boxes3D::from_centers_and_half_sizes([p3(&c)], [p3(&half)])
+                .with_quaternions([quat(&r)])
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_colors([colour]),
+        )?,
+        Shape::Sphere { radius } => rec.log_static(
+            path,
+            &rerun::Ellipsoids3D::from_centers_and_radii([p3(&c)], [radius as f32])
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_colors([colour]),
+        )?,
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => {
+            let z = r * Vector3::z();
+            rec.log_static(
+                path,
+                &rerun::Capsules3D::from_endpoints_and_radii(
+                    [p3(&(c - half_length * z))],
+                    [p3(&(c + half_length * z))],
+                    [radius as f32],
+                )
+                .with_colors([colour]),
+            )?
+        }
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => rec.log_static(
+            path,
+            &rerun::Cylinders3D::from_lengths_and_radii(
+                [2.0 * half_length as f32],
+                [radius as f32],
+            )
+            .with_centers([p3(&c)])
+            .with_quaternions([quat(&r)])
+            .with_fill_mode(rerun::FillMode::Solid)
+            .with_colors([colour]),
+        )?,
+        Shape::HalfSpace => {
+            let half = Vector3::new(ext.x.max(1.0), ext.y.max(1.0), 0.005);
+            rec.log_static(
+                path,
+                &rerun::Boxes3D::from_centers_and_half_sizes(
+                    [p3(&(c - r * Vector3::new(0.0, 0.0, 0.005)))],
+                    [p3(&half)],
+                )
+                .with_quaternions([quat(&r)])
+                .with_fill_mode(rerun::FillMode::Solid)
+                .with_colors([[110u8, 110, 110, 120]]),
+            )?
         }
     }
     Ok(())

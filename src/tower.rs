@@ -275,25 +275,7 @@ impl<'a> Tower<'a> {
     /// highest level at which it has no node.
     pub fn map_config(&self, joints: &[Point]) -> Result<Vec<u32>, MapError> {
         let n = self.arms();
-        assert_eq!(joints.len(), n + 1, "one point per joint");
-        for (j, p) in joints.iter().enumerate() {
-            if !self.grid.contains(*p) {
-                return Err(MapError::OutsideGrid { joint: j });
-            }
-        }
-        if self.grid.index(joints[0]) != self.base {
-            return Err(MapError::OutsideGrid { joint: 0 });
-        }
-        // Attitudes first, so an infeasible attitude is reported as such.
-        for k in 1..=n {
-            let arm = &self.arms[k - 1];
-            let Some(di) = arm.shell.find(sub(joints[k], joints[k - 1])) else {
-                return Err(MapError::NotInShell { arm: k });
-            };
-            if !arm.table.clear(self.grid.index(joints[k - 1]), di) {
-                return Err(MapError::NotClear { arm: k });
-            }
-        }
+        check_config(self.grid, &self.arms, self.base, joints)?;
         let mut nodes = vec![0u32; n + 1];
         nodes[n] = self.grid.index(joints[n]) as u32;
         for k in (1..=n).rev() {
@@ -344,6 +326,35 @@ impl<'a> Tower<'a> {
     pub fn bytes(&self) -> usize {
         self.levels.iter().map(Level::bytes).sum()
     }
+}
+
+/// Check a configuration before mapping it: every joint on the grid, the base at `base`,
+/// every arm offset in its shell and its attitude clear (attitudes first, so an infeasible
+/// attitude is reported as such rather than as unreachable).
+fn check_config(
+    grid: &Grid,
+    arms: &[ArmSpace],
+    base: usize,
+    joints: &[Point],
+) -> Result<(), MapError> {
+    assert_eq!(joints.len(), arms.len() + 1, "one point per joint");
+    for (j, p) in joints.iter().enumerate() {
+        if !grid.contains(*p) {
+            return Err(MapError::OutsideGrid { joint: j });
+        }
+    }
+    if grid.index(joints[0]) != base {
+        return Err(MapError::OutsideGrid { joint: 0 });
+    }
+    for (k, arm) in arms.iter().enumerate() {
+        let Some(di) = arm.shell.find(sub(joints[k + 1], joints[k])) else {
+            return Err(MapError::NotInShell { arm: k + 1 });
+        };
+        if !arm.table.clear(grid.index(joints[k]), di) {
+            return Err(MapError::NotClear { arm: k + 1 });
+        }
+    }
+    Ok(())
 }
 
 /// Reach of the arms from the base, in cells: `r[k]` bounds how far joint `k` can be from the
@@ -486,24 +497,7 @@ impl<'a> TipTower<'a> {
     /// level at which it has no node.
     pub fn map_config(&self, joints: &[Point]) -> Result<Vec<u32>, MapError> {
         let n = self.arms();
-        assert_eq!(joints.len(), n + 1, "one point per joint");
-        for (j, p) in joints.iter().enumerate() {
-            if !self.grid.contains(*p) {
-                return Err(MapError::OutsideGrid { joint: j });
-            }
-        }
-        if self.grid.index(joints[0]) != self.base {
-            return Err(MapError::OutsideGrid { joint: 0 });
-        }
-        for k in 1..=n {
-            let arm = &self.arms[k - 1];
-            let Some(di) = arm.shell.find(sub(joints[k], joints[k - 1])) else {
-                return Err(MapError::NotInShell { arm: k });
-            };
-            if !arm.table.clear(self.grid.index(joints[k - 1]), di) {
-                return Err(MapError::NotClear { arm: k });
-            }
-        }
+        check_config(self.grid, &self.arms, self.base, joints)?;
         let mut nodes = vec![0u32; n + 1];
         for k in 1..=n {
             let x = self.grid.index(joints[k]);
