@@ -570,8 +570,9 @@ pub fn validate(
     let checks: usize = subs.iter().sum();
 
     // Per motion, in parallel; results kept in step order.
-    // Contiguous chunks of motions, one MjData per chunk (an MjData is a large allocation; a
-    // new one per rayon split would cost more than the checks of a short plan).
+    // Contiguous chunks of motions, one per thread and one MjData per chunk (an MjData is a
+    // large allocation; a new one per rayon split would cost more than the checks of a short
+    // plan).
     let motion = |probe: &mut Probe, t: usize| {
         let mut out = CheckResult {
             events: Vec::new(),
@@ -597,7 +598,7 @@ pub fn validate(
         }
         out
     };
-    let chunk = n.div_ceil(2 * rayon::current_num_threads()).max(1);
+    let chunk = n.div_ceil(rayon::current_num_threads()).max(1);
     let starts: Vec<usize> = (0..n).step_by(chunk).collect();
     let per_motion: Vec<CheckResult> = starts
         .par_iter()
