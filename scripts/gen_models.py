@@ -696,7 +696,7 @@ def fig8(closed=False):
 # level below the wall, m1 reaching down through the gap; goal: the bar level above the wall,
 # m2 reaching up through it. The bar turns so that m1's end goes up first, rises through the
 # gap on end, and turns back. No-path: the gap narrowed to two 12 cm slots.
-def fig10(closed=False):
+def fig10(closed=False, noturn=False):
     mans = [("m1", (-0.4, 1.2, 0.0), [0.7, 0.7, 0.6]),
             ("m2", (0.4, -1.2, 0.0), [0.7, 0.7, 0.6])]
     sites = {"bar_g1": (0.25, 0.0, 0.0), "bar_g2": (-0.25, 0.0, 0.0)}
@@ -714,6 +714,17 @@ def fig10(closed=False):
         mans, "bar", geoms, sites, grasps, poses, guesses, True, None)
     openings = slots(cross, gap) if closed else [gap]
     walls = wall_with_openings("wall_", -0.05, 0.05, -1.5, 1.5, openings)
+    if noturn:
+        # The open geometry, but within 0.4 m of the wall the bar must keep its start
+        # orientation: lying along x it cannot pass the 45 cm gap, so no path exists, and the
+        # work-piece is what blocks (the planner's product search proves it and says so).
+        write_coop(
+            "fig10_bar_gap_noturn_nopath",
+            "Paper Fig. 10, no-path variant by constraint: the bar may not turn within 0.4 m "
+            "of the wall, and lying along x it cannot pass the 45 cm gap.",
+            walls + body, start, goal, 0.05, (-1.5, -1.5, 1.5, 1.5), eq, contact,
+            texts=[("noturn", "workpiece when=-1.5,-0.4,1.5,0.4 orientation=fixed")])
+        return
     write_coop(
         "fig10_bar_gap" + ("_nopath" if closed else ""),
         "Paper Fig. 10: two planar manipulators of 3 arms (0.7, 0.7, 0.6 m) carrying a 0.6 m bar "
@@ -885,6 +896,7 @@ if __name__ == "__main__":
     fig8(closed=True)
     fig10()
     fig10(closed=True)
+    fig10(noturn=True)
     fig11()
     fig11(closed=True)
     spatial_box()

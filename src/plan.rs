@@ -1094,7 +1094,7 @@ fn coop_no_path_info(
                     .to_string()
             } else {
                 format!(
-                    "blocked by {} (without {}, the goal pose would be reachable)",
+                    "blocked by {} (the goal pose becomes reachable when {} is ignored: a manipulator altogether, the work-piece's clearance and constraints)",
                     names.join(" and "),
                     if names.len() == 1 {
                         "it"

@@ -183,6 +183,14 @@ fn every_nopath_variant_is_proved_infeasible_with_a_reason() {
                     "{name}: reason names the manipulator (or the work-piece): {reason}"
                 );
                 eprintln!("{name}: {reason}");
+                if name.contains("noturn") {
+                    // A disconnection of the product graph, blamed on the work-piece.
+                    assert!(
+                        reason.contains("cannot be carried")
+                            && reason.contains("blocked by work-piece 'bar'"),
+                        "{name}: {reason}"
+                    );
+                }
                 assert!(p.steps.is_empty());
             }
             VerdictInfo::Path => panic!("{name}: expected no path"),
