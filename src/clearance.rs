@@ -6,7 +6,9 @@
 //! conservative fast path through a distance field at the grid points: the segment lies in
 //! the two balls of radius `|d|/2` around its ends, so it is clear when both ends are that far
 //! (plus the inflated radius) from every obstacle, and blocked when an end is inside the
-//! inflated radius. Only the rest needs an exact capsule query.
+//! inflated radius. A second chance adds the segment's midpoint: every point of the segment is
+//! within a quarter of its length of an end or the midpoint. Only the rest needs an exact
+//! capsule query.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
@@ -208,10 +210,19 @@ impl AttitudeTable {
                     } else if fx > half_len[k] + radius && fy > half_len[k] + radius {
                         true
                     } else {
-                        exact += 1;
-                        obstacles
-                            .capsule_blocker(&wx, &grid.world(y), radius)
-                            .is_none()
+                        // Second chance: every point of the segment is within a quarter of
+                        // its length of an end or of its midpoint.
+                        let wy = grid.world(y);
+                        let fm = obstacles.point_distance(&((wx + wy) / 2.0));
+                        let q = half_len[k] / 2.0 + radius;
+                        if fm <= radius {
+                            false
+                        } else if fx > q && fy > q && fm > q {
+                            true
+                        } else {
+                            exact += 1;
+                            obstacles.capsule_blocker(&wx, &wy, radius).is_none()
+                        }
                     };
                     if clear {
                         words[k / 64] |= 1 << (k % 64);
