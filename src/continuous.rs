@@ -135,13 +135,7 @@ pub fn close_chain(
             }
         })
         .collect();
-    let chain = |dirs: &[Vector3<f64>]| {
-        let mut p = vec![base];
-        for k in 0..n {
-            p.push(p[k] + lengths[k] * dirs[k]);
-        }
-        p
-    };
+    let chain = |dirs: &[Vector3<f64>]| chain_points(base, lengths, dirs);
     let rows = if planar { 2 } else { 3 };
     let per = if planar { 1 } else { 2 };
     let mut cur = chain(&dirs);
@@ -176,15 +170,7 @@ pub fn close_chain(
                 continue;
             };
             let step = jac.transpose() * y;
-            let trial: Vec<Vector3<f64>> = (0..n)
-                .map(|j| {
-                    let mut u = dirs[j];
-                    for b in 0..per {
-                        u += step[per * j + b] * basis[j][b];
-                    }
-                    u.normalize()
-                })
-                .collect();
+            let trial = turn(&dirs, &basis, step.as_slice(), per);
             let tp = chain(&trial);
             let tr = (tip - tp[n]).norm();
             if tr < res {
@@ -201,6 +187,33 @@ pub fn close_chain(
         }
     }
     (cur, res)
+}
+
+/// Joint positions of the chain from `base` with arm directions `dirs` (unit) and `lengths`.
+fn chain_points(base: Vector3<f64>, lengths: &[f64], dirs: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+    let mut p = vec![base];
+    for k in 0..lengths.len() {
+        p.push(p[k] + lengths[k] * dirs[k]);
+    }
+    p
+}
+
+/// Arm directions turned by `step` (`per` tangent coordinates per arm), renormalised.
+fn turn(
+    dirs: &[Vector3<f64>],
+    basis: &[[Vector3<f64>; 2]],
+    step: &[f64],
+    per: usize,
+) -> Vec<Vector3<f64>> {
+    (0..dirs.len())
+        .map(|j| {
+            let mut u = dirs[j];
+            for b in 0..per {
+                u += step[per * j + b] * basis[j][b];
+            }
+            u.normalize()
+        })
+        .collect()
 }
 
 /// Tangent directions of every unit arm direction: one (in the plane) for planar chains, two
@@ -234,13 +247,7 @@ fn fit(
     w: &[f64],
 ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let n = lengths.len();
-    let chain = |dirs: &[Vector3<f64>]| {
-        let mut p = vec![base];
-        for k in 0..n {
-            p.push(p[k] + lengths[k] * dirs[k]);
-        }
-        p
-    };
+    let chain = |dirs: &[Vector3<f64>]| chain_points(base, lengths, dirs);
     let cost = |p: &[Vector3<f64>]| -> f64 {
         (1..=n)
             .map(|k| w[k] * (p[k] - grid[k]).norm_squared())
@@ -289,15 +296,7 @@ fn fit(
                 lambda *= 10.0;
                 continue;
             };
-            let trial: Vec<Vector3<f64>> = (0..n)
-                .map(|j| {
-                    let mut u = dirs[j];
-                    for b in 0..per {
-                        u += step[per * j + b] * basis[j][b];
-                    }
-                    u.normalize()
-                })
-                .collect();
+            let trial = turn(&dirs, &basis, step.as_slice(), per);
             let tp = chain(&trial);
             let tc = cost(&tp);
             if tc < c {
