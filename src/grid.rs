@@ -62,6 +62,31 @@ impl Grid {
         self.origin + self.cell * Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
     }
 
+    /// The grid points within `reach` cells of world position `w` in every coordinate (the
+    /// grid's Chebyshev metric), inside the grid, in lexicographic order (z, y, x). Planar
+    /// grids keep z = 0.
+    pub fn around(&self, w: &Vector3<f64>, reach: f64) -> Vec<Point> {
+        let q = (w - self.origin) / self.cell;
+        let mut range = [(0i32, 0i32); 3];
+        for (i, r) in range.iter_mut().enumerate().take(self.ndim()) {
+            let lo = ((q[i] - reach - 1e-9).ceil().max(0.0)) as i32;
+            let hi = ((q[i] + reach + 1e-9).floor().min(self.dims[i] as f64 - 1.0)) as i32;
+            if !q[i].is_finite() || lo > hi {
+                return Vec::new();
+            }
+            *r = (lo, hi);
+        }
+        let mut out = Vec::new();
+        for z in range[2].0..=range[2].1 {
+            for y in range[1].0..=range[1].1 {
+                for x in range[0].0..=range[0].1 {
+                    out.push([x, y, z]);
+                }
+            }
+        }
+        out
+    }
+
     /// The grid point nearest to world position `w`, or `None` when it falls outside the grid
     /// (points outside are invalid, never clamped in). Rounds with `floor(x + 0.5)`, which is
     /// correct for negative coordinates too.
@@ -250,6 +275,25 @@ mod tests {
         );
         assert_eq!(g.nearest(&Vector3::new(1.2, 1.0, 0.0)), Some([4, 4, 0]));
         assert_eq!(g.nearest(&Vector3::new(1.3, 1.0, 0.0)), None);
+    }
+
+    #[test]
+    fn around_lists_the_points_within_reach_of_the_true_position_inside_the_grid() {
+        let g = Grid {
+            origin: Vector3::zeros(),
+            cell: 1.0,
+            dims: [5, 5, 1],
+        };
+        // 1.4 per coordinate: x in [0.4, 2.4] -> 1, 2; y in [-0.6, 1.4] -> 0, 1 (inside).
+        let a = g.around(&Vector3::new(1.4, 0.4, 0.0), 1.0);
+        assert_eq!(a, vec![[1, 0, 0], [2, 0, 0], [1, 1, 0], [2, 1, 0]]);
+        for p in &a {
+            let d = g.world(*p) - Vector3::new(1.4, 0.4, 0.0);
+            assert!(d.x.abs() <= 1.0 && d.y.abs() <= 1.0);
+        }
+        // On a grid point: the 3 x 3 block around it; outside the grid: nothing.
+        assert_eq!(g.around(&Vector3::new(2.0, 2.0, 0.0), 1.0).len(), 9);
+        assert!(g.around(&Vector3::new(9.0, 2.0, 0.0), 1.0).is_empty());
     }
 
     #[test]

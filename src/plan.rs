@@ -9,14 +9,15 @@
 use std::time::Instant;
 
 use nalgebra::Vector3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::clearance::{AttitudeTable, Obstacles, distance_field};
-use crate::continuous::{QposTracker, project, project_closed};
+use crate::continuous::{HeldChain, HeldFit, PoseFreedom, QposTracker, project, project_held};
 use crate::coop::{CoopNoPath, CoopVerdict, Member, Pose, PoseSpace, solve as coop_solve};
 use crate::grid::{Grid, Point, Shell, add};
 use crate::planner::{NoPath, Verdict, solve_within};
-use crate::scene::{Bounds, Constraint, Dim, Manipulator, Scene, Workpiece};
+use crate::scene::{Bounds, Constraint, Dim, Manipulator, OrientationRule, Scene, Workpiece};
 use crate::tower::{ArmSpace, MapError};
 use crate::workpiece::{PoseSet, PoseSetError, snap_closed};
 
@@ -730,6 +731,45 @@ pub fn plan(
         ),
         None => None,
     };
+    // Per held manipulator (in grasp order): whether an attitude is clear.
+    let attitude_clear: Vec<Box<AttitudeClear>> = held
+        .iter()
+        .map(|&mi| {
+            let tables: Vec<&AttitudeTable> = table_of[mi].iter().map(|&ti| &uniq[ti].1).collect();
+            Box::new(move |k: usize, p: Point, d: usize| {
+                grid.contains(p) && tables[k].clear(grid.index(p), d)
+            }) as Box<AttitudeClear>
+        })
+        .collect();
+    let mut pose_set = pose_set;
+    if let (Some(wp), Some(ps)) = (&scene.workpiece, &mut pose_set) {
+        let chains = |key: &str| -> Vec<ClosedKeyframe> {
+            held.iter()
+                .enumerate()
+                .map(|(gi, &mi)| {
+                    let m = &scene.manipulators[mi];
+                    let pts = if key == "start" { &m.start } else { &m.goal };
+                    (&shells[mi][..], &pts[..], &*attitude_clear[gi])
+                })
+                .collect()
+        };
+        ps.start = snap_keyframe_pose(
+            ps,
+            grid,
+            &obstacles,
+            wp.start.translation.vector,
+            ps.start,
+            &chains("start"),
+        );
+        ps.goal = snap_keyframe_pose(
+            ps,
+            grid,
+            &obstacles,
+            wp.goal.translation.vector,
+            ps.goal,
+            &chains("goal"),
+        );
+    }
     if let (Some(wp), Some(ps)) = (&scene.workpiece, &pose_set)
         && no_path.is_none()
     {
@@ -737,15 +777,12 @@ pub fn plan(
         for (gi, g) in wp.grasps.iter().enumerate() {
             let mi = g.manipulator;
             let m = &scene.manipulators[mi];
-            let tables: Vec<&AttitudeTable> = table_of[mi].iter().map(|&ti| &uniq[ti].1).collect();
-            let clear = |k: usize, p: Point, d: usize| {
-                grid.contains(p) && tables[k].clear(grid.index(p), d)
-            };
+            let clear = &*attitude_clear[gi];
             let mut ends = Vec::new();
             for (key, pts, pose) in [("start", &m.start, ps.start), ("goal", &m.goal, ps.goal)] {
                 let tip = add(pose.point, ps.grasp[pose.orientation][gi]);
                 let chain = if grid.contains(tip) {
-                    snap_closed(grid, &shells[mi], &clear, pts, tip)
+                    snap_closed(grid, &shells[mi], clear, pts, tip)
                 } else {
                     None
                 };
@@ -829,50 +866,92 @@ pub fn plan(
     let mut max_dev: f64 = 0.0;
     if no_path.is_none() {
         let total = walks.iter().map(Vec::len).max().unwrap_or(0);
+        let lengths: Vec<Vec<f64>> = scene
+            .manipulators
+            .iter()
+            .map(|m| m.arms.iter().map(|a| a.length).collect())
+            .collect();
+        let freedom = pose_set.as_ref().map(|ps| pose_freedom(scene, ps));
+        // Exact joint positions of every step, in parallel (the steps are independent); the
+        // qpos tracking below is sequential. `None`: the manipulator is at a keyframe.
+        let fit_step = |t: usize| -> StepFit {
+            // The closed chains, fitted together with the work-piece's pose.
+            let held_fit = match (&scene.workpiece, &coop, &pose_set, freedom) {
+                (Some(wp), Some(run), Some(ps), Some(freedom))
+                    if t > 0 && t + 1 < run.poses.len() =>
+                {
+                    let chains: Vec<HeldChain> = held
+                        .iter()
+                        .enumerate()
+                        .map(|(gi, &mi)| HeldChain {
+                            base: scene.manipulators[mi].base,
+                            lengths: &lengths[mi],
+                            grid: walks[mi][t].iter().map(|p| grid.world(*p)).collect(),
+                            grasp: wp.grasps[gi].local,
+                        })
+                        .collect();
+                    Some(project_held(
+                        &chains,
+                        ps.iso(run.poses[t]),
+                        planar,
+                        grid.cell,
+                        freedom,
+                        &|iso| ps.blocker_at(iso, &obstacles, ps.margin).is_none(),
+                    ))
+                }
+                _ => None,
+            };
+            let chains = scene
+                .manipulators
+                .iter()
+                .enumerate()
+                .map(|(mi, m)| {
+                    let w = &walks[mi];
+                    let tt = t.min(w.len() - 1);
+                    if tt == 0 || tt == w.len() - 1 {
+                        return None;
+                    }
+                    let grasp = held.iter().position(|&h| h == mi);
+                    Some(match (grasp, &held_fit) {
+                        (Some(gi), Some(fit)) => fit.chains[gi].clone(),
+                        _ => {
+                            let world: Vec<Vector3<f64>> =
+                                w[tt].iter().map(|p| grid.world(*p)).collect();
+                            project(&world, m.base, &lengths[mi], planar, 0.5 * grid.cell)
+                        }
+                    })
+                })
+                .collect();
+            (held_fit, chains)
+        };
+        let fits: Vec<_> = (0..total).into_par_iter().map(fit_step).collect();
         let mut trackers: Vec<QposTracker> = scene
             .manipulators
             .iter()
             .map(|m| QposTracker::new(m, &scene.start_qpos))
             .collect();
-        for t in 0..total {
+        for (t, (held_fit, chains)) in fits.into_iter().enumerate() {
             let mut qpos = scene.start_qpos.clone();
             let mut gridpts = Vec::new();
-            for (mi, m) in scene.manipulators.iter().enumerate() {
+            if let Some(fit) = &held_fit {
+                max_closure = Some(max_closure.unwrap_or(0.0).max(fit.residual));
+            }
+            for (mi, (m, chain)) in scene.manipulators.iter().zip(chains).enumerate() {
                 let w = &walks[mi];
                 let tt = t.min(w.len() - 1);
                 let g = &w[tt];
-                let exact = if tt == 0 {
-                    m.start.clone()
-                } else if tt == w.len() - 1 {
-                    m.goal.clone()
-                } else {
-                    let world: Vec<Vector3<f64>> = g.iter().map(|p| grid.world(*p)).collect();
-                    let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
-                    let grasp = held.iter().position(|&h| h == mi);
-                    let y = match (grasp, &coop, &pose_set) {
-                        (Some(gi), Some(run), Some(ps)) => {
-                            let target = ps.grasp_world(run.poses[tt], gi);
-                            let (y, res) = project_closed(
-                                &world,
-                                m.base,
-                                &lengths,
-                                planar,
-                                target,
-                                0.5 * grid.cell,
-                            );
-                            max_closure = Some(max_closure.unwrap_or(0.0).max(res));
-                            y
+                let exact = match chain {
+                    Some(y) => {
+                        for (a, b) in y.iter().zip(g) {
+                            max_dev = max_dev.max((a - grid.world(*b)).norm());
                         }
-                        _ => project(&world, m.base, &lengths, planar, 0.5 * grid.cell),
-                    };
-                    for (a, b) in y.iter().zip(&world) {
-                        max_dev = max_dev.max((a - b).norm());
+                        y
                     }
-                    y
+                    None if tt == 0 => m.start.clone(),
+                    None => m.goal.clone(),
                 };
-                if t == 0 {
-                    // Exactly the start keyframe.
-                } else {
+                if t > 0 {
+                    // (Step 0 is exactly the start keyframe.)
                     trackers[mi].write(&exact, &mut qpos);
                 }
                 gridpts.push(g.clone());
@@ -884,7 +963,9 @@ pub fn plan(
                 if tt == run.poses.len() - 1 {
                     qpos[a..a + 7].copy_from_slice(&scene.goal_qpos[a..a + 7]);
                 } else if tt > 0 {
-                    let iso = ps.iso(run.poses[tt]);
+                    let iso = held_fit
+                        .as_ref()
+                        .map_or_else(|| ps.iso(run.poses[tt]), |f| f.iso);
                     let q = iso.rotation.quaternion();
                     let v = iso.translation.vector;
                     qpos[a..a + 7].copy_from_slice(&[v.x, v.y, v.z, q.w, q.i, q.j, q.k]);
@@ -956,6 +1037,100 @@ pub fn plan(
             max_closure_residual: max_closure,
         },
     })
+}
+
+/// Whether attitude `d` of arm `k` at grid point `p` is clear.
+type AttitudeClear<'a> = dyn Fn(usize, Point, usize) -> bool + 'a;
+
+/// One closed chain at a keyframe: its shells, true joint positions and attitude test.
+type ClosedKeyframe<'a> = (&'a [Shell], &'a [Vector3<f64>], &'a AttitudeClear<'a>);
+
+/// The exact chains of one plan step: the held chains' joint fit (with the work-piece's
+/// pose), and every manipulator's joint positions (`None` at a keyframe).
+type StepFit = (Option<HeldFit>, Vec<Option<Vec<Vector3<f64>>>>);
+
+/// The grid pose of the work-piece at a closed keyframe: among the grid points within one
+/// cell of the body origin `at` (with the keyframe's orientation `nearest.orientation`), the
+/// nearest pose whose closed chains snap to the grid (`snap_closed`) with every joint (tips
+/// included) within one cell, clear poses first; when none does, the one with the smallest
+/// worst deviation. Rounding the origin and
+/// each grasp offset separately can leave a tip a cell from its grasp point, and the chain
+/// then snaps up to two cells off; choosing the pose keeps it within a cell where the grid
+/// allows. `nearest` (the rounded origin) when no candidate closes every chain.
+fn snap_keyframe_pose(
+    ps: &PoseSet,
+    grid: &Grid,
+    obstacles: &Obstacles,
+    at: Vector3<f64>,
+    nearest: Pose,
+    chains: &[ClosedKeyframe],
+) -> Pose {
+    let cheb = |v: Vector3<f64>| v.x.abs().max(v.y.abs()).max(v.z.abs());
+    let mut at = at;
+    if grid.ndim() == 2 {
+        at.z = grid.origin.z;
+    }
+    let o = nearest.orientation;
+    let mut best: Option<((bool, bool, f64, f64), Pose)> = None;
+    for q in grid.around(&at, 1.0) {
+        let w = Pose {
+            point: q,
+            orientation: o,
+        };
+        let mut worst: f64 = 0.0;
+        let mut closes = true;
+        for (gi, (shells, pts, clear)) in chains.iter().enumerate() {
+            let tip = add(q, ps.grasp[o][gi]);
+            let snapped = if grid.contains(tip) {
+                snap_closed(grid, shells, *clear, pts, tip)
+            } else {
+                None
+            };
+            let Some(c) = snapped else {
+                closes = false;
+                break;
+            };
+            for (g, p) in c.iter().zip(pts.iter()).skip(1) {
+                worst = worst.max(cheb(grid.world(*g) - p));
+            }
+        }
+        if !closes {
+            continue;
+        }
+        let key = (
+            !ps.clear(w, obstacles),
+            worst > grid.cell * (1.0 + 1e-9),
+            (grid.world(q) - at).norm_squared(),
+            worst,
+        );
+        if best.as_ref().is_none_or(|(b, _)| key < *b) {
+            best = Some((key, w));
+        }
+    }
+    best.map_or(nearest, |(_, w)| w)
+}
+
+/// How far the continuous plan may move the work-piece from its grid pose to bring the
+/// closed chains' joints within a cell of their grid points: three quarters of a cell per coordinate, and
+/// half an orientation step unless a work-piece constraint fixes or bounds the orientation.
+fn pose_freedom(scene: &Scene, ps: &PoseSet) -> PoseFreedom {
+    let bounded = scene.constraints.iter().any(|c| {
+        matches!(
+            c,
+            Constraint::Workpiece {
+                rule: OrientationRule::Fixed | OrientationRule::Angle { .. },
+                ..
+            }
+        )
+    });
+    PoseFreedom {
+        shift: 0.75 * ps.grid.cell,
+        turn: if ps.orientations > 1 && !bounded {
+            0.5 * ps.step
+        } else {
+            0.0
+        },
+    }
 }
 
 fn no_path_info(reason: &NoPath, m: &Manipulator, grid: &Grid, margin: f64) -> VerdictInfo {

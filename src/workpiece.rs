@@ -252,7 +252,17 @@ impl<'s> PoseSet<'s> {
 
     /// The first (geom, obstacle) pair closer than `margin` at pose `w`.
     pub fn blocker(&self, w: Pose, obstacles: &Obstacles, margin: f64) -> Option<(usize, usize)> {
-        let iso = self.iso(w);
+        self.blocker_at(&self.iso(w), obstacles, margin)
+    }
+
+    /// The first (geom, obstacle) pair closer than `margin` with the work-piece body at
+    /// `iso` (any pose, on the grid or not).
+    pub fn blocker_at(
+        &self,
+        iso: &Isometry3<f64>,
+        obstacles: &Obstacles,
+        margin: f64,
+    ) -> Option<(usize, usize)> {
         self.workpiece
             .geoms
             .iter()
@@ -267,10 +277,11 @@ impl<'s> PoseSet<'s> {
 
 /// Snap a closed keyframe to the grid: the base to its nearest grid point, the tip to
 /// `tip` (the grasp point's grid point), and every joint between to one of the grid points
-/// around its true position (within one cell, else two) so that every arm offset is in its
-/// shell; among those chains the
-/// one nearest the true joints (sum of squares), preferring chains whose attitudes are all
-/// `clear`. Dynamic programming over the joints. `None` when no chain closes.
+/// within `reach` cells (per coordinate) of its true position, so that every arm offset is
+/// in its shell; among those chains the one nearest the true joints (sum of squares),
+/// preferring chains whose attitudes are all `clear`. The reach grows from one cell (thin
+/// shells do not always close within one) to two. Dynamic programming over the joints.
+/// `None` when no chain closes.
 pub fn snap_closed(
     grid: &Grid,
     shells: &[Shell],
@@ -280,33 +291,18 @@ pub fn snap_closed(
 ) -> Option<Vec<Point>> {
     let n = shells.len();
     let base = grid.nearest(&pts[0])?;
-    // Joints within one cell of their true positions first (clear, then any), then within
-    // two: thin shells do not always close within one.
-    for (reach, require_clear) in [(1, true), (1, false), (2, true), (2, false)] {
+    for (reach, require_clear) in [
+        (1.0, true),
+        (1.0, false),
+        (1.5, true),
+        (1.5, false),
+        (2.0, true),
+        (2.0, false),
+    ] {
         // Candidates per joint.
         let mut cands: Vec<Vec<Point>> = vec![vec![base]];
-        let zr = if grid.ndim() == 3 {
-            -reach..=reach
-        } else {
-            0..=0
-        };
         for p in &pts[1..n] {
-            let c = grid.nearest(p);
-            let mut v = Vec::new();
-            if let Some(c) = c {
-                for dz in zr.clone() {
-                    for dy in -reach..=reach {
-                        for dx in -reach..=reach {
-                            let q = add(c, [dx, dy, dz]);
-                            if grid.contains(q) {
-                                v.push(q);
-                            }
-                        }
-                    }
-                }
-                v.sort_unstable();
-            }
-            cands.push(v);
+            cands.push(grid.around(p, reach));
         }
         cands.push(vec![tip]);
         let cost = |j: usize, q: Point| (grid.world(q) - pts[j]).norm_squared();

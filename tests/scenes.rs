@@ -73,16 +73,18 @@ fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> (f64, f64) {
                 // 60 cm gap). Asserted: 1.25 cells; the contact check below is what guards
                 // the plan.
                 // Closed chains (a manipulator holding the work-piece) have both ends pinned:
-                // the base, and the tip on its exact grasp point (up to half a cell from the
-                // grid point); a nearly straight pinned chain turns the shells' length errors
-                // into sideways deviation. Worst measured: 2.0 cells (fig11). Asserted: 2.5.
+                // the base, and the tip on its exact grasp point; a nearly straight pinned
+                // chain turns the shells' length errors into sideways deviation (2.0 cells on
+                // fig11 with the work-piece at its grid pose). The projection then moves the
+                // work-piece a little too (`continuous::project_held`), which brings every
+                // joint, tips included, within one cell: worst measured 0.995 cells (fig11).
                 let closed = scene
                     .workpiece
                     .as_ref()
                     .is_some_and(|w| w.grasps.iter().any(|g| g.manipulator == mi));
-                let bound = if closed { 2.5 } else { 1.25 };
+                let bound = if closed { 1.0 } else { 1.25 };
                 assert!(
-                    !is_paper_scene(name) || dev <= bound * cell,
+                    !is_paper_scene(name) || dev <= bound * cell + 1e-9,
                     "{name}: step {t}, joint {k} of '{}' is {dev:.4} m (per coordinate) from its grid point (cell {cell})",
                     m.name
                 );
