@@ -62,6 +62,12 @@ impl Grid {
         self.origin + self.cell * Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
     }
 
+    /// The coordinates of every grid point, by linear index (a lookup table for inner loops
+    /// that would otherwise divide them out with [`Grid::point`]).
+    pub fn points(&self) -> Vec<Point> {
+        (0..self.len()).map(|i| self.point(i)).collect()
+    }
+
     /// The grid points within `reach` cells of world position `w` in every coordinate (the
     /// grid's Chebyshev metric), inside the grid, in lexicographic order (z, y, x). Planar
     /// grids keep z = 0.

@@ -696,9 +696,15 @@ fn top_level(grid: &Grid) -> Level {
 ///
 /// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
 /// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
-fn local_components(grid: &Grid, arm: &ArmSpace, above: &Level, x: usize) -> Local {
+fn local_components(
+    grid: &Grid,
+    pts: &[Point],
+    arm: &ArmSpace,
+    above: &Level,
+    x: usize,
+) -> Local {
     let shell = arm.shell;
-    let xp = grid.point(x);
+    let xp = pts[x];
     let mut members: Vec<u32> = Vec::with_capacity(shell.len());
     let mut all_complete = shell.connected;
     for (k, d) in shell.offsets.iter().enumerate() {
@@ -747,7 +753,7 @@ fn local_components(grid: &Grid, arm: &ArmSpace, above: &Level, x: usize) -> Loc
                 continue; // each edge once
             }
             let pv = above.node_pos[v as usize] as usize;
-            let d = sub(grid.point(pv), xp);
+            let d = sub(pts[pv], xp);
             let Some(kv) = shell.find(d) else { continue };
             let ls = local_start[kv];
             if ls == NONE {
@@ -797,7 +803,9 @@ fn build_reachable(
     let v = grid.len();
     let mut comps: Vec<Option<PointComps>> = (0..v).map(|_| None).collect();
     let mut ids: Vec<Vec<u32>> = vec![Vec::new(); v];
-    let start_comps = local_components(grid, arm, above, x_start).comps;
+    // Grid coordinates of every point, looked up instead of divided out in the inner loops.
+    let pts = grid.points();
+    let start_comps = local_components(grid, &pts, arm, above, x_start).comps;
     let Some(c0) = start_comps
         .iter()
         .position(|c| c.binary_search(&s_above).is_ok())
@@ -818,7 +826,7 @@ fn build_reachable(
         let mut needed: Vec<usize> = frontier
             .iter()
             .flat_map(|&n| {
-                let p = grid.point(nodes[n as usize].0 as usize);
+                let p = pts[nodes[n as usize].0 as usize];
                 nbr.iter().map(move |e| add(p, *e))
             })
             .filter(|q| grid.contains(*q) && within.contains(*q))
@@ -829,7 +837,7 @@ fn build_reachable(
         needed.dedup();
         let fresh: Vec<PointComps> = needed
             .par_iter()
-            .map(|&i| PointComps::new(local_components(grid, arm, above, i).comps))
+            .map(|&i| PointComps::new(local_components(grid, &pts, arm, above, i).comps))
             .collect();
         for (i, c) in needed.into_iter().zip(fresh) {
             bytes += c.comps.iter().map(|m| 4 * m.len() as u64 + 48).sum::<u64>()
@@ -846,7 +854,7 @@ fn build_reachable(
             .par_iter()
             .map(|&n| {
                 let (x1, c1) = nodes[n as usize];
-                node_edges(grid, arm, above, &comps, &nbr, x1 as usize, c1 as usize)
+                node_edges(grid, &pts, arm, above, &comps, &nbr, x1 as usize, c1 as usize)
             })
             .collect();
         let mut next = Vec::new();
@@ -908,8 +916,10 @@ fn build_reachable(
 
 /// Components at the points next to node `(x1, c1)` that it is joined to, and whether the node
 /// is complete (alone at its point and joined to the lone node at every adjacent point).
+#[allow(clippy::too_many_arguments)]
 fn node_edges(
     grid: &Grid,
+    pts: &[Point],
     arm: &ArmSpace,
     above: &Level,
     comps: &[Option<PointComps>],
@@ -917,7 +927,7 @@ fn node_edges(
     x1: usize,
     c1: usize,
 ) -> (Vec<(u32, u32)>, bool) {
-    let p1 = grid.point(x1);
+    let p1 = pts[x1];
     let here = comps[x1].as_ref().expect("computed");
     let members1 = &here.comps[c1];
     let mut out = Vec::new();
@@ -949,7 +959,7 @@ fn node_edges(
         // Which component at x2 holds level-k node w (if any)?
         let holder = |w: u32| -> Option<usize> {
             let pw = above.node_pos[w as usize] as usize;
-            let k = arm.shell.find(sub(grid.point(pw), p2))?;
+            let k = arm.shell.find(sub(pts[pw], p2))?;
             if !arm.table.clear(x2, k) {
                 return None;
             }
