@@ -127,6 +127,28 @@ impl Obstacles {
             .unwrap_or(-radius)
     }
 
+    /// Obstacles within `range` of a shape at `pose` (a work-piece geom), each with its exact
+    /// signed distance (positive gap, or minus the penetration depth; parry's contact query),
+    /// by index. Obstacles whose bounding box is farther than `range` are skipped.
+    pub fn shape_signed_distances(
+        &self,
+        shape: &Shape,
+        pose: &Isometry3<f64>,
+        range: f64,
+    ) -> Vec<(usize, f64)> {
+        let (s, iso) = to_parry(shape, pose);
+        let aabb = s.compute_aabb(&iso).loosened(range);
+        (0..self.shapes.len())
+            .filter(|&i| self.aabbs[i].intersects(&aabb))
+            .filter_map(|i| {
+                let (o, oiso) = &self.shapes[i];
+                query::contact(&iso, s.as_ref(), oiso, o.as_ref(), range)
+                    .expect("parry supports the scene's convex shapes")
+                    .map(|c| (i, c.dist))
+            })
+            .collect()
+    }
+
     /// Indices of the obstacles whose bounding box comes within `radius` of the segment's.
     pub fn near(&self, a: &Vector3<f64>, b: &Vector3<f64>, radius: f64) -> Vec<usize> {
         let seg_box = Aabb::new(Point3::from(a.inf(b)), Point3::from(a.sup(b))).loosened(radius);
