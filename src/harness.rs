@@ -419,13 +419,36 @@ impl Default for ValidateOptions {
     }
 }
 
-/// What one check found.
-struct CheckResult {
+/// What the checks of one motion found, and the figures at its plan step (its last check).
+struct MotionResult {
     events: Vec<RawEvent>,
     disagreements: Vec<String>,
     /// At the plan step itself (the motion's last check): the smallest arm-obstacle signed
     /// distance and its geoms.
     step_obstacle_min: Option<(f64, usize, usize)>,
+    /// At the plan step: the smallest work-piece-obstacle, self and inter-manipulator
+    /// distance (MuJoCo's geom distance) and the first pair (in the order measured) that has
+    /// it.
+    step_min: [Option<(f64, usize, usize)>; 3],
+    /// At the plan step: the largest distance between a holding tip and its grasp point
+    /// (none without work-pieces).
+    closure: Option<f64>,
+}
+
+/// The classes of [`MotionResult::step_min`], in its order.
+const STEP_MIN_CLASSES: [Class; 3] = [
+    Class::WorkpieceObstacle,
+    Class::SelfCollision,
+    Class::InterManipulator,
+];
+
+/// Buffers a chunk of motions reuses from one plan step to the next.
+#[derive(Default)]
+struct Scratch {
+    /// Per arm: (manipulator, arm, bounding-sphere centre, radius).
+    segs: Vec<(usize, usize, Vector3<f64>, f64)>,
+    /// Arm-arm pairs: (lower bound, geom, geom).
+    cands: Vec<(f64, usize, usize)>,
 }
 
 /// How far from an arm obstacles are measured for the clearance figures (metres).
@@ -473,7 +496,14 @@ impl RawEvent {
 /// The largest motion allowed between two checks (metres) and the number of checks of every
 /// motion: into step `t`, enough substeps that no arm point moves more than
 /// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
-fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f64, Vec<usize>) {
+///
+/// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
+fn substeps(
+    model: &LoadedModel,
+    plan: &PlanFile,
+    points: &[Vec<Vec<Vector3<f64>>>],
+    opts: &ValidateOptions,
+) -> (f64, Vec<usize>) {
     let scene = &model.scene;
     let min_radius = scene
         .manipulators
@@ -503,35 +533,50 @@ fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f6
         let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
         dp + extent * quat(a).angle_to(&quat(b))
     };
-    let motion = |a: &[f64], b: &[f64]| -> f64 {
-        scene
-            .manipulators
+    let motion = |t: usize| -> f64 {
+        points[t - 1]
             .iter()
-            .map(|m| {
-                let (pa, _) = forward(m, a);
-                let (pb, _) = forward(m, b);
+            .zip(&points[t])
+            .map(|(pa, pb)| {
                 // Linear interpolation of the joints bounds every arm point's motion by its
                 // joints'; angle interpolation bends it a little: 10% allowance.
                 1.1 * pa
                     .iter()
-                    .zip(&pb)
+                    .zip(pb)
                     .map(|(u, v)| (u - v).norm())
                     .fold(0.0, f64::max)
             })
             .fold(0.0, f64::max)
-            .max(workpiece_motion(a, b))
+            .max(workpiece_motion(
+                &plan.steps[t - 1].qpos,
+                &plan.steps[t].qpos,
+            ))
     };
     let subs = (0..plan.steps.len())
         .map(|t| {
             if t == 0 {
                 1
             } else {
-                let d = motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-                ((d / step_len).ceil() as usize).max(1)
+                ((motion(t) / step_len).ceil() as usize).max(1)
             }
         })
         .collect();
     (step_len, subs)
+}
+
+/// The joint positions (base first, tip last) of every manipulator at every plan step.
+fn joint_points(model: &LoadedModel, plan: &PlanFile) -> Vec<Vec<Vec<Vector3<f64>>>> {
+    plan.steps
+        .iter()
+        .map(|st| {
+            model
+                .scene
+                .manipulators
+                .iter()
+                .map(|m| forward(m, &st.qpos).0)
+                .collect()
+        })
+        .collect()
 }
 
 /// Radius of a shape's bounding sphere about its own origin.
@@ -555,7 +600,8 @@ fn shape_extent(shape: &crate::scene::Shape) -> f64 {
 /// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
 /// motion so no arm point moves more than `motion_fraction` of the thinnest radius between
 /// checks; chunks run in parallel (one `MjData` each) and the report is the same for any
-/// thread count.
+/// thread count. The figures at the plan steps (clearance, closure residual) are measured in
+/// the same pass, on the chunk's `MjData`, after the motion's last check.
 pub fn validate(
     model: &LoadedModel,
     plan: &PlanFile,
@@ -565,47 +611,86 @@ pub fn validate(
     let scene = &model.scene;
     let g = geoms(model);
     let obstacles = Obstacles::new(&scene.obstacles);
-    let (step_len, subs) = substeps(model, plan, opts);
+    let points = joint_points(model, plan);
+    let (step_len, subs) = substeps(model, plan, &points, opts);
     let n = plan.steps.len();
     let checks: usize = subs.iter().sum();
+    let grasp_sites: Vec<(usize, usize, Vector3<f64>)> = match &scene.workpiece {
+        Some(wp) => {
+            let body = model
+                .mj
+                .name_to_id(MjtObjBase::mjOBJ_BODY, &wp.body)
+                .expect("work-piece body is named");
+            wp.grasps
+                .iter()
+                .map(|gr| {
+                    let site = model
+                        .mj
+                        .name_to_id(
+                            MjtObjBase::mjOBJ_SITE,
+                            &scene.manipulators[gr.manipulator].tip_site,
+                        )
+                        .expect("tip site is named");
+                    (site, body, gr.local)
+                })
+                .collect()
+        }
+        None => Vec::new(),
+    };
 
     // Per motion, in parallel; results kept in step order.
     // Contiguous chunks of motions, one per thread and one MjData per chunk (an MjData is a
     // large allocation; a new one per rayon split would cost more than the checks of a short
     // plan).
-    let motion = |probe: &mut Probe, t: usize| {
-        let mut out = CheckResult {
+    let motion = |probe: &mut Probe, scratch: &mut Scratch, t: usize| {
+        let mut out = MotionResult {
             events: Vec::new(),
             disagreements: Vec::new(),
             step_obstacle_min: None,
+            step_min: [None; 3],
+            closure: None,
         };
         for s in 1..=subs[t] {
-            let (q, frac) = if t == 0 {
-                (plan.steps[0].qpos.clone(), 0.0)
+            let interpolated;
+            let (q, frac): (&[f64], f64) = if t == 0 {
+                (&plan.steps[0].qpos, 0.0)
             } else {
                 let f = s as f64 / subs[t] as f64;
                 let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-                (
-                    interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f),
-                    f,
-                )
+                interpolated =
+                    interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f);
+                (&interpolated, f)
             };
             let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
             let at_step = s == subs[t];
             check_one(
-                probe, model, &g, &obstacles, &q, t, s, time, at_step, opts, &mut out,
+                probe, model, &g, &obstacles, q, t, s, time, at_step, opts, &mut out,
             );
+            if at_step {
+                step_figures(
+                    probe,
+                    model,
+                    &g,
+                    &grasp_sites,
+                    q,
+                    &plan.steps[t].qpos,
+                    &points[t],
+                    scratch,
+                    &mut out,
+                );
+            }
         }
         out
     };
     let chunk = n.div_ceil(rayon::current_num_threads()).max(1);
     let starts: Vec<usize> = (0..n).step_by(chunk).collect();
-    let per_motion: Vec<CheckResult> = starts
+    let per_motion: Vec<MotionResult> = starts
         .par_iter()
         .map(|&a| {
             let mut probe = Probe::new(&model.mj);
+            let mut scratch = Scratch::default();
             (a..(a + chunk).min(n))
-                .map(|t| motion(&mut probe, t))
+                .map(|t| motion(&mut probe, &mut scratch, t))
                 .collect::<Vec<_>>()
         })
         .collect::<Vec<_>>()
@@ -628,8 +713,10 @@ pub fn validate(
     // Deepest event per (step, geom pair), for the list.
     let mut deepest: BTreeMap<(usize, usize, usize), (f64, usize)> = BTreeMap::new();
     let mut raw: Vec<RawEvent> = Vec::new();
-    let step_obstacle_min: Vec<Option<(f64, usize, usize)>> =
-        per_motion.iter().map(|r| r.step_obstacle_min).collect();
+    let step_figures: Vec<_> = per_motion
+        .iter()
+        .map(|r| (r.step_obstacle_min, r.step_min, r.closure))
+        .collect();
     for r in per_motion {
         disagreements += r.disagreements.len();
         if first_disagreement.is_none() {
@@ -678,41 +765,11 @@ pub fn validate(
     let mut step_clearance: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
     let mut violations = Vec::new();
     let mut closure: Option<f64> = None;
-    let grasp_sites: Vec<(usize, usize, Vector3<f64>)> = match &scene.workpiece {
-        Some(wp) => {
-            let body = model
-                .mj
-                .name_to_id(MjtObjBase::mjOBJ_BODY, &wp.body)
-                .expect("work-piece body is named");
-            wp.grasps
-                .iter()
-                .map(|gr| {
-                    let site = model
-                        .mj
-                        .name_to_id(
-                            MjtObjBase::mjOBJ_SITE,
-                            &scene.manipulators[gr.manipulator].tip_site,
-                        )
-                        .expect("tip site is named");
-                    (site, body, gr.local)
-                })
-                .collect()
-        }
-        None => Vec::new(),
-    };
-    let mut probe = Probe::new(&model.mj);
     for (t, st) in plan.steps.iter().enumerate() {
-        probe.data.qpos_mut().copy_from_slice(&st.qpos);
-        probe.data.kinematics();
+        let (obstacle_min, step_min, step_closure) = &step_figures[t];
         // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
-        for &(site, body, local) in &grasp_sites {
-            let tip = probe.data.site_xpos()[site];
-            let bp = probe.data.xpos()[body];
-            let m = probe.data.xmat()[body];
-            let rot = nalgebra::Matrix3::new(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
-            let want = Vector3::new(bp[0], bp[1], bp[2]) + rot * local;
-            let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
-            closure = Some(closure.unwrap_or(0.0).max(r));
+        if let Some(r) = step_closure {
+            closure = Some(closure.unwrap_or(0.0).max(*r));
         }
         let mut note = |class: Class, d: f64, g1: usize, g2: usize| {
             let per = step_clearance
@@ -737,8 +794,13 @@ pub fn validate(
         };
         // Arm-obstacle: parry's exact signed distance (MuJoCo's mj_geomDistance is wrong for
         // a capsule piercing a box), measured by the check at the step itself.
-        if let Some((d, ga, go)) = step_obstacle_min[t] {
+        if let Some((d, ga, go)) = *obstacle_min {
             note(Class::ArmObstacle, d, ga, go);
+        }
+        for (class, m) in STEP_MIN_CLASSES.iter().zip(step_min) {
+            if let Some((d, g1, g2)) = *m {
+                note(*class, d, g1, g2);
+            }
         }
         for man in &scene.manipulators {
             for a in &man.arms {
@@ -752,55 +814,6 @@ pub fn validate(
                             range: [lo, hi],
                         });
                     }
-                }
-            }
-        }
-        // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
-        // exact), for the pairs that matter: in order of a cheap lower bound (bounding
-        // spheres), stopping once the bound exceeds the smallest distance found.
-        let mut segs = Vec::new();
-        for (mi, man) in scene.manipulators.iter().enumerate() {
-            let (pts, _) = forward(man, &st.qpos);
-            for (k, a) in man.arms.iter().enumerate() {
-                segs.push((
-                    mi,
-                    k,
-                    (pts[k] + pts[k + 1]) / 2.0,
-                    a.length / 2.0 + a.radius,
-                ));
-            }
-        }
-        // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
-        for &gw in &g.workpiece_geom {
-            for &go in &g.obstacle_geom {
-                let d = probe.data.geom_distance(gw, go, 10.0, None);
-                if d < 10.0 {
-                    note(Class::WorkpieceObstacle, d, gw, go);
-                }
-            }
-        }
-        for class in [Class::SelfCollision, Class::InterManipulator] {
-            let mut cands: Vec<(f64, usize, usize)> = Vec::new();
-            for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
-                for &(m2, k2, c2, r2) in &segs[i + 1..] {
-                    let same = m1 == m2;
-                    if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
-                        continue; // other class, or the same or adjacent arm
-                    }
-                    let lb = (c1 - c2).norm() - r1 - r2;
-                    cands.push((lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
-                }
-            }
-            cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-            let mut best = f64::INFINITY;
-            for (lb, ga, gb) in cands {
-                if lb > best {
-                    break;
-                }
-                let d = probe.data.geom_distance(ga, gb, 10.0, None);
-                if d < best {
-                    best = d;
-                    note(class, d, ga, gb);
                 }
             }
         }
@@ -829,6 +842,100 @@ pub fn validate(
     })
 }
 
+/// The figures at a plan step, after the motion's last check (at `checked`, which may differ
+/// from the step's own `qpos` by rounding of the interpolation): MuJoCo's kinematics at the
+/// step's `qpos` (rerun only when they differ), then the closure residual and the smallest
+/// work-piece-obstacle and arm-arm distances.
+#[allow(clippy::too_many_arguments)]
+fn step_figures(
+    probe: &mut Probe,
+    model: &LoadedModel,
+    g: &Geoms,
+    grasp_sites: &[(usize, usize, Vector3<f64>)],
+    checked: &[f64],
+    qpos: &[f64],
+    points: &[Vec<Vector3<f64>>],
+    scratch: &mut Scratch,
+    out: &mut MotionResult,
+) {
+    let scene = &model.scene;
+    if checked
+        .iter()
+        .zip(qpos)
+        .any(|(a, b)| a.to_bits() != b.to_bits())
+    {
+        probe.data.qpos_mut().copy_from_slice(qpos);
+        probe.data.kinematics();
+    }
+    // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
+    for &(site, body, local) in grasp_sites {
+        let tip = probe.data.site_xpos()[site];
+        let bp = probe.data.xpos()[body];
+        let m = probe.data.xmat()[body];
+        let rot = nalgebra::Matrix3::new(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
+        let want = Vector3::new(bp[0], bp[1], bp[2]) + rot * local;
+        let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
+        out.closure = Some(out.closure.unwrap_or(0.0).max(r));
+    }
+    // The smallest distance of a class and the first pair (in measuring order) with it.
+    let keep = |slot: &mut Option<(f64, usize, usize)>, d: f64, g1: usize, g2: usize| {
+        if slot.is_none_or(|(best, _, _)| d < best) {
+            *slot = Some((d, g1, g2));
+        }
+    };
+    // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
+    for &gw in &g.workpiece_geom {
+        for &go in &g.obstacle_geom {
+            let d = probe.data.geom_distance(gw, go, 10.0, None);
+            if d < 10.0 {
+                keep(&mut out.step_min[0], d, gw, go);
+            }
+        }
+    }
+    // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
+    // exact), for the pairs that matter: in order of a cheap lower bound (bounding
+    // spheres), stopping once the bound exceeds the smallest distance found.
+    let segs = &mut scratch.segs;
+    segs.clear();
+    for (mi, man) in scene.manipulators.iter().enumerate() {
+        let pts = &points[mi];
+        for (k, a) in man.arms.iter().enumerate() {
+            segs.push((
+                mi,
+                k,
+                (pts[k] + pts[k + 1]) / 2.0,
+                a.length / 2.0 + a.radius,
+            ));
+        }
+    }
+    for (slot, class) in [(1, Class::SelfCollision), (2, Class::InterManipulator)] {
+        let cands = &mut scratch.cands;
+        cands.clear();
+        for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
+            for &(m2, k2, c2, r2) in &segs[i + 1..] {
+                let same = m1 == m2;
+                if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
+                    continue; // other class, or the same or adjacent arm
+                }
+                let lb = (c1 - c2).norm() - r1 - r2;
+                cands.push((lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
+            }
+        }
+        cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut best = f64::INFINITY;
+        for &(lb, ga, gb) in cands.iter() {
+            if lb > best {
+                break;
+            }
+            let d = probe.data.geom_distance(ga, gb, 10.0, None);
+            if d < best {
+                best = d;
+                keep(&mut out.step_min[slot], d, ga, gb);
+            }
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn check_one(
     probe: &mut Probe,
@@ -841,7 +948,7 @@ fn check_one(
     time: f64,
     at_step: bool,
     opts: &ValidateOptions,
-    out: &mut CheckResult,
+    out: &mut MotionResult,
 ) {
     let m = &model.mj;
     probe.data.qpos_mut().copy_from_slice(q);
@@ -962,7 +1069,7 @@ fn check_one(
 /// nothing else. Returns (checks, seconds).
 pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
     let scene = &model.scene;
-    let (_, subs) = substeps(model, plan, opts);
+    let (_, subs) = substeps(model, plan, &joint_points(model, plan), opts);
     let mut configs = vec![plan.steps[0].qpos.clone()];
     for (w, &n) in plan.steps.windows(2).zip(&subs[1..]) {
         for s in 1..=n {
