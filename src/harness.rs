@@ -100,7 +100,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::clearance::Obstacles;
+use crate::clearance::{Obstacles, to_parry};
 use crate::continuous::{forward, interpolate_qpos};
 use crate::mjcf::LoadedModel;
 use crate::plan::{FORMAT, PlanFile, VERSION};
@@ -422,7 +422,9 @@ impl Default for ValidateOptions {
 /// What the checks of one motion found, and the figures at its plan step (its last check).
 struct MotionResult {
     events: Vec<RawEvent>,
-    disagreements: Vec<String>,
+    /// Checks where MuJoCo and parry3d disagree, and the first described.
+    disagreements: usize,
+    first_disagreement: Option<String>,
     /// At the plan step itself (the motion's last check): the smallest arm-obstacle signed
     /// distance and its geoms.
     step_obstacle_min: Option<(f64, usize, usize)>,
@@ -449,6 +451,10 @@ struct Scratch {
     segs: Vec<(usize, usize, Vector3<f64>, f64)>,
     /// Arm-arm pairs: (lower bound, geom, geom).
     cands: Vec<(f64, usize, usize)>,
+    /// A check's MuJoCo contacts: (geom pair, distance, position).
+    seen: Vec<((usize, usize), f64, [f64; 3])>,
+    /// A check's parry3d signed distances: (geom pair, distance).
+    parry: Vec<((usize, usize), f64)>,
 }
 
 /// How far from an arm obstacles are measured for the clearance figures (metres).
@@ -637,6 +643,23 @@ pub fn validate(
         }
         None => Vec::new(),
     };
+    let obstacle_boxes = scene
+        .obstacles
+        .iter()
+        .map(|o| {
+            let (shape, pose) = to_parry(&o.shape, &o.pose);
+            let b = shape.compute_aabb(&pose);
+            (b.mins.coords.into(), b.maxs.coords.into())
+        })
+        .collect();
+    let ctx = Ctx {
+        model,
+        g,
+        obstacles,
+        obstacle_boxes,
+        grasp_sites,
+        opts,
+    };
 
     // Per motion, in parallel; results kept in step order.
     // Contiguous chunks of motions, one per thread and one MjData per chunk (an MjData is a
@@ -645,7 +668,8 @@ pub fn validate(
     let motion = |probe: &mut Probe, scratch: &mut Scratch, t: usize| {
         let mut out = MotionResult {
             events: Vec::new(),
-            disagreements: Vec::new(),
+            disagreements: 0,
+            first_disagreement: None,
             step_obstacle_min: None,
             step_min: [None; 3],
             closure: None,
@@ -663,15 +687,11 @@ pub fn validate(
             };
             let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
             let at_step = s == subs[t];
-            check_one(
-                probe, model, &g, &obstacles, q, t, s, time, at_step, opts, &mut out,
-            );
+            check_one(probe, &ctx, q, t, s, time, at_step, scratch, &mut out);
             if at_step {
                 step_figures(
                     probe,
-                    model,
-                    &g,
-                    &grasp_sites,
+                    &ctx,
                     q,
                     &plan.steps[t].qpos,
                     &points[t],
@@ -718,9 +738,9 @@ pub fn validate(
         .map(|r| (r.step_obstacle_min, r.step_min, r.closure))
         .collect();
     for r in per_motion {
-        disagreements += r.disagreements.len();
+        disagreements += r.disagreements;
         if first_disagreement.is_none() {
-            first_disagreement = r.disagreements.into_iter().next();
+            first_disagreement = r.first_disagreement;
         }
         for e in r.events {
             let key = (e.step, e.g1.min(e.g2), e.g1.max(e.g2));
@@ -849,16 +869,14 @@ pub fn validate(
 #[allow(clippy::too_many_arguments)]
 fn step_figures(
     probe: &mut Probe,
-    model: &LoadedModel,
-    g: &Geoms,
-    grasp_sites: &[(usize, usize, Vector3<f64>)],
+    ctx: &Ctx,
     checked: &[f64],
     qpos: &[f64],
     points: &[Vec<Vector3<f64>>],
     scratch: &mut Scratch,
     out: &mut MotionResult,
 ) {
-    let scene = &model.scene;
+    let (scene, g) = (&ctx.model.scene, &ctx.g);
     if checked
         .iter()
         .zip(qpos)
@@ -868,7 +886,7 @@ fn step_figures(
         probe.data.kinematics();
     }
     // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
-    for &(site, body, local) in grasp_sites {
+    for &(site, body, local) in &ctx.grasp_sites {
         let tip = probe.data.site_xpos()[site];
         let bp = probe.data.xpos()[body];
         let m = probe.data.xmat()[body];
@@ -936,40 +954,71 @@ fn step_figures(
     }
 }
 
+/// What every check of a validation run shares.
+struct Ctx<'a> {
+    model: &'a LoadedModel,
+    g: Geoms,
+    obstacles: Obstacles,
+    /// World bounding box (min, max) of every obstacle, for a lower bound on its distance.
+    obstacle_boxes: Vec<([f64; 3], [f64; 3])>,
+    /// (tip site, work-piece body, grasp point in the body's frame) of every grasp.
+    grasp_sites: Vec<(usize, usize, Vector3<f64>)>,
+    opts: &'a ValidateOptions,
+}
+
+/// A lower bound on the distance between the segment `p0`-`p1` and obstacle `oi`: the gap
+/// between their bounding boxes.
+fn box_gap(boxes: &[([f64; 3], [f64; 3])], oi: usize, p0: &Vector3<f64>, p1: &Vector3<f64>) -> f64 {
+    let (lo, hi) = &boxes[oi];
+    (0..3)
+        .map(|i| {
+            let (a, b) = (p0[i].min(p1[i]), p0[i].max(p1[i]));
+            let gap = (lo[i] - b).max(a - hi[i]).max(0.0);
+            gap * gap
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn check_one(
     probe: &mut Probe,
-    model: &LoadedModel,
-    g: &Geoms,
-    obstacles: &Obstacles,
+    ctx: &Ctx,
     q: &[f64],
     step: usize,
     substep: usize,
     time: f64,
     at_step: bool,
-    opts: &ValidateOptions,
+    scratch: &mut Scratch,
     out: &mut MotionResult,
 ) {
+    let (model, g, obstacles, opts) = (ctx.model, &ctx.g, &ctx.obstacles, ctx.opts);
     let m = &model.mj;
     probe.data.qpos_mut().copy_from_slice(q);
     probe.data.kinematics();
     probe.data.collision();
     let gname = |gid: usize| obj_name(m, MjtObjBase::mjOBJ_GEOM, gid, "geom");
-    // MuJoCo's contacts, deepest per geom pair.
-    let mut seen: BTreeMap<(usize, usize), (f64, [f64; 3])> = BTreeMap::new();
+    // MuJoCo's contacts, deepest per geom pair (the first of the deepest), by pair.
+    let seen = &mut scratch.seen;
+    seen.clear();
     for c in probe.data.contact() {
         let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
-        let key = (g1.min(g2), g1.max(g2));
-        let e = seen.entry(key).or_insert((c.dist, c.pos));
-        if c.dist < e.0 {
-            *e = (c.dist, c.pos);
-        }
+        seen.push(((g1.min(g2), g1.max(g2)), c.dist, c.pos));
     }
+    seen.sort_by_key(|c| c.0); // stable: contact order within a pair
+    seen.dedup_by(|later, kept| {
+        let same = later.0 == kept.0;
+        if same && later.1 < kept.1 {
+            (kept.1, kept.2) = (later.1, later.2);
+        }
+        same
+    });
     // parry3d cross-check of every arm against the obstacles near it: MuJoCo's capsule-box
     // collider can miss a deep penetration.
     let xpos = probe.data.geom_xpos();
     let xmat = probe.data.geom_xmat();
-    let mut parry: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    let parry = &mut scratch.parry;
+    parry.clear();
     for (mi, man) in model.scene.manipulators.iter().enumerate() {
         for (k, a) in man.arms.iter().enumerate() {
             let ga = g.arm_geom[mi][k];
@@ -985,57 +1034,77 @@ fn check_one(
                 a.radius + opts.tolerance
             };
             for oi in obstacles.near(&p0, &p1, range) {
+                if at_step {
+                    // An obstacle that is clearly apart (so no event) and cannot be nearer
+                    // than the nearest found so far changes nothing: skip its exact query.
+                    let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - a.radius - 1e-9;
+                    if lb > opts.tolerance && out.step_obstacle_min.is_some_and(|(b, _, _)| lb >= b)
+                    {
+                        continue;
+                    }
+                }
                 let d = obstacles.capsule_signed_distance(&p0, &p1, a.radius, oi);
                 let go = g.obstacle_geom[oi];
-                parry.insert((ga.min(go), ga.max(go)), d);
+                parry.push(((ga.min(go), ga.max(go)), d));
                 if at_step && out.step_obstacle_min.is_none_or(|(best, _, _)| d < best) {
                     out.step_obstacle_min = Some((d, ga, go));
                 }
             }
         }
     }
-    let mut pairs: Vec<(usize, usize)> = seen.keys().chain(parry.keys()).copied().collect();
-    pairs.sort_unstable();
-    pairs.dedup();
-    for (g1, g2) in pairs {
+    parry.sort_unstable_by_key(|p| p.0); // one entry per (arm, obstacle)
+    // Every pair either side saw, in pair order.
+    let (mut i, mut j) = (0, 0);
+    while i < seen.len() || j < parry.len() {
+        let key = match (seen.get(i), parry.get(j)) {
+            (Some(s), Some(p)) => s.0.min(p.0),
+            (Some(s), None) => s.0,
+            (None, Some(p)) => p.0,
+            (None, None) => unreachable!(),
+        };
+        let mj_entry = seen.get(i).filter(|s| s.0 == key).map(|s| (s.1, s.2));
+        let pa_entry = parry.get(j).filter(|p| p.0 == key).map(|p| p.1);
+        i += usize::from(mj_entry.is_some());
+        j += usize::from(pa_entry.is_some());
+        let (g1, g2) = key;
         let Some(class) = classify(g, g.owner[g1], g.owner[g2]) else {
             continue;
         };
-        let mj = seen.get(&(g1, g2)).filter(|(d, _)| -d > opts.tolerance);
-        let pa = parry
-            .get(&(g1, g2))
-            .copied()
-            .filter(|d| -d > opts.tolerance);
+        let mj = mj_entry.filter(|(d, _)| -d > opts.tolerance);
+        let pa = pa_entry.filter(|d| -d > opts.tolerance);
         if class == Class::ArmObstacle {
-            let mj_any = seen.contains_key(&(g1, g2));
+            let mj_any = mj_entry.is_some();
             if pa.is_some() != mj.is_some() {
                 // A disagreement only when the other side is clearly on the other side of
                 // the tolerance (both near zero is the same verdict).
-                let pd = parry.get(&(g1, g2)).copied().unwrap_or(f64::INFINITY);
-                let md = seen.get(&(g1, g2)).map(|x| x.0).unwrap_or(f64::INFINITY);
+                let pd = pa_entry.unwrap_or(f64::INFINITY);
+                let md = mj_entry.map(|x| x.0).unwrap_or(f64::INFINITY);
                 if (pd + opts.tolerance) * (md + opts.tolerance) < 0.0 || (pa.is_some() && !mj_any)
                 {
-                    out.disagreements.push(format!(
-                        "step {step} substep {substep}: {} - {}: MuJoCo {} , parry3d {}",
-                        gname(g1),
-                        gname(g2),
-                        if mj_any {
-                            format!("depth {:.4}", -md)
-                        } else {
-                            "no contact".into()
-                        },
-                        if pd.is_finite() {
-                            format!("signed distance {pd:.4}")
-                        } else {
-                            "not near".into()
-                        }
-                    ));
+                    out.disagreements += 1;
+                    if out.first_disagreement.is_none() {
+                        out.first_disagreement = Some(format!(
+                            "step {step} substep {substep}: {} - {}: MuJoCo {} , parry3d {}",
+                            gname(g1),
+                            gname(g2),
+                            if mj_any {
+                                format!("depth {:.4}", -md)
+                            } else {
+                                "no contact".into()
+                            },
+                            if pd.is_finite() {
+                                format!("signed distance {pd:.4}")
+                            } else {
+                                "not near".into()
+                            }
+                        ));
+                    }
                 }
             }
         }
         let (depth, pos, seen_by) = match (mj, pa) {
-            (Some((d, p)), Some(pd)) => ((-d).max(-pd), *p, "both"),
-            (Some((d, p)), None) => (-d, *p, "mujoco"),
+            (Some((d, p)), Some(pd)) => ((-d).max(-pd), p, "both"),
+            (Some((d, p)), None) => (-d, p, "mujoco"),
             (None, Some(pd)) => (-pd, [f64::NAN; 3], "parry"),
             (None, None) => continue,
         };
