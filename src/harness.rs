@@ -718,7 +718,56 @@ pub fn validate(
         .flatten()
         .collect();
 
-    let mut classes: BTreeMap<String, ClassSummary> = [
+    let step_figures: Vec<_> = per_motion
+        .iter()
+        .map(|r| (r.step_obstacle_min, r.step_min, r.closure))
+        .collect();
+    let mut disagreements = 0;
+    let mut first_disagreement = None;
+    // Per class (by `Class as usize`): the count, the first event and the deepest (the first
+    // of the deepest), as (motion, index) into `per_motion`.
+    let mut count = [0usize; 5];
+    let mut first: [Option<(usize, usize)>; 5] = [None; 5];
+    let mut worst: [Option<(usize, usize, f64)>; 5] = [None; 5];
+    // For the list: the deepest event per (step, geom pair) in (step, pair) order. All events
+    // of a motion are at its step.
+    let mut listed: Vec<(usize, usize)> = Vec::new();
+    let mut deepest: Vec<((usize, usize), f64, usize)> = Vec::new();
+    for (mi, r) in per_motion.iter().enumerate() {
+        disagreements += r.disagreements;
+        if first_disagreement.is_none() {
+            first_disagreement = r.first_disagreement.clone();
+        }
+        deepest.clear();
+        for (i, e) in r.events.iter().enumerate() {
+            debug_assert_eq!(e.step, mi);
+            let key = (e.g1.min(e.g2), e.g1.max(e.g2));
+            match deepest.binary_search_by(|p| p.0.cmp(&key)) {
+                Ok(j) => {
+                    if e.depth > deepest[j].1 {
+                        deepest[j] = (key, e.depth, i);
+                    }
+                }
+                Err(j) => deepest.insert(j, (key, e.depth, i)),
+            }
+            let c = e.class as usize;
+            count[c] += 1;
+            if first[c].is_none() {
+                first[c] = Some((mi, i));
+            }
+            if worst[c].is_none_or(|(_, _, d)| e.depth > d) {
+                worst[c] = Some((mi, i, e.depth));
+            }
+        }
+        listed.extend(deepest.iter().map(|p| (mi, p.2)));
+    }
+    let mut events_truncated = false;
+    if listed.len() > MAX_LISTED_EVENTS {
+        listed.truncate(MAX_LISTED_EVENTS);
+        events_truncated = true;
+    }
+    let named = |(mi, i): (usize, usize)| per_motion[mi].events[i].named(&model.mj);
+    let classes: BTreeMap<String, ClassSummary> = [
         Class::ArmObstacle,
         Class::SelfCollision,
         Class::InterManipulator,
@@ -726,49 +775,17 @@ pub fn validate(
         Class::WorkpieceArm,
     ]
     .iter()
-    .map(|c| (c.name().to_string(), ClassSummary::default()))
+    .map(|&c| {
+        let k = c as usize;
+        let summary = ClassSummary {
+            count: count[k],
+            first: first[k].map(named),
+            worst: worst[k].map(|(mi, i, _)| named((mi, i))),
+        };
+        (c.name().to_string(), summary)
+    })
     .collect();
-    let mut disagreements = 0;
-    let mut first_disagreement = None;
-    // Deepest event per (step, geom pair), for the list.
-    let mut deepest: BTreeMap<(usize, usize, usize), (f64, usize)> = BTreeMap::new();
-    let mut raw: Vec<RawEvent> = Vec::new();
-    let step_figures: Vec<_> = per_motion
-        .iter()
-        .map(|r| (r.step_obstacle_min, r.step_min, r.closure))
-        .collect();
-    for r in per_motion {
-        disagreements += r.disagreements;
-        if first_disagreement.is_none() {
-            first_disagreement = r.first_disagreement;
-        }
-        for e in r.events {
-            let key = (e.step, e.g1.min(e.g2), e.g1.max(e.g2));
-            let idx = raw.len();
-            let slot = deepest.entry(key).or_insert((e.depth, idx));
-            if e.depth > slot.0 {
-                *slot = (e.depth, idx);
-            }
-            raw.push(e);
-        }
-    }
-    let mut events_truncated = false;
-    let mut listed: Vec<usize> = deepest.values().map(|v| v.1).collect();
-    if listed.len() > MAX_LISTED_EVENTS {
-        listed.truncate(MAX_LISTED_EVENTS);
-        events_truncated = true;
-    }
-    for e in &raw {
-        let c = classes.get_mut(e.class.name()).expect("all classes");
-        c.count += 1;
-        if c.first.is_none() {
-            c.first = Some(e.named(&model.mj));
-        }
-        if c.worst.as_ref().is_none_or(|w| e.depth > w.depth) {
-            c.worst = Some(e.named(&model.mj));
-        }
-    }
-    let mut events: Vec<Event> = listed.iter().map(|&i| raw[i].named(&model.mj)).collect();
+    let mut events: Vec<Event> = listed.iter().map(|&p| named(p)).collect();
     for c in classes.values() {
         for e in c.first.iter().chain(c.worst.iter()) {
             if !events.contains(e) {
