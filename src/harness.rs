@@ -100,7 +100,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::clearance::Obstacles;
+use crate::clearance::{Obstacles, to_parry};
 use crate::continuous::{forward, interpolate_qpos};
 use crate::mjcf::LoadedModel;
 use crate::plan::{FORMAT, PlanFile, VERSION};
@@ -419,13 +419,42 @@ impl Default for ValidateOptions {
     }
 }
 
-/// What one check found.
-struct CheckResult {
+/// What the checks of one motion found, and the figures at its plan step (its last check).
+struct MotionResult {
     events: Vec<RawEvent>,
-    disagreements: Vec<String>,
+    /// Checks where MuJoCo and parry3d disagree, and the first described.
+    disagreements: usize,
+    first_disagreement: Option<String>,
     /// At the plan step itself (the motion's last check): the smallest arm-obstacle signed
     /// distance and its geoms.
     step_obstacle_min: Option<(f64, usize, usize)>,
+    /// At the plan step: the smallest work-piece-obstacle, self and inter-manipulator
+    /// distance (MuJoCo's geom distance) and the first pair (in the order measured) that has
+    /// it.
+    step_min: [Option<(f64, usize, usize)>; 3],
+    /// At the plan step: the largest distance between a holding tip and its grasp point
+    /// (none without work-pieces).
+    closure: Option<f64>,
+}
+
+/// The classes of [`MotionResult::step_min`], in its order.
+const STEP_MIN_CLASSES: [Class; 3] = [
+    Class::WorkpieceObstacle,
+    Class::SelfCollision,
+    Class::InterManipulator,
+];
+
+/// Buffers a chunk of motions reuses from one plan step to the next.
+#[derive(Default)]
+struct Scratch {
+    /// Per arm: (manipulator, arm, bounding-sphere centre, radius).
+    segs: Vec<(usize, usize, Vector3<f64>, f64)>,
+    /// Arm-arm pairs: (lower bound, geom, geom).
+    cands: Vec<(f64, usize, usize)>,
+    /// A check's MuJoCo contacts: (geom pair, distance, position).
+    seen: Vec<((usize, usize), f64, [f64; 3])>,
+    /// A check's parry3d signed distances: (geom pair, distance).
+    parry: Vec<((usize, usize), f64)>,
 }
 
 /// How far from an arm obstacles are measured for the clearance figures (metres).
@@ -473,7 +502,14 @@ impl RawEvent {
 /// The largest motion allowed between two checks (metres) and the number of checks of every
 /// motion: into step `t`, enough substeps that no arm point moves more than
 /// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
-fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f64, Vec<usize>) {
+///
+/// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
+fn substeps(
+    model: &LoadedModel,
+    plan: &PlanFile,
+    points: &[Vec<Vec<Vector3<f64>>>],
+    opts: &ValidateOptions,
+) -> (f64, Vec<usize>) {
     let scene = &model.scene;
     let min_radius = scene
         .manipulators
@@ -503,35 +539,50 @@ fn substeps(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (f6
         let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
         dp + extent * quat(a).angle_to(&quat(b))
     };
-    let motion = |a: &[f64], b: &[f64]| -> f64 {
-        scene
-            .manipulators
+    let motion = |t: usize| -> f64 {
+        points[t - 1]
             .iter()
-            .map(|m| {
-                let (pa, _) = forward(m, a);
-                let (pb, _) = forward(m, b);
+            .zip(&points[t])
+            .map(|(pa, pb)| {
                 // Linear interpolation of the joints bounds every arm point's motion by its
                 // joints'; angle interpolation bends it a little: 10% allowance.
                 1.1 * pa
                     .iter()
-                    .zip(&pb)
+                    .zip(pb)
                     .map(|(u, v)| (u - v).norm())
                     .fold(0.0, f64::max)
             })
             .fold(0.0, f64::max)
-            .max(workpiece_motion(a, b))
+            .max(workpiece_motion(
+                &plan.steps[t - 1].qpos,
+                &plan.steps[t].qpos,
+            ))
     };
     let subs = (0..plan.steps.len())
         .map(|t| {
             if t == 0 {
                 1
             } else {
-                let d = motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-                ((d / step_len).ceil() as usize).max(1)
+                ((motion(t) / step_len).ceil() as usize).max(1)
             }
         })
         .collect();
     (step_len, subs)
+}
+
+/// The joint positions (base first, tip last) of every manipulator at every plan step.
+fn joint_points(model: &LoadedModel, plan: &PlanFile) -> Vec<Vec<Vec<Vector3<f64>>>> {
+    plan.steps
+        .iter()
+        .map(|st| {
+            model
+                .scene
+                .manipulators
+                .iter()
+                .map(|m| forward(m, &st.qpos).0)
+                .collect()
+        })
+        .collect()
 }
 
 /// Radius of a shape's bounding sphere about its own origin.
@@ -555,7 +606,8 @@ fn shape_extent(shape: &crate::scene::Shape) -> f64 {
 /// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
 /// motion so no arm point moves more than `motion_fraction` of the thinnest radius between
 /// checks; chunks run in parallel (one `MjData` each) and the report is the same for any
-/// thread count.
+/// thread count. The figures at the plan steps (clearance, closure residual) are measured in
+/// the same pass, on the chunk's `MjData`, after the motion's last check.
 pub fn validate(
     model: &LoadedModel,
     plan: &PlanFile,
@@ -565,119 +617,10 @@ pub fn validate(
     let scene = &model.scene;
     let g = geoms(model);
     let obstacles = Obstacles::new(&scene.obstacles);
-    let (step_len, subs) = substeps(model, plan, opts);
+    let points = joint_points(model, plan);
+    let (step_len, subs) = substeps(model, plan, &points, opts);
     let n = plan.steps.len();
     let checks: usize = subs.iter().sum();
-
-    // Per motion, in parallel; results kept in step order.
-    // Contiguous chunks of motions, one per thread and one MjData per chunk (an MjData is a
-    // large allocation; a new one per rayon split would cost more than the checks of a short
-    // plan).
-    let motion = |probe: &mut Probe, t: usize| {
-        let mut out = CheckResult {
-            events: Vec::new(),
-            disagreements: Vec::new(),
-            step_obstacle_min: None,
-        };
-        for s in 1..=subs[t] {
-            let (q, frac) = if t == 0 {
-                (plan.steps[0].qpos.clone(), 0.0)
-            } else {
-                let f = s as f64 / subs[t] as f64;
-                let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
-                (
-                    interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f),
-                    f,
-                )
-            };
-            let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
-            let at_step = s == subs[t];
-            check_one(
-                probe, model, &g, &obstacles, &q, t, s, time, at_step, opts, &mut out,
-            );
-        }
-        out
-    };
-    let chunk = n.div_ceil(rayon::current_num_threads()).max(1);
-    let starts: Vec<usize> = (0..n).step_by(chunk).collect();
-    let per_motion: Vec<CheckResult> = starts
-        .par_iter()
-        .map(|&a| {
-            let mut probe = Probe::new(&model.mj);
-            (a..(a + chunk).min(n))
-                .map(|t| motion(&mut probe, t))
-                .collect::<Vec<_>>()
-        })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .flatten()
-        .collect();
-
-    let mut classes: BTreeMap<String, ClassSummary> = [
-        Class::ArmObstacle,
-        Class::SelfCollision,
-        Class::InterManipulator,
-        Class::WorkpieceObstacle,
-        Class::WorkpieceArm,
-    ]
-    .iter()
-    .map(|c| (c.name().to_string(), ClassSummary::default()))
-    .collect();
-    let mut disagreements = 0;
-    let mut first_disagreement = None;
-    // Deepest event per (step, geom pair), for the list.
-    let mut deepest: BTreeMap<(usize, usize, usize), (f64, usize)> = BTreeMap::new();
-    let mut raw: Vec<RawEvent> = Vec::new();
-    let step_obstacle_min: Vec<Option<(f64, usize, usize)>> =
-        per_motion.iter().map(|r| r.step_obstacle_min).collect();
-    for r in per_motion {
-        disagreements += r.disagreements.len();
-        if first_disagreement.is_none() {
-            first_disagreement = r.disagreements.into_iter().next();
-        }
-        for e in r.events {
-            let key = (e.step, e.g1.min(e.g2), e.g1.max(e.g2));
-            let idx = raw.len();
-            let slot = deepest.entry(key).or_insert((e.depth, idx));
-            if e.depth > slot.0 {
-                *slot = (e.depth, idx);
-            }
-            raw.push(e);
-        }
-    }
-    let mut events_truncated = false;
-    let mut listed: Vec<usize> = deepest.values().map(|v| v.1).collect();
-    if listed.len() > MAX_LISTED_EVENTS {
-        listed.truncate(MAX_LISTED_EVENTS);
-        events_truncated = true;
-    }
-    for e in &raw {
-        let c = classes.get_mut(e.class.name()).expect("all classes");
-        c.count += 1;
-        if c.first.is_none() {
-            c.first = Some(e.named(&model.mj));
-        }
-        if c.worst.as_ref().is_none_or(|w| e.depth > w.depth) {
-            c.worst = Some(e.named(&model.mj));
-        }
-    }
-    let mut events: Vec<Event> = listed.iter().map(|&i| raw[i].named(&model.mj)).collect();
-    for c in classes.values() {
-        for e in c.first.iter().chain(c.worst.iter()) {
-            if !events.contains(e) {
-                events.push(e.clone());
-            }
-        }
-    }
-    events.sort_by(|a, b| {
-        (a.step, &a.geom1, &a.geom2, a.substep).cmp(&(b.step, &b.geom1, &b.geom2, b.substep))
-    });
-
-    // Clearance and joint ranges at the plan's steps.
-    let mut min_clearance: BTreeMap<String, Clearance> = BTreeMap::new();
-    let mut step_clearance: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
-    let mut violations = Vec::new();
-    let mut closure: Option<f64> = None;
     let grasp_sites: Vec<(usize, usize, Vector3<f64>)> = match &scene.workpiece {
         Some(wp) => {
             let body = model
@@ -700,19 +643,170 @@ pub fn validate(
         }
         None => Vec::new(),
     };
-    let mut probe = Probe::new(&model.mj);
+    let obstacle_boxes = scene
+        .obstacles
+        .iter()
+        .map(|o| {
+            let (shape, pose) = to_parry(&o.shape, &o.pose);
+            let b = shape.compute_aabb(&pose);
+            (b.mins.coords.into(), b.maxs.coords.into())
+        })
+        .collect();
+    let ctx = Ctx {
+        model,
+        g,
+        obstacles,
+        obstacle_boxes,
+        grasp_sites,
+        opts,
+    };
+
+    // Per motion, in parallel; results kept in step order.
+    // Contiguous chunks of motions, one per thread and one MjData per chunk (an MjData is a
+    // large allocation; a new one per rayon split would cost more than the checks of a short
+    // plan).
+    let motion = |probe: &mut Probe, scratch: &mut Scratch, t: usize| {
+        let mut out = MotionResult {
+            events: Vec::new(),
+            disagreements: 0,
+            first_disagreement: None,
+            step_obstacle_min: None,
+            step_min: [None; 3],
+            closure: None,
+        };
+        for s in 1..=subs[t] {
+            let interpolated;
+            let (q, frac): (&[f64], f64) = if t == 0 {
+                (&plan.steps[0].qpos, 0.0)
+            } else {
+                let f = s as f64 / subs[t] as f64;
+                let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+                interpolated =
+                    interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f);
+                (&interpolated, f)
+            };
+            let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
+            let at_step = s == subs[t];
+            check_one(probe, &ctx, q, t, s, time, at_step, scratch, &mut out);
+            if at_step {
+                step_figures(
+                    probe,
+                    &ctx,
+                    q,
+                    &plan.steps[t].qpos,
+                    &points[t],
+                    scratch,
+                    &mut out,
+                );
+            }
+        }
+        out
+    };
+    let chunk = n.div_ceil(rayon::current_num_threads()).max(1);
+    let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+    let per_motion: Vec<MotionResult> = starts
+        .par_iter()
+        .map(|&a| {
+            let mut probe = Probe::new(&model.mj);
+            let mut scratch = Scratch::default();
+            (a..(a + chunk).min(n))
+                .map(|t| motion(&mut probe, &mut scratch, t))
+                .collect::<Vec<_>>()
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect();
+
+    let step_figures: Vec<_> = per_motion
+        .iter()
+        .map(|r| (r.step_obstacle_min, r.step_min, r.closure))
+        .collect();
+    let mut disagreements = 0;
+    let mut first_disagreement = None;
+    // Per class (by `Class as usize`): the count, the first event and the deepest (the first
+    // of the deepest), as (motion, index) into `per_motion`.
+    let mut count = [0usize; 5];
+    let mut first: [Option<(usize, usize)>; 5] = [None; 5];
+    let mut worst: [Option<(usize, usize, f64)>; 5] = [None; 5];
+    // For the list: the deepest event per (step, geom pair) in (step, pair) order. All events
+    // of a motion are at its step.
+    let mut listed: Vec<(usize, usize)> = Vec::new();
+    let mut deepest: Vec<((usize, usize), f64, usize)> = Vec::new();
+    for (mi, r) in per_motion.iter().enumerate() {
+        disagreements += r.disagreements;
+        if first_disagreement.is_none() {
+            first_disagreement = r.first_disagreement.clone();
+        }
+        deepest.clear();
+        for (i, e) in r.events.iter().enumerate() {
+            debug_assert_eq!(e.step, mi);
+            let key = (e.g1.min(e.g2), e.g1.max(e.g2));
+            match deepest.binary_search_by(|p| p.0.cmp(&key)) {
+                Ok(j) => {
+                    if e.depth > deepest[j].1 {
+                        deepest[j] = (key, e.depth, i);
+                    }
+                }
+                Err(j) => deepest.insert(j, (key, e.depth, i)),
+            }
+            let c = e.class as usize;
+            count[c] += 1;
+            if first[c].is_none() {
+                first[c] = Some((mi, i));
+            }
+            if worst[c].is_none_or(|(_, _, d)| e.depth > d) {
+                worst[c] = Some((mi, i, e.depth));
+            }
+        }
+        listed.extend(deepest.iter().map(|p| (mi, p.2)));
+    }
+    let mut events_truncated = false;
+    if listed.len() > MAX_LISTED_EVENTS {
+        listed.truncate(MAX_LISTED_EVENTS);
+        events_truncated = true;
+    }
+    let named = |(mi, i): (usize, usize)| per_motion[mi].events[i].named(&model.mj);
+    let classes: BTreeMap<String, ClassSummary> = [
+        Class::ArmObstacle,
+        Class::SelfCollision,
+        Class::InterManipulator,
+        Class::WorkpieceObstacle,
+        Class::WorkpieceArm,
+    ]
+    .iter()
+    .map(|&c| {
+        let k = c as usize;
+        let summary = ClassSummary {
+            count: count[k],
+            first: first[k].map(named),
+            worst: worst[k].map(|(mi, i, _)| named((mi, i))),
+        };
+        (c.name().to_string(), summary)
+    })
+    .collect();
+    let mut events: Vec<Event> = listed.iter().map(|&p| named(p)).collect();
+    for c in classes.values() {
+        for e in c.first.iter().chain(c.worst.iter()) {
+            if !events.contains(e) {
+                events.push(e.clone());
+            }
+        }
+    }
+    events.sort_by(|a, b| {
+        (a.step, &a.geom1, &a.geom2, a.substep).cmp(&(b.step, &b.geom1, &b.geom2, b.substep))
+    });
+
+    // Clearance and joint ranges at the plan's steps.
+    let mut min_clearance: BTreeMap<String, Clearance> = BTreeMap::new();
+    let mut step_clearance: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
+    let mut violations = Vec::new();
+    let mut closure: Option<f64> = None;
     for (t, st) in plan.steps.iter().enumerate() {
-        probe.data.qpos_mut().copy_from_slice(&st.qpos);
-        probe.data.kinematics();
+        let (obstacle_min, step_min, step_closure) = &step_figures[t];
         // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
-        for &(site, body, local) in &grasp_sites {
-            let tip = probe.data.site_xpos()[site];
-            let bp = probe.data.xpos()[body];
-            let m = probe.data.xmat()[body];
-            let rot = nalgebra::Matrix3::new(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
-            let want = Vector3::new(bp[0], bp[1], bp[2]) + rot * local;
-            let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
-            closure = Some(closure.unwrap_or(0.0).max(r));
+        if let Some(r) = step_closure {
+            closure = Some(closure.unwrap_or(0.0).max(*r));
         }
         let mut note = |class: Class, d: f64, g1: usize, g2: usize| {
             let per = step_clearance
@@ -737,8 +831,13 @@ pub fn validate(
         };
         // Arm-obstacle: parry's exact signed distance (MuJoCo's mj_geomDistance is wrong for
         // a capsule piercing a box), measured by the check at the step itself.
-        if let Some((d, ga, go)) = step_obstacle_min[t] {
+        if let Some((d, ga, go)) = *obstacle_min {
             note(Class::ArmObstacle, d, ga, go);
+        }
+        for (class, m) in STEP_MIN_CLASSES.iter().zip(step_min) {
+            if let Some((d, g1, g2)) = *m {
+                note(*class, d, g1, g2);
+            }
         }
         for man in &scene.manipulators {
             for a in &man.arms {
@@ -752,55 +851,6 @@ pub fn validate(
                             range: [lo, hi],
                         });
                     }
-                }
-            }
-        }
-        // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
-        // exact), for the pairs that matter: in order of a cheap lower bound (bounding
-        // spheres), stopping once the bound exceeds the smallest distance found.
-        let mut segs = Vec::new();
-        for (mi, man) in scene.manipulators.iter().enumerate() {
-            let (pts, _) = forward(man, &st.qpos);
-            for (k, a) in man.arms.iter().enumerate() {
-                segs.push((
-                    mi,
-                    k,
-                    (pts[k] + pts[k + 1]) / 2.0,
-                    a.length / 2.0 + a.radius,
-                ));
-            }
-        }
-        // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
-        for &gw in &g.workpiece_geom {
-            for &go in &g.obstacle_geom {
-                let d = probe.data.geom_distance(gw, go, 10.0, None);
-                if d < 10.0 {
-                    note(Class::WorkpieceObstacle, d, gw, go);
-                }
-            }
-        }
-        for class in [Class::SelfCollision, Class::InterManipulator] {
-            let mut cands: Vec<(f64, usize, usize)> = Vec::new();
-            for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
-                for &(m2, k2, c2, r2) in &segs[i + 1..] {
-                    let same = m1 == m2;
-                    if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
-                        continue; // other class, or the same or adjacent arm
-                    }
-                    let lb = (c1 - c2).norm() - r1 - r2;
-                    cands.push((lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
-                }
-            }
-            cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-            let mut best = f64::INFINITY;
-            for (lb, ga, gb) in cands {
-                if lb > best {
-                    break;
-                }
-                let d = probe.data.geom_distance(ga, gb, 10.0, None);
-                if d < best {
-                    best = d;
-                    note(class, d, ga, gb);
                 }
             }
         }
@@ -829,40 +879,163 @@ pub fn validate(
     })
 }
 
+/// The figures at a plan step, after the motion's last check (at `checked`, which may differ
+/// from the step's own `qpos` by rounding of the interpolation): MuJoCo's kinematics at the
+/// step's `qpos` (rerun only when they differ), then the closure residual and the smallest
+/// work-piece-obstacle and arm-arm distances.
+#[allow(clippy::too_many_arguments)]
+fn step_figures(
+    probe: &mut Probe,
+    ctx: &Ctx,
+    checked: &[f64],
+    qpos: &[f64],
+    points: &[Vec<Vector3<f64>>],
+    scratch: &mut Scratch,
+    out: &mut MotionResult,
+) {
+    let (scene, g) = (&ctx.model.scene, &ctx.g);
+    if checked
+        .iter()
+        .zip(qpos)
+        .any(|(a, b)| a.to_bits() != b.to_bits())
+    {
+        probe.data.qpos_mut().copy_from_slice(qpos);
+        probe.data.kinematics();
+    }
+    // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
+    for &(site, body, local) in &ctx.grasp_sites {
+        let tip = probe.data.site_xpos()[site];
+        let bp = probe.data.xpos()[body];
+        let m = probe.data.xmat()[body];
+        let rot = nalgebra::Matrix3::new(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
+        let want = Vector3::new(bp[0], bp[1], bp[2]) + rot * local;
+        let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
+        out.closure = Some(out.closure.unwrap_or(0.0).max(r));
+    }
+    // The smallest distance of a class and the first pair (in measuring order) with it.
+    let keep = |slot: &mut Option<(f64, usize, usize)>, d: f64, g1: usize, g2: usize| {
+        if slot.is_none_or(|(best, _, _)| d < best) {
+            *slot = Some((d, g1, g2));
+        }
+    };
+    // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
+    for &gw in &g.workpiece_geom {
+        for &go in &g.obstacle_geom {
+            let d = probe.data.geom_distance(gw, go, 10.0, None);
+            if d < 10.0 {
+                keep(&mut out.step_min[0], d, gw, go);
+            }
+        }
+    }
+    // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
+    // exact), for the pairs that matter: in order of a cheap lower bound (bounding
+    // spheres), stopping once the bound exceeds the smallest distance found.
+    let segs = &mut scratch.segs;
+    segs.clear();
+    for (mi, man) in scene.manipulators.iter().enumerate() {
+        let pts = &points[mi];
+        for (k, a) in man.arms.iter().enumerate() {
+            segs.push((
+                mi,
+                k,
+                (pts[k] + pts[k + 1]) / 2.0,
+                a.length / 2.0 + a.radius,
+            ));
+        }
+    }
+    for (slot, class) in [(1, Class::SelfCollision), (2, Class::InterManipulator)] {
+        let cands = &mut scratch.cands;
+        cands.clear();
+        for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
+            for &(m2, k2, c2, r2) in &segs[i + 1..] {
+                let same = m1 == m2;
+                if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
+                    continue; // other class, or the same or adjacent arm
+                }
+                let lb = (c1 - c2).norm() - r1 - r2;
+                cands.push((lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
+            }
+        }
+        cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let mut best = f64::INFINITY;
+        for &(lb, ga, gb) in cands.iter() {
+            if lb > best {
+                break;
+            }
+            let d = probe.data.geom_distance(ga, gb, 10.0, None);
+            if d < best {
+                best = d;
+                keep(&mut out.step_min[slot], d, ga, gb);
+            }
+        }
+    }
+}
+
+/// What every check of a validation run shares.
+struct Ctx<'a> {
+    model: &'a LoadedModel,
+    g: Geoms,
+    obstacles: Obstacles,
+    /// World bounding box (min, max) of every obstacle, for a lower bound on its distance.
+    obstacle_boxes: Vec<([f64; 3], [f64; 3])>,
+    /// (tip site, work-piece body, grasp point in the body's frame) of every grasp.
+    grasp_sites: Vec<(usize, usize, Vector3<f64>)>,
+    opts: &'a ValidateOptions,
+}
+
+/// A lower bound on the distance between the segment `p0`-`p1` and obstacle `oi`: the gap
+/// between their bounding boxes.
+fn box_gap(boxes: &[([f64; 3], [f64; 3])], oi: usize, p0: &Vector3<f64>, p1: &Vector3<f64>) -> f64 {
+    let (lo, hi) = &boxes[oi];
+    (0..3)
+        .map(|i| {
+            let (a, b) = (p0[i].min(p1[i]), p0[i].max(p1[i]));
+            let gap = (lo[i] - b).max(a - hi[i]).max(0.0);
+            gap * gap
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
 #[allow(clippy::too_many_arguments)]
 fn check_one(
     probe: &mut Probe,
-    model: &LoadedModel,
-    g: &Geoms,
-    obstacles: &Obstacles,
+    ctx: &Ctx,
     q: &[f64],
     step: usize,
     substep: usize,
     time: f64,
     at_step: bool,
-    opts: &ValidateOptions,
-    out: &mut CheckResult,
+    scratch: &mut Scratch,
+    out: &mut MotionResult,
 ) {
+    let (model, g, obstacles, opts) = (ctx.model, &ctx.g, &ctx.obstacles, ctx.opts);
     let m = &model.mj;
     probe.data.qpos_mut().copy_from_slice(q);
     probe.data.kinematics();
     probe.data.collision();
     let gname = |gid: usize| obj_name(m, MjtObjBase::mjOBJ_GEOM, gid, "geom");
-    // MuJoCo's contacts, deepest per geom pair.
-    let mut seen: BTreeMap<(usize, usize), (f64, [f64; 3])> = BTreeMap::new();
+    // MuJoCo's contacts, deepest per geom pair (the first of the deepest), by pair.
+    let seen = &mut scratch.seen;
+    seen.clear();
     for c in probe.data.contact() {
         let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
-        let key = (g1.min(g2), g1.max(g2));
-        let e = seen.entry(key).or_insert((c.dist, c.pos));
-        if c.dist < e.0 {
-            *e = (c.dist, c.pos);
-        }
+        seen.push(((g1.min(g2), g1.max(g2)), c.dist, c.pos));
     }
+    seen.sort_by_key(|c| c.0); // stable: contact order within a pair
+    seen.dedup_by(|later, kept| {
+        let same = later.0 == kept.0;
+        if same && later.1 < kept.1 {
+            (kept.1, kept.2) = (later.1, later.2);
+        }
+        same
+    });
     // parry3d cross-check of every arm against the obstacles near it: MuJoCo's capsule-box
     // collider can miss a deep penetration.
     let xpos = probe.data.geom_xpos();
     let xmat = probe.data.geom_xmat();
-    let mut parry: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    let parry = &mut scratch.parry;
+    parry.clear();
     for (mi, man) in model.scene.manipulators.iter().enumerate() {
         for (k, a) in man.arms.iter().enumerate() {
             let ga = g.arm_geom[mi][k];
@@ -878,57 +1051,77 @@ fn check_one(
                 a.radius + opts.tolerance
             };
             for oi in obstacles.near(&p0, &p1, range) {
+                if at_step {
+                    // An obstacle that is clearly apart (so no event) and cannot be nearer
+                    // than the nearest found so far changes nothing: skip its exact query.
+                    let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - a.radius - 1e-9;
+                    if lb > opts.tolerance && out.step_obstacle_min.is_some_and(|(b, _, _)| lb >= b)
+                    {
+                        continue;
+                    }
+                }
                 let d = obstacles.capsule_signed_distance(&p0, &p1, a.radius, oi);
                 let go = g.obstacle_geom[oi];
-                parry.insert((ga.min(go), ga.max(go)), d);
+                parry.push(((ga.min(go), ga.max(go)), d));
                 if at_step && out.step_obstacle_min.is_none_or(|(best, _, _)| d < best) {
                     out.step_obstacle_min = Some((d, ga, go));
                 }
             }
         }
     }
-    let mut pairs: Vec<(usize, usize)> = seen.keys().chain(parry.keys()).copied().collect();
-    pairs.sort_unstable();
-    pairs.dedup();
-    for (g1, g2) in pairs {
+    parry.sort_unstable_by_key(|p| p.0); // one entry per (arm, obstacle)
+    // Every pair either side saw, in pair order.
+    let (mut i, mut j) = (0, 0);
+    while i < seen.len() || j < parry.len() {
+        let key = match (seen.get(i), parry.get(j)) {
+            (Some(s), Some(p)) => s.0.min(p.0),
+            (Some(s), None) => s.0,
+            (None, Some(p)) => p.0,
+            (None, None) => unreachable!(),
+        };
+        let mj_entry = seen.get(i).filter(|s| s.0 == key).map(|s| (s.1, s.2));
+        let pa_entry = parry.get(j).filter(|p| p.0 == key).map(|p| p.1);
+        i += usize::from(mj_entry.is_some());
+        j += usize::from(pa_entry.is_some());
+        let (g1, g2) = key;
         let Some(class) = classify(g, g.owner[g1], g.owner[g2]) else {
             continue;
         };
-        let mj = seen.get(&(g1, g2)).filter(|(d, _)| -d > opts.tolerance);
-        let pa = parry
-            .get(&(g1, g2))
-            .copied()
-            .filter(|d| -d > opts.tolerance);
+        let mj = mj_entry.filter(|(d, _)| -d > opts.tolerance);
+        let pa = pa_entry.filter(|d| -d > opts.tolerance);
         if class == Class::ArmObstacle {
-            let mj_any = seen.contains_key(&(g1, g2));
+            let mj_any = mj_entry.is_some();
             if pa.is_some() != mj.is_some() {
                 // A disagreement only when the other side is clearly on the other side of
                 // the tolerance (both near zero is the same verdict).
-                let pd = parry.get(&(g1, g2)).copied().unwrap_or(f64::INFINITY);
-                let md = seen.get(&(g1, g2)).map(|x| x.0).unwrap_or(f64::INFINITY);
+                let pd = pa_entry.unwrap_or(f64::INFINITY);
+                let md = mj_entry.map(|x| x.0).unwrap_or(f64::INFINITY);
                 if (pd + opts.tolerance) * (md + opts.tolerance) < 0.0 || (pa.is_some() && !mj_any)
                 {
-                    out.disagreements.push(format!(
-                        "step {step} substep {substep}: {} - {}: MuJoCo {} , parry3d {}",
-                        gname(g1),
-                        gname(g2),
-                        if mj_any {
-                            format!("depth {:.4}", -md)
-                        } else {
-                            "no contact".into()
-                        },
-                        if pd.is_finite() {
-                            format!("signed distance {pd:.4}")
-                        } else {
-                            "not near".into()
-                        }
-                    ));
+                    out.disagreements += 1;
+                    if out.first_disagreement.is_none() {
+                        out.first_disagreement = Some(format!(
+                            "step {step} substep {substep}: {} - {}: MuJoCo {} , parry3d {}",
+                            gname(g1),
+                            gname(g2),
+                            if mj_any {
+                                format!("depth {:.4}", -md)
+                            } else {
+                                "no contact".into()
+                            },
+                            if pd.is_finite() {
+                                format!("signed distance {pd:.4}")
+                            } else {
+                                "not near".into()
+                            }
+                        ));
+                    }
                 }
             }
         }
         let (depth, pos, seen_by) = match (mj, pa) {
-            (Some((d, p)), Some(pd)) => ((-d).max(-pd), *p, "both"),
-            (Some((d, p)), None) => (-d, *p, "mujoco"),
+            (Some((d, p)), Some(pd)) => ((-d).max(-pd), p, "both"),
+            (Some((d, p)), None) => (-d, p, "mujoco"),
             (None, Some(pd)) => (-pd, [f64::NAN; 3], "parry"),
             (None, None) => continue,
         };
@@ -962,7 +1155,7 @@ fn check_one(
 /// nothing else. Returns (checks, seconds).
 pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
     let scene = &model.scene;
-    let (_, subs) = substeps(model, plan, opts);
+    let (_, subs) = substeps(model, plan, &joint_points(model, plan), opts);
     let mut configs = vec![plan.steps[0].qpos.clone()];
     for (w, &n) in plan.steps.windows(2).zip(&subs[1..]) {
         for s in 1..=n {
