@@ -242,7 +242,8 @@ pub struct Report {
     pub joint_range_violations: Vec<RangeViolation>,
     /// Largest distance between a holding tip and its grasp point (none without work-pieces).
     pub closure_residual: Option<f64>,
-    /// Arm-obstacle pairs where MuJoCo and parry3d disagree on penetration.
+    /// Arm-obstacle and work-piece-obstacle pairs where MuJoCo and parry3d disagree on
+    /// penetration.
     pub disagreements: usize,
     /// The first disagreement, described.
     pub first_disagreement: Option<String>,
@@ -1069,7 +1070,25 @@ fn check_one(
             }
         }
     }
-    parry.sort_unstable_by_key(|p| p.0); // one entry per (arm, obstacle)
+    // The work-piece's geoms the same way (MuJoCo's box and capsule colliders are not
+    // trusted alone for them either).
+    if let Some(wp) = &model.scene.workpiece {
+        for (geom, &gw) in wp.geoms.iter().zip(&g.workpiece_geom) {
+            let (x, r) = (xpos[gw], xmat[gw]);
+            let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+                r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8],
+            ));
+            let pose = nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(x[0], x[1], x[2]),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
+            );
+            for (oi, d) in obstacles.shape_signed_distances(&geom.shape, &pose, opts.tolerance) {
+                let go = g.obstacle_geom[oi];
+                parry.push(((gw.min(go), gw.max(go)), d));
+            }
+        }
+    }
+    parry.sort_unstable_by_key(|p| p.0); // one entry per (arm or work-piece geom, obstacle)
     // Every pair either side saw, in pair order.
     let (mut i, mut j) = (0, 0);
     while i < seen.len() || j < parry.len() {
@@ -1089,7 +1108,7 @@ fn check_one(
         };
         let mj = mj_entry.filter(|(d, _)| -d > opts.tolerance);
         let pa = pa_entry.filter(|d| -d > opts.tolerance);
-        if class == Class::ArmObstacle {
+        if matches!(class, Class::ArmObstacle | Class::WorkpieceObstacle) {
             let mj_any = mj_entry.is_some();
             if pa.is_some() != mj.is_some() {
                 // A disagreement only when the other side is clearly on the other side of
@@ -1125,12 +1144,13 @@ fn check_one(
             (None, Some(pd)) => (-pd, [f64::NAN; 3], "parry"),
             (None, None) => continue,
         };
-        // parry-only events (MuJoCo saw nothing) are placed at the arm geom's centre.
+        // parry-only events (MuJoCo saw nothing) are placed at the centre of the arm's (or
+        // the work-piece's) geom.
         let pos = if pos[0].is_nan() {
-            let arm = if matches!(g.owner[g1], Owner::Arm { .. }) {
-                g1
-            } else {
+            let arm = if matches!(g.owner[g1], Owner::Obstacle(_)) {
                 g2
+            } else {
+                g1
             };
             xpos[arm]
         } else {

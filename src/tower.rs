@@ -696,13 +696,7 @@ fn top_level(grid: &Grid) -> Level {
 ///
 /// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
 /// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
-fn local_components(
-    grid: &Grid,
-    pts: &[Point],
-    arm: &ArmSpace,
-    above: &Level,
-    x: usize,
-) -> Local {
+fn local_components(grid: &Grid, pts: &[Point], arm: &ArmSpace, above: &Level, x: usize) -> Local {
     let shell = arm.shell;
     let xp = pts[x];
     let mut members: Vec<u32> = Vec::with_capacity(shell.len());
@@ -854,7 +848,16 @@ fn build_reachable(
             .par_iter()
             .map(|&n| {
                 let (x1, c1) = nodes[n as usize];
-                node_edges(grid, &pts, arm, above, &comps, &nbr, x1 as usize, c1 as usize)
+                node_edges(
+                    grid,
+                    &pts,
+                    arm,
+                    above,
+                    &comps,
+                    &nbr,
+                    x1 as usize,
+                    c1 as usize,
+                )
             })
             .collect();
         let mut next = Vec::new();

@@ -233,6 +233,32 @@ fn piercing_configuration_is_caught_by_the_parry_cross_check() {
 }
 
 #[test]
+fn a_work_piece_inside_an_obstacle_is_caught_by_the_parry_cross_check_too() {
+    // The bar of fig10 put right inside wall_1 (its box lies wholly within the wall's).
+    let m = model("fig10_bar_gap.xml");
+    let p = planned(&m);
+    let mut q = p.steps[0].qpos.clone();
+    let a = m.scene.workpiece.as_ref().unwrap().qpos_adr;
+    q[a..a + 7].copy_from_slice(&[0.8625, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    let r = validate(&m, &at(&p, q), &ValidateOptions::default()).unwrap();
+    let e = r.classes["workpiece-obstacle"]
+        .worst
+        .as_ref()
+        .expect("caught");
+    assert!(e.geom1 == "wall_1" || e.geom2 == "wall_1", "{e:?}");
+    assert!(
+        e.depth >= 0.02 - 1e-9,
+        "at least the bar's half width deep: {}",
+        e.depth
+    );
+    assert!(
+        e.seen_by == "parry" || e.seen_by == "both",
+        "parry saw it: {}",
+        e.seen_by
+    );
+}
+
+#[test]
 fn a_plan_for_another_model_is_refused() {
     let a = model("fig2_2arms.xml");
     let b = model("fig2_3arms.xml");
