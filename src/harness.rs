@@ -444,13 +444,40 @@ const STEP_MIN_CLASSES: [Class; 3] = [
     Class::InterManipulator,
 ];
 
+/// An arm-arm pair for the clearance at a plan step: (lower bound on the distance, geom,
+/// geom). Ordered by bound, then geoms (`total_cmp`), reversed: a `BinaryHeap` of them pops
+/// the smallest first.
+struct Cand(f64, usize, usize);
+
+impl Ord for Cand {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        (o.0.total_cmp(&self.0))
+            .then(o.1.cmp(&self.1))
+            .then(o.2.cmp(&self.2))
+    }
+}
+
+impl PartialOrd for Cand {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+impl PartialEq for Cand {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o).is_eq()
+    }
+}
+
+impl Eq for Cand {}
+
 /// Buffers a chunk of motions reuses from one plan step to the next.
 #[derive(Default)]
 struct Scratch {
     /// Per arm: (manipulator, arm, bounding-sphere centre, radius).
     segs: Vec<(usize, usize, Vector3<f64>, f64)>,
-    /// Arm-arm pairs: (lower bound, geom, geom).
-    cands: Vec<(f64, usize, usize)>,
+    /// Arm-arm pairs by their lower bound.
+    cands: Vec<Cand>,
     /// A check's MuJoCo contacts: (geom pair, distance, position).
     seen: Vec<((usize, usize), f64, [f64; 3])>,
     /// A check's parry3d signed distances: (geom pair, distance).
@@ -953,12 +980,14 @@ fn step_figures(
                     continue; // other class, or the same or adjacent arm
                 }
                 let lb = (c1 - c2).norm() - r1 - r2;
-                cands.push((lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
+                cands.push(Cand(lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
             }
         }
-        cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        // Popped in (bound, geoms) order; usually only a few before the bound passes the
+        // nearest pair, so a heap beats sorting them all.
+        let mut heap = std::collections::BinaryHeap::from(std::mem::take(cands));
         let mut best = f64::INFINITY;
-        for &(lb, ga, gb) in cands.iter() {
+        while let Some(Cand(lb, ga, gb)) = heap.pop() {
             if lb > best {
                 break;
             }
@@ -968,6 +997,7 @@ fn step_figures(
                 keep(&mut out.step_min[slot], d, ga, gb);
             }
         }
+        scratch.cands = heap.into_vec();
     }
 }
 
@@ -995,6 +1025,15 @@ fn box_gap(boxes: &[([f64; 3], [f64; 3])], oi: usize, p0: &Vector3<f64>, p1: &Ve
         })
         .sum::<f64>()
         .sqrt()
+}
+
+/// The largest gap along one axis between the bounding boxes of the segment `p0`-`p1` and of
+/// an obstacle (a lower bound on their distance).
+fn axis_gap(b: &([f64; 3], [f64; 3]), p0: &Vector3<f64>, p1: &Vector3<f64>) -> f64 {
+    let (lo, hi) = b;
+    (0..3)
+        .map(|i| (lo[i] - p0[i].max(p1[i])).max(p0[i].min(p1[i]) - hi[i]))
+        .fold(0.0, f64::max)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1050,6 +1089,15 @@ fn check_one(
             } else {
                 a.radius + opts.tolerance
             };
+            // `near` is a bounding-box test along each axis; skip it when no obstacle's box
+            // is close along some axis (most checks of most arms).
+            if !ctx
+                .obstacle_boxes
+                .iter()
+                .any(|b| axis_gap(b, &p0, &p1) <= range + 1e-9)
+            {
+                continue;
+            }
             for oi in obstacles.near(&p0, &p1, range) {
                 if at_step {
                     // An obstacle that is clearly apart (so no event) and cannot be nearer
