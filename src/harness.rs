@@ -471,6 +471,10 @@ impl PartialEq for Cand {
 
 impl Eq for Cand {}
 
+/// An arm-obstacle pair in range at a plan step: (arm geom, obstacle, segment ends, radius,
+/// lower bound on the signed distance).
+type StepPair = (usize, usize, Vector3<f64>, Vector3<f64>, f64, f64);
+
 /// Buffers a chunk of motions reuses from one plan step to the next.
 #[derive(Default)]
 struct Scratch {
@@ -482,6 +486,8 @@ struct Scratch {
     seen: Vec<((usize, usize), f64, [f64; 3])>,
     /// A check's parry3d signed distances: (geom pair, distance).
     parry: Vec<((usize, usize), f64)>,
+    /// At a plan step, the arm-obstacle pairs in range.
+    step_pairs: Vec<StepPair>,
 }
 
 /// How far from an arm obstacles are measured for the clearance figures (metres).
@@ -1075,6 +1081,8 @@ fn check_one(
     let xmat = probe.data.geom_xmat();
     let parry = &mut scratch.parry;
     parry.clear();
+    let step_pairs = &mut scratch.step_pairs;
+    step_pairs.clear();
     for (mi, man) in model.scene.manipulators.iter().enumerate() {
         for (k, a) in man.arms.iter().enumerate() {
             let ga = g.arm_geom[mi][k];
@@ -1100,21 +1108,41 @@ fn check_one(
             }
             for oi in obstacles.near(&p0, &p1, range) {
                 if at_step {
-                    // An obstacle that is clearly apart (so no event) and cannot be nearer
-                    // than the nearest found so far changes nothing: skip its exact query.
                     let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - a.radius - 1e-9;
-                    if lb > opts.tolerance && out.step_obstacle_min.is_some_and(|(b, _, _)| lb >= b)
-                    {
-                        continue;
-                    }
+                    step_pairs.push((ga, oi, p0, p1, a.radius, lb));
+                    continue;
                 }
                 let d = obstacles.capsule_signed_distance(&p0, &p1, a.radius, oi);
                 let go = g.obstacle_geom[oi];
                 parry.push(((ga.min(go), ga.max(go)), d));
-                if at_step && out.step_obstacle_min.is_none_or(|(best, _, _)| d < best) {
-                    out.step_obstacle_min = Some((d, ga, go));
-                }
             }
+        }
+    }
+    // At the plan step: the smallest signed distance, over the pairs in (arm, obstacle) order
+    // (the first of the smallest). A pair whose bound is above the tolerance (so no event)
+    // and above that of a measured pair, or not below the nearest found so far, cannot
+    // change it: its exact query is skipped. The pair of the smallest bound is measured
+    // first, for the tightest such distance.
+    let first = step_pairs
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.5.total_cmp(&b.1.5))
+        .map(|(i, &(_, oi, p0, p1, r, _))| (i, obstacles.capsule_signed_distance(&p0, &p1, r, oi)));
+    for (i, &(ga, oi, p0, p1, r, lb)) in step_pairs.iter().enumerate() {
+        if lb > opts.tolerance
+            && (first.is_some_and(|(_, d)| lb > d)
+                || out.step_obstacle_min.is_some_and(|(b, _, _)| lb >= b))
+        {
+            continue;
+        }
+        let d = match first {
+            Some((j, d)) if j == i => d,
+            _ => obstacles.capsule_signed_distance(&p0, &p1, r, oi),
+        };
+        let go = g.obstacle_geom[oi];
+        parry.push(((ga.min(go), ga.max(go)), d));
+        if out.step_obstacle_min.is_none_or(|(best, _, _)| d < best) {
+            out.step_obstacle_min = Some((d, ga, go));
         }
     }
     parry.sort_unstable_by_key(|p| p.0); // one entry per (arm, obstacle)
