@@ -153,39 +153,10 @@ impl Within {
     }
 }
 
-/// The local components at one point, with an index from member to component for points
-/// that hold several (long narrow passages can hold thousands).
+/// The local components at one point: sorted members per component, components in order of
+/// their smallest member (long narrow passages can hold thousands at one point).
 struct PointComps {
     comps: Vec<Vec<u32>>,
-    /// `(member, component)` sorted by member; empty when there is at most one component.
-    index: Vec<(u32, u32)>,
-}
-
-impl PointComps {
-    fn new(comps: Vec<Vec<u32>>) -> Self {
-        let mut index = Vec::new();
-        if comps.len() > 1 {
-            for (c, m) in comps.iter().enumerate() {
-                index.extend(m.iter().map(|&u| (u, c as u32)));
-            }
-            index.sort_unstable();
-        }
-        PointComps { comps, index }
-    }
-
-    /// Component holding `w`, if any (precondition: `w` is a member of some component).
-    #[inline]
-    fn holder(&self, w: u32) -> Option<usize> {
-        match self.comps.len() {
-            0 => None,
-            1 => Some(0),
-            _ => self
-                .index
-                .binary_search_by_key(&w, |e| e.0)
-                .ok()
-                .map(|i| self.index[i].1 as usize),
-        }
-    }
 }
 
 impl<'a> Tower<'a> {
@@ -809,7 +780,7 @@ fn build_reachable(
     let mut bytes: u64 = 0;
     ids[x_start] = vec![NONE; start_comps.len()];
     ids[x_start][c0] = 0;
-    comps[x_start] = Some(PointComps::new(start_comps));
+    comps[x_start] = Some(PointComps { comps: start_comps });
     let mut nodes: Vec<(u32, u32)> = vec![(x_start as u32, c0 as u32)];
     let mut adjacency: Vec<Vec<u32>> = vec![Vec::new()];
     let mut complete: Vec<bool> = vec![false];
@@ -831,49 +802,48 @@ fn build_reachable(
         needed.dedup();
         let fresh: Vec<PointComps> = needed
             .par_iter()
-            .map(|&i| PointComps::new(local_components(grid, &pts, arm, above, i).comps))
+            .map(|&i| PointComps {
+                comps: local_components(grid, &pts, arm, above, i).comps,
+            })
             .collect();
         for (i, c) in needed.into_iter().zip(fresh) {
-            bytes += c.comps.iter().map(|m| 4 * m.len() as u64 + 48).sum::<u64>()
-                + 8 * c.index.len() as u64
-                + 64;
+            bytes += c.comps.iter().map(|m| 4 * m.len() as u64 + 48).sum::<u64>() + 64;
             ids[i] = vec![NONE; c.comps.len()];
             comps[i] = Some(c);
         }
         if bytes > budget_bytes {
             return Err(nodes.len());
         }
-        // Edges of the frontier nodes, in parallel; ids are assigned in order afterwards.
-        let found: Vec<(Vec<(u32, u32)>, bool)> = frontier
+        // Edges of the frontier nodes, grouped by point (the components at one point share the
+        // work), in parallel; ids are assigned in order afterwards.
+        frontier.sort_unstable_by_key(|&n| nodes[n as usize]);
+        let groups: Vec<&[u32]> = frontier
+            .chunk_by(|&a, &b| nodes[a as usize].0 == nodes[b as usize].0)
+            .collect();
+        let found: Vec<PointEdges> = groups
             .par_iter()
-            .map(|&n| {
-                let (x1, c1) = nodes[n as usize];
-                node_edges(
-                    grid,
-                    &pts,
-                    arm,
-                    above,
-                    &comps,
-                    &nbr,
-                    x1 as usize,
-                    c1 as usize,
-                )
+            .map(|g| {
+                let x1 = nodes[g[0] as usize].0 as usize;
+                let which: Vec<usize> = g.iter().map(|&n| nodes[n as usize].1 as usize).collect();
+                point_edges(grid, &pts, arm, above, &comps, &nbr, x1, &which)
             })
             .collect();
         let mut next = Vec::new();
-        for (&n, (targets, c)) in frontier.iter().zip(found) {
-            complete[n as usize] = c;
-            for (x2, c2) in targets {
-                let slot = &mut ids[x2 as usize][c2 as usize];
-                if *slot == NONE {
-                    *slot = nodes.len() as u32;
-                    nodes.push((x2, c2));
-                    adjacency.push(Vec::new());
-                    complete.push(false);
-                    next.push(*slot);
+        for (g, e) in groups.iter().zip(found) {
+            for (i, &n) in g.iter().enumerate() {
+                complete[n as usize] = e.complete[i];
+                for &(x2, c2) in e.targets(i) {
+                    let slot = &mut ids[x2 as usize][c2 as usize];
+                    if *slot == NONE {
+                        *slot = nodes.len() as u32;
+                        nodes.push((x2, c2));
+                        adjacency.push(Vec::new());
+                        complete.push(false);
+                        next.push(*slot);
+                    }
+                    let id = *slot;
+                    adjacency[n as usize].push(id);
                 }
-                let id = *slot;
-                adjacency[n as usize].push(id);
             }
         }
         frontier = next;
@@ -917,10 +887,38 @@ fn build_reachable(
     Ok(Some((lvl, new_id[0])))
 }
 
-/// Components at the points next to node `(x1, c1)` that it is joined to, and whether the node
-/// is complete (alone at its point and joined to the lone node at every adjacent point).
+/// The edges of some components at one point: the `i`-th is joined to the components
+/// `to[first[i]..first[i + 1]]` (grid index, component index) at the adjacent points.
+struct PointEdges {
+    first: Vec<u32>,
+    to: Vec<(u32, u32)>,
+    /// Per component: alone at its point and joined to the lone component at every adjacent
+    /// point.
+    complete: Vec<bool>,
+}
+
+impl PointEdges {
+    #[inline]
+    fn targets(&self, c: usize) -> &[(u32, u32)] {
+        &self.to[self.first[c] as usize..self.first[c + 1] as usize]
+    }
+}
+
+/// Step 4 at one point `x1`: for the components `which` there, the components at the adjacent
+/// points each is joined to, and whether it is complete.
+///
+/// Per adjacent point `x2`, by how many components it holds:
+/// - one (free space, mostly): the first witness decides;
+/// - several ("copies", thousands in long narrow passages), two ways to prove which are
+///   joined, whichever touches fewer entries. *Marking*: the members of a component at `x1`
+///   and their neighbours are marked once in a bitset over the level above, and every
+///   component at `x2` is tested against it: cost (components at `x1`) x (members at `x2`),
+///   which grows with the product of the copies on both sides. *Labelling*: the members at
+///   `x2` are labelled with their component in a scratch array, and every component at `x1`
+///   looks up its members and their neighbours: one pass over the pair, whatever the number
+///   of copies.
 #[allow(clippy::too_many_arguments)]
-fn node_edges(
+fn point_edges(
     grid: &Grid,
     pts: &[Point],
     arm: &ArmSpace,
@@ -928,107 +926,143 @@ fn node_edges(
     comps: &[Option<PointComps>],
     nbr: &[Point],
     x1: usize,
-    c1: usize,
-) -> (Vec<(u32, u32)>, bool) {
+    which: &[usize],
+) -> PointEdges {
     let p1 = pts[x1];
-    let here = comps[x1].as_ref().expect("computed");
-    let members1 = &here.comps[c1];
-    let mut out = Vec::new();
-    let mut complete = here.comps.len() == 1;
-    // Members of node (x1, c1) and their neighbours, marked in a per-thread bitset over the
-    // level above (only when some adjacent point holds several components).
-    let mut marked = false;
+    let all = &comps[x1].as_ref().expect("computed").comps;
+    let here: Vec<&[u32]> = which.iter().map(|&c| all[c].as_slice()).collect();
+    let n1 = here.len();
+    let mut per: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n1];
+    let mut complete = vec![all.len() == 1; n1];
+    // Entries touched by one component's members and their neighbours, all of `which`.
+    let degree = 1 + above.adj.len().div_ceil(above.len().max(1));
+    let spread = degree * here.iter().map(|m| m.len()).sum::<usize>();
+    let mut marking: Vec<(u32, &PointComps)> = Vec::new();
+    let mut label = LABEL.take();
+    let mut seen: Vec<u32> = Vec::new();
     for e in nbr {
         let p2 = add(p1, *e);
-        if !grid.contains(p2) {
-            complete = false;
+        // Points outside the grid or beyond the reach of the arms below hold no nodes.
+        let targets = if grid.contains(p2) {
+            comps[grid.index(p2)].as_ref()
+        } else {
+            None
+        };
+        let Some(targets) = targets else {
+            complete.fill(false);
             continue;
-        }
+        };
         let x2 = grid.index(p2);
-        // Points beyond the reach of the arms below hold no nodes.
-        let Some(targets) = comps[x2].as_ref() else {
-            complete = false;
-            continue;
-        };
-        let count = targets.comps.len();
-        if count != 1 {
-            complete = false;
+        let n2 = targets.comps.len();
+        if n2 != 1 {
+            complete.fill(false);
         }
-        if count == 0 {
+        if n2 == 0 {
             continue;
         }
-        let mut joined = vec![false; count];
-        let mut left = count;
-        // Which component at x2 holds level-k node w (if any)?
-        let holder = |w: u32| -> Option<usize> {
-            let pw = above.node_pos[w as usize] as usize;
-            let k = arm.shell.find(sub(pts[pw], p2))?;
-            if !arm.table.clear(x2, k) {
-                return None;
-            }
-            targets.holder(w)
-        };
-        if count == 1 {
-            // One component (free space, mostly): the first witness decides.
-            'outer: for &u in members1 {
-                for w in std::iter::once(u).chain(above.neighbours(u).iter().copied()) {
-                    if holder(w).is_some() {
-                        joined[0] = true;
-                        left = 0;
-                        break 'outer;
-                    }
+        if n2 == 1 {
+            // A level-k node is a member at x2 iff it lies on the shell of x2 with a clear
+            // attitude.
+            let member2 = |w: u32| -> bool {
+                let pw = above.node_pos[w as usize] as usize;
+                arm.shell
+                    .find(sub(pts[pw], p2))
+                    .is_some_and(|k| arm.table.clear(x2, k))
+            };
+            for (i, members1) in here.iter().enumerate() {
+                let joined = members1
+                    .iter()
+                    .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
+                if joined {
+                    per[i].push((x2 as u32, 0));
+                } else {
+                    complete[i] = false;
                 }
             }
-        } else {
-            // Several components ("copies"): some are usually not joined, and proving that
-            // by scanning members x neighbours for every adjacent point is what costs. Instead
-            // gather once the members and their neighbours, and test each component's
-            // members against that set: C2 is joined iff it meets it.
-            if !marked {
-                NEAR.with_borrow_mut(|bits| {
-                    bits.resize(above.len().div_ceil(64).max(bits.len()), 0);
-                    for &u in members1 {
-                        for &w in std::iter::once(&u).chain(above.neighbours(u)) {
-                            bits[w as usize / 64] |= 1 << (w % 64);
+            continue;
+        }
+        let m2: usize = targets.comps.iter().map(Vec::len).sum();
+        if n1 * m2 <= 2 * m2 + spread {
+            marking.push((x2 as u32, targets));
+            continue;
+        }
+        if label.len() < above.len() {
+            label.resize(above.len(), NONE);
+        }
+        for (c2, m) in targets.comps.iter().enumerate() {
+            for &w in m {
+                label[w as usize] = c2 as u32;
+            }
+        }
+        seen.clear();
+        seen.resize(n2, NONE);
+        for (i, members1) in here.iter().enumerate() {
+            let mut left = n2;
+            'scan: for &u in members1.iter() {
+                for &w in std::iter::once(&u).chain(above.neighbours(u)) {
+                    let c2 = label[w as usize];
+                    if c2 != NONE && seen[c2 as usize] != i as u32 {
+                        seen[c2 as usize] = i as u32;
+                        per[i].push((x2 as u32, c2));
+                        left -= 1;
+                        if left == 0 {
+                            break 'scan;
                         }
                     }
-                });
-                marked = true;
-            }
-            NEAR.with_borrow(|bits| {
-                for (j, c2) in targets.comps.iter().enumerate() {
-                    if c2
-                        .iter()
-                        .any(|&v| bits[v as usize / 64] >> (v % 64) & 1 == 1)
-                    {
-                        joined[j] = true;
-                        left -= 1;
-                    }
                 }
-            });
+            }
         }
-        if left > 0 {
-            complete = false;
-        }
-        for (j, &b) in joined.iter().enumerate() {
-            if b {
-                out.push((x2 as u32, j as u32));
+        for m in &targets.comps {
+            for &w in m {
+                label[w as usize] = NONE;
             }
         }
     }
-    if marked {
-        NEAR.with_borrow_mut(|bits| {
-            for &u in members1 {
+    LABEL.set(label);
+    if !marking.is_empty() {
+        let mut bits = NEAR.take();
+        bits.resize(above.len().div_ceil(64).max(bits.len()), 0);
+        for (i, members1) in here.iter().enumerate() {
+            for &u in members1.iter() {
+                for &w in std::iter::once(&u).chain(above.neighbours(u)) {
+                    bits[w as usize / 64] |= 1 << (w % 64);
+                }
+            }
+            for &(x2, targets) in &marking {
+                for (c2, m) in targets.comps.iter().enumerate() {
+                    if m.iter()
+                        .any(|&v| bits[v as usize / 64] >> (v % 64) & 1 == 1)
+                    {
+                        per[i].push((x2, c2 as u32));
+                    }
+                }
+            }
+            for &u in members1.iter() {
                 for &w in std::iter::once(&u).chain(above.neighbours(u)) {
                     bits[w as usize / 64] = 0;
                 }
             }
-        });
+        }
+        NEAR.set(bits);
     }
-    (out, complete)
+    let mut first = Vec::with_capacity(n1 + 1);
+    first.push(0);
+    let mut to = Vec::with_capacity(per.iter().map(Vec::len).sum());
+    for row in per {
+        to.extend(row);
+        first.push(to.len() as u32);
+    }
+    PointEdges {
+        first,
+        to,
+        complete,
+    }
 }
 
 thread_local! {
-    /// Scratch bitset of [`node_edges`] (cleared after every use).
-    static NEAR: std::cell::RefCell<Vec<u64>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Scratch of [`point_edges`]: the component of every member of one adjacent point, by
+    /// level-k node (`NONE` elsewhere; restored after every use).
+    static LABEL: std::cell::Cell<Vec<u32>> = const { std::cell::Cell::new(Vec::new()) };
+    /// Scratch bitset of [`point_edges`] (cleared after every use).
+    static NEAR: std::cell::Cell<Vec<u64>> = const { std::cell::Cell::new(Vec::new()) };
 }
