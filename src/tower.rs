@@ -663,16 +663,62 @@ fn top_level(grid: &Grid) -> Level {
     }
 }
 
+/// For every shell offset `k`, the offsets adjacent to it (Chebyshev distance 1) with a higher
+/// index, flattened: `to[first[k]..first[k + 1]]`.
+struct ShellUp {
+    first: Vec<u32>,
+    to: Vec<u32>,
+}
+
+impl ShellUp {
+    fn new(shell: &Shell, nbr: &[Point]) -> ShellUp {
+        let mut first = vec![0u32];
+        let mut to = Vec::new();
+        for (k, d) in shell.offsets.iter().enumerate() {
+            let mut row: Vec<u32> = nbr
+                .iter()
+                .filter_map(|e| shell.find(add(*d, *e)))
+                .filter(|&j| j > k)
+                .map(|j| j as u32)
+                .collect();
+            row.sort_unstable();
+            to.extend(row);
+            first.push(to.len() as u32);
+        }
+        ShellUp { first, to }
+    }
+
+    #[inline]
+    fn of(&self, k: usize) -> &[u32] {
+        &self.to[self.first[k] as usize..self.first[k + 1] as usize]
+    }
+}
+
 /// Steps 1-3 at one point `x`: members and their local components.
 ///
 /// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
 /// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
-fn local_components(grid: &Grid, pts: &[Point], arm: &ArmSpace, above: &Level, x: usize) -> Local {
+///
+/// Each local edge is found from its lower member. A complete member (alone at its point and
+/// joined to the lone node at every adjacent point) is joined to the member at every adjacent
+/// clear shell position, so it takes the shell's own adjacency instead of scanning its
+/// neighbours.
+fn local_components(
+    grid: &Grid,
+    pts: &[Point],
+    arm: &ArmSpace,
+    up: &ShellUp,
+    above: &Level,
+    x: usize,
+) -> Local {
     let shell = arm.shell;
     let xp = pts[x];
     let mut members: Vec<u32> = Vec::with_capacity(shell.len());
+    // The members at x + d_k have local indices at[k]..at[k + 1] (none where not clear).
+    let mut at = Vec::with_capacity(shell.len() + 1);
     let mut all_complete = shell.connected;
     for (k, d) in shell.offsets.iter().enumerate() {
+        at.push(members.len() as u32);
         if !arm.table.clear(x, k) {
             all_complete = false;
             continue;
@@ -683,6 +729,7 @@ fn local_components(grid: &Grid, pts: &[Point], arm: &ArmSpace, above: &Level, x
         }
         members.extend(nodes);
     }
+    at.push(members.len() as u32);
     debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members sorted");
     if members.is_empty() {
         return Local { comps: Vec::new() };
@@ -694,15 +741,6 @@ fn local_components(grid: &Grid, pts: &[Point], arm: &ArmSpace, above: &Level, x
             comps: vec![members],
         };
     }
-    // local_start[k] = local index of the first member at x + d_k.
-    let mut local_start = vec![NONE; shell.len()];
-    let mut at = 0u32;
-    for (k, d) in shell.offsets.iter().enumerate() {
-        if arm.table.clear(x, k) {
-            local_start[k] = at;
-            at += above.nodes_at(grid.index(add(xp, *d))).len() as u32;
-        }
-    }
     // Union-find over local indices; the root of a set is its smallest index.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
     fn find(parent: &mut [u32], mut a: u32) -> u32 {
@@ -712,23 +750,37 @@ fn local_components(grid: &Grid, pts: &[Point], arm: &ArmSpace, above: &Level, x
         }
         a
     }
-    for (a, &u) in members.iter().enumerate() {
-        for &v in above.neighbours(u) {
-            if v < u {
-                continue; // each edge once
-            }
-            let pv = above.node_pos[v as usize] as usize;
-            let d = sub(pts[pv], xp);
-            let Some(kv) = shell.find(d) else { continue };
-            let ls = local_start[kv];
-            if ls == NONE {
+    fn union(parent: &mut [u32], a: u32, b: u32) {
+        let (ra, rb) = (find(parent, a), find(parent, b));
+        if ra != rb {
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            parent[hi as usize] = lo;
+        }
+    }
+    for k in 0..shell.len() {
+        let (ls, end) = (at[k], at[k + 1]);
+        for a in ls..end {
+            let u = members[a as usize];
+            if end - ls == 1 && above.complete[u as usize] {
+                for &k2 in up.of(k) {
+                    let b = at[k2 as usize];
+                    if at[k2 as usize + 1] > b {
+                        union(&mut parent, a, b);
+                    }
+                }
                 continue;
             }
-            let b = ls + (v - above.pos_first[pv]);
-            let (ra, rb) = (find(&mut parent, a as u32), find(&mut parent, b));
-            if ra != rb {
-                let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-                parent[hi as usize] = lo;
+            for &v in above.neighbours(u) {
+                if v < u {
+                    continue; // each edge once
+                }
+                let pv = above.node_pos[v as usize] as usize;
+                let d = sub(pts[pv], xp);
+                let Some(kv) = shell.find(d) else { continue };
+                if at[kv + 1] == at[kv] {
+                    continue; // not clear
+                }
+                union(&mut parent, a, at[kv] + (v - above.pos_first[pv]));
             }
         }
     }
@@ -770,7 +822,9 @@ fn build_reachable(
     let mut ids: Vec<Vec<u32>> = vec![Vec::new(); v];
     // Grid coordinates of every point, looked up instead of divided out in the inner loops.
     let pts = grid.points();
-    let start_comps = local_components(grid, &pts, arm, above, x_start).comps;
+    let nbr = grid.neighbour_offsets();
+    let up = ShellUp::new(arm.shell, &nbr);
+    let start_comps = local_components(grid, &pts, arm, &up, above, x_start).comps;
     let Some(c0) = start_comps
         .iter()
         .position(|c| c.binary_search(&s_above).is_ok())
@@ -784,7 +838,6 @@ fn build_reachable(
     let mut nodes: Vec<(u32, u32)> = vec![(x_start as u32, c0 as u32)];
     let mut adjacency: Vec<Vec<u32>> = vec![Vec::new()];
     let mut complete: Vec<bool> = vec![false];
-    let nbr = grid.neighbour_offsets();
     let mut frontier: Vec<u32> = vec![0];
     while !frontier.is_empty() {
         // Local components at every new point next to the frontier, in parallel.
@@ -803,7 +856,7 @@ fn build_reachable(
         let fresh: Vec<PointComps> = needed
             .par_iter()
             .map(|&i| PointComps {
-                comps: local_components(grid, &pts, arm, above, i).comps,
+                comps: local_components(grid, &pts, arm, &up, above, i).comps,
             })
             .collect();
         for (i, c) in needed.into_iter().zip(fresh) {
