@@ -163,6 +163,11 @@ pub struct Shell {
     pub connected: bool,
     lookup: Vec<u32>,
     ndim: usize,
+    /// Half-width of the cube along z (`r` in 3D, 0 in 2D), and the side lengths, so that
+    /// [`Shell::slot`] is a few adds and compares on the hot paths of the tower.
+    rz: i32,
+    side: u32,
+    side_z: u32,
 }
 
 const NONE: u32 = u32::MAX;
@@ -186,12 +191,16 @@ impl Shell {
         }
         let side = (2 * r + 1) as usize;
         let mut lookup = vec![NONE; side * side * if ndim == 3 { side } else { 1 }];
+        let rz = if ndim == 3 { r } else { 0 };
         let mut s = Shell {
             offsets: Vec::new(),
             r,
             connected: false,
             lookup: Vec::new(),
             ndim,
+            rz,
+            side: side as u32,
+            side_z: (2 * rz + 1) as u32,
         };
         for (i, d) in offsets.iter().enumerate() {
             lookup[s.slot(*d).expect("inside the cube")] = i as u32;
@@ -232,15 +241,14 @@ impl Shell {
 
     #[inline]
     fn slot(&self, d: Point) -> Option<usize> {
-        let r = self.r;
-        if d[0].abs() > r || d[1].abs() > r || d[2].abs() > r || (self.ndim == 2 && d[2] != 0) {
+        // Shifted to 0..side (a negative value wraps to a large u32 and fails the test too).
+        let x = d[0].wrapping_add(self.r) as u32;
+        let y = d[1].wrapping_add(self.r) as u32;
+        let z = d[2].wrapping_add(self.rz) as u32;
+        if x >= self.side || y >= self.side || z >= self.side_z {
             return None;
         }
-        let side = 2 * r + 1;
-        Some(
-            ((d[0] + r) + side * ((d[1] + r) + side * if self.ndim == 3 { d[2] + r } else { 0 }))
-                as usize,
-        )
+        Some((x + self.side * (y + self.side * z)) as usize)
     }
 
     /// Index of offset `d` in `offsets`, if it belongs to the shell.
