@@ -699,10 +699,10 @@ impl ShellUp {
 /// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
 /// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
 ///
-/// Each local edge is found from its lower member. A complete member (alone at its point and
-/// joined to the lone node at every adjacent point) is joined to the member at every adjacent
-/// clear shell position, so it takes the shell's own adjacency instead of scanning its
-/// neighbours.
+/// Local edges join members at adjacent shell positions; each is found from the position with
+/// the lower index ([`ShellUp`]). A complete member (alone at its point and joined to the lone
+/// node at every adjacent point) is joined to the member at every adjacent clear shell
+/// position; any other member looks its neighbours up there.
 fn local_components(
     grid: &Grid,
     pts: &[Point],
@@ -750,37 +750,45 @@ fn local_components(
         }
         a
     }
-    fn union(parent: &mut [u32], a: u32, b: u32) {
-        let (ra, rb) = (find(parent, a), find(parent, b));
-        if ra != rb {
-            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-            parent[hi as usize] = lo;
+    // Join b's set to the set whose root is ra; returns the root of the union.
+    fn union(parent: &mut [u32], ra: u32, b: u32) -> u32 {
+        let rb = find(parent, b);
+        if ra < rb {
+            parent[rb as usize] = ra;
+            ra
+        } else {
+            parent[ra as usize] = rb;
+            rb
         }
     }
     for k in 0..shell.len() {
         let (ls, end) = (at[k], at[k + 1]);
         for a in ls..end {
             let u = members[a as usize];
+            let mut ra = find(&mut parent, a);
             if end - ls == 1 && above.complete[u as usize] {
                 for &k2 in up.of(k) {
                     let b = at[k2 as usize];
                     if at[k2 as usize + 1] > b {
-                        union(&mut parent, a, b);
+                        ra = union(&mut parent, ra, b);
                     }
                 }
                 continue;
             }
-            for &v in above.neighbours(u) {
-                if v < u {
-                    continue; // each edge once
-                }
-                let pv = above.node_pos[v as usize] as usize;
-                let d = sub(pts[pv], xp);
-                let Some(kv) = shell.find(d) else { continue };
-                if at[kv + 1] == at[kv] {
+            // The nodes at an adjacent shell position x + d_k2 are consecutive ids, and so
+            // are u's neighbours there (sorted): find them by bisection.
+            let nb = above.neighbours(u);
+            for &k2 in up.of(k) {
+                let (b0, b1) = (at[k2 as usize], at[k2 as usize + 1]);
+                if b0 == b1 {
                     continue; // not clear
                 }
-                union(&mut parent, a, at[kv] + (v - above.pos_first[pv]));
+                let first = members[b0 as usize];
+                let last = members[b1 as usize - 1];
+                let lo = nb.partition_point(|&v| v < first);
+                for &v in nb[lo..].iter().take_while(|&&v| v <= last) {
+                    ra = union(&mut parent, ra, b0 + (v - first));
+                }
             }
         }
     }
@@ -840,11 +848,16 @@ fn build_reachable(
     let mut complete: Vec<bool> = vec![false];
     let mut frontier: Vec<u32> = vec![0];
     while !frontier.is_empty() {
+        // The frontier grouped by point (the components at one point share the work).
+        frontier.sort_unstable_by_key(|&n| nodes[n as usize]);
+        let groups: Vec<&[u32]> = frontier
+            .chunk_by(|&a, &b| nodes[a as usize].0 == nodes[b as usize].0)
+            .collect();
         // Local components at every new point next to the frontier, in parallel.
-        let mut needed: Vec<usize> = frontier
+        let mut needed: Vec<usize> = groups
             .iter()
-            .flat_map(|&n| {
-                let p = pts[nodes[n as usize].0 as usize];
+            .flat_map(|g| {
+                let p = pts[nodes[g[0] as usize].0 as usize];
                 nbr.iter().map(move |e| add(p, *e))
             })
             .filter(|q| grid.contains(*q) && within.contains(*q))
@@ -867,12 +880,8 @@ fn build_reachable(
         if bytes > budget_bytes {
             return Err(nodes.len());
         }
-        // Edges of the frontier nodes, grouped by point (the components at one point share the
-        // work), in parallel; ids are assigned in order afterwards.
-        frontier.sort_unstable_by_key(|&n| nodes[n as usize]);
-        let groups: Vec<&[u32]> = frontier
-            .chunk_by(|&a, &b| nodes[a as usize].0 == nodes[b as usize].0)
-            .collect();
+        // Edges of the frontier nodes, by point, in parallel; ids are assigned in order
+        // afterwards.
         let found: Vec<PointEdges> = groups
             .par_iter()
             .map(|g| {
