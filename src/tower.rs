@@ -816,7 +816,29 @@ fn local_components(
 /// the reachable part of level k. This is the paper's n-reachable set R(n). Restricting to
 /// the reach of the arms below loses nothing either: no configuration puts joint k-1 farther
 /// from the base, and every witness of a step lies within the next reach.
+///
+/// The search runs in breadth-first rounds (tens per level), each with two parallel passes.
+/// Called from outside rayon's pool, every pass would be handed to the pool and waited for
+/// from this thread; so the whole search runs on a worker of the pool, and small passes
+/// stay on that worker.
 fn build_reachable(
+    grid: &Grid,
+    arm: &ArmSpace,
+    above: &Level,
+    x_start: usize,
+    s_above: u32,
+    within: &Within,
+    budget_bytes: u64,
+) -> Result<Option<(Level, u32)>, usize> {
+    let run = || build_reachable_here(grid, arm, above, x_start, s_above, within, budget_bytes);
+    if rayon::current_thread_index().is_some() {
+        run()
+    } else {
+        rayon::scope(|_| run())
+    }
+}
+
+fn build_reachable_here(
     grid: &Grid,
     arm: &ArmSpace,
     above: &Level,
