@@ -38,8 +38,9 @@ pub struct Level {
     pub mem_first: Vec<u32>,
     /// Flattened member lists.
     pub mem: Vec<u32>,
-    /// `complete[n]`: `n` is the only node at its point and is joined to the only node at
-    /// every adjacent grid point. Lets the next level take a fast path in free space.
+    /// `complete[n]`: `n` is the only node at its point, every adjacent grid point holds at
+    /// most one node, and `n` is joined to each of them. Lets the next level take a fast path
+    /// in free space (and at the grid's walls, where some adjacent points hold none).
     pub complete: Vec<bool>,
 }
 
@@ -649,9 +650,8 @@ fn top_level(grid: &Grid) -> Level {
         adj.extend(row);
         adj_first.push(adj.len() as u32);
     }
-    let complete = (0..v)
-        .map(|i| adj_first[i + 1] - adj_first[i] == nbr.len() as u32)
-        .collect();
+    // Every point holds one node, joined to the node at every adjacent point in the grid.
+    let complete = vec![true; v];
     Level {
         pos_first: (0..=v as u32).collect(),
         node_pos: (0..v as u32).collect(),
@@ -694,20 +694,76 @@ impl ShellUp {
     }
 }
 
+/// Components of the shell's adjacency graph restricted to a set of positions (a bitset),
+/// remembered across the points of one level: label per shell offset (`NONE` outside the
+/// set), labels in order of their first offset.
+#[derive(Default)]
+struct MaskLabels {
+    seen: std::sync::Mutex<ahash::AHashMap<Vec<u64>, std::sync::Arc<Vec<u32>>>>,
+}
+
+impl MaskLabels {
+    /// At most this many patterns are remembered (about 1.3 kB each for a 3D shell of 300).
+    const CAPACITY: usize = 4096;
+
+    fn labels(&self, mask: &[u64], up: &ShellUp) -> std::sync::Arc<Vec<u32>> {
+        if let Some(l) = self.seen.lock().expect("not poisoned").get(mask) {
+            return l.clone();
+        }
+        let n = up.first.len() - 1;
+        let on = |k: usize| mask[k / 64] >> (k % 64) & 1 == 1;
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(parent: &mut [u32], mut a: u32) -> u32 {
+            while parent[a as usize] != a {
+                parent[a as usize] = parent[parent[a as usize] as usize];
+                a = parent[a as usize];
+            }
+            a
+        }
+        for k in (0..n).filter(|&k| on(k)) {
+            for &k2 in up.of(k) {
+                if on(k2 as usize) {
+                    let (ra, rb) = (find(&mut parent, k as u32), find(&mut parent, k2));
+                    if ra != rb {
+                        parent[ra.max(rb) as usize] = ra.min(rb);
+                    }
+                }
+            }
+        }
+        let mut label = vec![NONE; n];
+        let mut next = 0;
+        for k in (0..n).filter(|&k| on(k)) {
+            let r = find(&mut parent, k as u32) as usize;
+            if label[r] == NONE {
+                label[r] = next;
+                next += 1;
+            }
+            label[k] = label[r];
+        }
+        let label = std::sync::Arc::new(label);
+        let mut seen = self.seen.lock().expect("not poisoned");
+        if seen.len() < Self::CAPACITY {
+            seen.insert(mask.to_vec(), label.clone());
+        }
+        label
+    }
+}
+
 /// Steps 1-3 at one point `x`: members and their local components.
 ///
 /// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
 /// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
 ///
 /// Local edges join members at adjacent shell positions; each is found from the position with
-/// the lower index ([`ShellUp`]). A complete member (alone at its point and joined to the lone
-/// node at every adjacent point) is joined to the member at every adjacent clear shell
-/// position; any other member looks its neighbours up there.
+/// the lower index ([`ShellUp`]). A complete member (alone at its point, joined to the node at
+/// every adjacent point, each holding at most one) is joined to the member at every adjacent
+/// clear shell position; any other member looks its neighbours up there.
 fn local_components(
     grid: &Grid,
     pts: &[Point],
     arm: &ArmSpace,
     up: &ShellUp,
+    masks: &MaskLabels,
     above: &Level,
     x: usize,
 ) -> Local {
@@ -717,6 +773,10 @@ fn local_components(
     // The members at x + d_k have local indices at[k]..at[k + 1] (none where not clear).
     let mut at = Vec::with_capacity(shell.len() + 1);
     let mut all_complete = shell.connected;
+    // Every position with members holds one complete node (then the local graph is the
+    // shell's adjacency graph on those positions), and which positions those are.
+    let mut singles = true;
+    let mut mask = vec![0u64; shell.len().div_ceil(64)];
     for (k, d) in shell.offsets.iter().enumerate() {
         at.push(members.len() as u32);
         if !arm.table.clear(x, k) {
@@ -726,6 +786,10 @@ fn local_components(
         let nodes = above.nodes_at(grid.index(add(xp, *d)));
         if nodes.len() != 1 || !above.complete[nodes.start as usize] {
             all_complete = false;
+            singles &= nodes.is_empty();
+        }
+        if !nodes.is_empty() {
+            mask[k / 64] |= 1 << (k % 64);
         }
         members.extend(nodes);
     }
@@ -740,6 +804,21 @@ fn local_components(
         return Local {
             comps: vec![members],
         };
+    }
+    if singles {
+        // The components depend only on which positions hold a node: many points share that
+        // pattern (in free space it depends on the height and the grid's walls only).
+        let labels = masks.labels(&mask, up);
+        let mut comps: Vec<Vec<u32>> = Vec::new();
+        for (k, &l) in labels.iter().enumerate() {
+            if l != NONE {
+                if comps.len() <= l as usize {
+                    comps.push(Vec::new());
+                }
+                comps[l as usize].push(members[at[k] as usize]);
+            }
+        }
+        return Local { comps };
     }
     // Union-find over local indices; the root of a set is its smallest index.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
@@ -854,7 +933,8 @@ fn build_reachable_here(
     let pts = grid.points();
     let nbr = grid.neighbour_offsets();
     let up = ShellUp::new(arm.shell, &nbr);
-    let start_comps = local_components(grid, &pts, arm, &up, above, x_start).comps;
+    let masks = MaskLabels::default();
+    let start_comps = local_components(grid, &pts, arm, &up, &masks, above, x_start).comps;
     let Some(c0) = start_comps
         .iter()
         .position(|c| c.binary_search(&s_above).is_ok())
@@ -891,7 +971,7 @@ fn build_reachable_here(
         let fresh: Vec<PointComps> = needed
             .par_iter()
             .map(|&i| PointComps {
-                comps: local_components(grid, &pts, arm, &up, above, i).comps,
+                comps: local_components(grid, &pts, arm, &up, &masks, above, i).comps,
             })
             .collect();
         for (i, c) in needed.into_iter().zip(fresh) {
@@ -976,8 +1056,8 @@ fn build_reachable_here(
 struct PointEdges {
     first: Vec<u32>,
     to: Vec<(u32, u32)>,
-    /// Per component: alone at its point and joined to the lone component at every adjacent
-    /// point.
+    /// Per component: alone at its point, and joined to the component at every adjacent point
+    /// that holds one (and none holds several).
     complete: Vec<bool>,
 }
 
@@ -1022,6 +1102,8 @@ fn point_edges(
     let degree = 1 + above.adj.len().div_ceil(above.len().max(1));
     let spread = degree * here.iter().map(|m| m.len()).sum::<usize>();
     let mut marking: Vec<(u32, &PointComps)> = Vec::new();
+    // Per component of `which`: the shell offsets and points of a few complete members.
+    let mut complete_offsets: Vec<Option<Vec<(u32, Point)>>> = vec![None; n1];
     let mut label = LABEL.take();
     let mut seen: Vec<u32> = Vec::new();
     for e in nbr {
@@ -1033,12 +1115,11 @@ fn point_edges(
             None
         };
         let Some(targets) = targets else {
-            complete.fill(false);
             continue;
         };
         let x2 = grid.index(p2);
         let n2 = targets.comps.len();
-        if n2 != 1 {
+        if n2 > 1 {
             complete.fill(false);
         }
         if n2 == 0 {
@@ -1054,7 +1135,25 @@ fn point_edges(
                     .is_some_and(|k| arm.table.clear(x2, k))
             };
             for (i, members1) in here.iter().enumerate() {
-                let joined = members1
+                // A complete member u at x1 + d_k is joined to the node at pos u + e if there
+                // is one, which is a member at x2 iff (x2, d_k) is clear: try a few first.
+                let lone = complete_offsets[i].get_or_insert_with(|| {
+                    members1
+                        .iter()
+                        .filter(|&&u| above.complete[u as usize])
+                        .take(8)
+                        .map(|&u| {
+                            let pu = pts[above.node_pos[u as usize] as usize];
+                            let k = arm.shell.find(sub(pu, p1)).expect("members on the shell");
+                            (k as u32, pu)
+                        })
+                        .collect()
+                });
+                let joined = lone.iter().any(|&(k, pu)| {
+                    // A clear attitude ends inside the grid.
+                    arm.table.clear(x2, k as usize)
+                        && !above.nodes_at(grid.index(add(pu, *e))).is_empty()
+                }) || members1
                     .iter()
                     .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
                 if joined {
