@@ -5,9 +5,16 @@
 //! the grid points: a damped Gauss-Newton (Levenberg-Marquardt) least-squares fit over the arm
 //! directions of the whole chain, base fixed. Fitting the whole chain at once spreads the
 //! length errors instead of pushing them up the chain, so they do not accumulate along long
-//! chains. [`QposTracker`] then turns positions into MuJoCo qpos: hinge angles (unwrapped
-//! against the previous step) or ball-joint quaternions (orientations carried from step to
-//! step by the minimal rotation, so they change smoothly).
+//! chains. The sum of squares still lets one joint take most of a run's error: a straight run
+//! of arms whose grid offsets are all too long (a diagonal run of 4-cell arms is 0.24 cells
+//! too long per arm) is shortened mostly at its end. Where some joint ends up more than half a
+//! cell off in some coordinate (the grid's Chebyshev metric), the fit is repeated inside a box
+//! around the grid points (least squares plus a stiff penalty on every coordinate outside the
+//! box), which shares the shortening out along the run; the box widens only where no chain
+//! near the fit meets it. Closed chains ([`project_closed`], [`project_held`]) use the same
+//! fit with the tip pinned. [`QposTracker`] then turns positions into MuJoCo qpos: hinge
+//! angles (unwrapped against the previous step) or ball-joint quaternions (orientations
+//! carried from step to step by the minimal rotation, so they change smoothly).
 
 use nalgebra::{DMatrix, DVector, Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -15,9 +22,11 @@ use crate::scene::{JointKind, Manipulator, Workpiece};
 
 /// Exact-length joint positions close to `grid` (base first), with the base pinned at
 /// `base`. `planar` keeps the chain in the plane z = base.z. First the least-squares fit; when
-/// its worst joint is farther than `good_enough` from its grid point (per coordinate, the
-/// grid's Chebyshev metric), reweighted rounds trade a little of the sum for a smaller worst
-/// joint (a minimax-like fit), kept only when they lower the worst deviation.
+/// some joint is farther than `good_enough` from its grid point in some coordinate (the grid's
+/// Chebyshev metric), the fit is repeated inside a box: least squares with a stiff penalty on
+/// every coordinate that is more than `good_enough` off, which moves the sum of squares only
+/// where the box needs it. When that box cannot be met, it widens half-way to the deviation
+/// reached, a few times; the fit with the smallest worst deviation is kept.
 pub fn project(
     grid: &[Vector3<f64>],
     base: Vector3<f64>,
@@ -28,9 +37,15 @@ pub fn project(
     project_weighted(grid, base, lengths, planar, good_enough, false)
 }
 
+/// Weight of the box penalty against the least-squares terms of [`fit`]: a coordinate that
+/// least squares alone would pull a distance x out of the box ends up about x / 10^6 out.
+const BOX_PENALTY: f64 = 1e6;
+/// Box widenings of [`project_weighted`] when a box cannot be met.
+const BOX_ROUNDS: usize = 6;
+
 /// [`project`], optionally with the tip pinned (`pinned`: the tip's target `grid[N]` gets a
-/// very large fixed weight and does not count in the worst deviation, so the minimax rounds
-/// optimise the joints between the two pinned ends).
+/// very large weight, above the box penalty's, and does not count in the box or the worst
+/// deviation, so the boxed rounds work on the joints between the two pinned ends).
 fn project_weighted(
     grid: &[Vector3<f64>],
     base: Vector3<f64>,
@@ -61,36 +76,41 @@ fn project_weighted(
     if pinned {
         w[n] = tip_weight;
     }
-    let (mut cur_dirs, mut cur) = fit(grid, base, lengths, planar, dirs, &w);
-    let mut best = cur.clone();
+    let (mut best_dirs, mut best) = fit(grid, base, lengths, planar, dirs, &w, None);
     let mut best_worst = worst(&best);
-    for _ in 0..60 {
-        if best_worst < good_enough {
-            break;
-        }
-        // Reweight by the Euclidean deviation (it converges better); keep the iterate that is
-        // best in the grid's metric.
-        let m = (1..=last)
-            .map(|k| (cur[k] - grid[k]).norm())
-            .fold(0.0, f64::max)
-            .max(1e-12);
-        for k in 1..=last {
-            let r = (cur[k] - grid[k]).norm() / m;
-            w[k] = (w[k] * (1e-2 + r.powi(8))).clamp(1e-12, 1e12);
-        }
-        if pinned {
-            // Keep the tip's weight far above the joints' as theirs change.
-            let top = w[1..n].iter().copied().fold(0.0, f64::max);
-            w[n] = tip_weight * top.max(1.0);
-        }
-        let (d, p) = fit(grid, base, lengths, planar, cur_dirs, &w);
-        cur_dirs = d;
-        cur = p;
-        let wv = worst(&cur);
+    if best_worst <= good_enough {
+        return best;
+    }
+    // Least squares spreads the length errors but weighs every joint alike: where a straight
+    // run of arms is too long on the grid (a diagonal run of 4-cell arms: +0.24 cells per arm),
+    // the cheapest fit pulls the joint at the run's end by more than a cell. The box keeps
+    // every coordinate of every joint within `bound` and shares the shortening out.
+    if pinned {
+        w[n] = tip_weight * BOX_PENALTY;
+    }
+    let mut bound = good_enough;
+    for _ in 0..BOX_ROUNDS {
+        let (d, p) = fit(
+            grid,
+            base,
+            lengths,
+            planar,
+            best_dirs.clone(),
+            &w,
+            Some((bound, BOX_PENALTY, last)),
+        );
+        let wv = worst(&p);
         if wv < best_worst {
             best_worst = wv;
-            best = cur.clone();
+            best = p;
+            best_dirs = d;
         }
+        // Met (up to the penalty's give): done. Else no chain near this fit is within the box;
+        // widen it half-way to what was reached.
+        if wv <= bound * (1.0 + 1e-3) {
+            break;
+        }
+        bound = 0.5 * (bound + wv);
     }
     best
 }
@@ -373,7 +393,10 @@ fn tangent_basis(dirs: &[Vector3<f64>], planar: bool) -> Vec<[Vector3<f64>; 2]> 
 }
 
 /// Damped Gauss-Newton (Levenberg-Marquardt) over the arm directions, minimising
-/// `sum_k w[k] * |p_k - grid_k|^2`. Returns the directions and the joint positions.
+/// `sum_k w[k] * |p_k - grid_k|^2`, plus, with a box `Some((bound, weight, last))`,
+/// `weight * sum_(k <= last, i) max(0, |p_ki - grid_ki| - bound)^2`: a quadratic penalty on
+/// every coordinate of joints 1..=last that leaves the box of half-width `bound` around its
+/// grid point. Returns the directions and the joint positions.
 fn fit(
     grid: &[Vector3<f64>],
     base: Vector3<f64>,
@@ -381,12 +404,26 @@ fn fit(
     planar: bool,
     mut dirs: Vec<Vector3<f64>>,
     w: &[f64],
+    boxed: Option<(f64, f64, usize)>,
 ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let n = lengths.len();
     let chain = |dirs: &[Vector3<f64>]| chain_points(base, lengths, dirs);
+    let over = |d: f64| match boxed {
+        Some((b, _, _)) if d.abs() > b => d - b * d.signum(),
+        _ => 0.0,
+    };
+    let (pen, boxed_last) = boxed.map_or((0.0, 0), |(_, p, l)| (p, l));
     let cost = |p: &[Vector3<f64>]| -> f64 {
         (1..=n)
-            .map(|k| w[k] * (p[k] - grid[k]).norm_squared())
+            .map(|k| {
+                let d = p[k] - grid[k];
+                let outside = if k <= boxed_last {
+                    d.iter().map(|&x| over(x).powi(2)).sum::<f64>()
+                } else {
+                    0.0
+                };
+                w[k] * d.norm_squared() + pen * outside
+            })
             .sum()
     };
     let per = if planar { 1 } else { 2 };
@@ -397,21 +434,31 @@ fn fit(
         // Tangent basis per arm.
         let basis = tangent_basis(&dirs, planar);
         // Residual r = p - grid (3n), Jacobian d p_k / d param_(j, b) = L_j * e_(j, b), j <= k.
-        let m = 3 * n;
+        // With a box, rows 3n.. are the penalty residuals sqrt(pen) * over(d) (active ones).
+        let m = if boxed.is_some() { 6 * n } else { 3 * n };
         let np = per * n;
         let mut jac = DMatrix::<f64>::zeros(m, np);
         let mut r = DVector::<f64>::zeros(m);
+        let sp = pen.sqrt();
         for k in 1..=n {
             let sw = w[k].sqrt();
-            let res = sw * (pts[k] - grid[k]);
+            let d = pts[k] - grid[k];
             for i in 0..3 {
-                r[3 * (k - 1) + i] = res[i];
+                r[3 * (k - 1) + i] = sw * d[i];
+            }
+            // Coordinates outside the box (their penalty rows are active).
+            let active = [0, 1, 2].map(|i| k <= boxed_last && over(d[i]) != 0.0);
+            for i in (0..3).filter(|&i| active[i]) {
+                r[3 * n + 3 * (k - 1) + i] = sp * over(d[i]);
             }
             for j in 0..k {
                 for b in 0..per {
-                    let col = sw * lengths[j] * basis[j][b];
+                    let col = lengths[j] * basis[j][b];
                     for i in 0..3 {
-                        jac[(3 * (k - 1) + i, per * j + b)] = col[i];
+                        jac[(3 * (k - 1) + i, per * j + b)] = sw * col[i];
+                        if active[i] {
+                            jac[(3 * n + 3 * (k - 1) + i, per * j + b)] = sp * col[i];
+                        }
                     }
                 }
             }
@@ -658,6 +705,67 @@ mod tests {
         let p = project(&grid, Vector3::zeros(), &lengths, true, 0.0);
         let worst = (0..=n).map(|k| (p[k] - grid[k]).norm()).fold(0.0, f64::max);
         assert!(worst < 0.03, "worst joint deviation {worst}");
+    }
+
+    /// fig6_corridor_18arms_gap60, step 62 (cell 5 cm, 18 arms of 4 cells): eight arms
+    /// straight along +x, then a straight diagonal run of seven (-3, -3) offsets, each 0.243
+    /// cells longer than its arm, folding back from joint 8, then three tip arms.
+    fn fold_onto_a_long_diagonal_run() -> (Vec<Vector3<f64>>, Vec<f64>, f64) {
+        let cell = 0.05;
+        let g: [[i32; 2]; 19] = [
+            [2, 40],
+            [6, 40],
+            [10, 40],
+            [14, 40],
+            [18, 40],
+            [22, 40],
+            [26, 40],
+            [30, 40],
+            [34, 40],
+            [31, 37],
+            [28, 34],
+            [25, 31],
+            [22, 28],
+            [19, 25],
+            [16, 22],
+            [13, 19],
+            [9, 18],
+            [5, 17],
+            [2, 20],
+        ];
+        let grid = g
+            .iter()
+            .map(|p| cell * Vector3::new(f64::from(p[0]), f64::from(p[1]), 0.0))
+            .collect();
+        (grid, vec![4.0 * cell; 18], cell)
+    }
+
+    #[test]
+    fn a_fold_onto_a_too_long_diagonal_run_stays_within_a_cell_per_coordinate() {
+        // Least squares pulls joint 8 (the fold) 1.11 cells off in y to shorten the run.
+        let (grid, lengths, cell) = fold_onto_a_long_diagonal_run();
+        let cheb = |v: Vector3<f64>| v.x.abs().max(v.y.abs()).max(v.z.abs());
+        let worst = |p: &[Vector3<f64>]| {
+            (1..p.len())
+                .map(|k| cheb(p[k] - grid[k]) / cell)
+                .fold(0.0, f64::max)
+        };
+        let plain = project(&grid, grid[0], &lengths, true, f64::INFINITY);
+        assert!(
+            worst(&plain) > 1.1,
+            "least squares alone: {}",
+            worst(&plain)
+        );
+        let p = project(&grid, grid[0], &lengths, true, 0.5 * cell);
+        for k in 0..lengths.len() {
+            assert!(((p[k + 1] - p[k]).norm() - lengths[k]).abs() < 1e-12);
+            assert!(p[k + 1].z == 0.0);
+        }
+        // The run from joint 8 to joint 15 is 7 * 3 * sqrt(2) = 29.70 cells on the grid and
+        // at most 28 cells long in fact; each of its ends can shorten it by at most sqrt(2)
+        // cells per cell of deviation: no exact chain is better than 1.70 / (2 sqrt(2)) = 0.60.
+        let w = worst(&p);
+        assert!((0.6..=0.7).contains(&w), "worst deviation {w} cells");
     }
 
     /// A straight grid chain of three 1 m arms whose grasp point lies 2 cm short of the grid
