@@ -1,8 +1,8 @@
 //! The paper's scenes in models/: every model plans, every no-path variant is proved
 //! infeasible with a reason, and every plan is continuously valid: densely interpolated it
-//! keeps exact link lengths, no joint of a paper scene strays more than 1.25 cells from its
-//! grid point (per coordinate; see `check_continuous`), and no arm touches an obstacle (parry3d,
-//! exact capsules without margin).
+//! keeps exact link lengths, no joint of a paper scene strays more than one cell from its grid
+//! point (per coordinate, at the steps and between them; see `check_continuous`), and no arm
+//! touches an obstacle (parry3d, exact capsules without margin).
 
 use std::path::{Path, PathBuf};
 
@@ -42,7 +42,9 @@ fn is_paper_scene(name: &str) -> bool {
     name.starts_with("fig") || name.starts_with("spatial")
 }
 
-fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> (f64, f64) {
+/// Checks one plan; returns the worst joint deviation at the steps per coordinate and
+/// Euclidean, and the worst per coordinate on the dense interpolation (metres).
+fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> (f64, f64, f64) {
     let obstacles = Obstacles::new(&scene.obstacles);
     let cell = p.grid.cell;
     let origin = Vector3::from(p.grid.origin);
@@ -51,40 +53,40 @@ fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> (f64, f64) {
         .iter()
         .flat_map(|m| m.arms.iter().map(|a| a.radius))
         .fold(f64::INFINITY, f64::min);
+    let world = |g: &[i32; 3]| origin + cell * Vector3::new(g[0] as f64, g[1] as f64, g[2] as f64);
     let mut worst_dev: f64 = 0.0;
     let mut worst_euclid: f64 = 0.0;
+    let mut worst_interp: f64 = 0.0;
     for (t, step) in p.steps.iter().enumerate() {
         for (mi, m) in scene.manipulators.iter().enumerate() {
             let (pts, _) = forward(m, &step.qpos);
             for (k, g) in step.grid[mi].iter().enumerate() {
-                let gw = origin + cell * Vector3::new(g[0] as f64, g[1] as f64, g[2] as f64);
+                let gw = world(g);
                 // "Within one cell" in the grid's own metric (DESIGN §2: adjacency is
                 // Chebyshev distance 1): every coordinate within one cell of the grid point.
                 let diff = pts[k] - gw;
                 let dev = diff.x.abs().max(diff.y.abs()).max(diff.z.abs());
                 worst_dev = worst_dev.max(dev);
                 worst_euclid = worst_euclid.max(diff.norm());
-                // The other bundled models (benchmark chains of 24 short arms) drift more: a
-                // straight diagonal run of arms adds the lattice's length bias arm after arm;
-                // their worst deviation is printed, and contact-freedom is asserted below.
-                // One cell is the aim; a straight diagonal run of 4-cell arms adds the
-                // lattice's length bias (+0.24 cells per arm at 45 degrees) and no exact-length
-                // chain can follow it within one cell: the worst measured is 1.11 cells (fig6,
-                // 60 cm gap). Asserted: 1.25 cells; the contact check below is what guards
-                // the plan.
+                // Open chains: a straight run of arms whose grid offsets are all too long (a
+                // diagonal run of 4-cell arms: +0.24 cells per arm) must shorten; least
+                // squares alone does that mostly at the run's end (1.11 cells at the fold of
+                // fig6, 60 cm gap), the box of `continuous::project` shares it out along the
+                // run: worst measured 0.66 cells (the same fold; no exact chain does better
+                // than 0.60 there). The benchmark chain of 24 arms (not a paper scene) has
+                // steps where no exact chain is within one cell: at step 33, seven (5, -2)
+                // offsets in a row are 0.385 cells longer each than their 5-cell arms, 2.7
+                // cells in all, and each end of the run takes back at most 1.3 cells per cell
+                // of deviation (at least 1.04 cells); its worst deviation is printed, and
+                // contact-freedom is asserted below.
                 // Closed chains (a manipulator holding the work-piece) have both ends pinned:
                 // the base, and the tip on its exact grasp point; a nearly straight pinned
                 // chain turns the shells' length errors into sideways deviation (2.0 cells on
                 // fig11 with the work-piece at its grid pose). The projection then moves the
                 // work-piece a little too (`continuous::project_held`), which brings every
-                // joint, tips included, within one cell: worst measured 0.995 cells (fig11).
-                let closed = scene
-                    .workpiece
-                    .as_ref()
-                    .is_some_and(|w| w.grasps.iter().any(|g| g.manipulator == mi));
-                let bound = if closed { 1.0 } else { 1.25 };
+                // joint, tips included, within one cell: worst measured 0.98 cells (fig11).
                 assert!(
-                    !is_paper_scene(name) || dev <= bound * cell + 1e-9,
+                    !is_paper_scene(name) || dev <= cell + 1e-9,
                     "{name}: step {t}, joint {k} of '{}' is {dev:.4} m (per coordinate) from its grid point (cell {cell})",
                     m.name
                 );
@@ -110,15 +112,27 @@ fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> (f64, f64) {
         };
         let subs = ((move_of(a, b) / (0.5 * min_radius)).ceil() as usize).max(1) * 2;
         for s in 0..=subs {
-            let q = interpolate_qpos(
-                &scene.manipulators,
-                scene.workpiece.as_ref(),
-                a,
-                b,
-                s as f64 / subs as f64,
-            );
-            for m in &scene.manipulators {
+            let f = s as f64 / subs as f64;
+            let q = interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f);
+            for (mi, m) in scene.manipulators.iter().enumerate() {
                 let (pts, _) = forward(m, &q);
+                // Between steps a joint's grid point moves straight to the next one (equal or
+                // adjacent): the interpolated joint stays within one cell of it too.
+                for (k, pt) in pts.iter().enumerate() {
+                    let (ga, gb) = (
+                        world(&p.steps[t - 1].grid[mi][k]),
+                        world(&p.steps[t].grid[mi][k]),
+                    );
+                    let diff = pt - (ga + f * (gb - ga));
+                    let dev = diff.x.abs().max(diff.y.abs()).max(diff.z.abs());
+                    worst_interp = worst_interp.max(dev);
+                    assert!(
+                        !is_paper_scene(name) || dev <= cell + 1e-9,
+                        "{name}: between steps {} and {t} (substep {s}/{subs}), joint {k} of '{}' is {dev:.4} m (per coordinate) from its interpolated grid point (cell {cell})",
+                        t - 1,
+                        m.name
+                    );
+                }
                 for (k, arm) in m.arms.iter().enumerate() {
                     let len = (pts[k + 1] - pts[k]).norm();
                     assert!(
@@ -139,7 +153,7 @@ fn check_continuous(name: &str, scene: &Scene, p: &PlanFile) -> (f64, f64) {
             }
         }
     }
-    (worst_dev, worst_euclid)
+    (worst_dev, worst_euclid, worst_interp)
 }
 
 #[test]
@@ -156,9 +170,9 @@ fn every_scene_plans_and_every_plan_is_continuously_valid() {
             p.steps[0].qpos, scene.start_qpos,
             "{name}: the plan starts at the start keyframe"
         );
-        let (dev, euclid) = check_continuous(&name, &scene, &p);
+        let (dev, euclid, interp) = check_continuous(&name, &scene, &p);
         eprintln!(
-            "{name}: {} steps, worst joint deviation {dev:.4} m per coordinate ({euclid:.4} m Euclidean)",
+            "{name}: {} steps, worst joint deviation {dev:.4} m per coordinate ({euclid:.4} m Euclidean), {interp:.4} m interpolated",
             p.steps.len()
         );
         planned += 1;
