@@ -766,6 +766,20 @@ mod tests {
         // cells per cell of deviation: no exact chain is better than 1.70 / (2 sqrt(2)) = 0.60.
         let w = worst(&p);
         assert!((0.6..=0.7).contains(&w), "worst deviation {w} cells");
+        // The same chain upright in space (x, y) -> (x, 0, y), fitted as a spatial chain:
+        // the box works on all three coordinates; leaving the plane does not beat the bound.
+        let up: Vec<Vector3<f64>> = grid.iter().map(|g| Vector3::new(g.x, 0.0, g.y)).collect();
+        let q = project(&up, up[0], &lengths, false, 0.5 * cell);
+        for k in 0..lengths.len() {
+            assert!(((q[k + 1] - q[k]).norm() - lengths[k]).abs() < 1e-12);
+        }
+        let w = (1..q.len())
+            .map(|k| cheb(q[k] - up[k]) / cell)
+            .fold(0.0, f64::max);
+        assert!(
+            (0.6..=0.7).contains(&w),
+            "spatial: worst deviation {w} cells"
+        );
     }
 
     /// A straight grid chain of three 1 m arms whose grasp point lies 2 cm short of the grid
