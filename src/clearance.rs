@@ -2,19 +2,21 @@
 //!
 //! An attitude `(X, X + d)` of an arm of radius `r` is *clear* when its capsule, inflated by
 //! the safety margin (so radius `r + margin`), keeps a positive distance from every obstacle.
-//! [`AttitudeTable`] evaluates that for every grid point and shell offset once, with a
-//! conservative fast path through a distance field at the grid points: the segment lies in
-//! the two balls of radius `|d|/2` around its ends, so it is clear when both ends are that far
-//! (plus the inflated radius) from every obstacle, and blocked when an end is inside the
-//! inflated radius. A second chance adds the segment's midpoint: every point of the segment is
-//! within a quarter of its length of an end or the midpoint. Only the rest needs an exact
-//! capsule query.
+//! [`AttitudeTable`] evaluates that once for every shell offset at every grid point, or at the
+//! grid points a caller selects ([`AttitudeTable::build_at`]: the planner evaluates an arm only
+//! where its joint can be), with a conservative fast path through a distance field at the grid
+//! points (computed where it is read, [`LazyField`]): the segment lies in the two balls of
+//! radius `|d|/2` around its ends, so it is clear when both ends are that far (plus the
+//! inflated radius) from every obstacle, and blocked when an end is inside the inflated
+//! radius. A second chance adds the segment's midpoint: every point of the segment is within a
+//! quarter of its length of an end or the midpoint. Only the rest needs an exact capsule query.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, SharedShape};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::grid::{Grid, Shell, add};
 use crate::scene::{Obstacle, Shape};
@@ -188,18 +190,79 @@ pub fn distance_field(grid: &Grid, obstacles: &Obstacles) -> Vec<f64> {
         .collect()
 }
 
-/// Clearance of every attitude `(X, X + d)`, `X` a grid point, `d` a shell offset, with `X + d`
-/// inside the grid. Stored as bits, `X`-major.
+/// Bits of a [`LazyField`] entry not computed yet (a NaN, which
+/// [`Obstacles::point_distance`] never returns: `f64::min` drops NaNs).
+const NOT_YET: u64 = u64::MAX;
+
+/// The distance field of [`distance_field`], computed point by point on first use and kept,
+/// so that clearance tables restricted to part of the grid ([`AttitudeTable::build_at`]) pay
+/// only for the points they read. Safe to share between threads: two threads that race on a
+/// point compute the same value.
+pub struct LazyField<'a> {
+    grid: &'a Grid,
+    obstacles: &'a Obstacles,
+    values: Vec<AtomicU64>,
+}
+
+impl<'a> LazyField<'a> {
+    /// An empty field over `grid`.
+    pub fn new(grid: &'a Grid, obstacles: &'a Obstacles) -> LazyField<'a> {
+        LazyField {
+            grid,
+            obstacles,
+            values: (0..grid.len()).map(|_| AtomicU64::new(NOT_YET)).collect(),
+        }
+    }
+
+    /// Distance from grid point `i` to the nearest obstacle.
+    #[inline]
+    pub fn get(&self, i: usize) -> f64 {
+        let v = self.values[i].load(Ordering::Relaxed);
+        if v != NOT_YET {
+            return f64::from_bits(v);
+        }
+        let d = self
+            .obstacles
+            .point_distance(&self.grid.world(self.grid.point(i)));
+        self.values[i].store(d.to_bits(), Ordering::Relaxed);
+        d
+    }
+
+    /// Number of grid points computed so far.
+    pub fn computed(&self) -> usize {
+        self.values
+            .iter()
+            .filter(|v| v.load(Ordering::Relaxed) != NOT_YET)
+            .count()
+    }
+}
+
+/// Row of a grid point whose attitudes were not evaluated.
+const NO_ROW: u32 = u32::MAX;
+
+/// Clearance of the attitudes `(X, X + d)`, `d` a shell offset with `X + d` inside the grid,
+/// for the grid points `X` it was built at (every point with [`AttitudeTable::build`], the
+/// points a caller selects with [`AttitudeTable::build_at`]). Stored as bits, one row of
+/// words per evaluated point, rows in grid order.
+///
+/// Reading an attitude at a point that was not evaluated panics rather than answering "not
+/// clear": a table built for part of the grid must be built for every point its readers can
+/// ask about (see `plan`'s clearance section for the argument of the planner's tables).
 #[derive(Debug, Clone)]
 pub struct AttitudeTable {
     words_per_point: usize,
+    /// Row of every grid point in `bits`, [`NO_ROW`] where not evaluated.
+    row: Vec<u32>,
+    /// Grid index of every row.
+    points: Vec<u32>,
     bits: Vec<u64>,
     /// Number of attitudes that needed an exact capsule query (the rest took the fast path).
     pub exact_queries: usize,
 }
 
 impl AttitudeTable {
-    /// Evaluate every attitude for an arm with `shell` and inflated radius `radius`.
+    /// Evaluate every attitude for an arm with `shell` and inflated radius `radius`, at every
+    /// grid point (`field`: [`distance_field`]).
     pub fn build(
         grid: &Grid,
         shell: &Shell,
@@ -207,27 +270,61 @@ impl AttitudeTable {
         obstacles: &Obstacles,
         field: &[f64],
     ) -> AttitudeTable {
+        let points: Vec<u32> = (0..grid.len() as u32).collect();
+        Self::evaluate(grid, shell, radius, obstacles, |i| field[i], points)
+    }
+
+    /// Evaluate the attitudes at the grid points `X` with `at[X]` only (the same verdicts as
+    /// [`AttitudeTable::build`] there); the distance field is computed where it is read, at
+    /// the ends `X` and `X + d`.
+    pub fn build_at(
+        grid: &Grid,
+        shell: &Shell,
+        radius: f64,
+        obstacles: &Obstacles,
+        field: &LazyField,
+        at: &[bool],
+    ) -> AttitudeTable {
+        assert_eq!(at.len(), grid.len(), "one flag per grid point");
+        let points: Vec<u32> = (0..grid.len() as u32).filter(|&i| at[i as usize]).collect();
+        Self::evaluate(grid, shell, radius, obstacles, |i| field.get(i), points)
+    }
+
+    fn evaluate(
+        grid: &Grid,
+        shell: &Shell,
+        radius: f64,
+        obstacles: &Obstacles,
+        field: impl Fn(usize) -> f64 + Sync,
+        points: Vec<u32>,
+    ) -> AttitudeTable {
         let wpp = shell.len().div_ceil(64).max(1);
         let half_len: Vec<f64> = shell
             .offsets
             .iter()
             .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
             .collect();
-        let per_point: Vec<(Vec<u64>, usize)> = (0..grid.len())
-            .into_par_iter()
-            .map(|i| {
+        let per_point: Vec<(Vec<u64>, usize)> = points
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
                 let x = grid.point(i);
-                let fx = field[i];
+                let fx = field(i);
                 let wx = grid.world(x);
                 let mut words = vec![0u64; wpp];
                 let mut exact = 0;
+                if fx <= radius {
+                    // An end within the inflated radius blocks every attitude from here,
+                    // whatever the other end: no far end's distance is needed.
+                    return (words, exact);
+                }
                 for (k, d) in shell.offsets.iter().enumerate() {
                     let y = add(x, *d);
                     if !grid.contains(y) {
                         continue;
                     }
-                    let fy = field[grid.index(y)];
-                    let clear = if fx <= radius || fy <= radius {
+                    let fy = field(grid.index(y));
+                    let clear = if fy <= radius {
                         false
                     } else if fx > half_len[k] + radius && fy > half_len[k] + radius {
                         true
@@ -255,8 +352,14 @@ impl AttitudeTable {
             .collect();
         let exact_queries = per_point.iter().map(|p| p.1).sum();
         let bits = per_point.into_iter().flat_map(|p| p.0).collect();
+        let mut row = vec![NO_ROW; grid.len()];
+        for (r, &i) in points.iter().enumerate() {
+            row[i as usize] = r as u32;
+        }
         AttitudeTable {
             words_per_point: wpp,
+            row,
+            points,
             bits,
             exact_queries,
         }
@@ -271,11 +374,12 @@ impl AttitudeTable {
         allowed: impl Fn(&Vector3<f64>, &Vector3<f64>) -> bool + Sync,
     ) {
         let wpp = self.words_per_point;
+        let points = &self.points;
         self.bits
             .par_chunks_mut(wpp)
             .enumerate()
-            .for_each(|(i, words)| {
-                let x = grid.point(i);
+            .for_each(|(r, words)| {
+                let x = grid.point(points[r] as usize);
                 let wx = grid.world(x);
                 for (k, d) in shell.offsets.iter().enumerate() {
                     if words[k / 64] >> (k % 64) & 1 == 1 {
@@ -289,13 +393,39 @@ impl AttitudeTable {
     }
 
     /// Whether attitude (point `i`, offset `k`) is clear.
+    ///
+    /// Panics when the table was not evaluated at point `i` (see [`AttitudeTable`]).
     #[inline]
     pub fn clear(&self, i: usize, k: usize) -> bool {
-        self.bits[i * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
+        let r = self.row[i];
+        if r == NO_ROW {
+            not_evaluated(i);
+        }
+        self.bits[r as usize * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
+    }
+
+    /// Whether the table was evaluated at grid point `i`.
+    #[inline]
+    pub fn evaluated(&self, i: usize) -> bool {
+        self.row[i] != NO_ROW
+    }
+
+    /// Number of grid points the table was evaluated at.
+    pub fn points(&self) -> usize {
+        self.points.len()
     }
 
     /// Bytes used.
     pub fn bytes(&self) -> usize {
-        self.bits.len() * 8
+        self.bits.len() * 8 + (self.row.len() + self.points.len()) * 4
     }
+}
+
+#[cold]
+#[inline(never)]
+fn not_evaluated(i: usize) -> ! {
+    panic!(
+        "attitude table read at grid point {i}, where it was not evaluated: its builder's mask \
+         misses a point a reader can ask about"
+    )
 }

@@ -251,6 +251,14 @@ impl Shell {
         (v != NONE).then_some(v as usize)
     }
 
+    /// Length of the longest offset, in cells (0 for an empty shell).
+    pub fn longest(&self) -> f64 {
+        self.offsets
+            .iter()
+            .map(|d| ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+            .fold(0.0, f64::max)
+    }
+
     /// Number of offsets.
     pub fn len(&self) -> usize {
         self.offsets.len()
