@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::clearance::{AttitudeTable, Obstacles, distance_field};
+use crate::clearance::{AttitudeTable, LazyField, Obstacles};
 use crate::continuous::{HeldChain, HeldFit, PoseFreedom, QposTracker, project, project_held};
 use crate::coop::{CoopNoPath, CoopVerdict, Member, Pose, PoseSpace, solve as coop_solve};
 use crate::grid::{Grid, Point, Shell, add};
@@ -410,6 +410,70 @@ fn estimate_bytes(grid: &Grid, shells: &[Vec<usize>], ndim: usize) -> u64 {
         + v * (4 * deg + 16) * shells.len() as u64
 }
 
+/// Mark in `at` the grid points where the clearance table of arm `k` (0-based) of manipulator
+/// `m` is read: every grid point within `reach` cells (Euclidean) of the base's grid point,
+/// `reach` the sum of the longest shell offsets of the arms below it (arms `0..k`), and of
+/// arm `k` too when the manipulator holds the work-piece (`held`). A table shared by several
+/// arms is built at the union of their regions. Tables are built at these points only
+/// ([`AttitudeTable::build_at`]), and a read anywhere else panics instead of answering "not
+/// clear", so the argument below is also checked on every run.
+///
+/// Why nothing reads arm `k`'s table elsewhere. Every reader looks up an attitude
+/// `(X, X + d)` of arm `k` at a joint of a configuration whose joints are chained from the
+/// base grid point by shell offsets of the arms below, so by the triangle inequality `X` is
+/// within the sum of their longest offsets from the base:
+/// - the base-rooted [`crate::tower::Tower`] (manipulators on their own) reads arm `k` at
+///   joint `k`: at the start configuration (built by `snap`, joint by joint along shell
+///   offsets, the base the grid point nearest the keyframe's base), at the points of its
+///   breadth-first search (bounded by the same sum, `tower::reach`, plus 1e-9), and in
+///   `map_config` for the goal, which checks the base and the lower arms' offsets first;
+/// - the tip-rooted [`crate::tower::TipTower`] (cooperating manipulators) reads arm `k` at
+///   joint `k + 1` as well, its level `k + 1` being over joint `k + 1`'s positions: hence the
+///   extra arm for `held`; its start and goal come from `snap_closed`, which chains from the
+///   base the same way and reads an attitude only at a joint it has reached from the base;
+/// - the walk checkers (`planner::check_walk`, `coop::check_walk`) check the base and read
+///   arm `k` at joint `k`.
+///
+/// The base grid point is the nearest to the keyframe's base (start and goal both marked;
+/// one point for a fixed base); a keyframe whose base is off the grid is rejected before any
+/// table is read. The sums are computed as the tower computes them; the 1e-6 cells of slack
+/// cover rounding.
+fn read_region(
+    grid: &Grid,
+    shells: &[Shell],
+    m: &Manipulator,
+    k: usize,
+    held: bool,
+    at: &mut [bool],
+) {
+    let arms = if held { k + 1 } else { k };
+    let reach = shells[..arms]
+        .iter()
+        .fold(0.0f64, |r, shell| r + shell.longest())
+        + 1e-6;
+    let bases = [&m.start[0], &m.goal[0]].map(|b| grid.nearest(b));
+    for (j, base) in bases.iter().enumerate() {
+        let Some(c) = *base else { continue };
+        if bases[..j].contains(base) {
+            continue;
+        }
+        // The box of half-width `reach` around `c`, clipped to the grid.
+        let r = reach.floor() as i32;
+        let lo = |i: usize| (c[i] - r).max(0);
+        let hi = |i: usize| (c[i] + r).min(grid.dims[i] - 1);
+        for z in lo(2)..=hi(2) {
+            for y in lo(1)..=hi(1) {
+                for x in lo(0)..=hi(0) {
+                    let d = [x - c[0], y - c[1], z - c[2]];
+                    if ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64) <= reach * reach {
+                        at[grid.index([x, y, z])] = true;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Available memory from /proc/meminfo (bytes), if readable.
 pub fn available_memory() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/meminfo").ok()?;
@@ -588,56 +652,93 @@ pub fn plan(
         });
     }
 
-    // Clearance tables, one per distinct (length, radius).
+    // Clearance tables, one per distinct (length, radius) (a constrained arm gets one of its
+    // own), each evaluated only at the grid points where one of the arms sharing it can be
+    // asked about (see `read_region`); the distance field is computed where they read it.
     let t0 = Instant::now();
-    let field = distance_field(grid, &obstacles);
+    let field = LazyField::new(grid, &obstacles);
     let total_arms = scene.total_arms();
-    let mut uniq: Vec<((u64, u64, usize), AttitudeTable)> = Vec::new();
+    let held: Vec<usize> = scene
+        .workpiece
+        .as_ref()
+        .map(|w| w.grasps.iter().map(|g| g.manipulator).collect())
+        .unwrap_or_default();
+    // Per distinct table: its key, its first arm (manipulator, arm index), the arms sharing
+    // it, and the union of their read regions.
+    struct TableUse {
+        key: (u64, u64, usize),
+        owner: (usize, usize),
+        arms: usize,
+        at: Vec<bool>,
+    }
+    let mut uses: Vec<TableUse> = Vec::new();
     let mut table_of: Vec<Vec<usize>> = Vec::new();
-    let mut done = 0;
     for (mi, m) in scene.manipulators.iter().enumerate() {
         let mut row = Vec::new();
         for (k, a) in m.arms.iter().enumerate() {
+            let constrained = scene.constraints.iter().any(|c| {
+                matches!(c, Constraint::Arm { manipulator, arm, .. } if *manipulator == mi && *arm == k + 1)
+            });
+            // Constrained arms get a table of their own.
+            let key = if constrained {
+                (a.length.to_bits(), a.radius.to_bits(), mi * 1000 + k)
+            } else {
+                (a.length.to_bits(), a.radius.to_bits(), usize::MAX)
+            };
+            let idx = match uses.iter().position(|u| u.key == key) {
+                Some(i) => i,
+                None => {
+                    uses.push(TableUse {
+                        key,
+                        owner: (mi, k),
+                        arms: 0,
+                        at: vec![false; grid.len()],
+                    });
+                    uses.len() - 1
+                }
+            };
+            uses[idx].arms += 1;
+            read_region(
+                grid,
+                &shells[mi],
+                m,
+                k,
+                held.contains(&mi),
+                &mut uses[idx].at,
+            );
+            row.push(idx);
+        }
+        table_of.push(row);
+    }
+    let mut uniq: Vec<AttitudeTable> = Vec::with_capacity(uses.len());
+    let mut done = 0;
+    for u in &uses {
+        let (mi, k) = u.owner;
+        let radius = scene.manipulators[mi].arms[k].radius + s.margin;
+        let shell = &shells[mi][k];
+        let mut t = AttitudeTable::build_at(grid, shell, radius, &obstacles, &field, &u.at);
+        if u.key.2 != usize::MAX {
             let constrained: Vec<&Constraint> = scene
                 .constraints
                 .iter()
                 .filter(|c| matches!(c, Constraint::Arm { manipulator, arm, .. } if *manipulator == mi && *arm == k + 1))
                 .collect();
-            // Constrained arms get a table of their own.
-            let key = if constrained.is_empty() {
-                (a.length.to_bits(), a.radius.to_bits(), usize::MAX)
-            } else {
-                (a.length.to_bits(), a.radius.to_bits(), mi * 1000 + k)
-            };
-            let idx = match uniq.iter().position(|(kk, _)| *kk == key) {
-                Some(i) => i,
-                None => {
-                    let radius = a.radius + s.margin;
-                    let mut t =
-                        AttitudeTable::build(grid, &shells[mi][k], radius, &obstacles, &field);
-                    if !constrained.is_empty() {
-                        t.restrict(grid, &shells[mi][k], |lo, hi| {
-                            constrained
-                                .iter()
-                                .all(|c| c.allows_attitude(mi, k + 1, lo, hi, planar))
-                        });
-                    }
-                    uniq.push((key, t));
-                    uniq.len() - 1
-                }
-            };
-            row.push(idx);
-            done += 1;
-            progress(Progress::Clearance {
-                done,
-                total: total_arms,
+            t.restrict(grid, shell, |lo, hi| {
+                constrained
+                    .iter()
+                    .all(|c| c.allows_attitude(mi, k + 1, lo, hi, planar))
             });
         }
-        table_of.push(row);
+        uniq.push(t);
+        done += u.arms;
+        progress(Progress::Clearance {
+            done,
+            total: total_arms,
+        });
     }
     let clearance_seconds = t0.elapsed().as_secs_f64();
-    let exact_clearance_queries = uniq.iter().map(|(_, t)| t.exact_queries).sum();
-    let table_bytes: usize = uniq.iter().map(|(_, t)| t.bytes()).sum();
+    let exact_clearance_queries = uniq.iter().map(|t| t.exact_queries).sum();
+    let table_bytes: usize = uniq.iter().map(AttitudeTable::bytes).sum();
 
     // BFA per manipulator.
     let mut walks: Vec<Vec<Vec<Point>>> = Vec::new();
@@ -647,11 +748,6 @@ pub fn plan(
     let mut realtime = 0.0;
     let mut levels_done = 0;
     let mut no_path: Option<VerdictInfo> = None;
-    let held: Vec<usize> = scene
-        .workpiece
-        .as_ref()
-        .map(|w| w.grasps.iter().map(|g| g.manipulator).collect())
-        .unwrap_or_default();
     for (mi, m) in scene.manipulators.iter().enumerate() {
         if held.contains(&mi) {
             walks.push(Vec::new());
@@ -668,7 +764,7 @@ pub fn plan(
             .zip(&table_of[mi])
             .map(|(shell, &ti)| ArmSpace {
                 shell,
-                table: &uniq[ti].1,
+                table: &uniq[ti],
             })
             .collect();
         let base_done = levels_done;
@@ -735,7 +831,7 @@ pub fn plan(
     let attitude_clear: Vec<Box<AttitudeClear>> = held
         .iter()
         .map(|&mi| {
-            let tables: Vec<&AttitudeTable> = table_of[mi].iter().map(|&ti| &uniq[ti].1).collect();
+            let tables: Vec<&AttitudeTable> = table_of[mi].iter().map(|&ti| &uniq[ti]).collect();
             Box::new(move |k: usize, p: Point, d: usize| {
                 grid.contains(p) && tables[k].clear(grid.index(p), d)
             }) as Box<AttitudeClear>
@@ -799,7 +895,7 @@ pub fn plan(
                     .zip(&table_of[mi])
                     .map(|(shell, &ti)| ArmSpace {
                         shell,
-                        table: &uniq[ti].1,
+                        table: &uniq[ti],
                     })
                     .collect(),
                 start,
