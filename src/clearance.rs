@@ -304,19 +304,20 @@ impl AttitudeTable {
             .iter()
             .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
             .collect();
-        let per_point: Vec<(Vec<u64>, usize)> = points
-            .par_iter()
-            .map(|&i| {
+        let mut bits = vec![0u64; points.len() * wpp];
+        let exact_queries = bits
+            .par_chunks_mut(wpp)
+            .zip(points.par_iter())
+            .map(|(words, &i)| {
                 let i = i as usize;
                 let x = grid.point(i);
                 let fx = field(i);
                 let wx = grid.world(x);
-                let mut words = vec![0u64; wpp];
                 let mut exact = 0;
                 if fx <= radius {
                     // An end within the inflated radius blocks every attitude from here,
                     // whatever the other end: no far end's distance is needed.
-                    return (words, exact);
+                    return exact;
                 }
                 for (k, d) in shell.offsets.iter().enumerate() {
                     let y = add(x, *d);
@@ -347,11 +348,9 @@ impl AttitudeTable {
                         words[k / 64] |= 1 << (k % 64);
                     }
                 }
-                (words, exact)
+                exact
             })
-            .collect();
-        let exact_queries = per_point.iter().map(|p| p.1).sum();
-        let bits = per_point.into_iter().flat_map(|p| p.0).collect();
+            .sum();
         let mut row = vec![NO_ROW; grid.len()];
         for (r, &i) in points.iter().enumerate() {
             row[i as usize] = r as u32;
