@@ -85,6 +85,23 @@ impl Obstacles {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Distance from a point to the nearest obstacle where it is at most `limit`, else some
+    /// value above `limit`: [`Obstacles::point_distance`] for a caller that only compares the
+    /// distance with thresholds up to `limit`. Obstacles whose bounding box, widened by
+    /// `limit` (and 1e-6 m for rounding), does not hold the point are skipped: every point of
+    /// such an obstacle is farther than `limit`, so when the nearest obstacle is within
+    /// `limit` it is kept and the result is its exact distance, bit for bit.
+    pub fn point_distance_upto(&self, p: &Vector3<f64>, limit: f64) -> f64 {
+        let pt = Point3::from(*p);
+        let w = limit + 1e-6;
+        self.shapes
+            .iter()
+            .zip(&self.aabbs)
+            .filter(|(_, b)| (0..3).all(|j| pt[j] >= b.mins[j] - w && pt[j] <= b.maxs[j] + w))
+            .map(|((s, iso), _)| s.distance_to_point(iso, &pt, true))
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// The first obstacle (by index) closer than `radius` to the segment `a`-`b`, if any.
     /// Obstacles whose bounding box is farther than `radius` from the segment's are skipped.
     pub fn capsule_blocker(
@@ -191,30 +208,36 @@ pub fn distance_field(grid: &Grid, obstacles: &Obstacles) -> Vec<f64> {
 }
 
 /// Bits of a [`LazyField`] entry not computed yet (a NaN, which
-/// [`Obstacles::point_distance`] never returns: `f64::min` drops NaNs).
+/// [`Obstacles::point_distance_upto`] never returns: `f64::min` drops NaNs).
 const NOT_YET: u64 = u64::MAX;
 
-/// The distance field of [`distance_field`], computed point by point on first use and kept,
-/// so that clearance tables restricted to part of the grid ([`AttitudeTable::build_at`]) pay
-/// only for the points they read. Safe to share between threads: two threads that race on a
-/// point compute the same value.
+/// The distance field of [`distance_field`] up to a limit (exact where the distance is at most
+/// `limit`, some value above it elsewhere: [`Obstacles::point_distance_upto`]), computed
+/// point by point on first use and kept, so that clearance tables restricted to part of the
+/// grid ([`AttitudeTable::build_at`]) pay only for the points they read, and for the
+/// obstacles near them. Safe to share between threads: two threads that race on a point
+/// compute the same value.
 pub struct LazyField<'a> {
     grid: &'a Grid,
     obstacles: &'a Obstacles,
+    limit: f64,
     values: Vec<AtomicU64>,
 }
 
 impl<'a> LazyField<'a> {
-    /// An empty field over `grid`.
-    pub fn new(grid: &'a Grid, obstacles: &'a Obstacles) -> LazyField<'a> {
+    /// An empty field over `grid`, exact up to `limit` (at least the
+    /// [`AttitudeTable::field_limit`] of every table built from it).
+    pub fn new(grid: &'a Grid, obstacles: &'a Obstacles, limit: f64) -> LazyField<'a> {
         LazyField {
             grid,
             obstacles,
+            limit,
             values: (0..grid.len()).map(|_| AtomicU64::new(NOT_YET)).collect(),
         }
     }
 
-    /// Distance from grid point `i` to the nearest obstacle.
+    /// Distance from grid point `i` to the nearest obstacle, if at most the limit; else some
+    /// value above the limit.
     #[inline]
     pub fn get(&self, i: usize) -> f64 {
         let v = self.values[i].load(Ordering::Relaxed);
@@ -223,9 +246,14 @@ impl<'a> LazyField<'a> {
         }
         let d = self
             .obstacles
-            .point_distance(&self.grid.world(self.grid.point(i)));
+            .point_distance_upto(&self.grid.world(self.grid.point(i)), self.limit);
         self.values[i].store(d.to_bits(), Ordering::Relaxed);
         d
+    }
+
+    /// The distance up to which the field is exact.
+    pub fn limit(&self) -> f64 {
+        self.limit
     }
 
     /// Number of grid points computed so far.
@@ -276,7 +304,8 @@ impl AttitudeTable {
 
     /// Evaluate the attitudes at the grid points `X` with `at[X]` only (the same verdicts as
     /// [`AttitudeTable::build`] there); the distance field is computed where it is read, at
-    /// the ends `X` and `X + d`.
+    /// the ends `X` and `X + d`. `field` must be exact up to the table's
+    /// [`AttitudeTable::field_limit`] (asserted).
     pub fn build_at(
         grid: &Grid,
         shell: &Shell,
@@ -286,8 +315,24 @@ impl AttitudeTable {
         at: &[bool],
     ) -> AttitudeTable {
         assert_eq!(at.len(), grid.len(), "one flag per grid point");
+        assert!(
+            field.limit() >= Self::field_limit(grid, shell, radius),
+            "the distance field is exact up to {} m, the table compares up to {} m",
+            field.limit(),
+            Self::field_limit(grid, shell, radius)
+        );
         let points: Vec<u32> = (0..grid.len() as u32).filter(|&i| at[i as usize]).collect();
         Self::evaluate(grid, shell, radius, obstacles, |i| field.get(i), points)
+    }
+
+    /// The largest distance the table's tests compare the distance field with: half the
+    /// longest attitude plus the inflated radius. Beyond it only "farther" matters, which is
+    /// what lets [`LazyField`] skip the obstacles farther than this.
+    pub fn field_limit(grid: &Grid, shell: &Shell, radius: f64) -> f64 {
+        half_lengths(grid, shell)
+            .iter()
+            .map(|h| h + radius)
+            .fold(radius, f64::max)
     }
 
     fn evaluate(
@@ -299,11 +344,7 @@ impl AttitudeTable {
         points: Vec<u32>,
     ) -> AttitudeTable {
         let wpp = shell.len().div_ceil(64).max(1);
-        let half_len: Vec<f64> = shell
-            .offsets
-            .iter()
-            .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
-            .collect();
+        let half_len = half_lengths(grid, shell);
         let mut bits = vec![0u64; points.len() * wpp];
         let exact_queries = bits
             .par_chunks_mut(wpp)
@@ -333,8 +374,9 @@ impl AttitudeTable {
                         // Second chance: every point of the segment is within a quarter of
                         // its length of an end or of its midpoint.
                         let wy = grid.world(y);
-                        let fm = obstacles.point_distance(&((wx + wy) / 2.0));
+                        // (`fm` is only compared with `radius` and `q`: exact up to `q`.)
                         let q = half_len[k] / 2.0 + radius;
+                        let fm = obstacles.point_distance_upto(&((wx + wy) / 2.0), q);
                         if fm <= radius {
                             false
                         } else if fx > q && fy > q && fm > q {
@@ -418,6 +460,15 @@ impl AttitudeTable {
     pub fn bytes(&self) -> usize {
         self.bits.len() * 8 + (self.row.len() + self.points.len()) * 4
     }
+}
+
+/// Half the length of every shell offset (metres).
+fn half_lengths(grid: &Grid, shell: &Shell) -> Vec<f64> {
+    shell
+        .offsets
+        .iter()
+        .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+        .collect()
 }
 
 #[cold]

@@ -656,7 +656,6 @@ pub fn plan(
     // own), each evaluated only at the grid points where one of the arms sharing it can be
     // asked about (see `read_region`); the distance field is computed where they read it.
     let t0 = Instant::now();
-    let field = LazyField::new(grid, &obstacles);
     let total_arms = scene.total_arms();
     let held: Vec<usize> = scene
         .workpiece
@@ -710,11 +709,21 @@ pub fn plan(
         }
         table_of.push(row);
     }
+    // One distance field for every table, exact as far as any of them compares it.
+    let radius_of = |(mi, k): (usize, usize)| scene.manipulators[mi].arms[k].radius + s.margin;
+    let field_limit = uses
+        .iter()
+        .map(|u| {
+            let (mi, k) = u.owner;
+            AttitudeTable::field_limit(grid, &shells[mi][k], radius_of(u.owner))
+        })
+        .fold(0.0, f64::max);
+    let field = LazyField::new(grid, &obstacles, field_limit);
     let mut uniq: Vec<AttitudeTable> = Vec::with_capacity(uses.len());
     let mut done = 0;
     for u in &uses {
         let (mi, k) = u.owner;
-        let radius = scene.manipulators[mi].arms[k].radius + s.margin;
+        let radius = radius_of(u.owner);
         let shell = &shells[mi][k];
         let mut t = AttitudeTable::build_at(grid, shell, radius, &obstacles, &field, &u.at);
         if u.key.2 != usize::MAX {
