@@ -275,7 +275,7 @@ const NO_ROW: u32 = u32::MAX;
 ///
 /// Reading an attitude at a point that was not evaluated panics rather than answering "not
 /// clear": a table built for part of the grid must be built for every point its readers can
-/// ask about (see `plan`'s clearance section for the argument of the planner's tables).
+/// ask about (the planner's tables: see `read_region` in `plan`, which argues why).
 #[derive(Debug, Clone)]
 pub struct AttitudeTable {
     words_per_point: usize,
@@ -478,4 +478,105 @@ fn not_evaluated(i: usize) -> ! {
         "attitude table read at grid point {i}, where it was not evaluated: its builder's mask \
          misses a point a reader can ask about"
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Translation3;
+
+    fn scene() -> (Grid, Obstacles) {
+        let grid = Grid {
+            origin: Vector3::new(-1.0, -1.0, 0.0),
+            cell: 0.05,
+            dims: [41, 41, 1],
+        };
+        let at = |x: f64, y: f64, turn: f64| {
+            Isometry3::from_parts(
+                Translation3::new(x, y, 0.0),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn),
+            )
+        };
+        let obstacles = Obstacles::new(&[
+            Obstacle {
+                name: "box".into(),
+                shape: Shape::Box {
+                    half: Vector3::new(0.2, 0.05, 0.1),
+                },
+                pose: at(0.3, 0.2, 0.4),
+            },
+            Obstacle {
+                name: "ball".into(),
+                shape: Shape::Sphere { radius: 0.15 },
+                pose: at(-0.4, -0.3, 0.0),
+            },
+            Obstacle {
+                name: "post".into(),
+                shape: Shape::Cylinder {
+                    radius: 0.05,
+                    half_length: 0.3,
+                },
+                pose: at(-0.5, 0.6, 0.0),
+            },
+        ]);
+        (grid, obstacles)
+    }
+
+    #[test]
+    fn the_bounded_distance_is_exact_up_to_its_limit() {
+        let (grid, obstacles) = scene();
+        for i in 0..grid.len() {
+            let p = grid.world(grid.point(i));
+            let d = obstacles.point_distance(&p);
+            for limit in [0.0, 0.05, 0.2, 0.5] {
+                let u = obstacles.point_distance_upto(&p, limit);
+                if d <= limit {
+                    assert_eq!(u.to_bits(), d.to_bits(), "at {p:?}, limit {limit}");
+                } else {
+                    assert!(u > limit, "at {p:?}, limit {limit}: {u} (exact {d})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_table_built_at_some_points_agrees_with_the_full_table_there_and_reads_only_there() {
+        let (grid, obstacles) = scene();
+        let shell = Shell::new(0.3, grid.cell, 0.02, 2);
+        let radius = 0.04;
+        let full = AttitudeTable::build(
+            &grid,
+            &shell,
+            radius,
+            &obstacles,
+            &distance_field(&grid, &obstacles),
+        );
+        // A disc of 8 cells around (0.2, 0.0), next to the box.
+        let at: Vec<bool> = (0..grid.len())
+            .map(|i| {
+                let p = grid.point(i);
+                (p[0] - 24).pow(2) + (p[1] - 20).pow(2) <= 64
+            })
+            .collect();
+        let field = LazyField::new(
+            &grid,
+            &obstacles,
+            AttitudeTable::field_limit(&grid, &shell, radius),
+        );
+        let part = AttitudeTable::build_at(&grid, &shell, radius, &obstacles, &field, &at);
+        assert_eq!(part.points(), at.iter().filter(|&&a| a).count());
+        assert!(field.computed() < grid.len());
+        assert!(part.exact_queries < full.exact_queries);
+        for (i, &here) in at.iter().enumerate() {
+            assert_eq!(part.evaluated(i), here);
+            if here {
+                for k in 0..shell.len() {
+                    assert_eq!(part.clear(i, k), full.clear(i, k), "point {i}, offset {k}");
+                }
+            }
+        }
+        let missed = at.iter().position(|&a| !a).expect("a point left out");
+        let read = std::panic::catch_unwind(|| part.clear(missed, 0));
+        assert!(read.is_err(), "a read where the table was not built panics");
+    }
 }

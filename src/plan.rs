@@ -394,7 +394,8 @@ fn setup(scene: &Scene, opts: &PlanOptions) -> Result<Setup, PlanError> {
     })
 }
 
-/// Estimated bytes of clearance tables and towers for this grid and these shells.
+/// Estimated bytes of clearance tables and towers for this grid and these shells (tables
+/// counted at every grid point: an upper bound, as each is built only where its arms can be).
 fn estimate_bytes(grid: &Grid, shells: &[Vec<usize>], ndim: usize) -> u64 {
     let v = grid.len() as u64;
     let deg = if ndim == 3 { 26 } else { 8 };
