@@ -837,7 +837,8 @@ pub fn plan(
         ),
         None => None,
     };
-    // Per held manipulator (in grasp order): whether an attitude is clear.
+    // Per held manipulator (in grasp order): whether an attitude is clear. Only `snap_closed`
+    // asks, at joints it has chained from the base: inside the tables' `read_region`.
     let attitude_clear: Vec<Box<AttitudeClear>> = held
         .iter()
         .map(|&mi| {
