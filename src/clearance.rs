@@ -281,8 +281,6 @@ pub struct AttitudeTable {
     words_per_point: usize,
     /// Row of every grid point in `bits`, [`NO_ROW`] where not evaluated.
     row: Vec<u32>,
-    /// Grid index of every row.
-    points: Vec<u32>,
     bits: Vec<u64>,
     /// Number of attitudes that needed an exact capsule query (the rest took the fast path).
     pub exact_queries: usize,
@@ -400,7 +398,6 @@ impl AttitudeTable {
         AttitudeTable {
             words_per_point: wpp,
             row,
-            points,
             bits,
             exact_queries,
         }
@@ -415,12 +412,12 @@ impl AttitudeTable {
         allowed: impl Fn(&Vector3<f64>, &Vector3<f64>) -> bool + Sync,
     ) {
         let wpp = self.words_per_point;
-        let points = &self.points;
+        let points: Vec<usize> = (0..self.row.len()).filter(|&i| self.evaluated(i)).collect();
         self.bits
             .par_chunks_mut(wpp)
             .enumerate()
             .for_each(|(r, words)| {
-                let x = grid.point(points[r] as usize);
+                let x = grid.point(points[r]);
                 let wx = grid.world(x);
                 for (k, d) in shell.offsets.iter().enumerate() {
                     if words[k / 64] >> (k % 64) & 1 == 1 {
@@ -453,12 +450,12 @@ impl AttitudeTable {
 
     /// Number of grid points the table was evaluated at.
     pub fn points(&self) -> usize {
-        self.points.len()
+        self.bits.len() / self.words_per_point
     }
 
     /// Bytes used.
     pub fn bytes(&self) -> usize {
-        self.bits.len() * 8 + (self.row.len() + self.points.len()) * 4
+        self.bits.len() * 8 + self.row.len() * 4
     }
 }
 
