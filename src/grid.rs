@@ -39,7 +39,10 @@ impl Grid {
     /// Whether `p` lies inside the grid.
     #[inline]
     pub fn contains(&self, p: Point) -> bool {
-        (0..3).all(|i| p[i] >= 0 && p[i] < self.dims[i])
+        // A negative coordinate wraps to a large unsigned number: one comparison per axis.
+        ((p[0] as u32) < self.dims[0] as u32)
+            & ((p[1] as u32) < self.dims[1] as u32)
+            & ((p[2] as u32) < self.dims[2] as u32)
     }
 
     /// Linear index of `p`. Precondition: `self.contains(p)`.
@@ -65,7 +68,15 @@ impl Grid {
     /// The coordinates of every grid point, by linear index (a lookup table for inner loops
     /// that would otherwise divide them out with [`Grid::point`]).
     pub fn points(&self) -> Vec<Point> {
-        (0..self.len()).map(|i| self.point(i)).collect()
+        let mut out = Vec::with_capacity(self.len());
+        for z in 0..self.dims[2] {
+            for y in 0..self.dims[1] {
+                for x in 0..self.dims[0] {
+                    out.push([x, y, z]);
+                }
+            }
+        }
+        out
     }
 
     /// The grid points within `reach` cells of world position `w` in every coordinate (the
@@ -289,6 +300,32 @@ mod tests {
         );
         assert_eq!(g.nearest(&Vector3::new(1.2, 1.0, 0.0)), Some([4, 4, 0]));
         assert_eq!(g.nearest(&Vector3::new(1.3, 1.0, 0.0)), None);
+    }
+
+    #[test]
+    fn points_and_contains_agree_with_the_linear_index() {
+        let g = Grid {
+            origin: Vector3::zeros(),
+            cell: 1.0,
+            dims: [4, 3, 2],
+        };
+        let pts = g.points();
+        assert_eq!(pts.len(), g.len());
+        for (i, p) in pts.iter().enumerate() {
+            assert_eq!(*p, g.point(i));
+            assert_eq!(g.index(*p), i);
+            assert!(g.contains(*p));
+        }
+        for p in [
+            [-1, 0, 0],
+            [4, 0, 0],
+            [0, -1, 0],
+            [0, 3, 0],
+            [0, 0, 2],
+            [i32::MIN, 0, 0],
+        ] {
+            assert!(!g.contains(p), "{p:?}");
+        }
     }
 
     #[test]
