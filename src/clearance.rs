@@ -2,19 +2,21 @@
 //!
 //! An attitude `(X, X + d)` of an arm of radius `r` is *clear* when its capsule, inflated by
 //! the safety margin (so radius `r + margin`), keeps a positive distance from every obstacle.
-//! [`AttitudeTable`] evaluates that for every grid point and shell offset once, with a
-//! conservative fast path through a distance field at the grid points: the segment lies in
-//! the two balls of radius `|d|/2` around its ends, so it is clear when both ends are that far
-//! (plus the inflated radius) from every obstacle, and blocked when an end is inside the
-//! inflated radius. A second chance adds the segment's midpoint: every point of the segment is
-//! within a quarter of its length of an end or the midpoint. Only the rest needs an exact
-//! capsule query.
+//! [`AttitudeTable`] evaluates that once for every shell offset at every grid point, or at the
+//! grid points a caller selects ([`AttitudeTable::build_at`]: the planner evaluates an arm only
+//! where its joint can be), with a conservative fast path through a distance field at the grid
+//! points (computed where it is read, [`LazyField`]): the segment lies in the two balls of
+//! radius `|d|/2` around its ends, so it is clear when both ends are that far (plus the
+//! inflated radius) from every obstacle, and blocked when an end is inside the inflated
+//! radius. A second chance adds the segment's midpoint: every point of the segment is within a
+//! quarter of its length of an end or the midpoint. Only the rest needs an exact capsule query.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, SharedShape};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::grid::{Grid, Shell, add};
 use crate::scene::{Obstacle, Shape};
@@ -80,6 +82,23 @@ impl Obstacles {
         self.shapes
             .iter()
             .map(|(s, iso)| s.distance_to_point(iso, &pt, true))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Distance from a point to the nearest obstacle where it is at most `limit`, else some
+    /// value above `limit`: [`Obstacles::point_distance`] for a caller that only compares the
+    /// distance with thresholds up to `limit`. Obstacles whose bounding box, widened by
+    /// `limit` (and 1e-6 m for rounding), does not hold the point are skipped: every point of
+    /// such an obstacle is farther than `limit`, so when the nearest obstacle is within
+    /// `limit` it is kept and the result is its exact distance, bit for bit.
+    pub fn point_distance_upto(&self, p: &Vector3<f64>, limit: f64) -> f64 {
+        let pt = Point3::from(*p);
+        let w = limit + 1e-6;
+        self.shapes
+            .iter()
+            .zip(&self.aabbs)
+            .filter(|(_, b)| (0..3).all(|j| pt[j] >= b.mins[j] - w && pt[j] <= b.maxs[j] + w))
+            .map(|((s, iso), _)| s.distance_to_point(iso, &pt, true))
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -188,18 +207,88 @@ pub fn distance_field(grid: &Grid, obstacles: &Obstacles) -> Vec<f64> {
         .collect()
 }
 
-/// Clearance of every attitude `(X, X + d)`, `X` a grid point, `d` a shell offset, with `X + d`
-/// inside the grid. Stored as bits, `X`-major.
+/// Bits of a [`LazyField`] entry not computed yet (a NaN, which
+/// [`Obstacles::point_distance_upto`] never returns: `f64::min` drops NaNs).
+const NOT_YET: u64 = u64::MAX;
+
+/// The distance field of [`distance_field`] up to a limit (exact where the distance is at most
+/// `limit`, some value above it elsewhere: [`Obstacles::point_distance_upto`]), computed
+/// point by point on first use and kept, so that clearance tables restricted to part of the
+/// grid ([`AttitudeTable::build_at`]) pay only for the points they read, and for the
+/// obstacles near them. Safe to share between threads: two threads that race on a point
+/// compute the same value.
+pub struct LazyField<'a> {
+    grid: &'a Grid,
+    obstacles: &'a Obstacles,
+    limit: f64,
+    values: Vec<AtomicU64>,
+}
+
+impl<'a> LazyField<'a> {
+    /// An empty field over `grid`, exact up to `limit` (at least the
+    /// [`AttitudeTable::field_limit`] of every table built from it).
+    pub fn new(grid: &'a Grid, obstacles: &'a Obstacles, limit: f64) -> LazyField<'a> {
+        LazyField {
+            grid,
+            obstacles,
+            limit,
+            values: (0..grid.len()).map(|_| AtomicU64::new(NOT_YET)).collect(),
+        }
+    }
+
+    /// Distance from grid point `i` to the nearest obstacle, if at most the limit; else some
+    /// value above the limit.
+    #[inline]
+    pub fn get(&self, i: usize) -> f64 {
+        let v = self.values[i].load(Ordering::Relaxed);
+        if v != NOT_YET {
+            return f64::from_bits(v);
+        }
+        let d = self
+            .obstacles
+            .point_distance_upto(&self.grid.world(self.grid.point(i)), self.limit);
+        self.values[i].store(d.to_bits(), Ordering::Relaxed);
+        d
+    }
+
+    /// The distance up to which the field is exact.
+    pub fn limit(&self) -> f64 {
+        self.limit
+    }
+
+    /// Number of grid points computed so far.
+    pub fn computed(&self) -> usize {
+        self.values
+            .iter()
+            .filter(|v| v.load(Ordering::Relaxed) != NOT_YET)
+            .count()
+    }
+}
+
+/// Row of a grid point whose attitudes were not evaluated.
+const NO_ROW: u32 = u32::MAX;
+
+/// Clearance of the attitudes `(X, X + d)`, `d` a shell offset with `X + d` inside the grid,
+/// for the grid points `X` it was built at (every point with [`AttitudeTable::build`], the
+/// points a caller selects with [`AttitudeTable::build_at`]). Stored as bits, one row of
+/// words per evaluated point, rows in grid order.
+///
+/// Reading an attitude at a point that was not evaluated panics rather than answering "not
+/// clear": a table built for part of the grid must be built for every point its readers can
+/// ask about (the planner's tables: see `read_region` in `plan`, which argues why).
 #[derive(Debug, Clone)]
 pub struct AttitudeTable {
     words_per_point: usize,
+    /// Row of every grid point in `bits`, [`NO_ROW`] where not evaluated.
+    row: Vec<u32>,
     bits: Vec<u64>,
     /// Number of attitudes that needed an exact capsule query (the rest took the fast path).
     pub exact_queries: usize,
 }
 
 impl AttitudeTable {
-    /// Evaluate every attitude for an arm with `shell` and inflated radius `radius`.
+    /// Evaluate every attitude for an arm with `shell` and inflated radius `radius`, at every
+    /// grid point (`field`: [`distance_field`]).
     pub fn build(
         grid: &Grid,
         shell: &Shell,
@@ -207,27 +296,75 @@ impl AttitudeTable {
         obstacles: &Obstacles,
         field: &[f64],
     ) -> AttitudeTable {
-        let wpp = shell.len().div_ceil(64).max(1);
-        let half_len: Vec<f64> = shell
-            .offsets
+        let points: Vec<u32> = (0..grid.len() as u32).collect();
+        Self::evaluate(grid, shell, radius, obstacles, |i| field[i], points)
+    }
+
+    /// Evaluate the attitudes at the grid points `X` with `at[X]` only (the same verdicts as
+    /// [`AttitudeTable::build`] there); the distance field is computed where it is read, at
+    /// the ends `X` and `X + d`. `field` must be exact up to the table's
+    /// [`AttitudeTable::field_limit`] (asserted).
+    pub fn build_at(
+        grid: &Grid,
+        shell: &Shell,
+        radius: f64,
+        obstacles: &Obstacles,
+        field: &LazyField,
+        at: &[bool],
+    ) -> AttitudeTable {
+        assert_eq!(at.len(), grid.len(), "one flag per grid point");
+        assert!(
+            field.limit() >= Self::field_limit(grid, shell, radius),
+            "the distance field is exact up to {} m, the table compares up to {} m",
+            field.limit(),
+            Self::field_limit(grid, shell, radius)
+        );
+        let points: Vec<u32> = (0..grid.len() as u32).filter(|&i| at[i as usize]).collect();
+        Self::evaluate(grid, shell, radius, obstacles, |i| field.get(i), points)
+    }
+
+    /// The largest distance the table's tests compare the distance field with: half the
+    /// longest attitude plus the inflated radius. Beyond it only "farther" matters, which is
+    /// what lets [`LazyField`] skip the obstacles farther than this.
+    pub fn field_limit(grid: &Grid, shell: &Shell, radius: f64) -> f64 {
+        half_lengths(grid, shell)
             .iter()
-            .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
-            .collect();
-        let per_point: Vec<(Vec<u64>, usize)> = (0..grid.len())
-            .into_par_iter()
-            .map(|i| {
+            .map(|h| h + radius)
+            .fold(radius, f64::max)
+    }
+
+    fn evaluate(
+        grid: &Grid,
+        shell: &Shell,
+        radius: f64,
+        obstacles: &Obstacles,
+        field: impl Fn(usize) -> f64 + Sync,
+        points: Vec<u32>,
+    ) -> AttitudeTable {
+        let wpp = shell.len().div_ceil(64).max(1);
+        let half_len = half_lengths(grid, shell);
+        let mut bits = vec![0u64; points.len() * wpp];
+        let exact_queries = bits
+            .par_chunks_mut(wpp)
+            .zip(points.par_iter())
+            .map(|(words, &i)| {
+                let i = i as usize;
                 let x = grid.point(i);
-                let fx = field[i];
+                let fx = field(i);
                 let wx = grid.world(x);
-                let mut words = vec![0u64; wpp];
                 let mut exact = 0;
+                if fx <= radius {
+                    // An end within the inflated radius blocks every attitude from here,
+                    // whatever the other end: no far end's distance is needed.
+                    return exact;
+                }
                 for (k, d) in shell.offsets.iter().enumerate() {
                     let y = add(x, *d);
                     if !grid.contains(y) {
                         continue;
                     }
-                    let fy = field[grid.index(y)];
-                    let clear = if fx <= radius || fy <= radius {
+                    let fy = field(grid.index(y));
+                    let clear = if fy <= radius {
                         false
                     } else if fx > half_len[k] + radius && fy > half_len[k] + radius {
                         true
@@ -235,8 +372,9 @@ impl AttitudeTable {
                         // Second chance: every point of the segment is within a quarter of
                         // its length of an end or of its midpoint.
                         let wy = grid.world(y);
-                        let fm = obstacles.point_distance(&((wx + wy) / 2.0));
+                        // (`fm` is only compared with `radius` and `q`: exact up to `q`.)
                         let q = half_len[k] / 2.0 + radius;
+                        let fm = obstacles.point_distance_upto(&((wx + wy) / 2.0), q);
                         if fm <= radius {
                             false
                         } else if fx > q && fy > q && fm > q {
@@ -250,13 +388,16 @@ impl AttitudeTable {
                         words[k / 64] |= 1 << (k % 64);
                     }
                 }
-                (words, exact)
+                exact
             })
-            .collect();
-        let exact_queries = per_point.iter().map(|p| p.1).sum();
-        let bits = per_point.into_iter().flat_map(|p| p.0).collect();
+            .sum();
+        let mut row = vec![NO_ROW; grid.len()];
+        for (r, &i) in points.iter().enumerate() {
+            row[i as usize] = r as u32;
+        }
         AttitudeTable {
             words_per_point: wpp,
+            row,
             bits,
             exact_queries,
         }
@@ -271,11 +412,12 @@ impl AttitudeTable {
         allowed: impl Fn(&Vector3<f64>, &Vector3<f64>) -> bool + Sync,
     ) {
         let wpp = self.words_per_point;
+        let points: Vec<usize> = (0..self.row.len()).filter(|&i| self.evaluated(i)).collect();
         self.bits
             .par_chunks_mut(wpp)
             .enumerate()
-            .for_each(|(i, words)| {
-                let x = grid.point(i);
+            .for_each(|(r, words)| {
+                let x = grid.point(points[r]);
                 let wx = grid.world(x);
                 for (k, d) in shell.offsets.iter().enumerate() {
                     if words[k / 64] >> (k % 64) & 1 == 1 {
@@ -289,13 +431,149 @@ impl AttitudeTable {
     }
 
     /// Whether attitude (point `i`, offset `k`) is clear.
+    ///
+    /// Panics when the table was not evaluated at point `i` (see [`AttitudeTable`]).
     #[inline]
     pub fn clear(&self, i: usize, k: usize) -> bool {
-        self.bits[i * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
+        let r = self.row[i];
+        if r == NO_ROW {
+            not_evaluated(i);
+        }
+        self.bits[r as usize * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
+    }
+
+    /// Whether the table was evaluated at grid point `i`.
+    #[inline]
+    pub fn evaluated(&self, i: usize) -> bool {
+        self.row[i] != NO_ROW
+    }
+
+    /// Number of grid points the table was evaluated at.
+    pub fn points(&self) -> usize {
+        self.bits.len() / self.words_per_point
     }
 
     /// Bytes used.
     pub fn bytes(&self) -> usize {
-        self.bits.len() * 8
+        self.bits.len() * 8 + self.row.len() * 4
+    }
+}
+
+/// Half the length of every shell offset (metres).
+fn half_lengths(grid: &Grid, shell: &Shell) -> Vec<f64> {
+    shell
+        .offsets
+        .iter()
+        .map(|d| 0.5 * grid.cell * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+        .collect()
+}
+
+#[cold]
+#[inline(never)]
+fn not_evaluated(i: usize) -> ! {
+    panic!(
+        "attitude table read at grid point {i}, where it was not evaluated: its builder's mask \
+         misses a point a reader can ask about"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Translation3;
+
+    fn scene() -> (Grid, Obstacles) {
+        let grid = Grid {
+            origin: Vector3::new(-1.0, -1.0, 0.0),
+            cell: 0.05,
+            dims: [41, 41, 1],
+        };
+        let at = |x: f64, y: f64, turn: f64| {
+            Isometry3::from_parts(
+                Translation3::new(x, y, 0.0),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn),
+            )
+        };
+        let obstacles = Obstacles::new(&[
+            Obstacle {
+                name: "box".into(),
+                shape: Shape::Box {
+                    half: Vector3::new(0.2, 0.05, 0.1),
+                },
+                pose: at(0.3, 0.2, 0.4),
+            },
+            Obstacle {
+                name: "ball".into(),
+                shape: Shape::Sphere { radius: 0.15 },
+                pose: at(-0.4, -0.3, 0.0),
+            },
+            Obstacle {
+                name: "post".into(),
+                shape: Shape::Cylinder {
+                    radius: 0.05,
+                    half_length: 0.3,
+                },
+                pose: at(-0.5, 0.6, 0.0),
+            },
+        ]);
+        (grid, obstacles)
+    }
+
+    #[test]
+    fn the_bounded_distance_is_exact_up_to_its_limit() {
+        let (grid, obstacles) = scene();
+        for i in 0..grid.len() {
+            let p = grid.world(grid.point(i));
+            let d = obstacles.point_distance(&p);
+            for limit in [0.0, 0.05, 0.2, 0.5] {
+                let u = obstacles.point_distance_upto(&p, limit);
+                if d <= limit {
+                    assert_eq!(u.to_bits(), d.to_bits(), "at {p:?}, limit {limit}");
+                } else {
+                    assert!(u > limit, "at {p:?}, limit {limit}: {u} (exact {d})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_table_built_at_some_points_agrees_with_the_full_table_there_and_reads_only_there() {
+        let (grid, obstacles) = scene();
+        let shell = Shell::new(0.3, grid.cell, 0.02, 2);
+        let radius = 0.04;
+        let full = AttitudeTable::build(
+            &grid,
+            &shell,
+            radius,
+            &obstacles,
+            &distance_field(&grid, &obstacles),
+        );
+        // A disc of 8 cells around (0.2, 0.0), next to the box.
+        let at: Vec<bool> = (0..grid.len())
+            .map(|i| {
+                let p = grid.point(i);
+                (p[0] - 24).pow(2) + (p[1] - 20).pow(2) <= 64
+            })
+            .collect();
+        let field = LazyField::new(
+            &grid,
+            &obstacles,
+            AttitudeTable::field_limit(&grid, &shell, radius),
+        );
+        let part = AttitudeTable::build_at(&grid, &shell, radius, &obstacles, &field, &at);
+        assert_eq!(part.points(), at.iter().filter(|&&a| a).count());
+        assert!(field.computed() < grid.len());
+        assert!(part.exact_queries < full.exact_queries);
+        for (i, &here) in at.iter().enumerate() {
+            assert_eq!(part.evaluated(i), here);
+            if here {
+                for k in 0..shell.len() {
+                    assert_eq!(part.clear(i, k), full.clear(i, k), "point {i}, offset {k}");
+                }
+            }
+        }
+        let missed = at.iter().position(|&a| !a).expect("a point left out");
+        let read = std::panic::catch_unwind(|| part.clear(missed, 0));
+        assert!(read.is_err(), "a read where the table was not built panics");
     }
 }
