@@ -88,7 +88,8 @@ impl Level {
 pub struct ArmSpace<'a> {
     /// Offsets `d` with `|cell*|d| - L| <= tol`.
     pub shell: &'a Shell,
-    /// Clearance of every attitude (point, offset).
+    /// Clearance of the attitudes (point, offset), evaluated wherever a tower can read them
+    /// (within the reach of the arms below; reads elsewhere panic, see [`AttitudeTable`]).
     pub table: &'a AttitudeTable,
 }
 
