@@ -910,23 +910,11 @@ fn build_reachable(
     within: &Within,
     budget_bytes: u64,
 ) -> Result<Option<(Level, u32)>, usize> {
-    let run = || build_reachable_here(grid, arm, above, x_start, s_above, within, budget_bytes);
-    if rayon::current_thread_index().is_some() {
-        run()
-    } else {
-        rayon::scope(|_| run())
+    if rayon::current_thread_index().is_none() {
+        return rayon::scope(|_| {
+            build_reachable(grid, arm, above, x_start, s_above, within, budget_bytes)
+        });
     }
-}
-
-fn build_reachable_here(
-    grid: &Grid,
-    arm: &ArmSpace,
-    above: &Level,
-    x_start: usize,
-    s_above: u32,
-    within: &Within,
-    budget_bytes: u64,
-) -> Result<Option<(Level, u32)>, usize> {
     let v = grid.len();
     let mut comps: Vec<Option<PointComps>> = (0..v).map(|_| None).collect();
     let mut ids: Vec<Vec<u32>> = vec![Vec::new(); v];
