@@ -137,10 +137,6 @@ pub enum MapError {
     Unreachable { level: usize },
 }
 
-struct Local {
-    comps: Vec<Vec<u32>>, // sorted members per component, components by smallest member
-}
-
 /// The points where a joint can be: within `radius` cells of the base.
 struct Within {
     base: Point,
@@ -155,10 +151,34 @@ impl Within {
     }
 }
 
-/// The local components at one point: sorted members per component, components in order of
-/// their smallest member (long narrow passages can hold thousands at one point).
+/// The local components at one point, flattened: the members of component `c` are
+/// `mem[first[c]..first[c + 1]]`, sorted; components in order of their smallest member (long
+/// narrow passages can hold thousands at one point).
+#[derive(Default)]
 struct PointComps {
-    comps: Vec<Vec<u32>>,
+    first: Vec<u32>,
+    mem: Vec<u32>,
+}
+
+impl PointComps {
+    /// Number of components.
+    #[inline]
+    fn len(&self) -> usize {
+        self.first.len().saturating_sub(1)
+    }
+    /// Members of component `c`.
+    #[inline]
+    fn comp(&self, c: usize) -> &[u32] {
+        &self.mem[self.first[c] as usize..self.first[c + 1] as usize]
+    }
+    /// Members of every component, component after component.
+    fn iter(&self) -> impl Iterator<Item = &[u32]> {
+        (0..self.len()).map(|c| self.comp(c))
+    }
+    /// All members grouped by component, with a label per member: `(c, member)`.
+    fn labelled(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        (0..self.len()).flat_map(move |c| self.comp(c).iter().map(move |&u| (c as u32, u)))
+    }
 }
 
 impl<'a> Tower<'a> {
@@ -767,7 +787,7 @@ fn local_components(
     masks: &MaskLabels,
     above: &Level,
     x: usize,
-) -> Local {
+) -> PointComps {
     let shell = arm.shell;
     let xp = pts[x];
     let mut members: Vec<u32> = Vec::with_capacity(shell.len());
@@ -797,29 +817,25 @@ fn local_components(
     at.push(members.len() as u32);
     debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members sorted");
     if members.is_empty() {
-        return Local { comps: Vec::new() };
+        return PointComps::default();
     }
     if all_complete {
         // Every shell position is clear and holds one complete node: the local graph is the
         // shell's own adjacency graph, which is connected (`Shell::connected`).
-        return Local {
-            comps: vec![members],
+        return PointComps {
+            first: vec![0, members.len() as u32],
+            mem: members,
         };
     }
     if singles {
         // The components depend only on which positions hold a node: many points share that
         // pattern (in free space it depends on the height and the grid's walls only).
         let labels = masks.labels(&mask, up);
-        let mut comps: Vec<Vec<u32>> = Vec::new();
-        for (k, &l) in labels.iter().enumerate() {
-            if l != NONE {
-                if comps.len() <= l as usize {
-                    comps.push(Vec::new());
-                }
-                comps[l as usize].push(members[at[k] as usize]);
-            }
-        }
-        return Local { comps };
+        let label: Vec<u32> = (0..shell.len())
+            .filter(|&k| at[k + 1] > at[k])
+            .map(|k| labels[k])
+            .collect();
+        return group(&members, |a| label[a]);
     }
     // Union-find over local indices; the root of a set is its smallest index.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
@@ -872,18 +888,94 @@ fn local_components(
             }
         }
     }
-    // Components in order of their smallest member, members in order: no sorting needed.
-    let mut comp_of = vec![NONE; members.len()];
-    let mut comps: Vec<Vec<u32>> = Vec::new();
-    for (a, &u) in members.iter().enumerate() {
+    // Number the roots in order of their smallest member.
+    let mut label = vec![NONE; members.len()];
+    let mut next = 0;
+    for a in 0..members.len() {
         let r = find(&mut parent, a as u32) as usize;
-        if comp_of[r] == NONE {
-            comp_of[r] = comps.len() as u32;
-            comps.push(Vec::new());
+        if label[r] == NONE {
+            label[r] = next;
+            next += 1;
         }
-        comps[comp_of[r] as usize].push(u);
+        label[a] = label[r];
     }
-    Local { comps }
+    group(&members, |a| label[a])
+}
+
+/// Group `members` (sorted) by `label(local index)`; labels are numbered in order of their
+/// first member, so components come out in order of their smallest member, members sorted.
+fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
+    let mut first: Vec<u32> = Vec::new();
+    for a in 0..members.len() {
+        let l = label(a) as usize;
+        if l >= first.len() {
+            first.resize(l + 1, 0);
+        }
+        first[l] += 1;
+    }
+    // first[c] = start of component c, then used as the insertion cursor.
+    let mut sum = 0;
+    for f in first.iter_mut() {
+        let n = *f;
+        *f = sum;
+        sum += n;
+    }
+    let mut cursor = first.clone();
+    first.push(sum);
+    let mut mem = vec![0u32; members.len()];
+    for (a, &u) in members.iter().enumerate() {
+        let c = &mut cursor[label(a) as usize];
+        mem[*c as usize] = u;
+        *c += 1;
+    }
+    PointComps { first, mem }
+}
+
+/// One grid point during the search of one level.
+#[derive(Default)]
+struct PointState {
+    /// Local components (computed once the point is next to a reached node).
+    comps: PointComps,
+    /// Node id of each component, `NONE` until it is reached.
+    ids: Vec<u32>,
+    /// The edges of the point pairs this point proved; `None` until one of its components is
+    /// reached.
+    links: Option<Links>,
+}
+
+/// Edges between the components at a point `x` and those at the adjacent points `x + nbr[j]`
+/// for the pairs `x` proved ("owns"). Each unordered pair of adjacent points is proved once,
+/// for both directions, by the first of the two points to be reached (by the lower grid index
+/// when both are reached in the same round).
+struct Links {
+    /// Bit `j`: `x` owns the pair with `x + nbr[j]`.
+    owned: u32,
+    /// Pairs with `x + nbr[j]` are `to[first[j]..first[j + 1]]`, each (component here,
+    /// component there), sorted.
+    first: Vec<u32>,
+    to: Vec<(u32, u32)>,
+}
+
+impl Links {
+    #[inline]
+    fn owns(&self, j: usize) -> bool {
+        self.owned >> j & 1 == 1
+    }
+    #[inline]
+    fn with(&self, j: usize) -> &[(u32, u32)] {
+        &self.to[self.first[j] as usize..self.first[j + 1] as usize]
+    }
+}
+
+/// What the search of one level shares with its helpers.
+struct Search<'s> {
+    grid: &'s Grid,
+    pts: &'s [Point],
+    arm: &'s ArmSpace<'s>,
+    above: &'s Level,
+    /// Offsets of the adjacent points, and for each the index of its opposite.
+    nbr: &'s [Point],
+    opp: &'s [usize],
 }
 
 /// Build the part of level k-1 reachable from the start: breadth-first from the start's node
@@ -897,7 +989,9 @@ fn local_components(
 /// the reach of the arms below loses nothing either: no configuration puts joint k-1 farther
 /// from the base, and every witness of a step lies within the next reach.
 ///
-/// The search runs in breadth-first rounds (tens per level), each with two parallel passes.
+/// The search runs in breadth-first rounds (tens per level), each with three parallel passes:
+/// local components at the points next to the frontier, the edges of the point pairs of the
+/// frontier's new points ([`pair_links`]), and the frontier nodes' targets ([`point_targets`]).
 /// Called from outside rayon's pool, every pass would be handed to the pool and waited for
 /// from this thread; so the whole search runs on a worker of the pool, and small passes
 /// stay on that worker.
@@ -916,14 +1010,31 @@ fn build_reachable(
         });
     }
     let v = grid.len();
-    let mut comps: Vec<Option<PointComps>> = (0..v).map(|_| None).collect();
-    let mut ids: Vec<Vec<u32>> = vec![Vec::new(); v];
+    let mut state: Vec<Option<Box<PointState>>> = (0..v).map(|_| None).collect();
     // Grid coordinates of every point, looked up instead of divided out in the inner loops.
     let pts = grid.points();
     let nbr = grid.neighbour_offsets();
+    assert!(nbr.len() <= 32, "Links::owned holds one bit per direction");
+    let opp: Vec<usize> = nbr
+        .iter()
+        .map(|e| {
+            let back = sub([0, 0, 0], *e);
+            nbr.iter()
+                .position(|f| *f == back)
+                .expect("offsets are symmetric")
+        })
+        .collect();
+    let search = Search {
+        grid,
+        pts: &pts,
+        arm,
+        above,
+        nbr: &nbr,
+        opp: &opp,
+    };
     let up = ShellUp::new(arm.shell, &nbr);
     let masks = MaskLabels::default();
-    let start_comps = local_components(grid, &pts, arm, &up, &masks, above, x_start).comps;
+    let start_comps = local_components(grid, &pts, arm, &up, &masks, above, x_start);
     let Some(c0) = start_comps
         .iter()
         .position(|c| c.binary_search(&s_above).is_ok())
@@ -931,11 +1042,17 @@ fn build_reachable(
         return Ok(None);
     };
     let mut bytes: u64 = 0;
-    ids[x_start] = vec![NONE; start_comps.len()];
-    ids[x_start][c0] = 0;
-    comps[x_start] = Some(PointComps { comps: start_comps });
+    let mut ids = vec![NONE; start_comps.len()];
+    ids[c0] = 0;
+    state[x_start] = Some(Box::new(PointState {
+        comps: start_comps,
+        ids,
+        links: None,
+    }));
     let mut nodes: Vec<(u32, u32)> = vec![(x_start as u32, c0 as u32)];
-    let mut adjacency: Vec<Vec<u32>> = vec![Vec::new()];
+    // The targets of node n are adj[adj_at[n].0..adj_at[n].1] (old ids).
+    let mut adj: Vec<u32> = Vec::new();
+    let mut adj_at: Vec<(u32, u32)> = vec![(0, 0)];
     let mut complete: Vec<bool> = vec![false];
     let mut frontier: Vec<u32> = vec![0];
     while !frontier.is_empty() {
@@ -944,173 +1061,182 @@ fn build_reachable(
         let groups: Vec<&[u32]> = frontier
             .chunk_by(|&a, &b| nodes[a as usize].0 == nodes[b as usize].0)
             .collect();
+        let point = |g: &[u32]| nodes[g[0] as usize].0 as usize;
         // Local components at every new point next to the frontier, in parallel.
         let mut needed: Vec<usize> = groups
             .iter()
             .flat_map(|g| {
-                let p = pts[nodes[g[0] as usize].0 as usize];
+                let p = pts[point(g)];
                 nbr.iter().map(move |e| add(p, *e))
             })
             .filter(|q| grid.contains(*q) && within.contains(*q))
             .map(|q| grid.index(q))
-            .filter(|&i| comps[i].is_none())
+            .filter(|&i| state[i].is_none())
             .collect();
         needed.sort_unstable();
         needed.dedup();
         let fresh: Vec<PointComps> = needed
             .par_iter()
-            .map(|&i| PointComps {
-                comps: local_components(grid, &pts, arm, &up, &masks, above, i).comps,
-            })
+            .map(|&i| local_components(grid, &pts, arm, &up, &masks, above, i))
             .collect();
         for (i, c) in needed.into_iter().zip(fresh) {
-            bytes += c.comps.iter().map(|m| 4 * m.len() as u64 + 48).sum::<u64>() + 64;
-            ids[i] = vec![NONE; c.comps.len()];
-            comps[i] = Some(c);
+            bytes += 4 * c.mem.len() as u64 + 8 * c.len() as u64 + 160;
+            state[i] = Some(Box::new(PointState {
+                ids: vec![NONE; c.len()],
+                comps: c,
+                links: None,
+            }));
         }
         if bytes > budget_bytes {
             return Err(nodes.len());
         }
-        // Edges of the frontier nodes, by point, in parallel; ids are assigned in order
+        // The point pairs of the points reached for the first time, in parallel (sorted, as
+        // the groups are).
+        let first_reached: Vec<usize> = groups
+            .iter()
+            .map(|g| point(g))
+            .filter(|&x| state[x].as_ref().expect("reached").links.is_none())
+            .collect();
+        let links: Vec<Links> = first_reached
+            .par_iter()
+            .map(|&x| pair_links(&search, &state, x, &first_reached))
+            .collect();
+        for (&x, l) in first_reached.iter().zip(links) {
+            bytes += 8 * l.to.len() as u64 + 4 * l.first.len() as u64;
+            state[x].as_mut().expect("reached").links = Some(l);
+        }
+        // Targets of the frontier nodes, by point, in parallel; ids are assigned in order
         // afterwards.
         let found: Vec<PointEdges> = groups
             .par_iter()
             .map(|g| {
-                let x1 = nodes[g[0] as usize].0 as usize;
-                let which: Vec<usize> = g.iter().map(|&n| nodes[n as usize].1 as usize).collect();
-                point_edges(grid, &pts, arm, above, &comps, &nbr, x1, &which)
+                let which: Vec<u32> = g.iter().map(|&n| nodes[n as usize].1).collect();
+                point_targets(&search, &state, point(g), &which)
             })
             .collect();
         let mut next = Vec::new();
         for (g, e) in groups.iter().zip(found) {
             for (i, &n) in g.iter().enumerate() {
                 complete[n as usize] = e.complete[i];
+                let begin = adj.len() as u32;
                 for &(x2, c2) in e.targets(i) {
-                    let slot = &mut ids[x2 as usize][c2 as usize];
+                    let slot = &mut state[x2 as usize].as_mut().expect("computed").ids[c2 as usize];
                     if *slot == NONE {
                         *slot = nodes.len() as u32;
                         nodes.push((x2, c2));
-                        adjacency.push(Vec::new());
+                        adj_at.push((0, 0));
                         complete.push(false);
                         next.push(*slot);
                     }
-                    let id = *slot;
-                    adjacency[n as usize].push(id);
+                    adj.push(*slot);
                 }
+                adj_at[n as usize] = (begin, adj.len() as u32);
             }
         }
         frontier = next;
     }
-    // Renumber by (point, component) so nodes are grouped by point.
-    let mut order: Vec<u32> = (0..nodes.len() as u32).collect();
-    order.sort_unstable_by_key(|&n| nodes[n as usize]);
+    // Renumber by (point, component) so nodes are grouped by point: walk the points in order.
+    let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
+    let mut pos_first = vec![0u32; v + 1];
+    for (x, st) in state.iter().enumerate() {
+        if let Some(st) = st {
+            order.extend(st.ids.iter().copied().filter(|&id| id != NONE));
+        }
+        pos_first[x + 1] = order.len() as u32;
+    }
     let mut new_id = vec![0u32; nodes.len()];
     for (new, &old) in order.iter().enumerate() {
         new_id[old as usize] = new as u32;
     }
-    let mut pos_first = vec![0u32; v + 1];
-    for &(x, _) in &nodes {
-        pos_first[x as usize + 1] += 1;
-    }
-    for i in 0..v {
-        pos_first[i + 1] += pos_first[i];
-    }
+    let comp_of = |old: u32| {
+        let (x, c) = nodes[old as usize];
+        state[x as usize]
+            .as_ref()
+            .expect("computed")
+            .comps
+            .comp(c as usize)
+    };
+    let n_mem: usize = order.iter().map(|&old| comp_of(old).len()).sum();
     let mut lvl = Level {
         pos_first,
-        ..Level::default()
+        node_pos: Vec::with_capacity(nodes.len()),
+        adj_first: Vec::with_capacity(nodes.len() + 1),
+        adj: Vec::with_capacity(adj.len()),
+        mem_first: Vec::with_capacity(nodes.len() + 1),
+        mem: Vec::with_capacity(n_mem),
+        complete: Vec::with_capacity(nodes.len()),
     };
     lvl.mem_first.push(0);
     lvl.adj_first.push(0);
     for &old in &order {
-        let (x, c) = nodes[old as usize];
-        lvl.node_pos.push(x);
-        let members = &comps[x as usize].as_ref().expect("computed").comps[c as usize];
-        lvl.mem.extend_from_slice(members);
+        lvl.node_pos.push(nodes[old as usize].0);
+        lvl.mem.extend_from_slice(comp_of(old));
         lvl.mem_first.push(lvl.mem.len() as u32);
-        let mut row: Vec<u32> = adjacency[old as usize]
-            .iter()
-            .map(|&o| new_id[o as usize])
-            .collect();
+        let (a, b) = adj_at[old as usize];
+        let begin = lvl.adj.len();
+        lvl.adj.extend(
+            adj[a as usize..b as usize]
+                .iter()
+                .map(|&o| new_id[o as usize]),
+        );
+        let row = &mut lvl.adj[begin..];
         row.sort_unstable();
-        row.dedup();
-        lvl.adj.extend(row);
+        debug_assert!(row.windows(2).all(|w| w[0] < w[1]), "targets are distinct");
         lvl.adj_first.push(lvl.adj.len() as u32);
         lvl.complete.push(complete[old as usize]);
     }
     Ok(Some((lvl, new_id[0])))
 }
 
-/// The edges of some components at one point: the `i`-th is joined to the components
-/// `to[first[i]..first[i + 1]]` (grid index, component index) at the adjacent points.
-struct PointEdges {
-    first: Vec<u32>,
-    to: Vec<(u32, u32)>,
-    /// Per component: alone at its point, and joined to the component at every adjacent point
-    /// that holds one (and none holds several).
-    complete: Vec<bool>,
-}
-
-impl PointEdges {
-    #[inline]
-    fn targets(&self, c: usize) -> &[(u32, u32)] {
-        &self.to[self.first[c] as usize..self.first[c + 1] as usize]
-    }
-}
-
-/// Step 4 at one point `x1`: for the components `which` there, the components at the adjacent
-/// points each is joined to, and whether it is complete.
+/// Step 4 for the pairs of adjacent points that `x` proves (see [`Links`]): which components at
+/// `x` are joined to which at `x + nbr[j]`, for all components on both sides.
+/// `first_reached` (sorted) are the points reached for the first time in this round.
 ///
-/// Per adjacent point `x2`, by how many components it holds:
-/// - one (free space, mostly): the first witness decides;
-/// - several ("copies", thousands in long narrow passages), two ways to prove which are
-///   joined, whichever touches fewer entries. *Marking*: the members of a component at `x1`
-///   and their neighbours are marked once in a bitset over the level above, and every
-///   component at `x2` is tested against it: cost (components at `x1`) x (members at `x2`),
-///   which grows with the product of the copies on both sides. *Labelling*: the members at
-///   `x2` are labelled with their component in a scratch array, and every component at `x1`
-///   looks up its members and their neighbours: one pass over the pair, whatever the number
-///   of copies.
-#[allow(clippy::too_many_arguments)]
-fn point_edges(
-    grid: &Grid,
-    pts: &[Point],
-    arm: &ArmSpace,
-    above: &Level,
-    comps: &[Option<PointComps>],
-    nbr: &[Point],
-    x1: usize,
-    which: &[usize],
-) -> PointEdges {
-    let p1 = pts[x1];
-    let all = &comps[x1].as_ref().expect("computed").comps;
-    let here: Vec<&[u32]> = which.iter().map(|&c| all[c].as_slice()).collect();
+/// By how many components the two points hold:
+/// - one each (free space, mostly): the first witness decides. A complete member `u` at
+///   `x + d` (joined to the node at every adjacent point) settles it with one look-up: it is
+///   joined to the node at `pos u + e`, a member at `x + e` iff that attitude is clear.
+/// - several here, one there: the same first-witness test for every component here.
+/// - several there ("copies", thousands in long narrow passages): the members here are
+///   labelled with their component once per point, and every component there looks up its
+///   members and their neighbours, until it has found every component here.
+fn pair_links(
+    s: &Search,
+    state: &[Option<Box<PointState>>],
+    x: usize,
+    first_reached: &[usize],
+) -> Links {
+    let (grid, pts, arm, above) = (s.grid, s.pts, s.arm, s.above);
+    let p1 = pts[x];
+    let here = &state[x].as_ref().expect("reached").comps;
     let n1 = here.len();
-    let mut per: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n1];
-    let mut complete = vec![all.len() == 1; n1];
-    // Entries touched by one component's members and their neighbours, all of `which`.
-    let degree = 1 + above.adj.len().div_ceil(above.len().max(1));
-    let spread = degree * here.iter().map(|m| m.len()).sum::<usize>();
-    let mut marking: Vec<(u32, &PointComps)> = Vec::new();
-    // Per component of `which`: the shell offsets and points of a few complete members.
-    let mut complete_offsets: Vec<Option<Vec<(u32, Point)>>> = vec![None; n1];
+    let mut links = Links {
+        owned: 0,
+        first: Vec::with_capacity(s.nbr.len() + 1),
+        to: Vec::new(),
+    };
     let mut label = LABEL.take();
+    let mut labelled = false;
     let mut seen: Vec<u32> = Vec::new();
-    for e in nbr {
+    // Per component here: the shell offsets and points of a few complete members.
+    let mut lone: Vec<Option<Vec<(u32, Point)>>> = vec![None; n1];
+    for (j, e) in s.nbr.iter().enumerate() {
+        links.first.push(links.to.len() as u32);
         let p2 = add(p1, *e);
         // Points outside the grid or beyond the reach of the arms below hold no nodes.
-        let targets = if grid.contains(p2) {
-            comps[grid.index(p2)].as_ref()
-        } else {
-            None
-        };
-        let Some(targets) = targets else {
+        if !grid.contains(p2) {
+            continue;
+        }
+        let x2 = grid.index(p2);
+        let Some(st2) = state[x2].as_ref() else {
             continue;
         };
-        let x2 = grid.index(p2);
-        let n2 = targets.comps.len();
-        if n2 > 1 {
-            complete.fill(false);
+        if st2.links.is_some() || (x2 < x && first_reached.binary_search(&x2).is_ok()) {
+            continue; // x2 proves this pair
         }
+        links.owned |= 1 << j;
+        let there = &st2.comps;
+        let n2 = there.len();
         if n2 == 0 {
             continue;
         }
@@ -1123,10 +1249,9 @@ fn point_edges(
                     .find(sub(pts[pw], p2))
                     .is_some_and(|k| arm.table.clear(x2, k))
             };
-            for (i, members1) in here.iter().enumerate() {
-                // A complete member u at x1 + d_k is joined to the node at pos u + e if there
-                // is one, which is a member at x2 iff (x2, d_k) is clear: try a few first.
-                let lone = complete_offsets[i].get_or_insert_with(|| {
+            for (c, lone) in lone.iter_mut().enumerate() {
+                let members1 = here.comp(c);
+                let lone = lone.get_or_insert_with(|| {
                     members1
                         .iter()
                         .filter(|&&u| above.complete[u as usize])
@@ -1146,36 +1271,31 @@ fn point_edges(
                     .iter()
                     .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
                 if joined {
-                    per[i].push((x2 as u32, 0));
-                } else {
-                    complete[i] = false;
+                    links.to.push((c as u32, 0));
                 }
             }
             continue;
         }
-        let m2: usize = targets.comps.iter().map(Vec::len).sum();
-        if n1 * m2 <= 2 * m2 + spread {
-            marking.push((x2 as u32, targets));
-            continue;
-        }
-        if label.len() < above.len() {
-            label.resize(above.len(), NONE);
-        }
-        for (c2, m) in targets.comps.iter().enumerate() {
-            for &w in m {
-                label[w as usize] = c2 as u32;
+        if !labelled {
+            if label.len() < above.len() {
+                label.resize(above.len(), NONE);
             }
+            for (c, u) in here.labelled() {
+                label[u as usize] = c;
+            }
+            seen.resize(n1, NONE);
+            labelled = true;
         }
-        seen.clear();
-        seen.resize(n2, NONE);
-        for (i, members1) in here.iter().enumerate() {
-            let mut left = n2;
-            'scan: for &u in members1.iter() {
+        let begin = links.to.len();
+        seen.fill(NONE);
+        for (c2, members2) in there.iter().enumerate() {
+            let mut left = n1;
+            'scan: for &u in members2 {
                 for &w in std::iter::once(&u).chain(above.neighbours(u)) {
-                    let c2 = label[w as usize];
-                    if c2 != NONE && seen[c2 as usize] != i as u32 {
-                        seen[c2 as usize] = i as u32;
-                        per[i].push((x2 as u32, c2));
+                    let c = label[w as usize];
+                    if c != NONE && seen[c as usize] != c2 as u32 {
+                        seen[c as usize] = c2 as u32;
+                        links.to.push((c, c2 as u32));
                         left -= 1;
                         if left == 0 {
                             break 'scan;
@@ -1184,44 +1304,121 @@ fn point_edges(
                 }
             }
         }
-        for m in &targets.comps {
-            for &w in m {
-                label[w as usize] = NONE;
-            }
+        links.to[begin..].sort_unstable();
+    }
+    links.first.push(links.to.len() as u32);
+    if labelled {
+        for (_, u) in here.labelled() {
+            label[u as usize] = NONE;
         }
     }
     LABEL.set(label);
-    if !marking.is_empty() {
-        let mut bits = NEAR.take();
-        bits.resize(above.len().div_ceil(64).max(bits.len()), 0);
-        for (i, members1) in here.iter().enumerate() {
-            for &u in members1.iter() {
-                for &w in std::iter::once(&u).chain(above.neighbours(u)) {
-                    bits[w as usize / 64] |= 1 << (w % 64);
-                }
-            }
-            for &(x2, targets) in &marking {
-                for (c2, m) in targets.comps.iter().enumerate() {
-                    if m.iter()
-                        .any(|&v| bits[v as usize / 64] >> (v % 64) & 1 == 1)
-                    {
-                        per[i].push((x2, c2 as u32));
+    links
+}
+
+/// The targets of some components at one point: the `i`-th is joined to the components
+/// `to[first[i]..first[i + 1]]` (grid index, component index) at the adjacent points.
+struct PointEdges {
+    first: Vec<u32>,
+    to: Vec<(u32, u32)>,
+    /// Per component: alone at its point, and joined to the component at every adjacent point
+    /// that holds one (and none holds several).
+    complete: Vec<bool>,
+}
+
+impl PointEdges {
+    #[inline]
+    fn targets(&self, c: usize) -> &[(u32, u32)] {
+        &self.to[self.first[c] as usize..self.first[c + 1] as usize]
+    }
+}
+
+/// The targets of the components `which` (sorted) at `x`, read from the proved pairs: those
+/// `x` owns and, for the others, those of the adjacent point, turned round.
+fn point_targets(
+    s: &Search,
+    state: &[Option<Box<PointState>>],
+    x: usize,
+    which: &[u32],
+) -> PointEdges {
+    let st = state[x].as_ref().expect("reached");
+    let links = st.links.as_ref().expect("proved");
+    let n = which.len();
+    // (index in `which`, grid index, component there), in direction order per component.
+    let mut found: Vec<(u32, u32, u32)> = Vec::with_capacity(n * s.nbr.len());
+    let mut complete = vec![st.comps.len() == 1; n];
+    let p = s.pts[x];
+    for (j, e) in s.nbr.iter().enumerate() {
+        let q = add(p, *e);
+        if !s.grid.contains(q) {
+            continue;
+        }
+        let x2 = s.grid.index(q);
+        let Some(st2) = state[x2].as_ref() else {
+            continue;
+        };
+        let n2 = st2.comps.len();
+        if n2 > 1 {
+            complete.fill(false);
+        }
+        if n2 == 0 {
+            continue;
+        }
+        let begin = found.len();
+        if links.owns(j) {
+            // (component here, component there), sorted by the component here.
+            let pairs = links.with(j);
+            if n == st.comps.len() {
+                // Every component here is asked for: which[i] == i.
+                found.extend(pairs.iter().map(|&(c, c2)| (c, x2 as u32, c2)));
+            } else {
+                let mut at = 0;
+                for (i, &c) in which.iter().enumerate() {
+                    at += pairs[at..].partition_point(|&(h, _)| h < c);
+                    for &(_, c2) in pairs[at..].iter().take_while(|&&(h, _)| h == c) {
+                        found.push((i as u32, x2 as u32, c2));
                     }
                 }
             }
-            for &u in members1.iter() {
-                for &w in std::iter::once(&u).chain(above.neighbours(u)) {
-                    bits[w as usize / 64] = 0;
+        } else {
+            let back = st2.links.as_ref().expect("the pair is proved");
+            debug_assert!(back.owns(s.opp[j]));
+            for &(c2, c) in back.with(s.opp[j]) {
+                if let Ok(i) = which.binary_search(&c) {
+                    found.push((i as u32, x2 as u32, c2));
                 }
             }
         }
-        NEAR.set(bits);
+        if n2 == 1 {
+            // Complete needs the lone component there joined: `found` holds each i at most
+            // once for this direction.
+            if found.len() - begin < n {
+                let mut hit = vec![false; n];
+                for &(i, _, _) in &found[begin..] {
+                    hit[i as usize] = true;
+                }
+                for (c, h) in complete.iter_mut().zip(hit) {
+                    *c &= h;
+                }
+            }
+        }
     }
-    let mut first = Vec::with_capacity(n1 + 1);
+    if n > 1 {
+        // By component, directions in order within each (a stable sort).
+        found.sort_by_key(|&(i, _, _)| i);
+    }
+    let mut first = Vec::with_capacity(n + 1);
     first.push(0);
-    let mut to = Vec::with_capacity(per.iter().map(Vec::len).sum());
-    for row in per {
-        to.extend(row);
+    let mut to = Vec::with_capacity(found.len());
+    let mut i = 0;
+    for &(c, x2, c2) in &found {
+        while i < c {
+            first.push(to.len() as u32);
+            i += 1;
+        }
+        to.push((x2, c2));
+    }
+    while first.len() < n + 1 {
         first.push(to.len() as u32);
     }
     PointEdges {
@@ -1232,9 +1429,7 @@ fn point_edges(
 }
 
 thread_local! {
-    /// Scratch of [`point_edges`]: the component of every member of one adjacent point, by
-    /// level-k node (`NONE` elsewhere; restored after every use).
+    /// Scratch of [`pair_links`]: the component of every member of one point, by level-k
+    /// node (`NONE` elsewhere; restored after every use).
     static LABEL: std::cell::Cell<Vec<u32>> = const { std::cell::Cell::new(Vec::new()) };
-    /// Scratch bitset of [`point_edges`] (cleared after every use).
-    static NEAR: std::cell::Cell<Vec<u64>> = const { std::cell::Cell::new(Vec::new()) };
 }
