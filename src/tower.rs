@@ -931,57 +931,9 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
     PointComps { first, mem }
 }
 
-/// One grid point during the search of one level.
-#[derive(Default)]
-struct PointState {
-    /// Local components (computed once the point is next to a reached node).
-    comps: PointComps,
-    /// Node id of each component, `NONE` until it is reached.
-    ids: Vec<u32>,
-    /// The edges of the point pairs this point proved; `None` until one of its components is
-    /// reached.
-    links: Option<Links>,
-}
-
-/// Edges between the components at a point `x` and those at the adjacent points `x + nbr[j]`
-/// for the pairs `x` proved ("owns"). Each unordered pair of adjacent points is proved once,
-/// for both directions, by the first of the two points to be reached (by the lower grid index
-/// when both are reached in the same round).
-struct Links {
-    /// Bit `j`: `x` owns the pair with `x + nbr[j]`.
-    owned: u32,
-    /// Pairs with `x + nbr[j]` are `to[first[j]..first[j + 1]]`, each (component here,
-    /// component there), sorted.
-    first: Vec<u32>,
-    to: Vec<(u32, u32)>,
-}
-
-impl Links {
-    #[inline]
-    fn owns(&self, j: usize) -> bool {
-        self.owned >> j & 1 == 1
-    }
-    #[inline]
-    fn with(&self, j: usize) -> &[(u32, u32)] {
-        &self.to[self.first[j] as usize..self.first[j + 1] as usize]
-    }
-}
-
-/// What the search of one level shares with its helpers.
-struct Search<'s> {
-    grid: &'s Grid,
-    pts: &'s [Point],
-    arm: &'s ArmSpace<'s>,
-    above: &'s Level,
-    /// Offsets of the adjacent points, and for each the index of its opposite.
-    nbr: &'s [Point],
-    opp: &'s [usize],
-}
-
-/// Build the part of level k-1 reachable from the start: breadth-first from the start's node
-/// at `x_start` (the component holding `s_above`), computing local components only at the
-/// points the search reaches, and only at points `within` the reach of the arms below from
-/// the base (level 0: the base alone).
+/// Build the part of level k-1 reachable from the start's node at `x_start` (the component
+/// holding `s_above`), only at points `within` the reach of the arms below from the base
+/// (level 0: the base alone). `Ok(None)` when the start has no node.
 ///
 /// Restricting to the reachable part loses nothing: the members of a reachable level-(k-1)
 /// node are all connected, within level k, to the start's level-k node, so they all lie in
@@ -989,12 +941,21 @@ struct Search<'s> {
 /// the reach of the arms below loses nothing either: no configuration puts joint k-1 farther
 /// from the base, and every witness of a step lies within the next reach.
 ///
-/// The search runs in breadth-first rounds (tens per level), each with three parallel passes:
-/// local components at the points next to the frontier, the edges of the point pairs of the
-/// frontier's new points ([`pair_links`]), and the frontier nodes' targets ([`point_targets`]).
+/// The level is built in bulk, each step in parallel over points, and cut to the start's
+/// connected part at the end:
+/// 1. the *candidates*, points within reach with a level-k node on their shell;
+/// 2. local components at every candidate (steps 1-3), in chunks, checking the budget after
+///    each;
+/// 3. the edges of every pair of adjacent points, proved once for both directions by the
+///    point with the lower grid index ([`pair_edges`], step 4);
+/// 4. adjacency, breadth-first search from the start's node, renumbering.
+///
+/// A breadth-first search that computes components only where it arrives does the same work
+/// on the paper's scenes (it reaches every component it computes) in tens of rounds per
+/// level, each needing its own parallel passes.
+///
 /// Called from outside rayon's pool, every pass would be handed to the pool and waited for
-/// from this thread; so the whole search runs on a worker of the pool, and small passes
-/// stay on that worker.
+/// from this thread; so the whole build runs on a worker of the pool.
 fn build_reachable(
     grid: &Grid,
     arm: &ArmSpace,
@@ -1010,187 +971,331 @@ fn build_reachable(
         });
     }
     let v = grid.len();
-    let mut state: Vec<Option<Box<PointState>>> = (0..v).map(|_| None).collect();
     // Grid coordinates of every point, looked up instead of divided out in the inner loops.
     let pts = grid.points();
     let nbr = grid.neighbour_offsets();
-    assert!(nbr.len() <= 32, "Links::owned holds one bit per direction");
-    let opp: Vec<usize> = nbr
-        .iter()
-        .map(|e| {
-            let back = sub([0, 0, 0], *e);
-            nbr.iter()
-                .position(|f| *f == back)
-                .expect("offsets are symmetric")
+    let up = ShellUp::new(arm.shell, &nbr);
+    let masks = MaskLabels::default();
+    let mut clock = PhaseClock::new();
+    let cands = candidates(grid, &pts, arm.shell, above, within, x_start);
+    clock.lap("candidates");
+    // Points with components, in grid order: `held[i]` at grid index `at_point[i]`;
+    // `slot[x]` is the i of point x (NONE where it holds none).
+    let mut held: Vec<PointComps> = Vec::new();
+    let mut at_point: Vec<u32> = Vec::new();
+    let mut slot = vec![NONE; v];
+    let mut bytes = 4 * v as u64;
+    let mut n_nodes = 0usize;
+    for chunk in cands.chunks(CHUNK) {
+        let got: Vec<PointComps> = chunk
+            .par_iter()
+            .map(|&x| local_components(grid, &pts, arm, &up, &masks, above, x))
+            .collect();
+        for (&x, c) in chunk.iter().zip(got) {
+            if c.len() > 0 {
+                bytes += 4 * c.mem.len() as u64 + 4 * c.first.len() as u64 + 56;
+                n_nodes += c.len();
+                slot[x] = held.len() as u32;
+                held.push(c);
+                at_point.push(x as u32);
+            }
+        }
+        // Roughly what the finished level needs per node beyond its members.
+        if bytes + 48 * n_nodes as u64 > budget_bytes {
+            return Err(n_nodes);
+        }
+    }
+    clock.lap("components");
+    let Some(c0) = (slot[x_start] != NONE)
+        .then(|| {
+            held[slot[x_start] as usize]
+                .iter()
+                .position(|c| c.binary_search(&s_above).is_ok())
         })
-        .collect();
-    let search = Search {
+        .flatten()
+    else {
+        return Ok(None);
+    };
+    // Node id of component c at held point i: base[i] + c (grouped by point, in order).
+    let mut base = Vec::with_capacity(held.len() + 1);
+    base.push(0u32);
+    for c in &held {
+        base.push(base.last().expect("non-empty") + c.len() as u32);
+    }
+    let ctx = Pairs {
         grid,
         pts: &pts,
         arm,
         above,
         nbr: &nbr,
-        opp: &opp,
+        held: &held,
+        at_point: &at_point,
+        slot: &slot,
+        base: &base,
     };
-    let up = ShellUp::new(arm.shell, &nbr);
-    let masks = MaskLabels::default();
-    let start_comps = local_components(grid, &pts, arm, &up, &masks, above, x_start);
-    let Some(c0) = start_comps
-        .iter()
-        .position(|c| c.binary_search(&s_above).is_ok())
-    else {
-        return Ok(None);
-    };
-    let mut bytes: u64 = 0;
-    let mut ids = vec![NONE; start_comps.len()];
-    ids[c0] = 0;
-    state[x_start] = Some(Box::new(PointState {
-        comps: start_comps,
-        ids,
-        links: None,
-    }));
-    let mut nodes: Vec<(u32, u32)> = vec![(x_start as u32, c0 as u32)];
-    // The targets of node n are adj[adj_at[n].0..adj_at[n].1] (old ids).
-    let mut adj: Vec<u32> = Vec::new();
-    let mut adj_at: Vec<(u32, u32)> = vec![(0, 0)];
-    let mut complete: Vec<bool> = vec![false];
-    let mut frontier: Vec<u32> = vec![0];
-    while !frontier.is_empty() {
-        // The frontier grouped by point (the components at one point share the work).
-        frontier.sort_unstable_by_key(|&n| nodes[n as usize]);
-        let groups: Vec<&[u32]> = frontier
-            .chunk_by(|&a, &b| nodes[a as usize].0 == nodes[b as usize].0)
-            .collect();
-        let point = |g: &[u32]| nodes[g[0] as usize].0 as usize;
-        // Local components at every new point next to the frontier, in parallel.
-        let mut needed: Vec<usize> = groups
-            .iter()
-            .flat_map(|g| {
-                let p = pts[point(g)];
-                nbr.iter().map(move |e| add(p, *e))
-            })
-            .filter(|q| grid.contains(*q) && within.contains(*q))
-            .map(|q| grid.index(q))
-            .filter(|&i| state[i].is_none())
-            .collect();
-        needed.sort_unstable();
-        needed.dedup();
-        let fresh: Vec<PointComps> = needed
-            .par_iter()
-            .map(|&i| local_components(grid, &pts, arm, &up, &masks, above, i))
-            .collect();
-        for (i, c) in needed.into_iter().zip(fresh) {
-            bytes += 4 * c.mem.len() as u64 + 8 * c.len() as u64 + 160;
-            state[i] = Some(Box::new(PointState {
-                ids: vec![NONE; c.len()],
-                comps: c,
-                links: None,
-            }));
+    // Every edge once, (lower id, higher id), by point.
+    let edges: Vec<Vec<(u32, u32)>> = (0..held.len())
+        .into_par_iter()
+        .map(|i| pair_edges(&ctx, i))
+        .collect();
+    clock.lap("pairs");
+    // Adjacency of all nodes (CSR), rows sorted.
+    let mut deg = vec![0u32; n_nodes + 1];
+    for &(a, b) in edges.iter().flatten() {
+        deg[a as usize + 1] += 1;
+        deg[b as usize + 1] += 1;
+    }
+    for n in 0..n_nodes {
+        deg[n + 1] += deg[n];
+    }
+    let adj_first = deg;
+    let mut fill: Vec<u32> = adj_first[..n_nodes].to_vec();
+    let mut adj = vec![0u32; adj_first[n_nodes] as usize];
+    for &(a, b) in edges.iter().flatten() {
+        adj[fill[a as usize] as usize] = b;
+        fill[a as usize] += 1;
+        adj[fill[b as usize] as usize] = a;
+        fill[b as usize] += 1;
+    }
+    drop(edges);
+    drop(fill);
+    let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
+    for n in 0..n_nodes {
+        let r = &mut adj[row(n)];
+        if !r.is_sorted() {
+            r.sort_unstable();
         }
-        if bytes > budget_bytes {
-            return Err(nodes.len());
-        }
-        // The point pairs of the points reached for the first time, in parallel (sorted, as
-        // the groups are).
-        let first_reached: Vec<usize> = groups
-            .iter()
-            .map(|g| point(g))
-            .filter(|&x| state[x].as_ref().expect("reached").links.is_none())
-            .collect();
-        let links: Vec<Links> = first_reached
-            .par_iter()
-            .map(|&x| pair_links(&search, &state, x, &first_reached))
-            .collect();
-        for (&x, l) in first_reached.iter().zip(links) {
-            bytes += 8 * l.to.len() as u64 + 4 * l.first.len() as u64;
-            state[x].as_mut().expect("reached").links = Some(l);
-        }
-        // Targets of the frontier nodes, by point, in parallel; ids are assigned in order
-        // afterwards.
-        let found: Vec<PointEdges> = groups
-            .par_iter()
-            .map(|g| {
-                let which: Vec<u32> = g.iter().map(|&n| nodes[n as usize].1).collect();
-                point_targets(&search, &state, point(g), &which)
-            })
-            .collect();
-        let mut next = Vec::new();
-        for (g, e) in groups.iter().zip(found) {
-            for (i, &n) in g.iter().enumerate() {
-                complete[n as usize] = e.complete[i];
-                let begin = adj.len() as u32;
-                for &(x2, c2) in e.targets(i) {
-                    let slot = &mut state[x2 as usize].as_mut().expect("computed").ids[c2 as usize];
-                    if *slot == NONE {
-                        *slot = nodes.len() as u32;
-                        nodes.push((x2, c2));
-                        adj_at.push((0, 0));
-                        complete.push(false);
-                        next.push(*slot);
+    }
+    // Complete: alone at its point, every adjacent point with components holds one, and
+    // joined to each (one edge per adjacent point then).
+    let complete: Vec<bool> = (0..held.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let alone = held[i].len() == 1;
+            let ok = alone && {
+                let p = pts[at_point[i] as usize];
+                let mut with = 0;
+                let mut single = true;
+                for e in &nbr {
+                    let q = add(p, *e);
+                    if grid.contains(q) && slot[grid.index(q)] != NONE {
+                        with += 1;
+                        single &= held[slot[grid.index(q)] as usize].len() == 1;
                     }
-                    adj.push(*slot);
                 }
-                adj_at[n as usize] = (begin, adj.len() as u32);
+                single && row(base[i] as usize).len() == with
+            };
+            (0..held[i].len()).map(move |c| ok && c == 0)
+        })
+        .collect();
+    clock.lap("adjacency");
+    // The start's connected part.
+    let s0 = base[slot[x_start] as usize] + c0 as u32;
+    let mut reached = vec![false; n_nodes];
+    reached[s0 as usize] = true;
+    let mut queue = vec![s0];
+    let mut head = 0;
+    while head < queue.len() {
+        let n = queue[head] as usize;
+        head += 1;
+        for &w in &adj[row(n)] {
+            if !reached[w as usize] {
+                reached[w as usize] = true;
+                queue.push(w);
             }
         }
-        frontier = next;
     }
-    // Renumber by (point, component) so nodes are grouped by point: walk the points in order.
-    let mut order: Vec<u32> = Vec::with_capacity(nodes.len());
+    let n_reached = queue.len();
+    drop(queue);
+    let mut node_pos = Vec::with_capacity(n_reached);
     let mut pos_first = vec![0u32; v + 1];
-    for (x, st) in state.iter().enumerate() {
-        if let Some(st) = st {
-            order.extend(st.ids.iter().copied().filter(|&id| id != NONE));
+    let mut mem_first = Vec::with_capacity(n_reached + 1);
+    mem_first.push(0);
+    let mut n_mem = 0;
+    for (i, pc) in held.iter().enumerate() {
+        for c in 0..pc.len() {
+            if reached[base[i] as usize + c] {
+                n_mem += pc.comp(c).len();
+            }
         }
-        pos_first[x + 1] = order.len() as u32;
     }
-    let mut new_id = vec![0u32; nodes.len()];
-    for (new, &old) in order.iter().enumerate() {
-        new_id[old as usize] = new as u32;
+    let mut mem = Vec::with_capacity(n_mem);
+    for (i, pc) in held.iter().enumerate() {
+        let x = at_point[i];
+        for c in 0..pc.len() {
+            if reached[base[i] as usize + c] {
+                pos_first[x as usize + 1] += 1;
+                node_pos.push(x);
+                mem.extend_from_slice(pc.comp(c));
+                mem_first.push(mem.len() as u32);
+            }
+        }
     }
-    let comp_of = |old: u32| {
-        let (x, c) = nodes[old as usize];
-        state[x as usize]
-            .as_ref()
-            .expect("computed")
-            .comps
-            .comp(c as usize)
+    for i in 0..v {
+        pos_first[i + 1] += pos_first[i];
+    }
+    let start = if n_reached == n_nodes {
+        // All reached (the usual case): the numbering stays.
+        let lvl = Level {
+            pos_first,
+            node_pos,
+            adj_first,
+            adj,
+            mem_first,
+            mem,
+            complete,
+        };
+        (lvl, s0)
+    } else {
+        // Renumber the reached nodes in order (by point, then component); the neighbours of
+        // a reached node are reached.
+        let mut new_id = vec![NONE; n_nodes];
+        let mut next = 0u32;
+        for (n, r) in reached.iter().enumerate() {
+            if *r {
+                new_id[n] = next;
+                next += 1;
+            }
+        }
+        let mut lvl = Level {
+            pos_first,
+            node_pos,
+            adj_first: Vec::with_capacity(n_reached + 1),
+            adj: Vec::new(),
+            mem_first,
+            mem,
+            complete: Vec::with_capacity(n_reached),
+        };
+        lvl.adj_first.push(0);
+        for n in (0..n_nodes).filter(|&n| reached[n]) {
+            lvl.adj
+                .extend(adj[row(n)].iter().map(|&w| new_id[w as usize]));
+            lvl.adj_first.push(lvl.adj.len() as u32);
+            lvl.complete.push(complete[n]);
+        }
+        (lvl, new_id[s0 as usize])
     };
-    let n_mem: usize = order.iter().map(|&old| comp_of(old).len()).sum();
-    let mut lvl = Level {
-        pos_first,
-        node_pos: Vec::with_capacity(nodes.len()),
-        adj_first: Vec::with_capacity(nodes.len() + 1),
-        adj: Vec::with_capacity(adj.len()),
-        mem_first: Vec::with_capacity(nodes.len() + 1),
-        mem: Vec::with_capacity(n_mem),
-        complete: Vec::with_capacity(nodes.len()),
-    };
-    lvl.mem_first.push(0);
-    lvl.adj_first.push(0);
-    for &old in &order {
-        lvl.node_pos.push(nodes[old as usize].0);
-        lvl.mem.extend_from_slice(comp_of(old));
-        lvl.mem_first.push(lvl.mem.len() as u32);
-        let (a, b) = adj_at[old as usize];
-        let begin = lvl.adj.len();
-        lvl.adj.extend(
-            adj[a as usize..b as usize]
-                .iter()
-                .map(|&o| new_id[o as usize]),
-        );
-        let row = &mut lvl.adj[begin..];
-        row.sort_unstable();
-        debug_assert!(row.windows(2).all(|w| w[0] < w[1]), "targets are distinct");
-        lvl.adj_first.push(lvl.adj.len() as u32);
-        lvl.complete.push(complete[old as usize]);
-    }
-    Ok(Some((lvl, new_id[0])))
+    clock.lap("level");
+    clock.report(cands.len(), held.len());
+    Ok(Some(start))
 }
 
-/// Step 4 for the pairs of adjacent points that `x` proves (see [`Links`]): which components at
-/// `x` are joined to which at `x + nbr[j]`, for all components on both sides.
-/// `first_reached` (sorted) are the points reached for the first time in this round.
+/// Wall time per phase of [`build_reachable`], printed with `BFA_DEBUG_LEVELS` set.
+struct PhaseClock {
+    on: bool,
+    last: std::time::Instant,
+    laps: Vec<(&'static str, f64)>,
+}
+
+impl PhaseClock {
+    fn new() -> PhaseClock {
+        PhaseClock {
+            on: std::env::var_os("BFA_DEBUG_LEVELS").is_some(),
+            last: std::time::Instant::now(),
+            laps: Vec::new(),
+        }
+    }
+    fn lap(&mut self, what: &'static str) {
+        if self.on {
+            let now = std::time::Instant::now();
+            self.laps
+                .push((what, (now - self.last).as_secs_f64() * 1e3));
+            self.last = now;
+        }
+    }
+    fn report(&self, candidates: usize, held: usize) {
+        if self.on {
+            let laps: Vec<String> = self
+                .laps
+                .iter()
+                .map(|(w, ms)| format!("{w} {ms:.2} ms"))
+                .collect();
+            eprintln!(
+                "  candidates {candidates}, holding {held}: {}",
+                laps.join(", ")
+            );
+        }
+    }
+}
+
+/// Local components are computed in chunks of this many candidates, the budget checked after
+/// each.
+const CHUNK: usize = 4096;
+
+/// The points within reach that may hold components at level k-1: those with a level-k node
+/// on their shell (the shell is symmetric: `x = pos u - d` for a node `u` and an offset `d`),
+/// and `x_start`. In grid order.
+fn candidates(
+    grid: &Grid,
+    pts: &[Point],
+    shell: &Shell,
+    above: &Level,
+    within: &Within,
+    x_start: usize,
+) -> Vec<usize> {
+    let v = grid.len();
+    let occupied: Vec<usize> = (0..v).filter(|&i| !above.nodes_at(i).is_empty()).collect();
+    let inside = |q: Point| grid.contains(q) && within.contains(q);
+    let mut marks: Vec<u64> = if occupied.len() == v {
+        // Every point holds a node (the top level): every point within reach with a shell
+        // offset inside the grid.
+        let mut m = vec![0u64; v.div_ceil(64)];
+        for (i, p) in pts.iter().enumerate() {
+            if inside(*p) && shell.offsets.iter().any(|d| grid.contains(add(*p, *d))) {
+                m[i / 64] |= 1 << (i % 64);
+            }
+        }
+        m
+    } else {
+        occupied
+            .par_chunks(256)
+            .fold(
+                || vec![0u64; v.div_ceil(64)],
+                |mut m, chunk| {
+                    for &o in chunk {
+                        let p = pts[o];
+                        for d in &shell.offsets {
+                            let q = sub(p, *d);
+                            if inside(q) {
+                                let i = grid.index(q);
+                                m[i / 64] |= 1 << (i % 64);
+                            }
+                        }
+                    }
+                    m
+                },
+            )
+            .reduce(
+                || vec![0u64; v.div_ceil(64)],
+                |mut a, b| {
+                    for (x, y) in a.iter_mut().zip(b) {
+                        *x |= y;
+                    }
+                    a
+                },
+            )
+    };
+    marks[x_start / 64] |= 1 << (x_start % 64);
+    (0..v)
+        .filter(|&i| marks[i / 64] >> (i % 64) & 1 == 1)
+        .collect()
+}
+
+/// What [`pair_edges`] reads.
+struct Pairs<'s> {
+    grid: &'s Grid,
+    pts: &'s [Point],
+    arm: &'s ArmSpace<'s>,
+    above: &'s Level,
+    nbr: &'s [Point],
+    held: &'s [PointComps],
+    at_point: &'s [u32],
+    slot: &'s [u32],
+    base: &'s [u32],
+}
+
+/// Step 4 for the held point `i` and each adjacent point with a higher grid index: the edges
+/// (node here, node there) between their components, for all components on both sides.
 ///
 /// By how many components the two points hold:
 /// - one each (free space, mostly): the first witness decides. A complete member `u` at
@@ -1200,46 +1305,32 @@ fn build_reachable(
 /// - several there ("copies", thousands in long narrow passages): the members here are
 ///   labelled with their component once per point, and every component there looks up its
 ///   members and their neighbours, until it has found every component here.
-fn pair_links(
-    s: &Search,
-    state: &[Option<Box<PointState>>],
-    x: usize,
-    first_reached: &[usize],
-) -> Links {
+fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
     let (grid, pts, arm, above) = (s.grid, s.pts, s.arm, s.above);
+    let x = s.at_point[i] as usize;
     let p1 = pts[x];
-    let here = &state[x].as_ref().expect("reached").comps;
+    let here = &s.held[i];
     let n1 = here.len();
-    let mut links = Links {
-        owned: 0,
-        first: Vec::with_capacity(s.nbr.len() + 1),
-        to: Vec::new(),
-    };
+    let b1 = s.base[i];
+    let mut out: Vec<(u32, u32)> = Vec::new();
     let mut label = LABEL.take();
     let mut labelled = false;
     let mut seen: Vec<u32> = Vec::new();
     // Per component here: the shell offsets and points of a few complete members.
     let mut lone: Vec<Option<Vec<(u32, Point)>>> = vec![None; n1];
-    for (j, e) in s.nbr.iter().enumerate() {
-        links.first.push(links.to.len() as u32);
+    for e in s.nbr {
         let p2 = add(p1, *e);
-        // Points outside the grid or beyond the reach of the arms below hold no nodes.
         if !grid.contains(p2) {
             continue;
         }
         let x2 = grid.index(p2);
-        let Some(st2) = state[x2].as_ref() else {
+        if x2 < x || s.slot[x2] == NONE {
             continue;
-        };
-        if st2.links.is_some() || (x2 < x && first_reached.binary_search(&x2).is_ok()) {
-            continue; // x2 proves this pair
         }
-        links.owned |= 1 << j;
-        let there = &st2.comps;
+        let i2 = s.slot[x2] as usize;
+        let there = &s.held[i2];
+        let b2 = s.base[i2];
         let n2 = there.len();
-        if n2 == 0 {
-            continue;
-        }
         if n2 == 1 {
             // A level-k node is a member at x2 iff it lies on the shell of x2 with a clear
             // attitude.
@@ -1271,7 +1362,7 @@ fn pair_links(
                     .iter()
                     .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
                 if joined {
-                    links.to.push((c as u32, 0));
+                    out.push((b1 + c as u32, b2));
                 }
             }
             continue;
@@ -1286,7 +1377,6 @@ fn pair_links(
             seen.resize(n1, NONE);
             labelled = true;
         }
-        let begin = links.to.len();
         seen.fill(NONE);
         for (c2, members2) in there.iter().enumerate() {
             let mut left = n1;
@@ -1295,7 +1385,7 @@ fn pair_links(
                     let c = label[w as usize];
                     if c != NONE && seen[c as usize] != c2 as u32 {
                         seen[c as usize] = c2 as u32;
-                        links.to.push((c, c2 as u32));
+                        out.push((b1 + c, b2 + c2 as u32));
                         left -= 1;
                         if left == 0 {
                             break 'scan;
@@ -1304,132 +1394,18 @@ fn pair_links(
                 }
             }
         }
-        links.to[begin..].sort_unstable();
     }
-    links.first.push(links.to.len() as u32);
     if labelled {
         for (_, u) in here.labelled() {
             label[u as usize] = NONE;
         }
     }
     LABEL.set(label);
-    links
-}
-
-/// The targets of some components at one point: the `i`-th is joined to the components
-/// `to[first[i]..first[i + 1]]` (grid index, component index) at the adjacent points.
-struct PointEdges {
-    first: Vec<u32>,
-    to: Vec<(u32, u32)>,
-    /// Per component: alone at its point, and joined to the component at every adjacent point
-    /// that holds one (and none holds several).
-    complete: Vec<bool>,
-}
-
-impl PointEdges {
-    #[inline]
-    fn targets(&self, c: usize) -> &[(u32, u32)] {
-        &self.to[self.first[c] as usize..self.first[c + 1] as usize]
-    }
-}
-
-/// The targets of the components `which` (sorted) at `x`, read from the proved pairs: those
-/// `x` owns and, for the others, those of the adjacent point, turned round.
-fn point_targets(
-    s: &Search,
-    state: &[Option<Box<PointState>>],
-    x: usize,
-    which: &[u32],
-) -> PointEdges {
-    let st = state[x].as_ref().expect("reached");
-    let links = st.links.as_ref().expect("proved");
-    let n = which.len();
-    // (index in `which`, grid index, component there), in direction order per component.
-    let mut found: Vec<(u32, u32, u32)> = Vec::with_capacity(n * s.nbr.len());
-    let mut complete = vec![st.comps.len() == 1; n];
-    let p = s.pts[x];
-    for (j, e) in s.nbr.iter().enumerate() {
-        let q = add(p, *e);
-        if !s.grid.contains(q) {
-            continue;
-        }
-        let x2 = s.grid.index(q);
-        let Some(st2) = state[x2].as_ref() else {
-            continue;
-        };
-        let n2 = st2.comps.len();
-        if n2 > 1 {
-            complete.fill(false);
-        }
-        if n2 == 0 {
-            continue;
-        }
-        let begin = found.len();
-        if links.owns(j) {
-            // (component here, component there), sorted by the component here.
-            let pairs = links.with(j);
-            if n == st.comps.len() {
-                // Every component here is asked for: which[i] == i.
-                found.extend(pairs.iter().map(|&(c, c2)| (c, x2 as u32, c2)));
-            } else {
-                let mut at = 0;
-                for (i, &c) in which.iter().enumerate() {
-                    at += pairs[at..].partition_point(|&(h, _)| h < c);
-                    for &(_, c2) in pairs[at..].iter().take_while(|&&(h, _)| h == c) {
-                        found.push((i as u32, x2 as u32, c2));
-                    }
-                }
-            }
-        } else {
-            let back = st2.links.as_ref().expect("the pair is proved");
-            debug_assert!(back.owns(s.opp[j]));
-            for &(c2, c) in back.with(s.opp[j]) {
-                if let Ok(i) = which.binary_search(&c) {
-                    found.push((i as u32, x2 as u32, c2));
-                }
-            }
-        }
-        if n2 == 1 {
-            // Complete needs the lone component there joined: `found` holds each i at most
-            // once for this direction.
-            if found.len() - begin < n {
-                let mut hit = vec![false; n];
-                for &(i, _, _) in &found[begin..] {
-                    hit[i as usize] = true;
-                }
-                for (c, h) in complete.iter_mut().zip(hit) {
-                    *c &= h;
-                }
-            }
-        }
-    }
-    if n > 1 {
-        // By component, directions in order within each (a stable sort).
-        found.sort_by_key(|&(i, _, _)| i);
-    }
-    let mut first = Vec::with_capacity(n + 1);
-    first.push(0);
-    let mut to = Vec::with_capacity(found.len());
-    let mut i = 0;
-    for &(c, x2, c2) in &found {
-        while i < c {
-            first.push(to.len() as u32);
-            i += 1;
-        }
-        to.push((x2, c2));
-    }
-    while first.len() < n + 1 {
-        first.push(to.len() as u32);
-    }
-    PointEdges {
-        first,
-        to,
-        complete,
-    }
+    out
 }
 
 thread_local! {
-    /// Scratch of [`pair_links`]: the component of every member of one point, by level-k
+    /// Scratch of [`pair_edges`]: the component of every member of one point, by level-k
     /// node (`NONE` elsewhere; restored after every use).
     static LABEL: std::cell::Cell<Vec<u32>> = const { std::cell::Cell::new(Vec::new()) };
 }
