@@ -1274,6 +1274,11 @@ fn no_path_info(reason: &NoPath, m: &Manipulator, grid: &Grid, margin: f64) -> V
                     w(start_point),
                     w(goal_point)
                 )
+            } else if start_point == goal_point {
+                format!(
+                    "joint {level} (end of arm {level}) is at {} at the start and at the goal, but the arms above it cannot be brought from the start's attitudes to the goal's while every arm stays clear",
+                    w(start_point)
+                )
             } else {
                 format!(
                     "joint {level} (end of arm {level}) cannot get from {} to {} while the arms above it stay clear",

@@ -137,18 +137,75 @@ pub enum MapError {
     Unreachable { level: usize },
 }
 
-/// The points where a joint can be: within `radius` cells of the base.
-struct Within {
-    base: Point,
-    radius: f64,
+/// The points where a joint can be.
+enum Within {
+    /// Within `radius` cells of `base`.
+    Disc { base: Point, radius: f64 },
+    /// The points of a bitset over grid indices.
+    Set { grid_dims: [i32; 3], bits: Vec<u64> },
 }
 
 impl Within {
+    /// Whether grid point `p` (inside the grid) is one of them.
     #[inline]
     fn contains(&self, p: Point) -> bool {
-        let d = sub(p, self.base);
-        ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64) <= self.radius * self.radius
+        match self {
+            Within::Disc { base, radius } => {
+                let d = sub(p, *base);
+                ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64) <= radius * radius
+            }
+            Within::Set { grid_dims, bits } => {
+                let i = (p[0] + grid_dims[0] * (p[1] + grid_dims[1] * p[2])) as usize;
+                bits[i / 64] >> (i % 64) & 1 == 1
+            }
+        }
     }
+}
+
+/// Where each joint can be at all: `w[0]` is the base; `w[j]` holds `x + d` for every `x` in
+/// `w[j - 1]` and every offset `d` of arm `j` with `(x, d)` clear (bitsets over grid indices,
+/// joints `0..arms.len()`). Every configuration with clear attitudes has joint `j` in `w[j]`,
+/// so a level restricted to them loses nothing; in passages, most of the reach of the arms
+/// below lies behind obstacles.
+fn joint_sets(grid: &Grid, arms: &[ArmSpace], base: usize) -> Vec<Vec<u64>> {
+    let words = grid.len().div_ceil(64);
+    let mut w = vec![vec![0u64; words]];
+    w[0][base / 64] |= 1 << (base % 64);
+    for arm in &arms[..arms.len().saturating_sub(1)] {
+        let prev = w.last().expect("non-empty");
+        let points: Vec<usize> = (0..grid.len())
+            .filter(|&i| prev[i / 64] >> (i % 64) & 1 == 1)
+            .collect();
+        let next = points
+            .par_chunks(64)
+            .fold(
+                || vec![0u64; words],
+                |mut m, chunk| {
+                    for &x in chunk {
+                        let p = grid.point(x);
+                        for (k, d) in arm.shell.offsets.iter().enumerate() {
+                            // A clear attitude ends inside the grid.
+                            if arm.table.clear(x, k) {
+                                let i = grid.index(add(p, *d));
+                                m[i / 64] |= 1 << (i % 64);
+                            }
+                        }
+                    }
+                    m
+                },
+            )
+            .reduce(|| vec![0u64; words], or_bits);
+        w.push(next);
+    }
+    w
+}
+
+/// Bitwise or of two bitsets of the same length.
+fn or_bits(mut a: Vec<u64>, b: Vec<u64>) -> Vec<u64> {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x |= y;
+    }
+    a
 }
 
 /// The local components at one point, flattened: the members of component `c` are
@@ -201,10 +258,10 @@ impl<'a> Tower<'a> {
             }
         }
         let mut levels = vec![Level::default(); n + 1];
-        let mut used = levels[n].bytes() as u64;
         levels[n] = top_level(grid);
-        // Joint k can only be within the reach of arms 1..k from the base (in cells).
-        let reach = reach(&arms);
+        let mut used = levels[n].bytes() as u64;
+        // Joint k can only be where arms 1..k reach with clear attitudes.
+        let mut joints = joint_sets(grid, &arms, grid.index(start[0]));
         let mut start_nodes = vec![0u32; n + 1];
         start_nodes[n] = grid.index(start[n]) as u32;
         for k in (1..=n).rev() {
@@ -217,9 +274,9 @@ impl<'a> Tower<'a> {
                 return Err(BuildError::Start(MapError::NotClear { arm: k }));
             }
             let left = budget_bytes.saturating_sub(used);
-            let within = Within {
-                base: start[0],
-                radius: reach[k - 1] + 1e-9,
+            let within = Within::Set {
+                grid_dims: grid.dims,
+                bits: joints.pop().expect("one set per joint below the top"),
             };
             let below =
                 match build_reachable(grid, arm, &levels[k], x, start_nodes[k], &within, left) {
@@ -438,7 +495,7 @@ impl<'a> TipTower<'a> {
                 return Err(BuildError::Start(MapError::NotClear { arm: k }));
             }
             let left = budget_bytes.saturating_sub(used);
-            let within = Within {
+            let within = Within::Disc {
                 base: start[0],
                 radius: reach[k] + 1e-9,
             };
@@ -932,18 +989,20 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
 }
 
 /// Build the part of level k-1 reachable from the start's node at `x_start` (the component
-/// holding `s_above`), only at points `within` the reach of the arms below from the base
-/// (level 0: the base alone). `Ok(None)` when the start has no node.
+/// holding `s_above`), only at the points `within` where joint k-1 can be: for [`Tower`] the
+/// ends of clear chains of the arms below from the base ([`joint_sets`]; level 0: the base
+/// alone), for [`TipTower`] the reach of the arms below.
 ///
 /// Restricting to the reachable part loses nothing: the members of a reachable level-(k-1)
 /// node are all connected, within level k, to the start's level-k node, so they all lie in
 /// the reachable part of level k. This is the paper's n-reachable set R(n). Restricting to
-/// the reach of the arms below loses nothing either: no configuration puts joint k-1 farther
-/// from the base, and every witness of a step lies within the next reach.
+/// where the joint can be loses nothing either: no configuration with clear attitudes puts
+/// joint k-1 anywhere else, so no motion passes elsewhere (the oracle tests compare the
+/// verdict with exhaustive search). `Ok(None)` when the start has no node.
 ///
 /// The level is built in bulk, each step in parallel over points, and cut to the start's
 /// connected part at the end:
-/// 1. the *candidates*, points within reach with a level-k node on their shell;
+/// 1. the *candidates*, points `within` with a level-k node on their shell;
 /// 2. local components at every candidate (steps 1-3), in chunks, checking the budget after
 ///    each;
 /// 3. the edges of every pair of adjacent points, proved once for both directions by the
@@ -1222,7 +1281,7 @@ impl PhaseClock {
 /// each.
 const CHUNK: usize = 4096;
 
-/// The points within reach that may hold components at level k-1: those with a level-k node
+/// The points `within` that may hold components at level k-1: those with a level-k node
 /// on their shell (the shell is symmetric: `x = pos u - d` for a node `u` and an offset `d`),
 /// and `x_start`. In grid order.
 fn candidates(
@@ -1237,7 +1296,7 @@ fn candidates(
     let occupied: Vec<usize> = (0..v).filter(|&i| !above.nodes_at(i).is_empty()).collect();
     let inside = |q: Point| grid.contains(q) && within.contains(q);
     let mut marks: Vec<u64> = if occupied.len() == v {
-        // Every point holds a node (the top level): every point within reach with a shell
+        // Every point holds a node (the top level): every point `within` with a shell
         // offset inside the grid.
         let mut m = vec![0u64; v.div_ceil(64)];
         for (i, p) in pts.iter().enumerate() {
@@ -1265,15 +1324,7 @@ fn candidates(
                     m
                 },
             )
-            .reduce(
-                || vec![0u64; v.div_ceil(64)],
-                |mut a, b| {
-                    for (x, y) in a.iter_mut().zip(b) {
-                        *x |= y;
-                    }
-                    a
-                },
-            )
+            .reduce(|| vec![0u64; v.div_ceil(64)], or_bits)
     };
     marks[x_start / 64] |= 1 << (x_start % 64);
     (0..v)
