@@ -929,8 +929,10 @@ fn local_components(
                 continue;
             }
             // The nodes at an adjacent shell position x + d_k2 are consecutive ids, and so
-            // are u's neighbours there (sorted): find them by bisection.
+            // are u's neighbours there; both the positions (by k2) and u's neighbours are in
+            // increasing order, so one merge walk finds them all.
             let nb = above.neighbours(u);
+            let mut t = 0;
             for &k2 in up.of(k) {
                 let (b0, b1) = (at[k2 as usize], at[k2 as usize + 1]);
                 if b0 == b1 {
@@ -938,9 +940,15 @@ fn local_components(
                 }
                 let first = members[b0 as usize];
                 let last = members[b1 as usize - 1];
-                let lo = nb.partition_point(|&v| v < first);
-                for &v in nb[lo..].iter().take_while(|&&v| v <= last) {
-                    ra = union(&mut parent, ra, b0 + (v - first));
+                while t < nb.len() && nb[t] < first {
+                    t += 1;
+                }
+                while t < nb.len() && nb[t] <= last {
+                    ra = union(&mut parent, ra, b0 + (nb[t] - first));
+                    t += 1;
+                }
+                if t == nb.len() {
+                    break;
                 }
             }
         }
@@ -1432,7 +1440,11 @@ fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
         for (c2, members2) in there.iter().enumerate() {
             let mut left = n1;
             'scan: for &u in members2 {
-                for &w in std::iter::once(&u).chain(above.neighbours(u)) {
+                // u itself, then its neighbours.
+                let nb = above.neighbours(u);
+                let mut w = u;
+                let mut next = 0;
+                loop {
                     let c = label[w as usize];
                     if c != NONE && seen[c as usize] != c2 as u32 {
                         seen[c as usize] = c2 as u32;
@@ -1442,6 +1454,11 @@ fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
                             break 'scan;
                         }
                     }
+                    let Some(&v) = nb.get(next) else {
+                        break;
+                    };
+                    w = v;
+                    next += 1;
                 }
             }
         }
