@@ -1089,7 +1089,7 @@ fn build_reachable(
     for c in &held {
         base.push(base.last().expect("non-empty") + c.len() as u32);
     }
-    let ctx = Pairs {
+    let pairs = Pairs {
         grid,
         pts: &pts,
         arm,
@@ -1103,10 +1103,11 @@ fn build_reachable(
     // Every edge once, (lower id, higher id), by point.
     let edges: Vec<Vec<(u32, u32)>> = (0..held.len())
         .into_par_iter()
-        .map(|i| pair_edges(&ctx, i))
+        .map(|i| pair_edges(&pairs, i))
         .collect();
     clock.lap("pairs");
-    // Adjacency of all nodes (CSR), rows sorted.
+    // Adjacency of all nodes (CSR). The fill leaves a row in order except where edges from
+    // lower points came out of a labelled scan in scan order.
     let mut deg = vec![0u32; n_nodes + 1];
     for &(a, b) in edges.iter().flatten() {
         deg[a as usize + 1] += 1;
@@ -1145,9 +1146,14 @@ fn build_reachable(
                 let mut single = true;
                 for e in &nbr {
                     let q = add(p, *e);
-                    if grid.contains(q) && slot[grid.index(q)] != NONE {
+                    let there = if grid.contains(q) {
+                        slot[grid.index(q)]
+                    } else {
+                        NONE
+                    };
+                    if there != NONE {
                         with += 1;
-                        single &= held[slot[grid.index(q)] as usize].len() == 1;
+                        single &= held[there as usize].len() == 1;
                     }
                 }
                 single && row(base[i] as usize).len() == with
@@ -1201,7 +1207,7 @@ fn build_reachable(
     for i in 0..v {
         pos_first[i + 1] += pos_first[i];
     }
-    let start = if n_reached == n_nodes {
+    let out = if n_reached == n_nodes {
         // All reached (the usual case): the numbering stays.
         let lvl = Level {
             pos_first,
@@ -1244,7 +1250,7 @@ fn build_reachable(
     };
     clock.lap("level");
     clock.report(cands.len(), held.len());
-    Ok(Some(start))
+    Ok(Some(out))
 }
 
 /// Wall time per phase of [`build_reachable`], printed with `BFA_DEBUG_LEVELS` set.
