@@ -142,24 +142,33 @@ enum Within {
     /// Within `radius` cells of `base`.
     Disc { base: Point, radius: f64 },
     /// The points of a bitset over grid indices.
-    Set { grid_dims: [i32; 3], bits: Vec<u64> },
+    Set(Vec<u64>),
 }
 
 impl Within {
-    /// Whether grid point `p` (inside the grid) is one of them.
+    /// Whether the grid point `p`, at grid index `i`, is one of them.
     #[inline]
-    fn contains(&self, p: Point) -> bool {
+    fn contains(&self, i: usize, p: Point) -> bool {
         match self {
             Within::Disc { base, radius } => {
                 let d = sub(p, *base);
                 ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64) <= radius * radius
             }
-            Within::Set { grid_dims, bits } => {
-                let i = (p[0] + grid_dims[0] * (p[1] + grid_dims[1] * p[2])) as usize;
-                bits[i / 64] >> (i % 64) & 1 == 1
-            }
+            Within::Set(bits) => has_bit(bits, i),
         }
     }
+}
+
+/// Bit `i` of a bitset.
+#[inline]
+fn has_bit(bits: &[u64], i: usize) -> bool {
+    bits[i / 64] >> (i % 64) & 1 == 1
+}
+
+/// Set bit `i` of a bitset.
+#[inline]
+fn set_bit(bits: &mut [u64], i: usize) {
+    bits[i / 64] |= 1 << (i % 64);
 }
 
 /// Where each joint can be at all: `w[0]` is the base; `w[j]` holds `x + d` for every `x` in
@@ -170,12 +179,10 @@ impl Within {
 fn joint_sets(grid: &Grid, arms: &[ArmSpace], base: usize) -> Vec<Vec<u64>> {
     let words = grid.len().div_ceil(64);
     let mut w = vec![vec![0u64; words]];
-    w[0][base / 64] |= 1 << (base % 64);
+    set_bit(&mut w[0], base);
     for arm in &arms[..arms.len().saturating_sub(1)] {
         let prev = w.last().expect("non-empty");
-        let points: Vec<usize> = (0..grid.len())
-            .filter(|&i| prev[i / 64] >> (i % 64) & 1 == 1)
-            .collect();
+        let points: Vec<usize> = (0..grid.len()).filter(|&i| has_bit(prev, i)).collect();
         let next = points
             .par_chunks(64)
             .fold(
@@ -186,8 +193,7 @@ fn joint_sets(grid: &Grid, arms: &[ArmSpace], base: usize) -> Vec<Vec<u64>> {
                         for (k, d) in arm.shell.offsets.iter().enumerate() {
                             // A clear attitude ends inside the grid.
                             if arm.table.clear(x, k) {
-                                let i = grid.index(add(p, *d));
-                                m[i / 64] |= 1 << (i % 64);
+                                set_bit(&mut m, grid.index(add(p, *d)));
                             }
                         }
                     }
@@ -274,10 +280,7 @@ impl<'a> Tower<'a> {
                 return Err(BuildError::Start(MapError::NotClear { arm: k }));
             }
             let left = budget_bytes.saturating_sub(used);
-            let within = Within::Set {
-                grid_dims: grid.dims,
-                bits: joints.pop().expect("one set per joint below the top"),
-            };
+            let within = Within::Set(joints.pop().expect("one set per joint below the top"));
             let below =
                 match build_reachable(grid, arm, &levels[k], x, start_nodes[k], &within, left) {
                     Ok(Some(b)) => b,
@@ -1308,14 +1311,13 @@ fn candidates(
 ) -> Vec<usize> {
     let v = grid.len();
     let occupied: Vec<usize> = (0..v).filter(|&i| !above.nodes_at(i).is_empty()).collect();
-    let inside = |q: Point| grid.contains(q) && within.contains(q);
     let mut marks: Vec<u64> = if occupied.len() == v {
         // Every point holds a node (the top level): every point `within` with a shell
         // offset inside the grid.
         let mut m = vec![0u64; v.div_ceil(64)];
         for (i, p) in pts.iter().enumerate() {
-            if inside(*p) && shell.offsets.iter().any(|d| grid.contains(add(*p, *d))) {
-                m[i / 64] |= 1 << (i % 64);
+            if within.contains(i, *p) && shell.offsets.iter().any(|d| grid.contains(add(*p, *d))) {
+                set_bit(&mut m, i);
             }
         }
         m
@@ -1329,9 +1331,11 @@ fn candidates(
                         let p = pts[o];
                         for d in &shell.offsets {
                             let q = sub(p, *d);
-                            if inside(q) {
+                            if grid.contains(q) {
                                 let i = grid.index(q);
-                                m[i / 64] |= 1 << (i % 64);
+                                if within.contains(i, q) {
+                                    set_bit(&mut m, i);
+                                }
                             }
                         }
                     }
@@ -1340,10 +1344,8 @@ fn candidates(
             )
             .reduce(|| vec![0u64; v.div_ceil(64)], or_bits)
     };
-    marks[x_start / 64] |= 1 << (x_start % 64);
-    (0..v)
-        .filter(|&i| marks[i / 64] >> (i % 64) & 1 == 1)
-        .collect()
+    set_bit(&mut marks, x_start);
+    (0..v).filter(|&i| has_bit(&marks, i)).collect()
 }
 
 /// What [`pair_edges`] reads.
