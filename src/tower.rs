@@ -268,6 +268,8 @@ impl<'a> Tower<'a> {
         let mut used = levels[n].bytes() as u64;
         // Joint k can only be where arms 1..k reach with clear attitudes.
         let mut joints = joint_sets(grid, &arms, grid.index(start[0]));
+        let nbr = grid.neighbour_offsets();
+        let mut blocks = Blocks::new(grid, &grid.points(), &levels[n], &nbr);
         let mut start_nodes = vec![0u32; n + 1];
         start_nodes[n] = grid.index(start[n]) as u32;
         for k in (1..=n).rev() {
@@ -281,19 +283,28 @@ impl<'a> Tower<'a> {
             }
             let left = budget_bytes.saturating_sub(used);
             let within = Within::Set(joints.pop().expect("one set per joint below the top"));
-            let below =
-                match build_reachable(grid, arm, &levels[k], x, start_nodes[k], &within, left) {
-                    Ok(Some(b)) => b,
-                    Ok(None) => return Err(BuildError::Start(MapError::NoNode { arm: k })),
-                    Err(nodes) => {
-                        return Err(BuildError::TooLarge {
-                            level: k - 1,
-                            nodes,
-                            bytes: used + left,
-                        });
-                    }
-                };
-            let (below, s) = below;
+            let below = match build_reachable(
+                grid,
+                arm,
+                &levels[k],
+                x,
+                &blocks,
+                start_nodes[k],
+                &within,
+                left,
+            ) {
+                Ok(Some(b)) => b,
+                Ok(None) => return Err(BuildError::Start(MapError::NoNode { arm: k })),
+                Err(nodes) => {
+                    return Err(BuildError::TooLarge {
+                        level: k - 1,
+                        nodes,
+                        bytes: used + left,
+                    });
+                }
+            };
+            let (below, s, b) = below;
+            blocks = b;
             used += below.bytes() as u64;
             if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
                 eprintln!(
@@ -487,6 +498,7 @@ impl<'a> TipTower<'a> {
         }];
         let mut used = levels[0].bytes() as u64;
         let reach = reach(&arms);
+        let mut blocks = Blocks::new(grid, &grid.points(), &levels[0], &grid.neighbour_offsets());
         let mut start_nodes = vec![0u32];
         for k in 1..=n {
             let arm = &arms[k - 1];
@@ -502,11 +514,12 @@ impl<'a> TipTower<'a> {
                 base: start[0],
                 radius: reach[k] + 1e-9,
             };
-            let (level, s) = match build_reachable(
+            let (level, s, b) = match build_reachable(
                 grid,
                 arm,
                 &levels[k - 1],
                 x,
+                &blocks,
                 start_nodes[k - 1],
                 &within,
                 left,
@@ -521,6 +534,7 @@ impl<'a> TipTower<'a> {
                     });
                 }
             };
+            blocks = b;
             used += level.bytes() as u64;
             levels.push(level);
             start_nodes.push(s);
@@ -745,33 +759,165 @@ fn top_level(grid: &Grid) -> Level {
 }
 
 /// For every shell offset `k`, the offsets adjacent to it (Chebyshev distance 1) with a higher
-/// index, flattened: `to[first[k]..first[k + 1]]`.
+/// index, flattened: `to[first[k]..first[k + 1]]`, each with the forward direction that leads
+/// there (`dir`, see [`Blocks`]).
 struct ShellUp {
     first: Vec<u32>,
     to: Vec<u32>,
+    dir: Vec<u8>,
 }
 
 impl ShellUp {
     fn new(shell: &Shell, nbr: &[Point]) -> ShellUp {
         let mut first = vec![0u32];
         let mut to = Vec::new();
+        let mut dir = Vec::new();
         for (k, d) in shell.offsets.iter().enumerate() {
-            let mut row: Vec<u32> = nbr
+            let mut row: Vec<(u32, u8)> = nbr
                 .iter()
-                .filter_map(|e| shell.find(add(*d, *e)))
-                .filter(|&j| j > k)
-                .map(|j| j as u32)
+                .enumerate()
+                .filter_map(|(f, e)| shell.find(add(*d, *e)).map(|j| (j, f)))
+                .filter(|&(j, _)| j > k)
+                .map(|(j, f)| (j as u32, (f - nbr.len() / 2) as u8))
                 .collect();
             row.sort_unstable();
-            to.extend(row);
+            to.extend(row.iter().map(|r| r.0));
+            dir.extend(row.iter().map(|r| r.1));
             first.push(to.len() as u32);
         }
-        ShellUp { first, to }
+        ShellUp { first, to, dir }
     }
 
     #[inline]
     fn of(&self, k: usize) -> &[u32] {
         &self.to[self.first[k] as usize..self.first[k + 1] as usize]
+    }
+
+    /// [`ShellUp::of`] with the direction of each.
+    #[inline]
+    fn of_dir(&self, k: usize) -> impl Iterator<Item = (u32, usize)> + '_ {
+        let r = self.first[k] as usize..self.first[k + 1] as usize;
+        self.to[r.clone()]
+            .iter()
+            .zip(&self.dir[r])
+            .map(|(&k2, &f)| (k2, f as usize))
+    }
+}
+
+/// A point is *simple* at a level when it holds one node and that node is complete: then it
+/// is joined to the node at every adjacent point that holds one (and none holds more).
+#[inline]
+fn simple(lvl: &Level, p: usize) -> bool {
+    let r = lvl.nodes_at(p);
+    r.len() == 1 && lvl.complete[r.start as usize]
+}
+
+/// The edges of a level between the nodes at a point `p` and those at `p + f`, for each of
+/// the *forward* directions `f` (the neighbour offsets with a higher grid index, in the order
+/// of [`Grid::neighbour_offsets`], second half), as pairs of local indices `(i, j)`: the i-th
+/// node at `p` and the j-th node at `p + f`. Kept for the points that are not [`simple`];
+/// at a simple point the block is `(0, 0)` wherever `p + f` holds a node.
+///
+/// The local graphs and the point pairs of the next level read the edges between two given
+/// points many times over (once for every point whose shell holds both); a block holds just
+/// those, where a node's neighbour list holds all its directions.
+struct Blocks {
+    /// Forward directions: 4 in 2D, 13 in 3D.
+    fd: usize,
+    /// Block table of point `p`: `slot[p]` (`NONE` at simple points and points without nodes).
+    slot: Vec<u32>,
+    /// Block `(s, f)` is `pairs[off[s * (fd + 1) + f]..off[s * (fd + 1) + f + 1]]`.
+    off: Vec<u32>,
+    pairs: Vec<(u32, u32)>,
+}
+
+impl Blocks {
+    fn new(grid: &Grid, pts: &[Point], lvl: &Level, nbr: &[Point]) -> Blocks {
+        let fd = nbr.len() / 2;
+        // Forward direction of a neighbour offset, by its code (dx+1) + 3(dy+1) + 9(dz+1).
+        let code = |e: Point| ((e[0] + 1) + 3 * (e[1] + 1) + 9 * (e[2] + 1)) as usize;
+        let mut fwd = [u8::MAX; 27];
+        for (f, e) in nbr[fd..].iter().enumerate() {
+            fwd[code(*e)] = f as u8;
+        }
+        let v = grid.len();
+        let busy: Vec<u32> = (0..v)
+            .filter(|&p| !lvl.nodes_at(p).is_empty() && !simple(lvl, p))
+            .map(|p| p as u32)
+            .collect();
+        let edges: Vec<PairEdges> = busy
+            .par_iter()
+            .map(|&p| {
+                let (p, pp) = (p as usize, pts[p as usize]);
+                let mut by_dir: Vec<Vec<(u32, u32)>> = vec![Vec::new(); fd];
+                let nodes = lvl.nodes_at(p);
+                for u in nodes.clone() {
+                    for &w in lvl.neighbours(u) {
+                        if w < u {
+                            continue; // at a point with a lower index
+                        }
+                        let pw = lvl.node_pos[w as usize] as usize;
+                        let f = fwd[code(sub(pts[pw], pp))] as usize;
+                        by_dir[f].push((u - nodes.start, w - lvl.pos_first[pw]));
+                    }
+                }
+                let mut local = Vec::new();
+                let mut dir_off = Vec::with_capacity(fd + 1);
+                for b in by_dir.iter_mut() {
+                    dir_off.push(local.len() as u32);
+                    local.append(b);
+                }
+                dir_off.push(local.len() as u32);
+                PairEdges {
+                    local,
+                    dir_off,
+                    dir_base: Vec::new(),
+                }
+            })
+            .collect();
+        Blocks::from_edges(v, fd, &busy, edges, |_| false)
+    }
+
+    /// The blocks of a level just built, from the edges found from each held point
+    /// (`at_point[i]`), skipping the points where `simple(i)`.
+    fn from_edges(
+        v: usize,
+        fd: usize,
+        at_point: &[u32],
+        edges: Vec<PairEdges>,
+        simple: impl Fn(usize) -> bool,
+    ) -> Blocks {
+        let mut slot = vec![NONE; v];
+        let mut off = Vec::new();
+        let mut pairs = Vec::new();
+        let mut s = 0;
+        for (i, pe) in edges.into_iter().enumerate() {
+            if simple(i) {
+                continue;
+            }
+            slot[at_point[i] as usize] = s;
+            s += 1;
+            let shift = pairs.len() as u32;
+            off.extend(pe.dir_off.iter().map(|o| o + shift));
+            pairs.extend(pe.local);
+        }
+        Blocks {
+            fd,
+            slot,
+            off,
+            pairs,
+        }
+    }
+
+    /// The block of a point that is not simple, in direction `f`.
+    #[inline]
+    fn get(&self, s: u32, f: usize) -> &[(u32, u32)] {
+        let b = s as usize * (self.fd + 1) + f;
+        &self.pairs[self.off[b] as usize..self.off[b + 1] as usize]
+    }
+
+    fn bytes(&self) -> usize {
+        4 * (self.slot.len() + self.off.len()) + 8 * self.pairs.len()
     }
 }
 
@@ -838,7 +984,9 @@ impl MaskLabels {
 /// Local edges join members at adjacent shell positions; each is found from the position with
 /// the lower index ([`ShellUp`]). A complete member (alone at its point, joined to the node at
 /// every adjacent point, each holding at most one) is joined to the member at every adjacent
-/// clear shell position; any other member looks its neighbours up there.
+/// clear shell position; the members at any other point take their edges from its
+/// [`Blocks`].
+#[allow(clippy::too_many_arguments)]
 fn local_components(
     grid: &Grid,
     pts: &[Point],
@@ -846,6 +994,7 @@ fn local_components(
     up: &ShellUp,
     masks: &MaskLabels,
     above: &Level,
+    blocks: &Blocks,
     x: usize,
 ) -> PointComps {
     let shell = arm.shell;
@@ -858,13 +1007,16 @@ fn local_components(
     // shell's adjacency graph on those positions), and which positions those are.
     let mut singles = true;
     let mut mask = vec![0u64; shell.len().div_ceil(64)];
+    // Grid index of x + d_k, where clear.
+    let mut pix = vec![0u32; shell.len()];
     for (k, d) in shell.offsets.iter().enumerate() {
         at.push(members.len() as u32);
         if !arm.table.clear(x, k) {
             all_complete = false;
             continue;
         }
-        let nodes = above.nodes_at(grid.index(add(xp, *d)));
+        pix[k] = grid.index(add(xp, *d)) as u32;
+        let nodes = above.nodes_at(pix[k] as usize);
         if nodes.len() != 1 || !above.complete[nodes.start as usize] {
             all_complete = false;
             singles &= nodes.is_empty();
@@ -919,40 +1071,35 @@ fn local_components(
     }
     for k in 0..shell.len() {
         let (ls, end) = (at[k], at[k + 1]);
-        for a in ls..end {
-            let u = members[a as usize];
-            let mut ra = find(&mut parent, a);
-            if end - ls == 1 && above.complete[u as usize] {
-                for &k2 in up.of(k) {
-                    let b = at[k2 as usize];
-                    if at[k2 as usize + 1] > b {
-                        ra = union(&mut parent, ra, b);
-                    }
-                }
-                continue;
-            }
-            // The nodes at an adjacent shell position x + d_k2 are consecutive ids, and so
-            // are u's neighbours there; both the positions (by k2) and u's neighbours are in
-            // increasing order, so one merge walk finds them all.
-            let nb = above.neighbours(u);
-            let mut t = 0;
+        if ls == end {
+            continue;
+        }
+        let s = blocks.slot[pix[k] as usize];
+        if s == NONE {
+            // One complete node: joined to the member at every adjacent clear position.
+            let mut ra = find(&mut parent, ls);
             for &k2 in up.of(k) {
-                let (b0, b1) = (at[k2 as usize], at[k2 as usize + 1]);
-                if b0 == b1 {
-                    continue; // not clear
+                let b = at[k2 as usize];
+                if at[k2 as usize + 1] > b {
+                    ra = union(&mut parent, ra, b);
                 }
-                let first = members[b0 as usize];
-                let last = members[b1 as usize - 1];
-                while t < nb.len() && nb[t] < first {
-                    t += 1;
+            }
+            continue;
+        }
+        // Every node at x + d_k2 is a member (the position is clear), so the block's local
+        // indices there are offsets from at[k2].
+        for (k2, f) in up.of_dir(k) {
+            let b0 = at[k2 as usize];
+            if at[k2 as usize + 1] == b0 {
+                continue; // not clear, or no nodes
+            }
+            // Consecutive pairs mostly share their node here: keep its root.
+            let (mut last, mut ra) = (NONE, 0);
+            for &(i, j) in blocks.get(s, f) {
+                if i != last {
+                    (last, ra) = (i, find(&mut parent, ls + i));
                 }
-                while t < nb.len() && nb[t] <= last {
-                    ra = union(&mut parent, ra, b0 + (nb[t] - first));
-                    t += 1;
-                }
-                if t == nb.len() {
-                    break;
-                }
+                ra = union(&mut parent, ra, b0 + j);
             }
         }
     }
@@ -1013,12 +1160,15 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
 ///
 /// The level is built in bulk, each step in parallel over points, and cut to the start's
 /// connected part at the end:
-/// 1. the *candidates*, points `within` with a level-k node on their shell;
+/// 1. the *candidates*, points `within` with a level-k node on their shell ([`candidates`]);
 /// 2. local components at every candidate (steps 1-3), in chunks, checking the budget after
 ///    each;
 /// 3. the edges of every pair of adjacent points, proved once for both directions by the
 ///    point with the lower grid index ([`pair_edges`], step 4);
 /// 4. adjacency, breadth-first search from the start's node, renumbering.
+///
+/// `blocks` are the [`Blocks`] of `above`; the new level's come back with it (they are the
+/// edges of step 3, kept by point and direction).
 ///
 /// A breadth-first search that computes components only where it arrives does the same work
 /// on the paper's scenes (it reaches every component it computes) in tens of rounds per
@@ -1026,18 +1176,29 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
 ///
 /// Called from outside rayon's pool, every pass would be handed to the pool and waited for
 /// from this thread; so the whole build runs on a worker of the pool.
+#[allow(clippy::too_many_arguments)]
 fn build_reachable(
     grid: &Grid,
     arm: &ArmSpace,
     above: &Level,
     x_start: usize,
+    blocks: &Blocks,
     s_above: u32,
     within: &Within,
     budget_bytes: u64,
-) -> Result<Option<(Level, u32)>, usize> {
+) -> Result<Option<(Level, u32, Blocks)>, usize> {
     if rayon::current_thread_index().is_none() {
         return rayon::scope(|_| {
-            build_reachable(grid, arm, above, x_start, s_above, within, budget_bytes)
+            build_reachable(
+                grid,
+                arm,
+                above,
+                x_start,
+                blocks,
+                s_above,
+                within,
+                budget_bytes,
+            )
         });
     }
     let v = grid.len();
@@ -1054,16 +1215,16 @@ fn build_reachable(
     let mut held: Vec<PointComps> = Vec::new();
     let mut at_point: Vec<u32> = Vec::new();
     let mut slot = vec![NONE; v];
-    let mut bytes = 4 * v as u64;
+    let mut bytes = 4 * v as u64 + blocks.bytes() as u64;
     let mut n_nodes = 0usize;
     for chunk in cands.chunks(CHUNK) {
         let got: Vec<PointComps> = chunk
             .par_iter()
-            .map(|&x| local_components(grid, &pts, arm, &up, &masks, above, x))
+            .map(|&x| local_components(grid, &pts, arm, &up, &masks, above, blocks, x))
             .collect();
         for (&x, c) in chunk.iter().zip(got) {
             if c.len() > 0 {
-                bytes += 4 * c.mem.len() as u64 + 4 * c.first.len() as u64 + 56;
+                bytes += 4 * (c.mem.len() + c.first.len()) as u64 + 56;
                 n_nodes += c.len();
                 slot[x] = held.len() as u32;
                 held.push(c);
@@ -1103,8 +1264,8 @@ fn build_reachable(
         slot: &slot,
         base: &base,
     };
-    // Every edge once, (lower id, higher id), by point.
-    let edges: Vec<Vec<(u32, u32)>> = (0..held.len())
+    // Every edge once, from the point with the lower index.
+    let edges: Vec<PairEdges> = (0..held.len())
         .into_par_iter()
         .map(|i| pair_edges(&pairs, i))
         .collect();
@@ -1112,9 +1273,11 @@ fn build_reachable(
     // Adjacency of all nodes (CSR). The fill leaves a row in order except where edges from
     // lower points came out of a labelled scan in scan order.
     let mut deg = vec![0u32; n_nodes + 1];
-    for &(a, b) in edges.iter().flatten() {
-        deg[a as usize + 1] += 1;
-        deg[b as usize + 1] += 1;
+    for (i, pe) in edges.iter().enumerate() {
+        pe.each(base[i], |a, b| {
+            deg[a as usize + 1] += 1;
+            deg[b as usize + 1] += 1;
+        });
     }
     for n in 0..n_nodes {
         deg[n + 1] += deg[n];
@@ -1122,13 +1285,14 @@ fn build_reachable(
     let adj_first = deg;
     let mut fill: Vec<u32> = adj_first[..n_nodes].to_vec();
     let mut adj = vec![0u32; adj_first[n_nodes] as usize];
-    for &(a, b) in edges.iter().flatten() {
-        adj[fill[a as usize] as usize] = b;
-        fill[a as usize] += 1;
-        adj[fill[b as usize] as usize] = a;
-        fill[b as usize] += 1;
+    for (i, pe) in edges.iter().enumerate() {
+        pe.each(base[i], |a, b| {
+            adj[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+            adj[fill[b as usize] as usize] = a;
+            fill[b as usize] += 1;
+        });
     }
-    drop(edges);
     drop(fill);
     let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
     for n in 0..n_nodes {
@@ -1211,7 +1375,10 @@ fn build_reachable(
         pos_first[i + 1] += pos_first[i];
     }
     let out = if n_reached == n_nodes {
-        // All reached (the usual case): the numbering stays.
+        // All reached (the usual case): the numbering stays, and the edges by point and
+        // direction are the new level's blocks.
+        let simple = |i: usize| held[i].len() == 1 && complete[base[i] as usize];
+        let blocks = Blocks::from_edges(v, nbr.len() / 2, &at_point, edges, simple);
         let lvl = Level {
             pos_first,
             node_pos,
@@ -1221,8 +1388,9 @@ fn build_reachable(
             mem,
             complete,
         };
-        (lvl, s0)
+        (lvl, s0, blocks)
     } else {
+        drop(edges);
         // Renumber the reached nodes in order (by point, then component); the neighbours of
         // a reached node are reached.
         let mut new_id = vec![NONE; n_nodes];
@@ -1249,7 +1417,8 @@ fn build_reachable(
             lvl.adj_first.push(lvl.adj.len() as u32);
             lvl.complete.push(complete[n]);
         }
-        (lvl, new_id[s0 as usize])
+        let blocks = Blocks::new(grid, &pts, &lvl, &nbr);
+        (lvl, new_id[s0 as usize], blocks)
     };
     clock.lap("level");
     clock.report(cands.len(), held.len());
@@ -1299,8 +1468,12 @@ impl PhaseClock {
 const CHUNK: usize = 4096;
 
 /// The points `within` that may hold components at level k-1: those with a level-k node
-/// on their shell (the shell is symmetric: `x = pos u - d` for a node `u` and an offset `d`),
-/// and `x_start`. In grid order.
+/// on their shell, and `x_start`. In grid order.
+///
+/// Over a set of points (the fixed-base tower's joint sets) each point looks for a node on
+/// its shell and stops at the first; over a disc (the cooperative tip tower) each node marks
+/// the points whose shell holds it (the shell is symmetric: `x = pos u - d` for a node `u`
+/// and an offset `d`).
 fn candidates(
     grid: &Grid,
     pts: &[Point],
@@ -1310,6 +1483,26 @@ fn candidates(
     x_start: usize,
 ) -> Vec<usize> {
     let v = grid.len();
+    if let Within::Set(w) = within {
+        // Few points where the joint can be (the fixed-base tower): look from each of them
+        // for a node on its shell, which inside the occupied region is found at once.
+        let mut c: Vec<usize> = (0..v)
+            .into_par_iter()
+            .filter(|&x| {
+                has_bit(w, x) && {
+                    let p = pts[x];
+                    shell.offsets.iter().any(|d| {
+                        let q = add(p, *d);
+                        grid.contains(q) && !above.nodes_at(grid.index(q)).is_empty()
+                    })
+                }
+            })
+            .collect();
+        if let Err(at) = c.binary_search(&x_start) {
+            c.insert(at, x_start);
+        }
+        return c;
+    }
     let occupied: Vec<usize> = (0..v).filter(|&i| !above.nodes_at(i).is_empty()).collect();
     let mut marks: Vec<u64> = if occupied.len() == v {
         // Every point holds a node (the top level): every point `within` with a shell
@@ -1362,7 +1555,7 @@ struct Pairs<'s> {
 }
 
 /// Step 4 for the held point `i` and each adjacent point with a higher grid index: the edges
-/// (node here, node there) between their components, for all components on both sides.
+/// between their components, for all components on both sides, by forward direction.
 ///
 /// By how many components the two points hold:
 /// - one each (free space, mostly): the first witness decides. A complete member `u` at
@@ -1372,31 +1565,39 @@ struct Pairs<'s> {
 /// - several there ("copies", thousands in long narrow passages): the members here are
 ///   labelled with their component once per point, and every component there looks up its
 ///   members and their neighbours, until it has found every component here.
-fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
+fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
     let (grid, pts, arm, above) = (s.grid, s.pts, s.arm, s.above);
     let x = s.at_point[i] as usize;
     let p1 = pts[x];
     let here = &s.held[i];
     let n1 = here.len();
-    let b1 = s.base[i];
     let mut out: Vec<(u32, u32)> = Vec::new();
     let mut label = LABEL.take();
     let mut labelled = false;
     let mut seen: Vec<u32> = Vec::new();
-    // Per component here: the shell offsets and points of a few complete members.
-    let mut lone: Vec<Option<Vec<(u32, Point)>>> = vec![None; n1];
-    for e in s.nbr {
+    // Per component here: the shell offset and point of its first complete member, if any,
+    // `lone[lone_at[c]..lone_at[c + 1]]`, gathered for all components the first time a
+    // point there holds one component. (More witnesses per component cost more than the
+    // fallback scan they would save.)
+    let mut lone: Vec<(u32, Point)> = Vec::new();
+    let mut lone_at: Vec<u32> = Vec::new();
+    let fd = s.nbr.len() / 2;
+    let mut dir_off = Vec::with_capacity(fd + 1);
+    let mut dir_base = Vec::with_capacity(fd);
+    for e in &s.nbr[fd..] {
+        dir_off.push(out.len() as u32);
+        dir_base.push(NONE);
         let p2 = add(p1, *e);
         if !grid.contains(p2) {
             continue;
         }
         let x2 = grid.index(p2);
-        if x2 < x || s.slot[x2] == NONE {
+        if s.slot[x2] == NONE {
             continue;
         }
         let i2 = s.slot[x2] as usize;
         let there = &s.held[i2];
-        let b2 = s.base[i2];
+        *dir_base.last_mut().expect("pushed") = s.base[i2];
         let n2 = there.len();
         if n2 == 1 {
             // A level-k node is a member at x2 iff it lies on the shell of x2 with a clear
@@ -1407,20 +1608,26 @@ fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
                     .find(sub(pts[pw], p2))
                     .is_some_and(|k| arm.table.clear(x2, k))
             };
-            for (c, lone) in lone.iter_mut().enumerate() {
+            if lone_at.is_empty() {
+                lone_at.push(0);
+                for members1 in here.iter() {
+                    lone.extend(
+                        members1
+                            .iter()
+                            .filter(|&&u| above.complete[u as usize])
+                            .take(1)
+                            .map(|&u| {
+                                let pu = pts[above.node_pos[u as usize] as usize];
+                                let k = arm.shell.find(sub(pu, p1)).expect("members on the shell");
+                                (k as u32, pu)
+                            }),
+                    );
+                    lone_at.push(lone.len() as u32);
+                }
+            }
+            for c in 0..n1 {
                 let members1 = here.comp(c);
-                let lone = lone.get_or_insert_with(|| {
-                    members1
-                        .iter()
-                        .filter(|&&u| above.complete[u as usize])
-                        .take(8)
-                        .map(|&u| {
-                            let pu = pts[above.node_pos[u as usize] as usize];
-                            let k = arm.shell.find(sub(pu, p1)).expect("members on the shell");
-                            (k as u32, pu)
-                        })
-                        .collect()
-                });
+                let lone = &lone[lone_at[c] as usize..lone_at[c + 1] as usize];
                 let joined = lone.iter().any(|&(k, pu)| {
                     // A clear attitude ends inside the grid.
                     arm.table.clear(x2, k as usize)
@@ -1429,7 +1636,7 @@ fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
                     .iter()
                     .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
                 if joined {
-                    out.push((b1 + c as u32, b2));
+                    out.push((c as u32, 0));
                 }
             }
             continue;
@@ -1456,7 +1663,7 @@ fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
                     let c = label[w as usize];
                     if c != NONE && seen[c as usize] != c2 as u32 {
                         seen[c as usize] = c2 as u32;
-                        out.push((b1 + c, b2 + c2 as u32));
+                        out.push((c, c2 as u32));
                         left -= 1;
                         if left == 0 {
                             break 'scan;
@@ -1477,7 +1684,34 @@ fn pair_edges(s: &Pairs, i: usize) -> Vec<(u32, u32)> {
         }
     }
     LABEL.set(label);
-    out
+    dir_off.push(out.len() as u32);
+    PairEdges {
+        local: out,
+        dir_off,
+        dir_base,
+    }
+}
+
+/// The edges [`pair_edges`] found from one point: those to the point in forward direction `f`
+/// are `local[dir_off[f]..dir_off[f + 1]]`, as (component here, component there); the nodes
+/// there are numbered from `dir_base[f]`.
+struct PairEdges {
+    local: Vec<(u32, u32)>,
+    dir_off: Vec<u32>,
+    dir_base: Vec<u32>,
+}
+
+impl PairEdges {
+    /// Call `f(a, b)` for every edge, as node ids, the node here first; `b1` is the first
+    /// node id here.
+    #[inline]
+    fn each(&self, b1: u32, mut f: impl FnMut(u32, u32)) {
+        for (d, &b2) in self.dir_base.iter().enumerate() {
+            for &(c, c2) in &self.local[self.dir_off[d] as usize..self.dir_off[d + 1] as usize] {
+                f(b1 + c, b2 + c2);
+            }
+        }
+    }
 }
 
 thread_local! {
