@@ -283,27 +283,17 @@ impl<'a> Tower<'a> {
             }
             let left = budget_bytes.saturating_sub(used);
             let within = Within::Set(joints.pop().expect("one set per joint below the top"));
-            let below = match build_reachable(
-                grid,
-                arm,
-                &levels[k],
-                x,
-                &blocks,
-                start_nodes[k],
-                &within,
-                left,
-            ) {
-                Ok(Some(b)) => b,
-                Ok(None) => return Err(BuildError::Start(MapError::NoNode { arm: k })),
-                Err(nodes) => {
-                    return Err(BuildError::TooLarge {
-                        level: k - 1,
-                        nodes,
-                        bytes: used + left,
-                    });
-                }
+            let above = Above {
+                level: &levels[k],
+                blocks: &blocks,
+                node: start_nodes[k],
             };
-            let (below, s, b) = below;
+            let (below, s, b) = built(
+                build_reachable(grid, arm, above, x, &within, left),
+                k,
+                k - 1,
+                used + left,
+            )?;
             blocks = b;
             used += below.bytes() as u64;
             if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
@@ -514,26 +504,17 @@ impl<'a> TipTower<'a> {
                 base: start[0],
                 radius: reach[k] + 1e-9,
             };
-            let (level, s, b) = match build_reachable(
-                grid,
-                arm,
-                &levels[k - 1],
-                x,
-                &blocks,
-                start_nodes[k - 1],
-                &within,
-                left,
-            ) {
-                Ok(Some(b)) => b,
-                Ok(None) => return Err(BuildError::Start(MapError::NoNode { arm: k })),
-                Err(nodes) => {
-                    return Err(BuildError::TooLarge {
-                        level: k,
-                        nodes,
-                        bytes: used + left,
-                    });
-                }
+            let above = Above {
+                level: &levels[k - 1],
+                blocks: &blocks,
+                node: start_nodes[k - 1],
             };
+            let (level, s, b) = built(
+                build_reachable(grid, arm, above, x, &within, left),
+                k,
+                k,
+                used + left,
+            )?;
             blocks = b;
             used += level.bytes() as u64;
             levels.push(level);
@@ -1146,8 +1127,35 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
     PointComps { first, mem }
 }
 
+/// The level a level is built from, with its [`Blocks`] and the start's node there.
+#[derive(Clone, Copy)]
+struct Above<'l> {
+    level: &'l Level,
+    blocks: &'l Blocks,
+    node: u32,
+}
+
+/// [`build_reachable`]'s outcome as the tower's: no node for the start (arm `arm`), or level
+/// `level` over the budget (`bytes`).
+fn built(
+    r: Result<Option<(Level, u32, Blocks)>, usize>,
+    arm: usize,
+    level: usize,
+    bytes: u64,
+) -> Result<(Level, u32, Blocks), BuildError> {
+    match r {
+        Ok(Some(b)) => Ok(b),
+        Ok(None) => Err(BuildError::Start(MapError::NoNode { arm })),
+        Err(nodes) => Err(BuildError::TooLarge {
+            level,
+            nodes,
+            bytes,
+        }),
+    }
+}
+
 /// Build the part of level k-1 reachable from the start's node at `x_start` (the component
-/// holding `s_above`), only at the points `within` where joint k-1 can be: for [`Tower`] the
+/// holding the start's node of level k, `from.node`), only at the points `within` where joint k-1 can be: for [`Tower`] the
 /// ends of clear chains of the arms below from the base ([`joint_sets`]; level 0: the base
 /// alone), for [`TipTower`] the reach of the arms below.
 ///
@@ -1167,8 +1175,8 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
 ///    point with the lower grid index ([`pair_edges`], step 4);
 /// 4. adjacency, breadth-first search from the start's node, renumbering.
 ///
-/// `blocks` are the [`Blocks`] of `above`; the new level's come back with it (they are the
-/// edges of step 3, kept by point and direction).
+/// The new level's [`Blocks`] come back with it (they are the edges of step 3, kept by point
+/// and direction).
 ///
 /// A breadth-first search that computes components only where it arrives does the same work
 /// on the paper's scenes (it reaches every component it computes) in tens of rounds per
@@ -1176,31 +1184,22 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
 ///
 /// Called from outside rayon's pool, every pass would be handed to the pool and waited for
 /// from this thread; so the whole build runs on a worker of the pool.
-#[allow(clippy::too_many_arguments)]
 fn build_reachable(
     grid: &Grid,
     arm: &ArmSpace,
-    above: &Level,
+    from: Above,
     x_start: usize,
-    blocks: &Blocks,
-    s_above: u32,
     within: &Within,
     budget_bytes: u64,
 ) -> Result<Option<(Level, u32, Blocks)>, usize> {
     if rayon::current_thread_index().is_none() {
-        return rayon::scope(|_| {
-            build_reachable(
-                grid,
-                arm,
-                above,
-                x_start,
-                blocks,
-                s_above,
-                within,
-                budget_bytes,
-            )
-        });
+        return rayon::scope(|_| build_reachable(grid, arm, from, x_start, within, budget_bytes));
     }
+    let Above {
+        level: above,
+        blocks,
+        node: s_above,
+    } = from;
     let v = grid.len();
     // Grid coordinates of every point, looked up instead of divided out in the inner loops.
     let pts = grid.points();
