@@ -813,6 +813,9 @@ struct Blocks {
 }
 
 impl Blocks {
+    /// The blocks of any level, from its neighbour lists (the top level, the cooperative
+    /// tower's base, a level that was renumbered); `build_reachable` keeps a new level's
+    /// from its pair edges instead.
     fn new(grid: &Grid, pts: &[Point], lvl: &Level, nbr: &[Point]) -> Blocks {
         let fd = nbr.len() / 2;
         // Forward direction of a neighbour offset, by its code (dx+1) + 3(dy+1) + 9(dz+1).
