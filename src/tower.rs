@@ -1578,11 +1578,9 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
     let mut labelled = false;
     let mut seen: Vec<u32> = Vec::new();
     // Per component here: the shell offset and point of its first complete member, if any,
-    // `lone[lone_at[c]..lone_at[c + 1]]`, gathered for all components the first time a
-    // point there holds one component. (More witnesses per component cost more than the
-    // fallback scan they would save.)
-    let mut lone: Vec<(u32, Point)> = Vec::new();
-    let mut lone_at: Vec<u32> = Vec::new();
+    // gathered the first time a point there holds one component. (More witnesses per
+    // component cost more than the fallback scan they would save.)
+    let mut lone: Vec<Option<(usize, Point)>> = Vec::new();
     let fd = s.nbr.len() / 2;
     let mut dir_off = Vec::with_capacity(fd + 1);
     let mut dir_base = Vec::with_capacity(fd);
@@ -1610,30 +1608,22 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
                     .find(sub(pts[pw], p2))
                     .is_some_and(|k| arm.table.clear(x2, k))
             };
-            if lone_at.is_empty() {
-                lone_at.push(0);
-                for members1 in here.iter() {
-                    lone.extend(
-                        members1
-                            .iter()
-                            .filter(|&&u| above.complete[u as usize])
-                            .take(1)
-                            .map(|&u| {
-                                let pu = pts[above.node_pos[u as usize] as usize];
-                                let k = arm.shell.find(sub(pu, p1)).expect("members on the shell");
-                                (k as u32, pu)
-                            }),
-                    );
-                    lone_at.push(lone.len() as u32);
-                }
+            if lone.is_empty() {
+                lone = here
+                    .iter()
+                    .map(|members1| {
+                        let u = *members1.iter().find(|&&u| above.complete[u as usize])?;
+                        let pu = pts[above.node_pos[u as usize] as usize];
+                        let k = arm.shell.find(sub(pu, p1)).expect("members on the shell");
+                        Some((k, pu))
+                    })
+                    .collect();
             }
-            for c in 0..n1 {
+            for (c, lone) in lone.iter().enumerate() {
                 let members1 = here.comp(c);
-                let lone = &lone[lone_at[c] as usize..lone_at[c + 1] as usize];
-                let joined = lone.iter().any(|&(k, pu)| {
+                let joined = lone.is_some_and(|(k, pu)| {
                     // A clear attitude ends inside the grid.
-                    arm.table.clear(x2, k as usize)
-                        && !above.nodes_at(grid.index(add(pu, *e))).is_empty()
+                    arm.table.clear(x2, k) && !above.nodes_at(grid.index(add(pu, *e))).is_empty()
                 }) || members1
                     .iter()
                     .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
