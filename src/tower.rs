@@ -1087,16 +1087,19 @@ fn local_components(
             }
         }
     }
-    // Number the roots in order of their smallest member.
+    // Number the roots in order of their smallest member. Every parent is at most its child
+    // (a root is its set's smallest index, and halving only shortens paths), so one pass in
+    // index order labels each member from its parent's label, set before it.
     let mut label = vec![NONE; members.len()];
     let mut next = 0;
     for a in 0..members.len() {
-        let r = find(&mut parent, a as u32) as usize;
-        if label[r] == NONE {
-            label[r] = next;
+        let p = parent[a] as usize;
+        label[a] = if p == a {
             next += 1;
-        }
-        label[a] = label[r];
+            next - 1
+        } else {
+            label[p]
+        };
     }
     group(&members, |a| label[a])
 }
@@ -1296,6 +1299,7 @@ fn build_reachable(
         });
     }
     drop(fill);
+    clock.lap("fill");
     let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
     for n in 0..n_nodes {
         let r = &mut adj[row(n)];
@@ -1303,6 +1307,7 @@ fn build_reachable(
             r.sort_unstable();
         }
     }
+    clock.lap("sort");
     // Complete: alone at its point, every adjacent point with components holds one, and
     // joined to each (one edge per adjacent point then).
     let complete: Vec<bool> = (0..held.len())
@@ -1349,6 +1354,7 @@ fn build_reachable(
     }
     let n_reached = queue.len();
     drop(queue);
+    clock.lap("bfs");
     let mut node_pos = Vec::with_capacity(n_reached);
     let mut pos_first = vec![0u32; v + 1];
     let mut mem_first = Vec::with_capacity(n_reached + 1);
@@ -1376,6 +1382,7 @@ fn build_reachable(
     for i in 0..v {
         pos_first[i + 1] += pos_first[i];
     }
+    clock.lap("copy");
     let out = if n_reached == n_nodes {
         // All reached (the usual case): the numbering stays, and the edges by point and
         // direction are the new level's blocks.
@@ -1647,11 +1654,22 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
         for (c2, members2) in there.iter().enumerate() {
             let mut left = n1;
             'scan: for &u in members2 {
-                // u itself, then its neighbours.
-                let nb = above.neighbours(u);
-                let mut w = u;
-                let mut next = 0;
-                loop {
+                // A member of both points joins its components. Then its neighbours need no
+                // look: one that is a member here is in u's component here (the local graph
+                // holds every level-k edge between members).
+                let c = label[u as usize];
+                if c != NONE {
+                    if seen[c as usize] != c2 as u32 {
+                        seen[c as usize] = c2 as u32;
+                        out.push((c, c2 as u32));
+                        left -= 1;
+                        if left == 0 {
+                            break 'scan;
+                        }
+                    }
+                    continue;
+                }
+                for &w in above.neighbours(u) {
                     let c = label[w as usize];
                     if c != NONE && seen[c as usize] != c2 as u32 {
                         seen[c as usize] = c2 as u32;
@@ -1661,11 +1679,6 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
                             break 'scan;
                         }
                     }
-                    let Some(&v) = nb.get(next) else {
-                        break;
-                    };
-                    w = v;
-                    next += 1;
                 }
             }
         }
