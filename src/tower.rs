@@ -1031,7 +1031,7 @@ fn local_components(
             .filter(|&k| at[k + 1] > at[k])
             .map(|k| labels[k])
             .collect();
-        return group(&members, |a| label[a]);
+        return group(members, &label);
     }
     // Union-find over local indices; the root of a set is its smallest index.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
@@ -1089,30 +1089,36 @@ fn local_components(
     }
     // Number the roots in order of their smallest member. Every parent is at most its child
     // (a root is its set's smallest index, and halving only shortens paths), so one pass in
-    // index order labels each member from its parent's label, set before it.
-    let mut label = vec![NONE; members.len()];
+    // index order labels each member from its parent's label, set before it (labels
+    // overwrite the parents in place).
     let mut next = 0;
     for a in 0..members.len() {
         let p = parent[a] as usize;
-        label[a] = if p == a {
+        parent[a] = if p == a {
             next += 1;
             next - 1
         } else {
-            label[p]
+            parent[p]
         };
     }
-    group(&members, |a| label[a])
+    group(members, &parent)
 }
 
-/// Group `members` (sorted) by `label(local index)`; labels are numbered in order of their
+/// Group `members` (sorted) by `label[local index]`; labels are numbered in order of their
 /// first member, so components come out in order of their smallest member, members sorted.
-fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
+/// When the labels never decrease (one component, or components in runs) the members stay
+/// where they are.
+fn group(members: Vec<u32>, label: &[u32]) -> PointComps {
     let mut first: Vec<u32> = Vec::new();
-    for a in 0..members.len() {
-        let l = label(a) as usize;
-        if l >= first.len() {
-            first.resize(l + 1, 0);
+    let mut runs = true;
+    let mut last = 0;
+    for &l in label {
+        let l = l as usize;
+        if l == first.len() {
+            first.push(0);
         }
+        runs &= l >= last;
+        last = l;
         first[l] += 1;
     }
     // first[c] = start of component c, then used as the insertion cursor.
@@ -1122,11 +1128,18 @@ fn group(members: &[u32], label: impl Fn(usize) -> u32) -> PointComps {
         *f = sum;
         sum += n;
     }
+    if runs {
+        first.push(sum);
+        return PointComps {
+            first,
+            mem: members,
+        };
+    }
     let mut cursor = first.clone();
     first.push(sum);
     let mut mem = vec![0u32; members.len()];
-    for (a, &u) in members.iter().enumerate() {
-        let c = &mut cursor[label(a) as usize];
+    for (&u, &l) in members.iter().zip(label) {
+        let c = &mut cursor[l as usize];
         mem[*c as usize] = u;
         *c += 1;
     }
