@@ -1033,24 +1033,29 @@ fn local_components(
             .collect();
         return group(members, &label);
     }
-    // Union-find over local indices; the root of a set is its smallest index.
+    // Union-find over local indices, every parent at most its child (so the root of a set is
+    // its smallest index): Rem's algorithm with splicing joins the sets of `x` and `y` in one
+    // walk up both paths, which stops early where they meet.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
-    fn find(parent: &mut [u32], mut a: u32) -> u32 {
-        while parent[a as usize] != a {
-            parent[a as usize] = parent[parent[a as usize] as usize];
-            a = parent[a as usize];
-        }
-        a
-    }
-    // Join b's set to the set whose root is ra; returns the root of the union.
-    fn union(parent: &mut [u32], ra: u32, b: u32) -> u32 {
-        let rb = find(parent, b);
-        if ra < rb {
-            parent[rb as usize] = ra;
-            ra
-        } else {
-            parent[ra as usize] = rb;
-            rb
+    fn unite(parent: &mut [u32], mut x: u32, mut y: u32) {
+        loop {
+            let (px, py) = (parent[x as usize], parent[y as usize]);
+            if px == py {
+                return;
+            }
+            if px < py {
+                parent[y as usize] = px;
+                if py == y {
+                    return;
+                }
+                y = py;
+            } else {
+                parent[x as usize] = py;
+                if px == x {
+                    return;
+                }
+                x = px;
+            }
         }
     }
     for k in 0..shell.len() {
@@ -1061,11 +1066,10 @@ fn local_components(
         let s = blocks.slot[pix[k] as usize];
         if s == NONE {
             // One complete node: joined to the member at every adjacent clear position.
-            let mut ra = find(&mut parent, ls);
             for &k2 in up.of(k) {
                 let b = at[k2 as usize];
                 if at[k2 as usize + 1] > b {
-                    ra = union(&mut parent, ra, b);
+                    unite(&mut parent, ls, b);
                 }
             }
             continue;
@@ -1077,13 +1081,8 @@ fn local_components(
             if at[k2 as usize + 1] == b0 {
                 continue; // not clear, or no nodes
             }
-            // Consecutive pairs mostly share their node here: keep its root.
-            let (mut last, mut ra) = (NONE, 0);
             for &(i, j) in blocks.get(s, f) {
-                if i != last {
-                    (last, ra) = (i, find(&mut parent, ls + i));
-                }
-                ra = union(&mut parent, ra, b0 + j);
+                unite(&mut parent, ls + i, b0 + j);
             }
         }
     }
