@@ -803,13 +803,11 @@ fn simple(lvl: &Level, p: usize) -> bool {
 /// points many times over (once for every point whose shell holds both); a block holds just
 /// those, where a node's neighbour list holds all its directions.
 struct Blocks {
-    /// Forward directions: 4 in 2D, 13 in 3D.
-    fd: usize,
-    /// Block table of point `p`: `slot[p]` (`NONE` at simple points and points without nodes).
+    /// Block table of point `p`: `edges[slot[p]]` (`NONE` at simple points and points
+    /// without nodes).
     slot: Vec<u32>,
-    /// Block `(s, f)` is `pairs[off[s * (fd + 1) + f]..off[s * (fd + 1) + f + 1]]`.
-    off: Vec<u32>,
-    pairs: Vec<(u32, u32)>,
+    /// Block `(s, f)` is `edges[s].dir(f)`.
+    edges: Vec<PairEdges>,
 }
 
 impl Blocks {
@@ -846,62 +844,51 @@ impl Blocks {
                     }
                 }
                 let mut local = Vec::new();
-                let mut dir_off = Vec::with_capacity(fd + 1);
-                for b in by_dir.iter_mut() {
-                    dir_off.push(local.len() as u32);
+                let mut dir_off = [0u32; 14];
+                for (f, b) in by_dir.iter_mut().enumerate() {
+                    dir_off[f] = local.len() as u32;
                     local.append(b);
                 }
-                dir_off.push(local.len() as u32);
+                dir_off[fd] = local.len() as u32;
                 PairEdges {
                     local,
+                    fd: fd as u8,
                     dir_off,
-                    dir_base: Vec::new(),
+                    dir_base: [NONE; 13],
                 }
             })
             .collect();
-        Blocks::from_edges(v, fd, &busy, edges, |_| false)
+        Blocks::from_edges(v, &busy, edges, |_| false)
     }
 
     /// The blocks of a level just built, from the edges found from each held point
-    /// (`at_point[i]`), skipping the points where `simple(i)`.
+    /// (`at_point[i]`), skipping the points where `simple(i)`. The edges are kept as they
+    /// are, not copied.
     fn from_edges(
         v: usize,
-        fd: usize,
         at_point: &[u32],
         edges: Vec<PairEdges>,
         simple: impl Fn(usize) -> bool,
     ) -> Blocks {
         let mut slot = vec![NONE; v];
-        let mut off = Vec::new();
-        let mut pairs = Vec::new();
-        let mut s = 0;
+        let mut kept = Vec::with_capacity(edges.len());
         for (i, pe) in edges.into_iter().enumerate() {
-            if simple(i) {
-                continue;
+            if !simple(i) {
+                slot[at_point[i] as usize] = kept.len() as u32;
+                kept.push(pe);
             }
-            slot[at_point[i] as usize] = s;
-            s += 1;
-            let shift = pairs.len() as u32;
-            off.extend(pe.dir_off.iter().map(|o| o + shift));
-            pairs.extend(pe.local);
         }
-        Blocks {
-            fd,
-            slot,
-            off,
-            pairs,
-        }
+        Blocks { slot, edges: kept }
     }
 
     /// The block of a point that is not simple, in direction `f`.
     #[inline]
     fn get(&self, s: u32, f: usize) -> &[(u32, u32)] {
-        let b = s as usize * (self.fd + 1) + f;
-        &self.pairs[self.off[b] as usize..self.off[b + 1] as usize]
+        self.edges[s as usize].dir(f)
     }
 
     fn bytes(&self) -> usize {
-        4 * (self.slot.len() + self.off.len()) + 8 * self.pairs.len()
+        4 * self.slot.len() + self.edges.iter().map(PairEdges::bytes).sum::<usize>()
     }
 }
 
@@ -1399,7 +1386,7 @@ fn build_reachable(
         // All reached (the usual case): the numbering stays, and the edges by point and
         // direction are the new level's blocks.
         let simple = |i: usize| held[i].len() == 1 && complete[base[i] as usize];
-        let blocks = Blocks::from_edges(v, nbr.len() / 2, &at_point, edges, simple);
+        let blocks = Blocks::from_edges(v, &at_point, edges, simple);
         let lvl = Level {
             pos_first,
             node_pos,
@@ -1601,11 +1588,10 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
     // component cost more than the fallback scan they would save.)
     let mut lone: Vec<Option<(usize, Point)>> = Vec::new();
     let fd = s.nbr.len() / 2;
-    let mut dir_off = Vec::with_capacity(fd + 1);
-    let mut dir_base = Vec::with_capacity(fd);
-    for e in &s.nbr[fd..] {
-        dir_off.push(out.len() as u32);
-        dir_base.push(NONE);
+    let mut dir_off = [0u32; 14];
+    let mut dir_base = [NONE; 13];
+    for (f, e) in s.nbr[fd..].iter().enumerate() {
+        dir_off[f] = out.len() as u32;
         let p2 = add(p1, *e);
         if !grid.contains(p2) {
             continue;
@@ -1616,7 +1602,7 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
         }
         let i2 = s.slot[x2] as usize;
         let there = &s.held[i2];
-        *dir_base.last_mut().expect("pushed") = s.base[i2];
+        dir_base[f] = s.base[i2];
         let n2 = there.len();
         if n2 == 1 {
             // A level-k node is a member at x2 iff it lies on the shell of x2 with a clear
@@ -1701,9 +1687,10 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
         }
     }
     LABEL.set(label);
-    dir_off.push(out.len() as u32);
+    dir_off[fd] = out.len() as u32;
     PairEdges {
         local: out,
+        fd: fd as u8,
         dir_off,
         dir_base,
     }
@@ -1711,20 +1698,34 @@ fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
 
 /// The edges [`pair_edges`] found from one point: those to the point in forward direction `f`
 /// are `local[dir_off[f]..dir_off[f + 1]]`, as (component here, component there); the nodes
-/// there are numbered from `dir_base[f]`.
+/// there are numbered from `dir_base[f]` (`NONE` where that point holds none). At most 13
+/// forward directions (3D), so the offsets live inline.
 struct PairEdges {
     local: Vec<(u32, u32)>,
-    dir_off: Vec<u32>,
-    dir_base: Vec<u32>,
+    fd: u8,
+    dir_off: [u32; 14],
+    dir_base: [u32; 13],
 }
 
 impl PairEdges {
+    /// Bytes used.
+    fn bytes(&self) -> usize {
+        std::mem::size_of::<PairEdges>() + 8 * self.local.len()
+    }
+
+    /// The edges to the point in forward direction `f`.
+    #[inline]
+    fn dir(&self, f: usize) -> &[(u32, u32)] {
+        &self.local[self.dir_off[f] as usize..self.dir_off[f + 1] as usize]
+    }
+
     /// Call `f(a, b)` for every edge, as node ids, the node here first; `b1` is the first
     /// node id here.
     #[inline]
     fn each(&self, b1: u32, mut f: impl FnMut(u32, u32)) {
-        for (d, &b2) in self.dir_base.iter().enumerate() {
-            for &(c, c2) in &self.local[self.dir_off[d] as usize..self.dir_off[d + 1] as usize] {
+        for d in 0..self.fd as usize {
+            let b2 = self.dir_base[d];
+            for &(c, c2) in self.dir(d) {
                 f(b1 + c, b2 + c2);
             }
         }
