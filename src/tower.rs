@@ -1358,17 +1358,32 @@ fn build_reachable(
     let mut pos_first = vec![0u32; v + 1];
     let mut mem_first = Vec::with_capacity(n_reached + 1);
     mem_first.push(0);
-    let mut n_mem = 0;
-    for (i, pc) in held.iter().enumerate() {
-        for c in 0..pc.len() {
-            if reached[base[i] as usize + c] {
-                n_mem += pc.comp(c).len();
+    let all = n_reached == n_nodes;
+    let n_mem = if all {
+        held.iter().map(|pc| pc.mem.len()).sum()
+    } else {
+        let mut n = 0;
+        for (i, pc) in held.iter().enumerate() {
+            for c in 0..pc.len() {
+                if reached[base[i] as usize + c] {
+                    n += pc.comp(c).len();
+                }
             }
         }
-    }
+        n
+    };
     let mut mem = Vec::with_capacity(n_mem);
     for (i, pc) in held.iter().enumerate() {
         let x = at_point[i];
+        if all {
+            // Every component: the point's members as they are, component after component.
+            pos_first[x as usize + 1] = pc.len() as u32;
+            node_pos.extend(std::iter::repeat_n(x, pc.len()));
+            let shift = mem.len() as u32;
+            mem.extend_from_slice(&pc.mem);
+            mem_first.extend(pc.first[1..].iter().map(|f| f + shift));
+            continue;
+        }
         for c in 0..pc.len() {
             if reached[base[i] as usize + c] {
                 pos_first[x as usize + 1] += 1;
@@ -1382,7 +1397,7 @@ fn build_reachable(
         pos_first[i + 1] += pos_first[i];
     }
     clock.lap("copy");
-    let out = if n_reached == n_nodes {
+    let out = if all {
         // All reached (the usual case): the numbering stays, and the edges by point and
         // direction are the new level's blocks.
         let simple = |i: usize| held[i].len() == 1 && complete[base[i] as usize];
