@@ -1,5 +1,6 @@
 //! `bfa bench`: plan a set of models several times and report the figures as a table
-//! (median of the repeats): off-line and real-time seconds, steps, nodes, tower memory.
+//! (median of the repeats, taken in rounds over all models): off-line and real-time seconds,
+//! steps, nodes, tower memory.
 //! Speed goals live here, not in timed test asserts.
 
 use std::path::{Path, PathBuf};
@@ -67,54 +68,74 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Plan `model` `repeat` times.
-pub fn run_one(model: &Path, repeat: usize) -> anyhow::Result<Row> {
-    let loaded = crate::mjcf::load(model)?;
-    let scene = &loaded.scene;
-    let mut off = Vec::new();
-    let mut rt = Vec::new();
-    let mut cont = Vec::new();
-    let mut last = None;
-    for _ in 0..repeat.max(1) {
-        let p = plan(scene, &PlanOptions::default(), |_| {})?;
-        off.push(p.figures.offline_seconds);
-        rt.push(p.figures.realtime_seconds);
-        cont.push(p.figures.continuous_seconds);
-        last = Some(p);
+/// Plan every model `repeat` times, in rounds: each round plans every model once, so a
+/// change in the machine's load (shared machines drift by up to 2x over minutes) falls on
+/// every model alike and the ratios between rows stay fair. `progress` is told each model as
+/// it is loaded, then each round.
+pub fn run_all(
+    models: &[PathBuf],
+    repeat: usize,
+    mut progress: impl FnMut(&str),
+) -> anyhow::Result<Vec<Row>> {
+    let mut loaded = Vec::with_capacity(models.len());
+    for m in models {
+        progress(&format!("loading {}", m.display()));
+        loaded.push(crate::mjcf::load(m)?);
     }
-    let p = last.expect("at least one run");
-    let nodes = p
-        .figures
-        .manipulators
-        .iter()
-        .flat_map(|m| m.nodes_per_level.iter())
-        .sum();
-    let max_level_nodes = p
-        .figures
-        .manipulators
-        .iter()
-        .flat_map(|m| m.nodes_per_level.iter().copied())
-        .max()
-        .unwrap_or(0);
-    Ok(Row {
-        name: model
-            .file_stem()
-            .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_default(),
-        arms: scene.total_arms(),
-        grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
-        verdict: match p.verdict {
-            VerdictInfo::Path => "path",
-            VerdictInfo::NoPath { .. } => "no path",
-        },
-        steps: p.steps.len(),
-        offline: median(off),
-        realtime: median(rt),
-        continuous: median(cont),
-        nodes,
-        max_level_nodes,
-        tower_bytes: p.figures.tower_bytes,
-    })
+    let mut off = vec![Vec::new(); models.len()];
+    let mut rt = vec![Vec::new(); models.len()];
+    let mut cont = vec![Vec::new(); models.len()];
+    let mut last = Vec::with_capacity(models.len());
+    let rounds = repeat.max(1);
+    for round in 0..rounds {
+        progress(&format!("round {} of {rounds}", round + 1));
+        for (i, l) in loaded.iter().enumerate() {
+            let p = plan(&l.scene, &PlanOptions::default(), |_| {})?;
+            off[i].push(p.figures.offline_seconds);
+            rt[i].push(p.figures.realtime_seconds);
+            cont[i].push(p.figures.continuous_seconds);
+            if round == 0 {
+                last.push(p);
+            }
+        }
+    }
+    let mut rows = Vec::with_capacity(models.len());
+    for (i, (model, p)) in models.iter().zip(last).enumerate() {
+        let scene = &loaded[i].scene;
+        let nodes = p
+            .figures
+            .manipulators
+            .iter()
+            .flat_map(|m| m.nodes_per_level.iter())
+            .sum();
+        let max_level_nodes = p
+            .figures
+            .manipulators
+            .iter()
+            .flat_map(|m| m.nodes_per_level.iter().copied())
+            .max()
+            .unwrap_or(0);
+        rows.push(Row {
+            name: model
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default(),
+            arms: scene.total_arms(),
+            grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
+            verdict: match p.verdict {
+                VerdictInfo::Path => "path",
+                VerdictInfo::NoPath { .. } => "no path",
+            },
+            steps: p.steps.len(),
+            offline: median(std::mem::take(&mut off[i])),
+            realtime: median(std::mem::take(&mut rt[i])),
+            continuous: median(std::mem::take(&mut cont[i])),
+            nodes,
+            max_level_nodes,
+            tower_bytes: p.figures.tower_bytes,
+        });
+    }
+    Ok(rows)
 }
 
 /// The table as text.

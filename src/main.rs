@@ -139,7 +139,8 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
     Bench {
         /// Models to run (default: the paper's scenes and benchmark chains in models/).
         models: Vec<PathBuf>,
-        /// Runs per model (the median is reported).
+        /// Runs per model (the median is reported). The planner table takes them in rounds
+        /// over all models, so a change in load falls on every row alike.
         #[arg(long, default_value_t = 5)]
         repeat: usize,
         /// Worker threads (default: all cores).
@@ -654,11 +655,7 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Re
         anyhow::bail!("no models to run (run from the project folder, or name the models)");
     }
     if part("planner") {
-        let mut rows = Vec::new();
-        for m in &models {
-            eprintln!("bench: {}", m.display());
-            rows.push(bfa::bench::run_one(m, repeat)?);
-        }
+        let rows = bfa::bench::run_all(&models, repeat, |m| eprintln!("bench: {m}"))?;
         print!("{}", bfa::bench::table(&rows));
     }
     if part("harness") {
