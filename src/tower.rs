@@ -1274,129 +1274,97 @@ fn build_reachable(
         .map(|i| pair_edges(&pairs, i))
         .collect();
     clock.lap("pairs");
-    // Adjacency of all nodes (CSR). The fill leaves a row in order except where edges from
-    // lower points came out of a labelled scan in scan order.
-    let mut deg = vec![0u32; n_nodes + 1];
-    for (i, pe) in edges.iter().enumerate() {
-        pe.each(base[i], |a, b| {
-            deg[a as usize + 1] += 1;
-            deg[b as usize + 1] += 1;
-        });
-    }
-    for n in 0..n_nodes {
-        deg[n + 1] += deg[n];
-    }
-    let adj_first = deg;
-    let mut fill: Vec<u32> = adj_first[..n_nodes].to_vec();
-    let mut adj = vec![0u32; adj_first[n_nodes] as usize];
-    for (i, pe) in edges.iter().enumerate() {
-        pe.each(base[i], |a, b| {
-            adj[fill[a as usize] as usize] = b;
-            fill[a as usize] += 1;
-            adj[fill[b as usize] as usize] = a;
-            fill[b as usize] += 1;
-        });
-    }
-    drop(fill);
-    clock.lap("fill");
-    let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
-    for n in 0..n_nodes {
-        let r = &mut adj[row(n)];
-        if !r.is_sorted() {
-            r.sort_unstable();
-        }
-    }
-    clock.lap("sort");
-    // Complete: alone at its point, every adjacent point with components holds one, and
-    // joined to each (one edge per adjacent point then).
-    let complete: Vec<bool> = (0..held.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let alone = held[i].len() == 1;
-            let ok = alone && {
-                let p = pts[at_point[i] as usize];
-                let mut with = 0;
-                let mut single = true;
-                for e in &nbr {
-                    let q = add(p, *e);
-                    let there = if grid.contains(q) {
-                        slot[grid.index(q)]
-                    } else {
-                        NONE
+    let s0 = base[slot[x_start] as usize] + c0 as u32;
+    // The adjacency and the start's connected part on one side, the members of every node
+    // (as if all are reached, the usual case) on the other: neither reads the other.
+    let ((adj_first, adj, complete, reached, n_reached), members) = rayon::join(
+        || {
+            // Adjacency of all nodes (CSR). The fill leaves a row in order except where edges
+            // from lower points came out of a labelled scan in scan order.
+            let mut deg = vec![0u32; n_nodes + 1];
+            for (i, pe) in edges.iter().enumerate() {
+                pe.each(base[i], |a, b| {
+                    deg[a as usize + 1] += 1;
+                    deg[b as usize + 1] += 1;
+                });
+            }
+            for n in 0..n_nodes {
+                deg[n + 1] += deg[n];
+            }
+            let adj_first = deg;
+            let mut fill: Vec<u32> = adj_first[..n_nodes].to_vec();
+            let mut adj = vec![0u32; adj_first[n_nodes] as usize];
+            for (i, pe) in edges.iter().enumerate() {
+                pe.each(base[i], |a, b| {
+                    adj[fill[a as usize] as usize] = b;
+                    fill[a as usize] += 1;
+                    adj[fill[b as usize] as usize] = a;
+                    fill[b as usize] += 1;
+                });
+            }
+            drop(fill);
+            let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
+            for n in 0..n_nodes {
+                let r = &mut adj[row(n)];
+                if !r.is_sorted() {
+                    r.sort_unstable();
+                }
+            }
+            // Complete: alone at its point, every adjacent point with components holds one,
+            // and joined to each (one edge per adjacent point then).
+            let complete: Vec<bool> = (0..held.len())
+                .into_par_iter()
+                .flat_map_iter(|i| {
+                    let alone = held[i].len() == 1;
+                    let ok = alone && {
+                        let p = pts[at_point[i] as usize];
+                        let mut with = 0;
+                        let mut single = true;
+                        for e in &nbr {
+                            let q = add(p, *e);
+                            let there = if grid.contains(q) {
+                                slot[grid.index(q)]
+                            } else {
+                                NONE
+                            };
+                            if there != NONE {
+                                with += 1;
+                                single &= held[there as usize].len() == 1;
+                            }
+                        }
+                        single && row(base[i] as usize).len() == with
                     };
-                    if there != NONE {
-                        with += 1;
-                        single &= held[there as usize].len() == 1;
+                    (0..held[i].len()).map(move |c| ok && c == 0)
+                })
+                .collect();
+            // The start's connected part.
+            let mut reached = vec![false; n_nodes];
+            reached[s0 as usize] = true;
+            let mut queue = vec![s0];
+            let mut head = 0;
+            while head < queue.len() {
+                let n = queue[head] as usize;
+                head += 1;
+                for &w in &adj[row(n)] {
+                    if !reached[w as usize] {
+                        reached[w as usize] = true;
+                        queue.push(w);
                     }
                 }
-                single && row(base[i] as usize).len() == with
-            };
-            (0..held[i].len()).map(move |c| ok && c == 0)
-        })
-        .collect();
+            }
+            (adj_first, adj, complete, reached, queue.len())
+        },
+        || level_members(&held, &at_point, &base, v, None),
+    );
     clock.lap("adjacency");
-    // The start's connected part.
-    let s0 = base[slot[x_start] as usize] + c0 as u32;
-    let mut reached = vec![false; n_nodes];
-    reached[s0 as usize] = true;
-    let mut queue = vec![s0];
-    let mut head = 0;
-    while head < queue.len() {
-        let n = queue[head] as usize;
-        head += 1;
-        for &w in &adj[row(n)] {
-            if !reached[w as usize] {
-                reached[w as usize] = true;
-                queue.push(w);
-            }
-        }
-    }
-    let n_reached = queue.len();
-    drop(queue);
-    clock.lap("bfs");
-    let mut node_pos = Vec::with_capacity(n_reached);
-    let mut pos_first = vec![0u32; v + 1];
-    let mut mem_first = Vec::with_capacity(n_reached + 1);
-    mem_first.push(0);
+    let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
     let all = n_reached == n_nodes;
-    let n_mem = if all {
-        held.iter().map(|pc| pc.mem.len()).sum()
+    let (pos_first, node_pos, mem_first, mem) = if all {
+        members
     } else {
-        let mut n = 0;
-        for (i, pc) in held.iter().enumerate() {
-            for c in 0..pc.len() {
-                if reached[base[i] as usize + c] {
-                    n += pc.comp(c).len();
-                }
-            }
-        }
-        n
+        drop(members);
+        level_members(&held, &at_point, &base, v, Some(&reached))
     };
-    let mut mem = Vec::with_capacity(n_mem);
-    for (i, pc) in held.iter().enumerate() {
-        let x = at_point[i];
-        if all {
-            // Every component: the point's members as they are, component after component.
-            pos_first[x as usize + 1] = pc.len() as u32;
-            node_pos.extend(std::iter::repeat_n(x, pc.len()));
-            let shift = mem.len() as u32;
-            mem.extend_from_slice(&pc.mem);
-            mem_first.extend(pc.first[1..].iter().map(|f| f + shift));
-            continue;
-        }
-        for c in 0..pc.len() {
-            if reached[base[i] as usize + c] {
-                pos_first[x as usize + 1] += 1;
-                node_pos.push(x);
-                mem.extend_from_slice(pc.comp(c));
-                mem_first.push(mem.len() as u32);
-            }
-        }
-    }
-    for i in 0..v {
-        pos_first[i + 1] += pos_first[i];
-    }
-    clock.lap("copy");
     let out = if all {
         // All reached (the usual case): the numbering stays, and the edges by point and
         // direction are the new level's blocks.
@@ -1446,6 +1414,62 @@ fn build_reachable(
     clock.lap("level");
     clock.report(cands.len(), held.len());
     Ok(Some(out))
+}
+
+/// The members of a new level's nodes: `(pos_first, node_pos, mem_first, mem)` (see
+/// [`Level`]) for the components of every held point (`held[i]` at grid index
+/// `at_point[i]`, node ids from `base[i]`), or only those `reached` (renumbered in order).
+fn level_members(
+    held: &[PointComps],
+    at_point: &[u32],
+    base: &[u32],
+    v: usize,
+    reached: Option<&[bool]>,
+) -> (Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>) {
+    let keep = |n: u32| reached.is_none_or(|r| r[n as usize]);
+    let (mut n_nodes, mut n_mem) = (0, 0);
+    for (i, pc) in held.iter().enumerate() {
+        if reached.is_none() {
+            n_nodes += pc.len();
+            n_mem += pc.mem.len();
+            continue;
+        }
+        for c in 0..pc.len() {
+            if keep(base[i] + c as u32) {
+                n_nodes += 1;
+                n_mem += pc.comp(c).len();
+            }
+        }
+    }
+    let mut node_pos = Vec::with_capacity(n_nodes);
+    let mut pos_first = vec![0u32; v + 1];
+    let mut mem_first = Vec::with_capacity(n_nodes + 1);
+    mem_first.push(0);
+    let mut mem = Vec::with_capacity(n_mem);
+    for (i, pc) in held.iter().enumerate() {
+        let x = at_point[i];
+        if reached.is_none() {
+            // The point's members as they are, component after component.
+            pos_first[x as usize + 1] = pc.len() as u32;
+            node_pos.extend(std::iter::repeat_n(x, pc.len()));
+            let shift = mem.len() as u32;
+            mem.extend_from_slice(&pc.mem);
+            mem_first.extend(pc.first[1..].iter().map(|f| f + shift));
+            continue;
+        }
+        for c in 0..pc.len() {
+            if keep(base[i] + c as u32) {
+                pos_first[x as usize + 1] += 1;
+                node_pos.push(x);
+                mem.extend_from_slice(pc.comp(c));
+                mem_first.push(mem.len() as u32);
+            }
+        }
+    }
+    for i in 0..v {
+        pos_first[i + 1] += pos_first[i];
+    }
+    (pos_first, node_pos, mem_first, mem)
 }
 
 /// Wall time per phase of [`build_reachable`], printed with `BFA_DEBUG_LEVELS` set.
