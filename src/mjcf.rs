@@ -32,12 +32,12 @@ use crate::scene::{
 /// the element at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    /// The file could not be read.
-    #[error("{path}: cannot read the model: {source}")]
+    /// The file could not be read. (The OS error is part of the message, not a separate
+    /// source, so a printed error chain names it once.)
+    #[error("{path}: cannot read the model: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// MuJoCo refused the file (not MJCF, or an MJCF error); MuJoCo's own message follows.
     #[error("{path}: MuJoCo could not compile the model: {message}")]
@@ -99,9 +99,9 @@ fn mat_quat(a: &[f64; 9]) -> UnitQuaternion<f64> {
 
 /// Load and check a model. See the module docs for the convention.
 pub fn load(path: &Path) -> Result<LoadedModel, ModelError> {
-    let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
+    let bytes = std::fs::read(path).map_err(|error| ModelError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let sha = hex(&Sha256::digest(&bytes));
     let mj = MjModel::from_xml(path).map_err(|e| ModelError::Compile {

@@ -381,3 +381,28 @@ fn a_constraint_naming_an_unknown_manipulator_or_key_is_rejected() {
     let s = model_err(&with("workpiece orientation=sideways"));
     assert!(s.contains("bfa_constraint_x"), "{s}");
 }
+
+#[test]
+fn a_missing_model_file_exits_2_naming_the_file_and_the_os_error_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no_such_model.xml");
+    let out = dir.path().join("p.json");
+    let (code, _, err) = bfa(&[
+        "plan",
+        &missing.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("no_such_model.xml") && err.contains("cannot read the model"),
+        "{err}"
+    );
+    assert_eq!(
+        err.matches("os error").count(),
+        1,
+        "the OS error is named once: {err}"
+    );
+    assert!(!out.exists(), "no plan file for bad input");
+}
