@@ -1024,27 +1024,6 @@ fn local_components(
     // its smallest index): Rem's algorithm with splicing joins the sets of `x` and `y` in one
     // walk up both paths, which stops early where they meet.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
-    fn unite(parent: &mut [u32], mut x: u32, mut y: u32) {
-        loop {
-            let (px, py) = (parent[x as usize], parent[y as usize]);
-            if px == py {
-                return;
-            }
-            if px < py {
-                parent[y as usize] = px;
-                if py == y {
-                    return;
-                }
-                y = py;
-            } else {
-                parent[x as usize] = py;
-                if px == x {
-                    return;
-                }
-                x = px;
-            }
-        }
-    }
     for k in 0..shell.len() {
         let (ls, end) = (at[k], at[k + 1]);
         if ls == end {
@@ -1088,6 +1067,32 @@ fn local_components(
         };
     }
     group(members, &parent)
+}
+
+/// Join the sets of `x` and `y` in a union-find forest where every parent is at most its
+/// child (so a set's root is its smallest element): Rem's algorithm with splicing, one walk
+/// up both paths that stops early where they meet.
+#[inline]
+fn unite(parent: &mut [u32], mut x: u32, mut y: u32) {
+    loop {
+        let (px, py) = (parent[x as usize], parent[y as usize]);
+        if px == py {
+            return;
+        }
+        if px < py {
+            parent[y as usize] = px;
+            if py == y {
+                return;
+            }
+            y = py;
+        } else {
+            parent[x as usize] = py;
+            if px == x {
+                return;
+            }
+            x = px;
+        }
+    }
 }
 
 /// Group `members` (sorted) by `label[local index]`; labels are numbered in order of their
@@ -1275,9 +1280,9 @@ fn build_reachable(
         .collect();
     clock.lap("pairs");
     let s0 = base[slot[x_start] as usize] + c0 as u32;
-    // The adjacency and the start's connected part on one side, the members of every node
+    // The adjacency on one side; the start's connected part and the members of every node
     // (as if all are reached, the usual case) on the other: neither reads the other.
-    let ((adj_first, adj, complete, reached, n_reached), members) = rayon::join(
+    let ((adj_first, adj, complete), (members, reached, n_reached)) = rayon::join(
         || {
             // Adjacency of all nodes (CSR). The fill leaves a row in order except where edges
             // from lower points came out of a labelled scan in scan order.
@@ -1337,24 +1342,27 @@ fn build_reachable(
                     (0..held[i].len()).map(move |c| ok && c == 0)
                 })
                 .collect();
-            // The start's connected part.
-            let mut reached = vec![false; n_nodes];
-            reached[s0 as usize] = true;
-            let mut queue = vec![s0];
-            let mut head = 0;
-            while head < queue.len() {
-                let n = queue[head] as usize;
-                head += 1;
-                for &w in &adj[row(n)] {
-                    if !reached[w as usize] {
-                        reached[w as usize] = true;
-                        queue.push(w);
-                    }
-                }
-            }
-            (adj_first, adj, complete, reached, queue.len())
+            (adj_first, adj, complete)
         },
-        || level_members(&held, &at_point, &base, v, None),
+        || {
+            // The start's connected part, by union-find over the same edges.
+            let mut parent: Vec<u32> = (0..n_nodes as u32).collect();
+            for (i, pe) in edges.iter().enumerate() {
+                pe.each(base[i], |a, b| unite(&mut parent, a, b));
+            }
+            // Every parent is at most its child: roots in one pass in index order.
+            for n in 0..n_nodes {
+                parent[n] = parent[parent[n] as usize];
+            }
+            let root = parent[s0 as usize];
+            let reached: Vec<bool> = parent.iter().map(|&r| r == root).collect();
+            let n_reached = reached.iter().filter(|&&r| r).count();
+            (
+                level_members(&held, &at_point, &base, v, None),
+                reached,
+                n_reached,
+            )
+        },
     );
     clock.lap("adjacency");
     let row = |n: usize| adj_first[n] as usize..adj_first[n + 1] as usize;
