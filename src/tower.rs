@@ -1183,7 +1183,9 @@ fn built(
 ///    each;
 /// 3. the edges of every pair of adjacent points, proved once for both directions by the
 ///    point with the lower grid index ([`pair_edges`], step 4);
-/// 4. adjacency, breadth-first search from the start's node, renumbering.
+/// 4. side by side: the adjacency; and the start's connected part (union-find over the edges
+///    of step 3) with the copy of the members; then renumbering where some node is not
+///    reached.
 ///
 /// The new level's [`Blocks`] come back with it (they are the edges of step 3, kept by point
 /// and direction).
