@@ -911,32 +911,24 @@ impl MaskLabels {
         let n = up.first.len() - 1;
         let on = |k: usize| mask[k / 64] >> (k % 64) & 1 == 1;
         let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(parent: &mut [u32], mut a: u32) -> u32 {
-            while parent[a as usize] != a {
-                parent[a as usize] = parent[parent[a as usize] as usize];
-                a = parent[a as usize];
-            }
-            a
-        }
         for k in (0..n).filter(|&k| on(k)) {
             for &k2 in up.of(k) {
                 if on(k2 as usize) {
-                    let (ra, rb) = (find(&mut parent, k as u32), find(&mut parent, k2));
-                    if ra != rb {
-                        parent[ra.max(rb) as usize] = ra.min(rb);
-                    }
+                    unite(&mut parent, k as u32, k2);
                 }
             }
         }
+        // Every parent is at most its child, and in the set: one pass in offset order.
         let mut label = vec![NONE; n];
         let mut next = 0;
         for k in (0..n).filter(|&k| on(k)) {
-            let r = find(&mut parent, k as u32) as usize;
-            if label[r] == NONE {
-                label[r] = next;
+            let p = parent[k] as usize;
+            label[k] = if p == k {
                 next += 1;
-            }
-            label[k] = label[r];
+                next - 1
+            } else {
+                label[p]
+            };
         }
         let label = std::sync::Arc::new(label);
         let mut seen = self.seen.lock().expect("not poisoned");
@@ -1053,9 +1045,9 @@ fn local_components(
         }
     }
     // Number the roots in order of their smallest member. Every parent is at most its child
-    // (a root is its set's smallest index, and halving only shortens paths), so one pass in
-    // index order labels each member from its parent's label, set before it (labels
-    // overwrite the parents in place).
+    // (splicing only ever gives a node a smaller parent), so one pass in index order labels
+    // each member from its parent's label, set before it (labels overwrite the parents in
+    // place).
     let mut next = 0;
     for a in 0..members.len() {
         let p = parent[a] as usize;
