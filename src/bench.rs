@@ -85,7 +85,9 @@ pub fn run_all(
     let mut off = vec![Vec::new(); models.len()];
     let mut rt = vec![Vec::new(); models.len()];
     let mut cont = vec![Vec::new(); models.len()];
-    let mut last = Vec::with_capacity(models.len());
+    // The counts of each model, from its first run (they are the same in every run); the
+    // plans themselves are not kept.
+    let mut rows: Vec<Row> = Vec::with_capacity(models.len());
     let rounds = repeat.max(1);
     for round in 0..rounds {
         progress(&format!("round {} of {rounds}", round + 1));
@@ -95,47 +97,45 @@ pub fn run_all(
             rt[i].push(p.figures.realtime_seconds);
             cont[i].push(p.figures.continuous_seconds);
             if round == 0 {
-                last.push(p);
+                rows.push(row_of(&models[i], &l.scene, &p));
             }
         }
     }
-    let mut rows = Vec::with_capacity(models.len());
-    for (i, (model, p)) in models.iter().zip(last).enumerate() {
-        let scene = &loaded[i].scene;
-        let nodes = p
-            .figures
-            .manipulators
-            .iter()
-            .flat_map(|m| m.nodes_per_level.iter())
-            .sum();
-        let max_level_nodes = p
-            .figures
+    for (i, r) in rows.iter_mut().enumerate() {
+        r.offline = median(std::mem::take(&mut off[i]));
+        r.realtime = median(std::mem::take(&mut rt[i]));
+        r.continuous = median(std::mem::take(&mut cont[i]));
+    }
+    Ok(rows)
+}
+
+/// The row of `model` from one of its plans, timings left at zero.
+fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::plan::PlanFile) -> Row {
+    let levels = || {
+        p.figures
             .manipulators
             .iter()
             .flat_map(|m| m.nodes_per_level.iter().copied())
-            .max()
-            .unwrap_or(0);
-        rows.push(Row {
-            name: model
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default(),
-            arms: scene.total_arms(),
-            grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
-            verdict: match p.verdict {
-                VerdictInfo::Path => "path",
-                VerdictInfo::NoPath { .. } => "no path",
-            },
-            steps: p.steps.len(),
-            offline: median(std::mem::take(&mut off[i])),
-            realtime: median(std::mem::take(&mut rt[i])),
-            continuous: median(std::mem::take(&mut cont[i])),
-            nodes,
-            max_level_nodes,
-            tower_bytes: p.figures.tower_bytes,
-        });
+    };
+    Row {
+        name: model
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        arms: scene.total_arms(),
+        grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
+        verdict: match p.verdict {
+            VerdictInfo::Path => "path",
+            VerdictInfo::NoPath { .. } => "no path",
+        },
+        steps: p.steps.len(),
+        offline: 0.0,
+        realtime: 0.0,
+        continuous: 0.0,
+        nodes: levels().sum(),
+        max_level_nodes: levels().max().unwrap_or(0),
+        tower_bytes: p.figures.tower_bytes,
     }
-    Ok(rows)
 }
 
 /// The table as text.
