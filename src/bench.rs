@@ -5,7 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::plan::{PlanOptions, VerdictInfo, plan};
+use crate::plan::{PlanOptions, plan};
+use crate::planfile::VerdictInfo;
 
 /// One row of the table.
 #[derive(Debug, Clone)]
@@ -110,7 +111,7 @@ pub fn run_all(
 }
 
 /// The row of `model` from one of its plans, timings left at zero.
-fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::plan::PlanFile) -> Row {
+fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFile) -> Row {
     let levels = || {
         p.figures
             .manipulators

@@ -18,7 +18,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::harness::{Class, Report, ValidateOptions, validate};
-use crate::plan::{PlanFile, PlanOptions, VerdictInfo, plan};
+use crate::plan::{PlanOptions, plan};
+use crate::planfile::{PlanFile, VerdictInfo};
 
 /// The contact classes a case may name (the report's class names).
 pub const CLASSES: [Class; 5] = [

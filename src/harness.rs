@@ -103,7 +103,7 @@ use serde::{Deserialize, Serialize};
 use crate::clearance::{Obstacles, to_parry};
 use crate::continuous::{forward, interpolate_qpos};
 use crate::mjcf::LoadedModel;
-use crate::plan::{FORMAT, PlanFile, VERSION};
+use crate::planfile::{FORMAT, PlanFile, VERSION};
 use crate::scene::JointKind;
 
 /// The most events a report lists one by one (counts are always complete).

@@ -28,6 +28,7 @@ pub mod grid;
 pub mod harness;
 pub mod mjcf;
 pub mod plan;
+pub mod planfile;
 pub mod planner;
 pub mod record;
 pub mod scene;

@@ -56,8 +56,9 @@ enum Command {
         /// Write the plan (JSON) here; default: standard output.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads (default: all cores). The plan is the same for any count.
-        #[arg(long)]
+        /// Worker threads (default: all cores; more than the cores are capped, with a note).
+        /// The plan is the same for any count.
+        #[arg(long, value_name = "N", value_parser = parse_threads)]
         threads: Option<usize>,
         /// Memory limit for the tower, e.g. 512M or 4G (default: the available memory).
         #[arg(long, value_parser = parse_bytes)]
@@ -80,8 +81,9 @@ enum Command {
         /// Contacts shallower than this are not events (metres).
         #[arg(long, default_value_t = 1e-4)]
         tolerance: f64,
-        /// Worker threads (default: all cores). The report is the same for any count.
-        #[arg(long)]
+        /// Worker threads (default: all cores; more than the cores are capped, with a note).
+        /// The report is the same for any count.
+        #[arg(long, value_name = "N", value_parser = parse_threads)]
         threads: Option<usize>,
     },
     /// Record a plan (and its validation report) for the Rerun viewer: obstacles, arms per
@@ -116,9 +118,10 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         /// k mod N + 1, so the shards 1/N .. N/N cover every case exactly once.
         #[arg(long, value_name = "I/N")]
         shard: Option<bfa::check::Shard>,
-        /// Cases at once, as worker threads shared with the planner and harness (default: all
-        /// cores). Results are the same for any count.
-        #[arg(long, value_name = "N")]
+        /// Cases at once, as worker threads shared with the planner and harness, at least 1
+        /// (default: all cores; more than the cores are capped). Results are the same for any
+        /// count.
+        #[arg(long, value_name = "N", value_parser = parse_threads)]
         jobs: Option<usize>,
         /// Rewrite the expectations from the current results and print what changed.
         #[arg(long)]
@@ -143,8 +146,8 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         /// over all models, so a change in load falls on every row alike.
         #[arg(long, default_value_t = 5)]
         repeat: usize,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
+        /// Worker threads (default: all cores; more than the cores are capped, with a note).
+        #[arg(long, value_name = "N", value_parser = parse_threads)]
         threads: Option<usize>,
         /// Run only these parts (default: all): planner (the table), harness, coop, record.
         #[arg(long, value_delimiter = ',', value_parser = ["planner", "harness", "coop", "record"])]
@@ -152,11 +155,39 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
     },
 }
 
-/// Size rayon's global pool (`--threads`); 0 or none keeps the default (all cores).
+/// The one rule of `--threads` (every subcommand) and `--jobs` (check): a whole number of at
+/// least 1. 0 is bad input (exit 2) everywhere; leave the flag out for all cores. A count above
+/// the machine's cores is capped ([`cap_threads`]).
+fn parse_threads(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number of threads"))?;
+    if n == 0 {
+        return Err("must be at least 1 (leave the flag out to use all cores)".to_string());
+    }
+    Ok(n)
+}
+
+/// A thread count capped at the machine's cores, with a note on stderr when capped: more
+/// threads than cores only cost start-up time and memory (a typo such as 100000 would start
+/// that many). Results are the same for any count.
+fn cap_threads(flag: &str, n: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    if n > cores {
+        eprintln!("note: {flag} {n} is more than this machine's {cores} cores; using {cores}");
+        cores
+    } else {
+        n
+    }
+}
+
+/// Size rayon's global pool (`--threads`, already checked by [`parse_threads`] and capped by
+/// [`cap_threads`]); none keeps the default (all cores).
 fn use_threads(threads: Option<usize>) {
-    if let Some(n) = threads.filter(|&n| n > 0) {
+    if let Some(n) = threads {
         let _ = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
+            .num_threads(cap_threads("--threads", n))
             .build_global();
     }
 }
@@ -207,15 +238,7 @@ fn main() -> ExitCode {
             max_memory,
             quiet,
         } => {
-            if let Some(n) = threads {
-                if n == 0 {
-                    eprintln!("error: --threads must be at least 1");
-                    return ExitCode::from(EXIT_BAD_INPUT);
-                }
-                let _ = rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global();
-            }
+            use_threads(threads);
             let opts = bfa::plan::PlanOptions {
                 cell,
                 margin,
@@ -398,7 +421,7 @@ fn plan_cmd(
     }
     let f = &plan.figures;
     match &plan.verdict {
-        bfa::plan::VerdictInfo::Path => {
+        bfa::planfile::VerdictInfo::Path => {
             if !quiet {
                 eprintln!(
                     "path: {} steps; off-line {:.3} s (clearance {:.3} s), real-time {:.3} s, continuous {:.3} s; tower {:.1} MiB; max joint deviation {:.4} m",
@@ -413,7 +436,7 @@ fn plan_cmd(
             }
             Ok(EXIT_OK)
         }
-        bfa::plan::VerdictInfo::NoPath { reason, .. } => {
+        bfa::planfile::VerdictInfo::NoPath { reason, .. } => {
             eprintln!("{reason}");
             Ok(EXIT_NO_PATH)
         }
@@ -421,23 +444,8 @@ fn plan_cmd(
 }
 
 /// Read a plan file, with errors that say what is wrong with it.
-fn read_plan(path: &std::path::Path) -> anyhow::Result<bfa::plan::PlanFile> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("{}: cannot read the plan: {e}", path.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("{}: not a bfa plan (invalid JSON: {e})", path.display()))?;
-    let format = v.get("format").and_then(|f| f.as_str()).unwrap_or("");
-    let version = v.get("version").and_then(|f| f.as_u64()).unwrap_or(0);
-    if format != bfa::plan::FORMAT || version != u64::from(bfa::plan::VERSION) {
-        anyhow::bail!(
-            "{}: this is a '{format}' file of version {version}; bfa reads '{}' version {}",
-            path.display(),
-            bfa::plan::FORMAT,
-            bfa::plan::VERSION
-        );
-    }
-    serde_json::from_value(v)
-        .map_err(|e| anyhow::anyhow!("{}: not a valid bfa plan: {e}", path.display()))
+fn read_plan(path: &std::path::Path) -> anyhow::Result<bfa::planfile::PlanFile> {
+    Ok(bfa::planfile::read(path)?)
 }
 
 fn validate_cmd(
@@ -577,9 +585,6 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     let say = |line: &str| {
         let _ = writeln!(std::io::stdout().lock(), "{line}");
     };
-    if a.jobs == Some(0) {
-        anyhow::bail!("--jobs must be at least 1");
-    }
     let mut entries = check::discover(&a.paths);
     let found = entries.len();
     if let Some(s) = a.shard {
@@ -604,7 +609,7 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     }
     let t0 = std::time::Instant::now();
     let opts = check::RunOptions {
-        jobs: a.jobs.unwrap_or(0),
+        jobs: a.jobs.map_or(0, |n| cap_threads("--jobs", n)),
         record_failures: Some(a.record_failures),
         keep_plans: a.keep_plans,
     };

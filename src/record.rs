@@ -24,7 +24,7 @@ use rerun::RecordingStream;
 use crate::continuous::forward;
 use crate::harness::Report;
 use crate::mjcf::LoadedModel;
-use crate::plan::{PlanFile, VerdictInfo};
+use crate::planfile::{PlanFile, VerdictInfo};
 use crate::scene::Shape;
 
 /// Nominal seconds per plan step on the `time` timeline.

@@ -2,7 +2,6 @@
 //! exit code 2 (no path is 3, a plan 0).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use bfa::mjcf::{ModelError, load};
 use bfa::plan::{PlanError, PlanOptions, plan};
@@ -171,25 +170,7 @@ fn a_grid_over_the_memory_limit_is_refused_with_a_coarser_cell_suggested() {
     }
 }
 
-fn bfa(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_bfa"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
-
-fn model(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(name)
-        .display()
-        .to_string()
-}
+use crate::common::{bfa_text as bfa, model_arg as model};
 
 #[test]
 fn cli_exit_codes_are_0_for_a_plan_3_for_no_path_2_for_bad_input() {
@@ -405,4 +386,63 @@ fn a_missing_model_file_exits_2_naming_the_file_and_the_os_error_once() {
         "the OS error is named once: {err}"
     );
     assert!(!out.exists(), "no plan file for bad input");
+}
+
+/// One `--threads` rule for every subcommand: 0 is bad input (exit 2, the message names the
+/// flag), and so is a count that is not a number.
+#[test]
+fn threads_0_is_bad_input_for_every_subcommand() {
+    let m = model("fig2_2arms.xml");
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("p.json");
+    let plan_s = plan.display().to_string();
+    let (code, _, _) = bfa(&["plan", &m, "--out", &plan_s, "--quiet"]);
+    assert_eq!(code, 0);
+    let cases: [Vec<&str>; 5] = [
+        vec!["plan", &m, "--threads", "0"],
+        vec!["validate", &m, &plan_s, "--threads", "0"],
+        vec!["bench", "--threads", "0", "--only", "planner", &m],
+        vec!["check", "validation/", "--jobs", "0"],
+        vec!["plan", &m, "--threads", "two"],
+    ];
+    for args in cases {
+        let (code, _, err) = bfa(&args);
+        assert_eq!(code, 2, "{args:?} must be bad input: {err}");
+        let flag = if args.contains(&"--jobs") {
+            "--jobs"
+        } else {
+            "--threads"
+        };
+        assert!(
+            err.contains(flag),
+            "{args:?}: the message names {flag}: {err}"
+        );
+    }
+}
+
+/// `--threads` above the machine's cores is capped with a note, not obeyed: 100000 threads
+/// would take a minute and most of a gigabyte to start for a job of milliseconds.
+#[test]
+fn threads_above_the_cores_are_capped_with_a_note() {
+    let m = model("fig2_2arms.xml");
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("p.json");
+    let plan_s = plan.display().to_string();
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = bfa(&[
+        "plan",
+        &m,
+        "--out",
+        &plan_s,
+        "--quiet",
+        "--threads",
+        "100000",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("note: --threads 100000"), "{err}");
+    assert!(
+        t0.elapsed().as_secs() < 30,
+        "100000 threads were started: {:?}",
+        t0.elapsed()
+    );
 }

@@ -2,6 +2,7 @@
 
 mod bad_input;
 mod check;
+mod common;
 mod coop_oracle;
 mod harness;
 mod mujoco_contacts;

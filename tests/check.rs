@@ -4,18 +4,9 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn bfa(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bfa"))
-        .args(args)
-        .output()
-        .expect("run bfa")
-}
+use crate::common::{bfa, root};
 
 fn text(o: &Output) -> String {
     format!(

@@ -2,22 +2,15 @@
 //! with the right class, deep penetrations that MuJoCo's collider misses are caught by the
 //! parry3d cross-check, and plans for another model are refused.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use bfa::continuous::forward;
 use bfa::harness::{Class, Report, ValidateOptions, validate};
-use bfa::mjcf::{LoadedModel, load};
-use bfa::plan::{PlanFile, PlanOptions, Step, VerdictInfo, plan};
+use bfa::mjcf::LoadedModel;
+use bfa::plan::{PlanOptions, plan};
+use bfa::planfile::{PlanFile, Step, VerdictInfo};
 
-fn path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(name)
-}
-
-fn model(name: &str) -> LoadedModel {
-    load(&path(name)).unwrap_or_else(|e| panic!("{e}"))
-}
+use crate::common::model;
 
 fn planned(m: &LoadedModel) -> PlanFile {
     let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();

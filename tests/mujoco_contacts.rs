@@ -1,16 +1,9 @@
 //! MuJoCo through mujoco-rs: a bundled model loads, and kinematics + collision find exactly
 //! the contacts the geometry implies.
 
-use std::path::Path;
-
 use bfa::harness::Probe;
 
-fn model(name: &str) -> bfa::mjcf::LoadedModel {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(name);
-    bfa::mjcf::load(&path).unwrap_or_else(|e| panic!("{e}"))
-}
+use crate::common::model;
 
 #[test]
 fn loads_the_bundled_planar_model_by_the_convention() {

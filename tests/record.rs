@@ -3,7 +3,7 @@
 //! the reachable sets.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use bfa::harness::{ValidateOptions, validate};
 use bfa::mjcf::load;
@@ -11,11 +11,7 @@ use bfa::plan::{PlanOptions, plan};
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::log::{Chunk, LogMsg};
 
-fn model_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("models")
-        .join(name)
-}
+use crate::common::model_path;
 
 /// Entity path -> the `step` values logged for it (empty for static data).
 fn decode(rrd: &Path) -> BTreeMap<String, BTreeSet<i64>> {

@@ -4,24 +4,16 @@
 //! point (per coordinate, at the steps and between them; see `check_continuous`), and no arm
 //! touches an obstacle (parry3d, exact capsules without margin).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use bfa::clearance::Obstacles;
 use bfa::continuous::{forward, interpolate_qpos};
-use bfa::plan::{PlanFile, PlanOptions, VerdictInfo, plan};
+use bfa::plan::{PlanOptions, plan};
+use bfa::planfile::{PlanFile, VerdictInfo};
 use bfa::scene::Scene;
 use nalgebra::Vector3;
 
-fn models() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
-    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "xml"))
-        .collect();
-    v.sort();
-    v
-}
+use crate::common::bundled_models as models;
 
 fn load(path: &Path) -> Scene {
     bfa::mjcf::load(path)

@@ -1,0 +1,99 @@
+//! What can go wrong in a planning run: bad input, named.
+
+/// Bad input found while setting up a plan. Each names the culprit.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The cell size is not a positive finite number.
+    #[error("cell size {0} must be a positive number of metres")]
+    BadCell(f64),
+    /// The margin is not a non-negative finite number.
+    #[error("margin {0} must be a non-negative number of metres")]
+    BadMargin(f64),
+    /// The cell is larger than an arm.
+    #[error(
+        "cell {cell} m is larger than arm '{arm}' of manipulator '{manipulator}' ({length} m); use a cell of at most {suggest} m"
+    )]
+    CellTooLarge {
+        cell: f64,
+        manipulator: String,
+        arm: String,
+        length: f64,
+        suggest: f64,
+    },
+    /// A keyframe puts an arm into an obstacle.
+    #[error(
+        "keyframe '{key}': arm {arm} ('{geom}') of manipulator '{manipulator}' collides with obstacle '{obstacle}'"
+    )]
+    KeyframeCollision {
+        key: String,
+        manipulator: String,
+        arm: usize,
+        geom: String,
+        obstacle: String,
+    },
+    /// A keyframe puts the work-piece into an obstacle.
+    #[error("keyframe '{key}': work-piece geom '{geom}' collides with obstacle '{obstacle}'")]
+    WorkpieceCollision {
+        key: String,
+        geom: String,
+        obstacle: String,
+    },
+    /// The work-piece's reference point lies outside the workspace at a keyframe.
+    #[error(
+        "keyframe '{key}': work-piece '{body}' at ({x:.3}, {y:.3}, {z:.3}) is outside the workspace bounds"
+    )]
+    WorkpieceOutside {
+        key: String,
+        body: String,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
+    /// The goal orientation of the work-piece is not in its orientation set.
+    #[error("keyframe 'goal': work-piece '{body}': {message}")]
+    WorkpieceOrientation { body: String, message: String },
+    /// A keyframe cannot be put on the grid with its tip on its grasp point.
+    #[error(
+        "keyframe '{key}': manipulator '{manipulator}' cannot be put on the grid with its tip on the grasp point (no chain of grid offsets near the keyframe closes); use a finer --cell"
+    )]
+    GraspSnap { key: String, manipulator: String },
+    /// A keyframe breaks a constraint.
+    #[error("keyframe '{key}' breaks constraint '{label}' ({what})")]
+    KeyframeConstraint {
+        key: String,
+        label: String,
+        what: String,
+    },
+    /// A keyframe joint lies outside the workspace bounds.
+    #[error(
+        "keyframe '{key}': joint {joint} of manipulator '{manipulator}' at ({x:.3}, {y:.3}, {z:.3}) is outside the workspace bounds"
+    )]
+    OutsideBounds {
+        key: String,
+        manipulator: String,
+        joint: usize,
+        x: f64,
+        y: f64,
+        z: f64,
+    },
+    /// The tower would not fit in memory.
+    #[error(
+        "the tower needs about {need_mib} MiB at cell {cell} m, over the limit of {limit_mib} MiB; use a coarser cell (about {suggest:.3} m fits) or raise --max-memory"
+    )]
+    MemoryLimit {
+        need_mib: u64,
+        limit_mib: u64,
+        cell: f64,
+        suggest: f64,
+    },
+    /// The tower outgrew the memory limit while it was being built.
+    #[error(
+        "the tower of manipulator '{manipulator}' grew past the memory limit of {limit_mib} MiB at level {level} ({nodes} nodes so far). Long narrow passages do this: arms that fold back onto each other inside them (BFA ignores collisions between arms) make very many distinct components. Use a coarser --cell, a larger --margin, or raise --max-memory"
+    )]
+    TowerTooLarge {
+        manipulator: String,
+        level: usize,
+        nodes: usize,
+        limit_mib: u64,
+    },
+}

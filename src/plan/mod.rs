@@ -1,0 +1,178 @@
+//! Scene-level planning: the whole run of `bfa plan` on a [`Scene`], as a short pipeline of
+//! named stages, each in its own file:
+//!
+//! | stage | file | what |
+//! |---|---|---|
+//! | settings | `setup` | grid, margin, shells, the memory guard (before anything large) |
+//! | keyframes | `keyframes` | start and goal clear and inside the constraints; snapping to the grid |
+//! | tables | `tables` | clearance tables, each only where its arms can be |
+//! | per manipulator | `single` | BFA ([`crate::planner`]) for every manipulator on its own |
+//! | cooperative | `cooperative` | the work-piece's poses and cooperative BFA ([`crate::coop`]) |
+//! | continuous | `configs` | exact link lengths and qpos for every step |
+//! | verdict text | `reasons` | the words of a no-path verdict |
+//!
+//! The result is a [`PlanFile`] (the file format lives in [`crate::planfile`]); bad input is
+//! a [`PlanError`] that names the culprit.
+//!
+//! Core module: depends on the scene, grid, clearance, tower and continuous modules only.
+//! Manipulators without a shared work-piece are planned independently (collisions between
+//! arms are the harness's to report, as in the paper); their walks run side by side, a
+//! finished manipulator holding its goal.
+
+mod configs;
+mod cooperative;
+mod error;
+mod keyframes;
+mod reasons;
+mod setup;
+mod single;
+mod tables;
+
+pub use error::PlanError;
+pub use setup::{available_memory, peak_rss};
+
+use crate::clearance::Obstacles;
+use crate::planfile::{
+    FORMAT, GridInfo, ModelInfo, PlanFigures, PlanFile, VERSION, VerdictInfo, WorkpieceInfo,
+};
+use crate::scene::Scene;
+
+/// Options of one planning run (command-line flags override the model's `<custom>` values).
+#[derive(Debug, Clone, Default)]
+pub struct PlanOptions {
+    /// Grid cell (metres); default: the model's `bfa_cell`, else 0.05.
+    pub cell: Option<f64>,
+    /// Safety margin added to every arm radius in the clearance test (metres); default:
+    /// `cell * (sqrt(D)/2 + 0.3)`, which covers the interpolation between grid steps and the
+    /// projection to exact lengths.
+    pub margin: Option<f64>,
+    /// Memory limit for the tower (bytes); default: the machine's available memory.
+    pub max_memory: Option<u64>,
+}
+
+/// Progress events of a planning run.
+#[derive(Debug, Clone, Copy)]
+pub enum Progress {
+    /// Building clearance tables: `done` of `total` arms.
+    Clearance { done: usize, total: usize },
+    /// Building towers: `done` of `total` levels over all manipulators.
+    Tower { done: usize, total: usize },
+}
+
+/// Plan every manipulator of `scene`. Returns the plan (with a path or a no-path verdict) or
+/// a [`PlanError`] for bad input.
+pub fn plan(
+    scene: &Scene,
+    opts: &PlanOptions,
+    mut progress: impl FnMut(Progress),
+) -> Result<PlanFile, PlanError> {
+    let s = setup::setup(scene, opts)?;
+    let grid = &s.grid;
+    let obstacles = Obstacles::new(&scene.obstacles);
+    keyframes::check(scene, &obstacles, grid.ndim() == 2)?;
+    let shells = setup::Shells::new(scene, grid);
+    let memory = setup::memory_guard(grid, &shells, opts)?;
+    let held: Vec<usize> = scene
+        .workpiece
+        .as_ref()
+        .map(|w| w.grasps.iter().map(|g| g.manipulator).collect())
+        .unwrap_or_default();
+    let tables = tables::build(
+        &tables::TableInputs {
+            scene,
+            grid,
+            shells: &shells.shells,
+            obstacles: &obstacles,
+            margin: s.margin,
+            held: &held,
+        },
+        &mut progress,
+    );
+    let mut walks = single::plan_each(
+        &single::SingleInputs {
+            scene,
+            grid,
+            shells: &shells.shells,
+            tables: &tables,
+            margin: s.margin,
+            held: &held,
+            limit: memory.limit,
+        },
+        &mut progress,
+    )?;
+    let (pose_set, coop) = cooperative::plan_held(
+        &cooperative::CoopInputs {
+            scene,
+            grid,
+            shells: &shells.shells,
+            tables: &tables,
+            obstacles: &obstacles,
+            margin: s.margin,
+            held: &held,
+            limit: memory.limit,
+        },
+        &mut walks,
+        &mut progress,
+    )?;
+    let configs = configs::build(
+        &configs::ConfigInputs {
+            scene,
+            grid,
+            obstacles: &obstacles,
+            walks: &walks.walks,
+            held: &held,
+            coop: coop.as_ref(),
+            pose_set: pose_set.as_ref(),
+        },
+        walks.no_path.is_none(),
+    );
+
+    Ok(PlanFile {
+        format: FORMAT.to_string(),
+        version: VERSION,
+        model: ModelInfo {
+            name: scene.model_name.clone(),
+            sha256: scene.model_sha256.clone(),
+            nq: scene.nq,
+            joint_names: scene.joint_names.clone(),
+        },
+        grid: GridInfo {
+            origin: [grid.origin.x, grid.origin.y, grid.origin.z],
+            cell: grid.cell,
+            dims: grid.dims,
+        },
+        margin: s.margin,
+        shell_tolerance: shells.tolerances,
+        manipulators: scene.manipulators.iter().map(|m| m.name.clone()).collect(),
+        workpiece: match (&scene.workpiece, &pose_set) {
+            (Some(wp), Some(ps)) => Some(WorkpieceInfo {
+                body: wp.body.clone(),
+                held_by: held
+                    .iter()
+                    .map(|&mi| scene.manipulators[mi].name.clone())
+                    .collect(),
+                orientations: ps.orientations,
+                step_radians: ps.step,
+                margin: ps.margin,
+                grasp_offsets: ps.grasp.clone(),
+            }),
+            _ => None,
+        },
+        verdict: walks.no_path.unwrap_or(VerdictInfo::Path),
+        steps: configs.steps,
+        figures: PlanFigures {
+            clearance_seconds: tables.seconds,
+            offline_seconds: walks.offline,
+            realtime_seconds: walks.realtime,
+            continuous_seconds: configs.seconds,
+            estimated_bytes: memory.estimated,
+            tower_bytes: (walks.tower_bytes + tables.bytes) as u64,
+            peak_rss_bytes: peak_rss(),
+            exact_clearance_queries: tables.exact_queries,
+            max_joint_deviation: configs.max_dev,
+            manipulators: walks.figs,
+            product_nodes: coop.as_ref().map(|c| c.product_nodes),
+            max_closure_residual: configs.max_closure,
+        },
+    })
+}

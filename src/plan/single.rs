@@ -1,0 +1,113 @@
+//! The per-manipulator stage: BFA ([`crate::planner`]) for every manipulator that does not
+//! hold the work-piece, each on its own (collisions between arms are the harness's to
+//! report, as in the paper).
+
+use super::keyframes::snap;
+use super::reasons::no_path_info;
+use super::tables::Tables;
+use super::{PlanError, Progress};
+use crate::grid::{Grid, Point, Shell};
+use crate::planfile::{ManipulatorFigures, VerdictInfo};
+use crate::planner::{Verdict, solve_within};
+use crate::scene::Scene;
+
+/// What the planning stages found, per manipulator (in scene order) and in total.
+pub(super) struct Walks {
+    /// Every manipulator's walk: per step, its joints' grid points (empty without a path,
+    /// and for held manipulators until the cooperative stage fills it).
+    pub(super) walks: Vec<Vec<Vec<Point>>>,
+    /// Every manipulator's figures.
+    pub(super) figs: Vec<ManipulatorFigures>,
+    /// Largest tower held at once (bytes).
+    pub(super) tower_bytes: usize,
+    /// Off-line seconds so far (clearance included).
+    pub(super) offline: f64,
+    /// Real-time seconds so far.
+    pub(super) realtime: f64,
+    /// The first no-path verdict, if any.
+    pub(super) no_path: Option<VerdictInfo>,
+}
+
+/// What the per-manipulator stage reads.
+pub(super) struct SingleInputs<'a> {
+    pub(super) scene: &'a Scene,
+    pub(super) grid: &'a Grid,
+    pub(super) shells: &'a [Vec<Shell>],
+    pub(super) tables: &'a Tables,
+    pub(super) margin: f64,
+    /// Manipulators holding the work-piece (planned by the cooperative stage).
+    pub(super) held: &'a [usize],
+    /// Memory limit (bytes); the towers get what the tables leave.
+    pub(super) limit: u64,
+}
+
+/// Plan every manipulator that does not hold the work-piece. Progress counts tower levels
+/// over all manipulators.
+pub(super) fn plan_each(
+    inp: &SingleInputs,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Walks, PlanError> {
+    let (scene, grid, tables) = (inp.scene, inp.grid, inp.tables);
+    let total_arms = scene.total_arms();
+    let mut out = Walks {
+        walks: Vec::new(),
+        figs: Vec::new(),
+        tower_bytes: 0,
+        offline: tables.seconds,
+        realtime: 0.0,
+        no_path: None,
+    };
+    let mut levels_done = 0;
+    for (mi, m) in scene.manipulators.iter().enumerate() {
+        if inp.held.contains(&mi) {
+            out.walks.push(Vec::new());
+            out.figs.push(ManipulatorFigures {
+                name: m.name.clone(),
+                ..ManipulatorFigures::default()
+            });
+            continue;
+        }
+        let start = snap(grid, &inp.shells[mi], &m.start, "start", m)?;
+        let goal = snap(grid, &inp.shells[mi], &m.goal, "goal", m)?;
+        let arms = tables.arms(&inp.shells[mi], mi);
+        let base_done = levels_done;
+        let budget = inp.limit.saturating_sub(tables.bytes as u64);
+        let (verdict, f) = solve_within(grid, arms, &start, &goal, budget, |l| {
+            progress(Progress::Tower {
+                done: base_done + l,
+                total: total_arms,
+            })
+        })
+        .map_err(|e| PlanError::TowerTooLarge {
+            manipulator: m.name.clone(),
+            level: e.level,
+            nodes: e.nodes,
+            limit_mib: e.bytes >> 20,
+        })?;
+        levels_done += m.arms.len();
+        out.offline += f.offline_seconds;
+        out.realtime += f.realtime_seconds;
+        out.tower_bytes = out.tower_bytes.max(f.tower_bytes);
+        let mut mf = ManipulatorFigures {
+            name: m.name.clone(),
+            steps: 0,
+            nodes_per_level: f.nodes_per_level,
+            edges_per_level: f.edges_per_level,
+            offline_seconds: f.offline_seconds,
+            realtime_seconds: f.realtime_seconds,
+        };
+        match verdict {
+            Verdict::Path(p) => {
+                mf.steps = p.len();
+                out.walks.push(p);
+            }
+            Verdict::NoPath(reason) if out.no_path.is_none() => {
+                out.no_path = Some(no_path_info(&reason, m, grid, inp.margin));
+                out.walks.push(Vec::new());
+            }
+            Verdict::NoPath(_) => out.walks.push(Vec::new()),
+        }
+        out.figs.push(mf);
+    }
+    Ok(out)
+}
