@@ -195,6 +195,13 @@ pub enum PlanFileError {
         format: String,
         version: u64,
     },
+    /// The `format` or `version` field is missing or of the wrong type (a version must be a
+    /// whole number: `"1"`, a string, is not version 1).
+    #[error("{}: not a bfa plan: {what}", path.display())]
+    Header {
+        path: std::path::PathBuf,
+        what: String,
+    },
     /// The file is a plan of this version but a field is missing or of the wrong type.
     #[error("{}: not a valid bfa plan: {error}", path.display())]
     Invalid {
@@ -215,8 +222,23 @@ pub fn read(path: &std::path::Path) -> Result<PlanFile, PlanFileError> {
             path: path.to_path_buf(),
             error,
         })?;
-    let format = v.get("format").and_then(|f| f.as_str()).unwrap_or("");
-    let version = v.get("version").and_then(|f| f.as_u64()).unwrap_or(0);
+    let header = |what: String| PlanFileError::Header {
+        path: path.to_path_buf(),
+        what,
+    };
+    let format = match v.get("format") {
+        Some(serde_json::Value::String(f)) => f.as_str(),
+        Some(other) => return Err(header(format!("'format' is {other}, not a string"))),
+        None => return Err(header("it has no 'format' field".to_string())),
+    };
+    let version = match v.get("version") {
+        Some(n) => n.as_u64().ok_or_else(|| {
+            header(format!(
+                "'version' is {n}, not a whole number (this bfa reads version {VERSION})"
+            ))
+        })?,
+        None => return Err(header("it has no 'version' field".to_string())),
+    };
     if format != FORMAT || version != u64::from(VERSION) {
         return Err(PlanFileError::Version {
             path: path.to_path_buf(),

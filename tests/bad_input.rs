@@ -446,3 +446,113 @@ fn threads_above_the_cores_are_capped_with_a_note() {
         t0.elapsed()
     );
 }
+
+/// Plan headers are read as they are written: `"version": "1"` (a string) is not version 1
+/// and is not reported as "version 0"; a missing field is named as missing.
+#[test]
+fn a_plan_version_that_is_a_string_is_named_as_such() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("p.json");
+    let plan_s = plan.display().to_string();
+    let m = model("fig2_2arms.xml");
+    let (code, _, _) = bfa(&["plan", &m, "--out", &plan_s, "--quiet"]);
+    assert_eq!(code, 0);
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    let cases: [(&str, serde_json::Value, &str); 4] = [
+        (
+            "version",
+            "1".into(),
+            "'version' is \"1\", not a whole number",
+        ),
+        ("version", serde_json::Value::Null, "no 'version' field"),
+        ("format", 7.into(), "'format' is 7, not a string"),
+        ("format", serde_json::Value::Null, "no 'format' field"),
+    ];
+    for (key, value, expect) in cases {
+        let mut v = good.clone();
+        if value.is_null() {
+            v.as_object_mut().unwrap().remove(key);
+        } else {
+            v[key] = value;
+        }
+        let bad = dir.path().join("bad.json");
+        std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+        let bad_s = bad.display().to_string();
+        for cmd in ["validate", "record"] {
+            let mut args = vec![cmd, &m, &bad_s];
+            let rrd = dir.path().join("x.rrd").display().to_string();
+            if cmd == "record" {
+                args.extend(["--save", &rrd]);
+            }
+            let (code, _, err) = bfa(&args);
+            assert_eq!(code, 2, "{cmd} {key}: {err}");
+            assert!(
+                err.contains(expect) && err.contains("bad.json"),
+                "{cmd} {key}: {err}"
+            );
+        }
+    }
+}
+
+/// A workspace of about 1e8 m, a cell of 1e-300 m or 2^22 points per axis is a grid too large
+/// to index: it is named as such (not "the base is outside the workspace bounds", not an
+/// index that wraps).
+#[test]
+fn a_grid_too_large_to_index_is_named_with_its_cell_and_bounds() {
+    let mut huge = scene(GOOD);
+    huge.settings.bounds = Some(bfa::scene::Bounds {
+        min: nalgebra::Vector3::new(-1e8, -1e8, 0.0),
+        max: nalgebra::Vector3::new(1e8, 1e8, 0.0),
+    });
+    let wide = PlanOptions {
+        cell: Some(0.05),
+        ..Default::default()
+    };
+    let tiny = PlanOptions {
+        cell: Some(1e-300),
+        ..Default::default()
+    };
+    // 2^22 points per axis: bounds of 2^22 cells.
+    let mut axis = scene(GOOD);
+    let side = f64::from(1u32 << 22) * 0.05;
+    axis.settings.bounds = Some(bfa::scene::Bounds {
+        min: nalgebra::Vector3::new(-side / 2.0, -side / 2.0, 0.0),
+        max: nalgebra::Vector3::new(side / 2.0, side / 2.0, 0.0),
+    });
+    for (s, o) in [(&huge, &wide), (&scene(GOOD), &tiny), (&axis, &wide)] {
+        match plan(s, o, |_| {}).unwrap_err() {
+            e @ PlanError::GridTooLarge { .. } => {
+                let text = e.to_string();
+                assert!(text.contains("more than bfa can index"), "{text}");
+            }
+            e => panic!("unexpected {e}"),
+        }
+    }
+}
+
+/// The memory guard comes before anything large is built: at a 1 mm cell the spatial model
+/// is refused at once (it took 15 s and 3 GiB building shells before the guard spoke), and a
+/// grid that can be indexed but not held is refused with a cell that fits.
+#[test]
+fn the_memory_guard_refuses_a_fine_grid_before_building_anything() {
+    for (cell, expect) in [
+        ("0.001", "more than bfa can index"),
+        ("0.004", "over the limit of 256 MiB"),
+    ] {
+        let t0 = std::time::Instant::now();
+        let (code, _, err) = bfa(&[
+            "plan",
+            &model("spatial_6arms.xml"),
+            "--cell",
+            cell,
+            "--max-memory",
+            "256M",
+            "--quiet",
+        ]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(expect), "{err}");
+        // A hang guard, not a speed goal: the refusal reads no table.
+        assert!(t0.elapsed().as_secs() < 20, "took {:?}", t0.elapsed());
+    }
+}

@@ -76,6 +76,19 @@ pub enum PlanError {
         y: f64,
         z: f64,
     },
+    /// The workspace holds more grid points than a run can index (a huge workspace or a tiny
+    /// cell).
+    #[error(
+        "the grid would have {points:.3e} points at cell {cell:e} m over the workspace bounds ({:.3}, {:.3}, {:.3}) to ({:.3}, {:.3}, {:.3}), more than bfa can index ({max}); use a coarser --cell or smaller bounds (bfa_bounds)",
+        min[0], min[1], min[2], max_corner[0], max_corner[1], max_corner[2]
+    )]
+    GridTooLarge {
+        points: f64,
+        max: u64,
+        cell: f64,
+        min: [f64; 3],
+        max_corner: [f64; 3],
+    },
     /// The tower would not fit in memory.
     #[error(
         "the tower needs about {need_mib} MiB at cell {cell} m, over the limit of {limit_mib} MiB; use a coarser cell (about {suggest:.3} m fits) or raise --max-memory"

@@ -70,6 +70,7 @@ pub fn plan(
     let grid = &s.grid;
     let obstacles = Obstacles::new(&scene.obstacles);
     keyframes::check(scene, &obstacles, grid.ndim() == 2)?;
+    setup::early_memory_guard(scene, grid, opts)?;
     let shells = setup::Shells::new(scene, grid);
     let memory = setup::memory_guard(grid, &shells, opts)?;
     let held: Vec<usize> = scene

@@ -41,6 +41,19 @@ pub(super) fn default_bounds(scene: &Scene, cell: f64) -> Bounds {
     Bounds { min, max }
 }
 
+/// The most grid points a run can index (grid indices are `i32`).
+const MAX_POINTS: i64 = i32::MAX as i64;
+
+fn grid_too_large(cell: f64, bounds: &Bounds, points: f64) -> PlanError {
+    PlanError::GridTooLarge {
+        points,
+        max: MAX_POINTS as u64,
+        cell,
+        min: [bounds.min.x, bounds.min.y, bounds.min.z],
+        max_corner: [bounds.max.x, bounds.max.y, bounds.max.z],
+    }
+}
+
 pub(super) fn setup(scene: &Scene, opts: &PlanOptions) -> Result<Setup, PlanError> {
     let cell = opts.cell.or(scene.settings.cell).unwrap_or(0.05);
     if !cell.is_finite() || cell <= 0.0 {
@@ -79,13 +92,24 @@ pub(super) fn setup(scene: &Scene, opts: &PlanOptions) -> Result<Setup, PlanErro
     let b0 = scene.manipulators[0].base;
     let mut origin = Vector3::zeros();
     let mut dims = [1i32; 3];
+    // Points per axis as a real number first: a huge workspace or a tiny cell must be named
+    // as such, not wrap an integer (grid indices are i32: at most `MAX_POINTS` points).
+    let mut points = 1.0f64;
     for i in 0..3 {
         if i == 2 && ndim == 2 {
             origin[2] = b0.z;
             break;
         }
         origin[i] = b0[i] - cell * ((b0[i] - bounds.min[i]) / cell + 1e-9).floor();
-        dims[i] = (((bounds.max[i] - origin[i]) / cell + 1e-9).floor() as i32 + 1).max(1);
+        let n = (((bounds.max[i] - origin[i]) / cell + 1e-9).floor() + 1.0).max(1.0);
+        points *= n;
+        if n <= MAX_POINTS as f64 {
+            dims[i] = n as i32;
+        }
+    }
+    // (NaN comes from a non-finite bound.)
+    if points.is_nan() || points > MAX_POINTS as f64 {
+        return Err(grid_too_large(cell, &bounds, points));
     }
     Ok(Setup {
         grid: Grid { origin, cell, dims },
@@ -123,6 +147,39 @@ pub(super) struct Memory {
     pub(super) limit: u64,
 }
 
+/// The memory guard before any shell is built: shells at a fine cell are themselves large
+/// and slow to build (a spatial shell holds about `8 pi (L/h)^2 tol` offsets), so a grid far
+/// over the limit is refused from the shells' sizes as geometry gives them, before any table,
+/// shell or tower is allocated. The sizes taken are a lower bound (the thinnest tolerance
+/// tried, 0.3 cells, less a fifth for the lattice), so this never refuses a grid that
+/// [`memory_guard`] would accept; that exact check follows once the shells exist.
+pub(super) fn early_memory_guard(
+    scene: &Scene,
+    grid: &Grid,
+    opts: &PlanOptions,
+) -> Result<(), PlanError> {
+    let ndim = grid.ndim();
+    let sizes: Vec<Vec<usize>> = scene
+        .manipulators
+        .iter()
+        .map(|m| {
+            m.arms
+                .iter()
+                .map(|a| {
+                    let (r, t) = (a.length / grid.cell, 0.3);
+                    let shell = if ndim == 3 {
+                        8.0 * std::f64::consts::PI * r * r * t
+                    } else {
+                        4.0 * std::f64::consts::PI * r * t
+                    };
+                    (0.8 * shell).floor() as usize
+                })
+                .collect()
+        })
+        .collect();
+    check_limit(grid, estimate_bytes(grid, &sizes, ndim), opts).map(|_| ())
+}
+
 /// Refuse a grid whose tables and towers would not fit in `--max-memory` (default: the
 /// available memory), before any of them is built.
 pub(super) fn memory_guard(
@@ -137,12 +194,21 @@ pub(super) fn memory_guard(
         .map(|v| v.iter().map(Shell::len).collect())
         .collect();
     let estimated = estimate_bytes(grid, &sizes, ndim);
+    let limit = check_limit(grid, estimated, opts)?;
+    Ok(Memory { estimated, limit })
+}
+
+/// The limit (`--max-memory`, default the available memory), or the refusal of `estimated`
+/// bytes with a cell that fits: tables and towers grow as `V R`, points times shell offsets,
+/// that is as `h^-(2D - 1)` for cell `h` in `D` dimensions.
+fn check_limit(grid: &Grid, estimated: u64, opts: &PlanOptions) -> Result<u64, PlanError> {
+    let ndim = grid.ndim();
     let limit = opts
         .max_memory
         .or_else(available_memory)
         .unwrap_or(u64::MAX);
     if estimated > limit {
-        let factor = (estimated as f64 / limit as f64).powf(1.0 / (ndim as f64 + 1.0));
+        let factor = (estimated as f64 / limit as f64).powf(1.0 / (2.0 * ndim as f64 - 1.0));
         return Err(PlanError::MemoryLimit {
             need_mib: estimated >> 20,
             limit_mib: limit >> 20,
@@ -150,24 +216,26 @@ pub(super) fn memory_guard(
             suggest: grid.cell * factor * 1.1,
         });
     }
-    Ok(Memory { estimated, limit })
+    Ok(limit)
 }
 
 /// Estimated bytes of clearance tables and towers for this grid and these shells (tables
 /// counted at every grid point: an upper bound, as each is built only where its arms can be).
 pub(super) fn estimate_bytes(grid: &Grid, shells: &[Vec<usize>], ndim: usize) -> u64 {
-    let v = grid.len() as u64;
+    // In u128: at a fine cell the product overflows u64 (then it saturates).
+    let v = grid.len() as u128;
     let deg = if ndim == 3 { 26 } else { 8 };
-    shells
+    let bytes = shells
         .iter()
         .flatten()
         .map(|&r| {
-            let r = r as u64;
+            let r = r as u128;
             // table bits + members (u32) + adjacency (u32) + per-node arrays
             v * (r.div_ceil(64) * 8 + 4 * r + 4 * deg + 16)
         })
-        .sum::<u64>()
-        + v * (4 * deg + 16) * shells.len() as u64
+        .sum::<u128>()
+        + v * (4 * deg + 16) * shells.len() as u128;
+    u64::try_from(bytes).unwrap_or(u64::MAX)
 }
 
 /// Available memory from /proc/meminfo (bytes), if readable.
