@@ -9,6 +9,11 @@
 //! cell`, `rho` the farthest grasp from the origin), so a rounded grasp point moves at most
 //! one cell too. A `workpiece orientation=fixed` constraint without a region makes `K = 1`.
 //!
+//! [`Pose`] and [`PoseSpace`] are what the cooperative search ([`crate::coop`]) sees of the
+//! work-piece: grid poses, grasp offsets, adjacency and a clearance test. [`PoseSet`] makes
+//! them from a scene (orientation count, grasp offsets, margin, start and goal poses) and
+//! holds the cached clearance test; [`snap_closed`] snaps a closed keyframe onto the grid.
+//!
 //! Core module: geometry and the grid only.
 
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -16,9 +21,73 @@ use std::sync::atomic::{AtomicU8, Ordering};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::clearance::Obstacles;
-use crate::coop::Pose;
-use crate::grid::{Grid, Point, Shell, add};
+use crate::grid::{Grid, Point, Shell, add, cheb};
 use crate::scene::{Constraint, Dim, OrientationRule, Scene, Workpiece};
+
+/// A discrete work-piece pose: reference grid point and orientation index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Pose {
+    /// Reference point of the work-piece.
+    pub point: Point,
+    /// Orientation index, `0..orientations`.
+    pub orientation: usize,
+}
+
+/// The work-piece's discrete poses and what they imply.
+pub struct PoseSpace<'a> {
+    /// Number of orientations `K` (1 for a fixed orientation).
+    pub orientations: usize,
+    /// Whether orientation `K-1` is next to orientation 0 (a full turn).
+    pub cyclic: bool,
+    /// `grasp[o][m]`: grid offset from the reference point to manipulator `m`'s grasp point
+    /// at orientation `o`.
+    pub grasp: Vec<Vec<Point>>,
+    /// Whether the work-piece is clear of obstacles (and allowed by its constraints) at a pose.
+    pub clear: &'a (dyn Fn(Pose) -> bool + Sync),
+    /// The start pose.
+    pub start: Pose,
+    /// The goal pose.
+    pub goal: Pose,
+}
+
+impl PoseSpace<'_> {
+    /// Grasp point of manipulator `m` at pose `w`.
+    pub fn grasp_point(&self, w: Pose, m: usize) -> Point {
+        add(w.point, self.grasp[w.orientation][m])
+    }
+
+    /// Orientations next to `o` (itself first), deduplicated.
+    pub(crate) fn orientation_moves(&self, o: usize) -> Vec<usize> {
+        let k = self.orientations;
+        let mut v = vec![o];
+        if k > 1 {
+            if o + 1 < k {
+                v.push(o + 1);
+            } else if self.cyclic {
+                v.push(0);
+            }
+            if o > 0 {
+                v.push(o - 1);
+            } else if self.cyclic {
+                v.push(k - 1);
+            }
+        }
+        v.dedup();
+        if v.len() == 3 && v[1] == v[2] {
+            v.pop();
+        }
+        v
+    }
+
+    /// Whether `a` and `b` are the same pose or one move apart (reference point equal or
+    /// adjacent, orientation equal or one step apart).
+    pub fn adjacent(&self, a: Pose, b: Pose) -> bool {
+        cheb(a.point, b.point) <= 1
+            && self
+                .orientation_moves(a.orientation)
+                .contains(&b.orientation)
+    }
+}
 
 /// The work-piece's pose set on a grid.
 pub struct PoseSet<'s> {
@@ -47,12 +116,17 @@ pub struct PoseSet<'s> {
 }
 
 /// Why a pose set could not be made.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseSetError {
     /// The body origin lies outside the grid at keyframe `key`.
+    #[error(
+        "keyframe '{key}': the work-piece origin at ({:.3}, {:.3}, {:.3}) lies outside the grid",
+        .at.x, .at.y, .at.z
+    )]
     Outside { key: &'static str, at: Vector3<f64> },
     /// The goal orientation is not a turn about world z of the start orientation, or the
     /// constraints forbid it.
+    #[error("{0}")]
     Orientation(String),
 }
 
@@ -66,73 +140,16 @@ impl<'s> PoseSet<'s> {
         arm_margin: f64,
     ) -> Result<PoseSet<'s>, PoseSetError> {
         let cell = grid.cell;
-        let r0 = workpiece.start.rotation;
-        let fixed = scene.constraints.iter().any(|c| {
-            matches!(
-                c,
-                Constraint::Workpiece {
-                    when: None,
-                    rule: OrientationRule::Fixed,
-                    ..
-                }
-            )
-        });
-        let rho = workpiece
-            .grasps
-            .iter()
-            .map(|g| {
-                let v = r0 * g.local;
-                (v.x * v.x + v.y * v.y).sqrt() / cell
-            })
-            .fold(0.0, f64::max);
-        let orientations = if fixed || rho < 1e-9 {
-            1
-        } else {
-            let need = std::f64::consts::PI / (1.0 / (2.0 * rho)).min(1.0).asin();
-            (((need - 1e-9) / 4.0).ceil() as usize * 4).max(4)
-        };
+        let orientations = orientation_count(scene, workpiece, cell);
         let step = std::f64::consts::TAU / orientations as f64;
-        // Farthest point of the work-piece's geoms from its origin (bounding spheres).
-        let extent = workpiece
-            .geoms
-            .iter()
-            .map(|g| {
-                let r = match g.shape {
-                    crate::scene::Shape::Box { half } => half.norm(),
-                    crate::scene::Shape::Sphere { radius } => radius,
-                    crate::scene::Shape::Capsule {
-                        radius,
-                        half_length,
-                    } => radius + half_length,
-                    crate::scene::Shape::Cylinder {
-                        radius,
-                        half_length,
-                    } => (radius * radius + half_length * half_length).sqrt(),
-                    crate::scene::Shape::HalfSpace => 0.0,
-                };
-                g.local.translation.vector.norm() + r
-            })
-            .fold(0.0, f64::max);
+        let extent = extent(workpiece);
         let margin = if orientations > 1 {
             arm_margin + 0.5 * extent * 2.0 * (step / 2.0).sin()
         } else {
             arm_margin
         };
         let planar = matches!(scene.dim, Dim::Planar { .. });
-        let grasp: Vec<Vec<Point>> = (0..orientations)
-            .map(|o| {
-                let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), o as f64 * step) * r0;
-                workpiece
-                    .grasps
-                    .iter()
-                    .map(|g| {
-                        let v = rot * g.local / cell;
-                        let r = |x: f64| (x + 0.5).floor() as i32;
-                        [r(v.x), r(v.y), if planar { 0 } else { r(v.z) }]
-                    })
-                    .collect()
-            })
-            .collect();
+        let grasp = grasp_offsets(workpiece, orientations, step, planar, cell);
         let point = |key: &'static str, at: Vector3<f64>| {
             let mut q = at;
             if planar {
@@ -144,29 +161,7 @@ impl<'s> PoseSet<'s> {
             point: point("start", workpiece.start.translation.vector)?,
             orientation: 0,
         };
-        // Goal orientation: a turn about z of the start orientation.
-        let turn = workpiece.goal.rotation * r0.inverse();
-        let up = turn * Vector3::z();
-        if (up - Vector3::z()).norm() > 1e-6 {
-            return Err(PoseSetError::Orientation(format!(
-                "the goal orientation is not a turn about world z of the start orientation (bfa's orientations turn about the vertical; the goal tilts it, world z goes to {up:?})"
-            )));
-        }
-        let angle = {
-            let x = turn * Vector3::x();
-            x.y.atan2(x.x)
-        };
-        let o_goal = ((angle / step).round() as i64).rem_euclid(orientations as i64) as usize;
-        let snapped = o_goal as f64 * step;
-        let err = ((angle - snapped + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI)
-            .abs();
-        if orientations == 1 && err > 1e-6 {
-            return Err(PoseSetError::Orientation(format!(
-                "the orientation is fixed (constraint or point grasp), but the goal turns the work-piece by {:.2} deg",
-                angle.to_degrees()
-            )));
-        }
+        let o_goal = goal_orientation(workpiece, orientations, step)?;
         let goal = Pose {
             point: point("goal", workpiece.goal.translation.vector)?,
             orientation: o_goal,
@@ -275,6 +270,122 @@ impl<'s> PoseSet<'s> {
     }
 }
 
+/// Number of orientations `K` of a pose set: 1 when a `workpiece orientation=fixed`
+/// constraint holds everywhere or every grasp lies on the vertical through the origin; else
+/// the smallest multiple of 4 (at least 4) for which one step moves no grasp point by more
+/// than one cell (`rho` the farthest grasp from the vertical, in cells).
+fn orientation_count(scene: &Scene, workpiece: &Workpiece, cell: f64) -> usize {
+    let r0 = workpiece.start.rotation;
+    let fixed = scene.constraints.iter().any(|c| {
+        matches!(
+            c,
+            Constraint::Workpiece {
+                when: None,
+                rule: OrientationRule::Fixed,
+                ..
+            }
+        )
+    });
+    let rho = workpiece
+        .grasps
+        .iter()
+        .map(|g| {
+            let v = r0 * g.local;
+            (v.x * v.x + v.y * v.y).sqrt() / cell
+        })
+        .fold(0.0, f64::max);
+    if fixed || rho < 1e-9 {
+        1
+    } else {
+        let need = std::f64::consts::PI / (1.0 / (2.0 * rho)).min(1.0).asin();
+        (((need - 1e-9) / 4.0).ceil() as usize * 4).max(4)
+    }
+}
+
+/// Farthest point of the work-piece's geoms from its origin (bounding spheres).
+fn extent(workpiece: &Workpiece) -> f64 {
+    workpiece
+        .geoms
+        .iter()
+        .map(|g| {
+            let r = match g.shape {
+                crate::scene::Shape::Box { half } => half.norm(),
+                crate::scene::Shape::Sphere { radius } => radius,
+                crate::scene::Shape::Capsule {
+                    radius,
+                    half_length,
+                } => radius + half_length,
+                crate::scene::Shape::Cylinder {
+                    radius,
+                    half_length,
+                } => (radius * radius + half_length * half_length).sqrt(),
+                crate::scene::Shape::HalfSpace => 0.0,
+            };
+            g.local.translation.vector.norm() + r
+        })
+        .fold(0.0, f64::max)
+}
+
+/// `grasp[o][g]`: grid offset (rounded, in cells) of grasp `g` from the origin at orientation
+/// `o`, a turn of `o * step` about world z of the start orientation; z stays 0 when `planar`.
+fn grasp_offsets(
+    workpiece: &Workpiece,
+    orientations: usize,
+    step: f64,
+    planar: bool,
+    cell: f64,
+) -> Vec<Vec<Point>> {
+    let r0 = workpiece.start.rotation;
+    (0..orientations)
+        .map(|o| {
+            let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), o as f64 * step) * r0;
+            workpiece
+                .grasps
+                .iter()
+                .map(|g| {
+                    let v = rot * g.local / cell;
+                    let r = |x: f64| (x + 0.5).floor() as i32;
+                    [r(v.x), r(v.y), if planar { 0 } else { r(v.z) }]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The goal's orientation index: the goal orientation must be a turn about world z of the
+/// start orientation, snapped to the nearest of the `orientations` steps; with one
+/// orientation the turn must be zero.
+fn goal_orientation(
+    workpiece: &Workpiece,
+    orientations: usize,
+    step: f64,
+) -> Result<usize, PoseSetError> {
+    let r0 = workpiece.start.rotation;
+    let turn = workpiece.goal.rotation * r0.inverse();
+    let up = turn * Vector3::z();
+    if (up - Vector3::z()).norm() > 1e-6 {
+        return Err(PoseSetError::Orientation(format!(
+            "the goal orientation is not a turn about world z of the start orientation (bfa's orientations turn about the vertical; the goal tilts it, world z goes to {up:?})"
+        )));
+    }
+    let angle = {
+        let x = turn * Vector3::x();
+        x.y.atan2(x.x)
+    };
+    let o_goal = ((angle / step).round() as i64).rem_euclid(orientations as i64) as usize;
+    let snapped = o_goal as f64 * step;
+    let err = ((angle - snapped + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI)
+        .abs();
+    if orientations == 1 && err > 1e-6 {
+        return Err(PoseSetError::Orientation(format!(
+            "the orientation is fixed (constraint or point grasp), but the goal turns the work-piece by {:.2} deg",
+            angle.to_degrees()
+        )));
+    }
+    Ok(o_goal)
+}
+
 /// Snap a closed keyframe to the grid: the base to its nearest grid point, the tip to
 /// `tip` (the grasp point's grid point), and every joint between to one of the grid points
 /// within `reach` cells (per coordinate) of its true position, so that every arm offset is
@@ -346,4 +457,44 @@ pub fn snap_closed(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    static ANYWHERE: fn(Pose) -> bool = |_| true;
+
+    fn space(orientations: usize, cyclic: bool) -> PoseSpace<'static> {
+        let pose = |orientation| Pose {
+            point: [0, 0, 0],
+            orientation,
+        };
+        PoseSpace {
+            orientations,
+            cyclic,
+            grasp: vec![vec![]; orientations],
+            clear: &ANYWHERE,
+            start: pose(0),
+            goal: pose(0),
+        }
+    }
+
+    #[test]
+    fn orientation_moves_wrap_only_on_a_full_turn_and_never_repeat() {
+        assert_eq!(space(1, true).orientation_moves(0), vec![0]);
+        assert_eq!(space(2, true).orientation_moves(0), vec![0, 1]);
+        assert_eq!(space(4, true).orientation_moves(0), vec![0, 1, 3]);
+        assert_eq!(space(4, false).orientation_moves(0), vec![0, 1]);
+        assert_eq!(space(4, true).orientation_moves(3), vec![3, 0, 2]);
+    }
+
+    #[test]
+    fn adjacent_poses_are_one_cell_and_one_step_apart_at_most() {
+        let s = space(4, true);
+        let p = |point, orientation| Pose { point, orientation };
+        assert!(s.adjacent(p([0, 0, 0], 0), p([1, 1, 0], 3)));
+        assert!(!s.adjacent(p([0, 0, 0], 0), p([2, 0, 0], 0)));
+        assert!(!s.adjacent(p([0, 0, 0], 0), p([0, 0, 0], 2)));
+    }
 }
