@@ -32,4 +32,5 @@ pub mod planner;
 pub mod record;
 pub mod scene;
 pub mod tower;
+pub mod verdict;
 pub mod workpiece;

@@ -2,6 +2,10 @@
 //!
 //! Works on the discrete model only (grid, shells, attitude tables); see [`crate::plan`] for
 //! the scene-level driver that builds those from a model and writes a plan.
+//!
+//! Entry points: [`solve`] / [`solve_within`] (build the tower, then [`decide`]), [`decide`]
+//! (the verdict for a goal on a built tower), [`check_walk`] (a path's validity, for tests;
+//! its error is [`WalkError`]).
 
 use std::time::Instant;
 
@@ -29,14 +33,9 @@ pub enum NoPath {
     },
 }
 
-/// The planner's answer.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Verdict {
-    /// A path: for every step, the grid point of every joint (base first).
-    Path(Vec<Vec<Point>>),
-    /// No path at this resolution.
-    NoPath(NoPath),
-}
+/// The planner's answer: `Path` gives, for every step, the grid point of every joint (base
+/// first); `NoPath` says why there is none at this resolution.
+pub type Verdict = crate::verdict::Verdict<Vec<Point>, NoPath>;
 
 /// Measured figures of one run.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -53,17 +52,6 @@ pub struct Figures {
     pub tower_bytes: usize,
 }
 
-/// The tower outgrew its memory budget.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TooLarge {
-    /// Level that was being built.
-    pub level: usize,
-    /// Nodes found at that level so far.
-    pub nodes: usize,
-    /// The budget (bytes).
-    pub bytes: u64,
-}
-
 /// Run BFA on one manipulator. `start` and `goal` are the joints' grid points, base first.
 /// No memory limit; see [`solve_within`].
 pub fn solve(
@@ -76,7 +64,9 @@ pub fn solve(
     solve_within(grid, arms, start, goal, u64::MAX, progress).expect("no budget")
 }
 
-/// [`solve`] with a memory budget for the tower (bytes).
+/// [`solve`] with a memory budget for the tower (bytes). The error is always
+/// [`BuildError::TooLarge`] (the tower outgrew the budget); a start without a node is the
+/// verdict [`NoPath::StartInvalid`].
 pub fn solve_within(
     grid: &Grid,
     arms: Vec<ArmSpace<'_>>,
@@ -84,21 +74,11 @@ pub fn solve_within(
     goal: &[Point],
     budget_bytes: u64,
     progress: impl FnMut(usize),
-) -> Result<(Verdict, Figures), TooLarge> {
+) -> Result<(Verdict, Figures), BuildError> {
     let t0 = Instant::now();
     let tower = match Tower::build(grid, arms, start, budget_bytes, progress) {
         Ok(t) => t,
-        Err(BuildError::TooLarge {
-            level,
-            nodes,
-            bytes,
-        }) => {
-            return Err(TooLarge {
-                level,
-                nodes,
-                bytes,
-            });
-        }
+        Err(e @ BuildError::TooLarge { .. }) => return Err(e),
         Err(BuildError::Start(e)) => {
             let f = Figures {
                 offline_seconds: t0.elapsed().as_secs_f64(),
@@ -156,48 +136,203 @@ pub fn decide(tower: &Tower, goal: &[Point]) -> Verdict {
     Verdict::Path(path)
 }
 
+/// The first way a path breaks the rules of a walk ([`check_walk`]). Steps count from 0;
+/// joints from 0 (the base); arms from 1 (arm `k` joins joints `k - 1` and `k`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WalkError {
+    /// The path does not begin at the start configuration (or is empty).
+    #[error("first step is not the start")]
+    NotAtStart,
+    /// The path does not end at the goal configuration.
+    #[error("last step is not the goal")]
+    NotAtGoal,
+    /// The base is not where the start has it.
+    #[error("step {step}: base moved")]
+    BaseMoved { step: usize },
+    /// A joint lies outside the grid.
+    #[error("step {step}: joint {joint} outside the grid")]
+    OutsideGrid { step: usize, joint: usize },
+    /// An arm's offset is not in its shell.
+    #[error("step {step}: arm {arm} offset {offset:?} not in its shell")]
+    NotInShell {
+        step: usize,
+        arm: usize,
+        offset: Point,
+    },
+    /// An arm's attitude is not clear.
+    #[error("step {step}: arm {arm} attitude not clear")]
+    NotClear { step: usize, arm: usize },
+    /// A joint moves more than one cell (Chebyshev) from the step before.
+    #[error("step {step}: joint {joint} jumps from {from:?} to {to:?}")]
+    Jump {
+        step: usize,
+        joint: usize,
+        from: Point,
+        to: Point,
+    },
+}
+
 /// Check that `path` is a valid walk in the discrete configuration graph (DESIGN §2): first
 /// and last steps equal `start` and `goal`, every joint moves at most one cell per step, every
-/// attitude is in its shell and clear. Returns a description of the first violation.
+/// attitude is in its shell and clear. Returns the first violation.
 pub fn check_walk(
     grid: &Grid,
     arms: &[ArmSpace<'_>],
     start: &[Point],
     goal: &[Point],
     path: &[Vec<Point>],
-) -> Result<(), String> {
+) -> Result<(), WalkError> {
     if path.first().map(Vec::as_slice) != Some(start) {
-        return Err("first step is not the start".into());
+        return Err(WalkError::NotAtStart);
     }
     if path.last().map(Vec::as_slice) != Some(goal) {
-        return Err("last step is not the goal".into());
+        return Err(WalkError::NotAtGoal);
     }
     for (t, c) in path.iter().enumerate() {
         if c[0] != start[0] {
-            return Err(format!("step {t}: base moved"));
+            return Err(WalkError::BaseMoved { step: t });
         }
         for (k, arm) in arms.iter().enumerate() {
             if !grid.contains(c[k + 1]) {
-                return Err(format!("step {t}: joint {} outside the grid", k + 1));
+                return Err(WalkError::OutsideGrid {
+                    step: t,
+                    joint: k + 1,
+                });
             }
             let d = crate::grid::sub(c[k + 1], c[k]);
             let Some(di) = arm.shell.find(d) else {
-                return Err(format!(
-                    "step {t}: arm {} offset {d:?} not in its shell",
-                    k + 1
-                ));
+                return Err(WalkError::NotInShell {
+                    step: t,
+                    arm: k + 1,
+                    offset: d,
+                });
             };
             if !arm.table.clear(grid.index(c[k]), di) {
-                return Err(format!("step {t}: arm {} attitude not clear", k + 1));
+                return Err(WalkError::NotClear {
+                    step: t,
+                    arm: k + 1,
+                });
             }
         }
         if t > 0 {
             for (j, (a, b)) in path[t - 1].iter().zip(c).enumerate() {
                 if cheb(*a, *b) > 1 {
-                    return Err(format!("step {t}: joint {j} jumps from {a:?} to {b:?}"));
+                    return Err(WalkError::Jump {
+                        step: t,
+                        joint: j,
+                        from: *a,
+                        to: *b,
+                    });
                 }
             }
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clearance::{AttitudeTable, Obstacles, distance_field};
+    use crate::grid::Shell;
+    use nalgebra::Vector3;
+
+    /// One arm of 2 cells on a free 9 x 5 planar grid: `check` gets the grid and a maker of
+    /// the arm list.
+    fn one_arm(check: impl for<'a> FnOnce(&'a Grid, &dyn Fn() -> Vec<ArmSpace<'a>>)) {
+        let grid = Grid {
+            origin: Vector3::zeros(),
+            cell: 1.0,
+            dims: [9, 5, 1],
+        };
+        let shell = Shell::new(2.0, 1.0, 0.5, 2);
+        let obstacles = Obstacles::new(&[]);
+        let field = distance_field(&grid, &obstacles);
+        let table = AttitudeTable::build(&grid, &shell, 0.1, &obstacles, &field);
+        let arms = || {
+            vec![ArmSpace {
+                shell: &shell,
+                table: &table,
+            }]
+        };
+        check(&grid, &arms);
+    }
+
+    #[test]
+    fn a_free_half_turn_is_a_valid_walk() {
+        one_arm(|grid, arms| {
+            let start = [[4, 2, 0], [6, 2, 0]];
+            let goal = [[4, 2, 0], [2, 2, 0]];
+            let (v, f) = solve(grid, arms(), &start, &goal, |_| {});
+            let Verdict::Path(path) = v else {
+                panic!("expected a path, got {v:?}");
+            };
+            assert_eq!(check_walk(grid, &arms(), &start, &goal, &path), Ok(()));
+            assert_eq!(f.nodes_per_level.len(), 2);
+        });
+    }
+
+    #[test]
+    fn a_tower_over_budget_is_the_towers_too_large_error() {
+        one_arm(|grid, arms| {
+            let start = [[4, 2, 0], [6, 2, 0]];
+            let e = solve_within(grid, arms(), &start, &start, 1, |_| {}).unwrap_err();
+            assert!(matches!(e, BuildError::TooLarge { level: 0, .. }), "{e:?}");
+        });
+    }
+
+    #[test]
+    fn check_walk_names_the_first_jump() {
+        one_arm(|grid, arms| {
+            let start = vec![[4, 2, 0], [6, 2, 0]];
+            let goal = vec![[4, 2, 0], [2, 2, 0]];
+            let e = check_walk(grid, &arms(), &start, &goal, &[start.clone(), goal.clone()]);
+            assert_eq!(
+                e,
+                Err(WalkError::Jump {
+                    step: 1,
+                    joint: 1,
+                    from: [6, 2, 0],
+                    to: [2, 2, 0]
+                })
+            );
+            assert_eq!(
+                e.unwrap_err().to_string(),
+                "step 1: joint 1 jumps from [6, 2, 0] to [2, 2, 0]"
+            );
+            let off = vec![[4, 2, 0], [5, 2, 0]];
+            let e = check_walk(
+                grid,
+                &arms(),
+                &start,
+                &start,
+                &[start.clone(), off, start.clone()],
+            );
+            assert_eq!(
+                e.unwrap_err().to_string(),
+                "step 1: arm 1 offset [1, 0, 0] not in its shell"
+            );
+        });
+    }
+
+    /// The messages read as the `String` errors they replaced did.
+    #[test]
+    fn walk_error_messages_are_unchanged() {
+        let cases = [
+            (WalkError::NotAtStart, "first step is not the start"),
+            (WalkError::NotAtGoal, "last step is not the goal"),
+            (WalkError::BaseMoved { step: 3 }, "step 3: base moved"),
+            (
+                WalkError::OutsideGrid { step: 3, joint: 2 },
+                "step 3: joint 2 outside the grid",
+            ),
+            (
+                WalkError::NotClear { step: 3, arm: 2 },
+                "step 3: arm 2 attitude not clear",
+            ),
+        ];
+        for (e, text) in cases {
+            assert_eq!(e.to_string(), text);
+        }
+    }
 }
