@@ -1,0 +1,615 @@
+//! Cooperating manipulators holding one work-piece (DESIGN §4, the paper's section III).
+//!
+//! Every manipulator gets a tip-rooted tower ([`TipTower`]): its top level is a graph over tip
+//! positions whose nodes are connected families of configurations. The work-piece *pose* `w`
+//! is a reference grid point plus one of `K` discrete orientations; it fixes every grasp
+//! point `g_m(w) = point + grasp[orientation][m]` (rounded to the grid). The *product graph*
+//! has one node `(w, C^1..C^M)` per pose and choice of tip node `C^m` of every manipulator at
+//! `g_m(w)`, the work-piece clear at `w`. Adjacent poses (reference point equal or adjacent,
+//! orientation equal or one step apart) are joined when every manipulator's tip node stays
+//! (its grasp point did not move) or steps along a top-level edge. All manipulators holding
+//! one point (paper III.A, Fig. 8) is the special case of one orientation and zero offsets;
+//! several grasp points are the paper's virtual arm (III.B, Figs. 10 and 11).
+//!
+//! **Exactness.** Inside a product node every manipulator can move freely with its tip held
+//! (that is what its tip node is), independently of the others (BFA ignores collisions
+//! between arms). A joint move of all manipulators and the pose exists between two product
+//! nodes iff every manipulator has a one-move transition between its two tip nodes, which is
+//! the top-level edge. So a path exists in the joint discrete configuration space (every
+//! manipulator plus the pose, tips on the grasp points, each joint moving at most one cell,
+//! the pose moving as above) iff the product search from the start reaches the goal.
+//!
+//! **Following.** The product walk gives each manipulator a walk of top-level nodes; each
+//! follows it down to its base ([`TipTower::follow`]). At every product step the
+//! manipulators' inner moves (tips held) run side by side, the shorter ones holding still,
+//! then all step to the next pose together.
+//!
+//! Entry points: [`solve`] (the planner) and [`check_walk`] (a path's validity, for tests).
+//! Works on the discrete model only. Rooms: this file holds the problem, its answer and the
+//! steps of [`solve`] (build towers, map goals, search, blame or follow); the product graph
+//! and its search, blame and following live in `product`; the work-piece's poses
+//! ([`Pose`], [`PoseSpace`]) in [`crate::workpiece`], re-exported here.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::grid::{Grid, Point, cheb};
+use crate::tower::{ArmSpace, BuildError, MapError, TipTower};
+pub use crate::workpiece::{Pose, PoseSpace};
+
+mod product;
+
+use product::{Product, Relax};
+
+/// One manipulator of a cooperative problem: its arms and its start and goal configurations
+/// (grid points of joints 0..=N, base first, tip last). Precondition: the tips sit on the
+/// grasp points of the start and goal poses.
+pub struct Member<'a> {
+    /// The arms (shell and clearance table each).
+    pub arms: Vec<ArmSpace<'a>>,
+    /// Start configuration.
+    pub start: Vec<Point>,
+    /// Goal configuration.
+    pub goal: Vec<Point>,
+}
+
+/// What blocks a cooperative motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Blocker {
+    /// Manipulator `m` (index): without it, the others could carry the work-piece.
+    Manipulator(usize),
+    /// The work-piece itself: with it allowed anywhere, the manipulators could carry it.
+    Workpiece,
+}
+
+/// Why there is no cooperative path.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CoopNoPath {
+    /// The start configuration of manipulator `manipulator` has no node.
+    StartInvalid { manipulator: usize, error: MapError },
+    /// The goal configuration of manipulator `manipulator` has no node in its tower built from
+    /// the start (its attitudes are infeasible, or the manipulator alone cannot reach it).
+    GoalInvalid { manipulator: usize, error: MapError },
+    /// The work-piece is not clear at the start pose.
+    WorkpieceStart,
+    /// The work-piece is not clear at the goal pose.
+    WorkpieceGoal,
+    /// Every part is feasible on its own, but the product search from the start does not reach
+    /// the goal. `blockers` lists the parts whose removal alone would make the goal reachable
+    /// (empty when no single part is to blame).
+    Disconnected {
+        /// Product nodes reached from the start.
+        reached: usize,
+        /// Parts to blame.
+        blockers: Vec<Blocker>,
+        /// Reference points of the poses reached (sorted, deduplicated), for review.
+        reached_points: Vec<Point>,
+    },
+}
+
+/// One step of a cooperative path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoopStep {
+    /// The work-piece pose.
+    pub pose: Pose,
+    /// Every manipulator's joints, base first.
+    pub joints: Vec<Vec<Point>>,
+}
+
+/// The cooperative planner's answer: `Path` gives one [`CoopStep`] per step; `NoPath` says
+/// why there is none at this resolution.
+pub type CoopVerdict = crate::verdict::Verdict<CoopStep, CoopNoPath>;
+
+/// Measured figures of a cooperative run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CoopFigures {
+    /// Seconds spent building the towers (in parallel).
+    pub tower_seconds: f64,
+    /// Seconds spent in the product search.
+    pub product_seconds: f64,
+    /// Seconds spent following.
+    pub follow_seconds: f64,
+    /// Nodes per level of every manipulator's tower (base level first).
+    pub nodes_per_level: Vec<Vec<usize>>,
+    /// Edges per level of every manipulator's tower.
+    pub edges_per_level: Vec<Vec<usize>>,
+    /// Bytes held by the towers.
+    pub tower_bytes: usize,
+    /// Product nodes reached by the search.
+    pub product_nodes: usize,
+}
+
+/// Run cooperative BFA: build every manipulator's tip-rooted tower (in parallel), search the
+/// product graph from the start pose to the goal pose, and follow. `budget_bytes` bounds the
+/// towers' memory (shared evenly). `progress` is called once the towers are built.
+///
+/// The error is always [`BuildError::TooLarge`]: a tower outgrew its share of the budget, or
+/// the product nodes do not fit in 128 bits (then `level` is `usize::MAX`, `nodes` the sum of
+/// the fields' sizes and `bytes` 0). A start or goal without a node is a [`CoopNoPath`].
+pub fn solve(
+    grid: &Grid,
+    members: Vec<Member<'_>>,
+    poses: &PoseSpace<'_>,
+    budget_bytes: u64,
+    progress: impl FnOnce(),
+) -> Result<(CoopVerdict, CoopFigures), BuildError> {
+    let m_count = members.len();
+    assert!(m_count >= 1, "at least one manipulator");
+    assert_tips_on_grasps(&members, poses);
+    let mut figures = CoopFigures::default();
+    let goals: Vec<Vec<Point>> = members.iter().map(|m| m.goal.clone()).collect();
+    let towers = match build_towers(grid, members, budget_bytes, &mut figures, progress)? {
+        Ok(towers) => towers,
+        Err(why) => return Ok((CoopVerdict::NoPath(why), figures)),
+    };
+    let goal_chains = match map_goals(&towers, &goals, poses) {
+        Ok(chains) => chains,
+        Err(why) => return Ok((CoopVerdict::NoPath(why), figures)),
+    };
+
+    let t1 = Instant::now();
+    let product = Product::new(grid, &towers, poses)?;
+    let start_nodes: Vec<u32> = towers
+        .iter()
+        .map(|t| *t.start_nodes.last().expect("top"))
+        .collect();
+    let goal_nodes: Vec<u32> = goal_chains
+        .iter()
+        .map(|c| *c.last().expect("top"))
+        .collect();
+    let start = product.state(poses.start, &start_nodes);
+    let goal = product.state(poses.goal, &goal_nodes);
+    let (parent, found, _) = product.search(start, goal, Relax::None, usize::MAX);
+    figures.product_nodes = parent.len();
+    if !found {
+        let why = product.who_blocks(start, goal, &parent);
+        figures.product_seconds = t1.elapsed().as_secs_f64();
+        return Ok((CoopVerdict::NoPath(why), figures));
+    }
+    let walk = product.walk(&parent, start, goal);
+    figures.product_seconds = t1.elapsed().as_secs_f64();
+
+    let t2 = Instant::now();
+    let steps = product.follow(&walk, &goal_chains);
+    figures.follow_seconds = t2.elapsed().as_secs_f64();
+    Ok((CoopVerdict::Path(steps), figures))
+}
+
+/// The precondition of [`solve`]: every member's start and goal tips sit on its grasp points
+/// of the start and goal poses.
+fn assert_tips_on_grasps(members: &[Member<'_>], poses: &PoseSpace<'_>) {
+    for (m, mem) in members.iter().enumerate() {
+        assert_eq!(
+            mem.start.last().copied(),
+            Some(poses.grasp_point(poses.start, m)),
+            "start tip of manipulator {m} on its grasp point"
+        );
+        assert_eq!(
+            mem.goal.last().copied(),
+            Some(poses.grasp_point(poses.goal, m)),
+            "goal tip of manipulator {m} on its grasp point"
+        );
+    }
+}
+
+/// Build every member's tip-rooted tower in parallel, each within an even share of
+/// `budget_bytes`, then call `progress`. Fills the tower figures of `figures`. The outer error
+/// is a tower that outgrew its share; the inner one names the first member (in order) whose
+/// start has no node.
+fn build_towers<'a>(
+    grid: &'a Grid,
+    members: Vec<Member<'a>>,
+    budget_bytes: u64,
+    figures: &mut CoopFigures,
+    progress: impl FnOnce(),
+) -> Result<Result<Vec<TipTower<'a>>, CoopNoPath>, BuildError> {
+    let m_count = members.len();
+    let t0 = Instant::now();
+    let share = budget_bytes / m_count as u64;
+    let built: Vec<Result<TipTower, BuildError>> = members
+        .into_par_iter()
+        .map(|mem| TipTower::build(grid, mem.arms, &mem.start, share, |_| {}))
+        .collect();
+    figures.tower_seconds = t0.elapsed().as_secs_f64();
+    progress();
+    let mut towers = Vec::with_capacity(m_count);
+    for (m, b) in built.into_iter().enumerate() {
+        match b {
+            Ok(t) => towers.push(t),
+            Err(e @ BuildError::TooLarge { .. }) => return Err(e),
+            Err(BuildError::Start(error)) => {
+                return Ok(Err(CoopNoPath::StartInvalid {
+                    manipulator: m,
+                    error,
+                }));
+            }
+        }
+    }
+    figures.nodes_per_level = towers
+        .iter()
+        .map(|t| t.levels.iter().map(|l| l.len()).collect())
+        .collect();
+    figures.edges_per_level = towers
+        .iter()
+        .map(|t| t.levels.iter().map(|l| l.edges()).collect())
+        .collect();
+    figures.tower_bytes = towers.iter().map(TipTower::bytes).sum();
+    Ok(Ok(towers))
+}
+
+/// Every member's goal configuration as a chain of nodes of its tower, after which the
+/// work-piece must be clear at the start and the goal pose. The first failure, in that order,
+/// is the reason there is no path.
+fn map_goals(
+    towers: &[TipTower<'_>],
+    goals: &[Vec<Point>],
+    poses: &PoseSpace<'_>,
+) -> Result<Vec<Vec<u32>>, CoopNoPath> {
+    let mut goal_chains = Vec::with_capacity(towers.len());
+    for (m, t) in towers.iter().enumerate() {
+        match t.map_config(&goals[m]) {
+            Ok(c) => goal_chains.push(c),
+            Err(error) => {
+                return Err(CoopNoPath::GoalInvalid {
+                    manipulator: m,
+                    error,
+                });
+            }
+        }
+    }
+    if !(poses.clear)(poses.start) {
+        return Err(CoopNoPath::WorkpieceStart);
+    }
+    if !(poses.clear)(poses.goal) {
+        return Err(CoopNoPath::WorkpieceGoal);
+    }
+    Ok(goal_chains)
+}
+
+/// The first way a cooperative path breaks the rules of a walk ([`check_walk`]). Steps and
+/// manipulators count from 0; joints from 0 (the base); arms from 1 (arm `k` joins joints
+/// `k - 1` and `k`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CoopWalkError {
+    /// The path has no step.
+    #[error("empty path")]
+    Empty,
+    /// The first pose is not the start pose or the last is not the goal pose.
+    #[error("path does not run from the start pose to the goal pose")]
+    PoseEnds,
+    /// A manipulator's first configuration is not its start.
+    #[error("first step of manipulator {manipulator} is not its start")]
+    NotAtStart { manipulator: usize },
+    /// A manipulator's last configuration is not its goal.
+    #[error("last step of manipulator {manipulator} is not its goal")]
+    NotAtGoal { manipulator: usize },
+    /// The work-piece is not clear at the step's pose.
+    #[error("step {step}: work-piece not clear")]
+    WorkpieceNotClear { step: usize },
+    /// The pose is not adjacent to the step before's.
+    #[error("step {step}: the work-piece pose jumps")]
+    PoseJumps { step: usize },
+    /// A manipulator's base is not where its start has it.
+    #[error("step {step}: base of manipulator {manipulator} moved")]
+    BaseMoved { step: usize, manipulator: usize },
+    /// A manipulator's tip is not on its grasp point of the step's pose.
+    #[error("step {step}: tip of manipulator {manipulator} off its grasp point")]
+    TipOffGrasp { step: usize, manipulator: usize },
+    /// A joint lies outside the grid.
+    #[error("step {step}: manipulator {manipulator} joint {joint} off grid")]
+    OffGrid {
+        step: usize,
+        manipulator: usize,
+        joint: usize,
+    },
+    /// An arm's offset is not in its shell.
+    #[error("step {step}: manipulator {manipulator} arm {arm} not in its shell")]
+    NotInShell {
+        step: usize,
+        manipulator: usize,
+        arm: usize,
+    },
+    /// An arm's attitude is not clear.
+    #[error("step {step}: manipulator {manipulator} arm {arm} not clear")]
+    NotClear {
+        step: usize,
+        manipulator: usize,
+        arm: usize,
+    },
+    /// A joint moves more than one cell (Chebyshev) from the step before.
+    #[error("step {step}: manipulator {manipulator} joint {joint} jumps")]
+    Jump {
+        step: usize,
+        manipulator: usize,
+        joint: usize,
+    },
+}
+
+/// Check that `path` is a valid walk in the joint discrete configuration space of a
+/// cooperative problem: first and last steps equal the start and goal (poses and joints),
+/// consecutive poses adjacent, every joint moves at most one cell per step, bases fixed,
+/// every attitude in its shell and clear, every tip on its grasp point, the work-piece clear.
+/// Returns the first violation.
+pub fn check_walk(
+    grid: &Grid,
+    members: &[Member<'_>],
+    poses: &PoseSpace<'_>,
+    path: &[CoopStep],
+) -> Result<(), CoopWalkError> {
+    use CoopWalkError as E;
+    let (Some(first), Some(last)) = (path.first(), path.last()) else {
+        return Err(E::Empty);
+    };
+    if first.pose != poses.start || last.pose != poses.goal {
+        return Err(E::PoseEnds);
+    }
+    for (m, mem) in members.iter().enumerate() {
+        if first.joints[m] != mem.start {
+            return Err(E::NotAtStart { manipulator: m });
+        }
+        if last.joints[m] != mem.goal {
+            return Err(E::NotAtGoal { manipulator: m });
+        }
+    }
+    for (t, step) in path.iter().enumerate() {
+        if !(poses.clear)(step.pose) {
+            return Err(E::WorkpieceNotClear { step: t });
+        }
+        if t > 0 && !poses.adjacent(path[t - 1].pose, step.pose) {
+            return Err(E::PoseJumps { step: t });
+        }
+        for (m, mem) in members.iter().enumerate() {
+            let c = &step.joints[m];
+            if c[0] != mem.start[0] {
+                return Err(E::BaseMoved {
+                    step: t,
+                    manipulator: m,
+                });
+            }
+            if c.last().copied() != Some(poses.grasp_point(step.pose, m)) {
+                return Err(E::TipOffGrasp {
+                    step: t,
+                    manipulator: m,
+                });
+            }
+            for (k, arm) in mem.arms.iter().enumerate() {
+                if !grid.contains(c[k + 1]) {
+                    return Err(E::OffGrid {
+                        step: t,
+                        manipulator: m,
+                        joint: k + 1,
+                    });
+                }
+                let Some(di) = arm.shell.find(crate::grid::sub(c[k + 1], c[k])) else {
+                    return Err(E::NotInShell {
+                        step: t,
+                        manipulator: m,
+                        arm: k + 1,
+                    });
+                };
+                if !arm.table.clear(grid.index(c[k]), di) {
+                    return Err(E::NotClear {
+                        step: t,
+                        manipulator: m,
+                        arm: k + 1,
+                    });
+                }
+            }
+            if t > 0 {
+                for (j, (a, b)) in path[t - 1].joints[m].iter().zip(c).enumerate() {
+                    if cheb(*a, *b) > 1 {
+                        return Err(E::Jump {
+                            step: t,
+                            manipulator: m,
+                            joint: j,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clearance::{AttitudeTable, Obstacles, distance_field};
+    use crate::grid::Shell;
+    use nalgebra::Vector3;
+
+    /// Two one-arm manipulators (length 2 cells) with bases 4 cells apart hold one point: the
+    /// tips meet only near the middle column, and the point must pass (4, 2) to get from
+    /// (4, 1) to (4, 3).
+    fn two_rings(forbid_middle: bool) -> CoopVerdict {
+        two_rings_with(forbid_middle, |grid, members, poses| {
+            solve(grid, members, poses, u64::MAX, || {}).unwrap().0
+        })
+    }
+
+    /// The problem of [`two_rings`], handed to `f` (grid, members, poses).
+    fn two_rings_with<R>(
+        forbid_middle: bool,
+        f: impl FnOnce(&Grid, Vec<Member<'_>>, &PoseSpace<'_>) -> R,
+    ) -> R {
+        let grid = Grid {
+            origin: Vector3::zeros(),
+            cell: 1.0,
+            dims: [9, 5, 1],
+        };
+        let shell = Shell::new(2.0, 1.0, 0.5, 2);
+        let obstacles = Obstacles::new(&[]);
+        let field = distance_field(&grid, &obstacles);
+        let table = AttitudeTable::build(&grid, &shell, 0.1, &obstacles, &field);
+        let member = |base: Point, start: Point, goal: Point| Member {
+            arms: vec![ArmSpace {
+                shell: &shell,
+                table: &table,
+            }],
+            start: vec![base, start],
+            goal: vec![base, goal],
+        };
+        let members = vec![
+            member([2, 2, 0], [4, 1, 0], [4, 3, 0]),
+            member([6, 2, 0], [4, 1, 0], [4, 3, 0]),
+        ];
+        let clear = move |w: Pose| !(forbid_middle && w.point == [4, 2, 0]);
+        let poses = PoseSpace {
+            orientations: 1,
+            cyclic: false,
+            grasp: vec![vec![[0, 0, 0]; 2]],
+            clear: &clear,
+            start: Pose {
+                point: [4, 1, 0],
+                orientation: 0,
+            },
+            goal: Pose {
+                point: [4, 3, 0],
+                orientation: 0,
+            },
+        };
+        f(&grid, members, &poses)
+    }
+
+    #[test]
+    fn the_held_point_passes_the_middle() {
+        let CoopVerdict::Path(steps) = two_rings(false) else {
+            panic!("expected a path");
+        };
+        assert!(steps.iter().any(|s| s.pose.point == [4, 2, 0]));
+        for s in &steps {
+            assert_eq!(s.joints[0][1], s.joints[1][1], "both tips on the point");
+        }
+    }
+
+    /// With the middle forbidden to the work-piece, each part alone is to blame: without the
+    /// work-piece's restriction the point passes the middle, and without either manipulator
+    /// the point could go round the other's ring.
+    #[test]
+    fn a_blocked_middle_is_blamed_on_every_part_that_alone_would_free_it() {
+        match two_rings(true) {
+            CoopVerdict::NoPath(CoopNoPath::Disconnected { blockers, .. }) => {
+                assert_eq!(
+                    blockers,
+                    vec![
+                        Blocker::Manipulator(0),
+                        Blocker::Manipulator(1),
+                        Blocker::Workpiece
+                    ]
+                );
+            }
+            other => panic!("expected a disconnection, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn check_walk_accepts_the_path_and_names_a_tip_off_its_grasp_point() {
+        two_rings_with(false, |grid, members, poses| {
+            let mut again = Vec::new();
+            for m in &members {
+                again.push(Member {
+                    arms: m
+                        .arms
+                        .iter()
+                        .map(|a| ArmSpace {
+                            shell: a.shell,
+                            table: a.table,
+                        })
+                        .collect(),
+                    start: m.start.clone(),
+                    goal: m.goal.clone(),
+                });
+            }
+            let CoopVerdict::Path(mut steps) =
+                solve(grid, members, poses, u64::MAX, || {}).unwrap().0
+            else {
+                panic!("expected a path");
+            };
+            assert_eq!(check_walk(grid, &again, poses, &steps), Ok(()));
+            assert_eq!(
+                check_walk(grid, &again, poses, &[]),
+                Err(CoopWalkError::Empty)
+            );
+            let t = steps.len() / 2;
+            steps[t].pose.point[0] += 1;
+            let e = check_walk(grid, &again, poses, &steps).unwrap_err();
+            assert_eq!(
+                e,
+                CoopWalkError::TipOffGrasp {
+                    step: t,
+                    manipulator: 0
+                }
+            );
+            assert_eq!(
+                e.to_string(),
+                format!("step {t}: tip of manipulator 0 off its grasp point")
+            );
+        });
+    }
+
+    /// The messages read as the `String` errors they replaced did.
+    #[test]
+    fn coop_walk_error_messages_are_unchanged() {
+        use CoopWalkError as E;
+        let (step, manipulator) = (3, 1);
+        let cases = [
+            (
+                E::PoseEnds,
+                "path does not run from the start pose to the goal pose",
+            ),
+            (
+                E::NotAtStart { manipulator },
+                "first step of manipulator 1 is not its start",
+            ),
+            (
+                E::NotAtGoal { manipulator },
+                "last step of manipulator 1 is not its goal",
+            ),
+            (
+                E::WorkpieceNotClear { step },
+                "step 3: work-piece not clear",
+            ),
+            (E::PoseJumps { step }, "step 3: the work-piece pose jumps"),
+            (
+                E::BaseMoved { step, manipulator },
+                "step 3: base of manipulator 1 moved",
+            ),
+            (
+                E::OffGrid {
+                    step,
+                    manipulator,
+                    joint: 2,
+                },
+                "step 3: manipulator 1 joint 2 off grid",
+            ),
+            (
+                E::NotInShell {
+                    step,
+                    manipulator,
+                    arm: 2,
+                },
+                "step 3: manipulator 1 arm 2 not in its shell",
+            ),
+            (
+                E::NotClear {
+                    step,
+                    manipulator,
+                    arm: 2,
+                },
+                "step 3: manipulator 1 arm 2 not clear",
+            ),
+            (
+                E::Jump {
+                    step,
+                    manipulator,
+                    joint: 0,
+                },
+                "step 3: manipulator 1 joint 0 jumps",
+            ),
+        ];
+        for (e, text) in cases {
+            assert_eq!(e.to_string(), text);
+        }
+    }
+}

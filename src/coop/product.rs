@@ -1,0 +1,368 @@
+//! The product graph of a cooperative problem (see the [parent module](super)): one node per
+//! work-piece pose and choice of every manipulator's tip node there, packed into 128 bits;
+//! its successors, the weighted A* search over it, the who-blocks analysis when the search
+//! fails, and the following and merging of the manipulators' walks when it succeeds.
+//!
+//! Entry points (for [`super::solve`]): [`Product::new`], [`Product::state`],
+//! [`Product::search`], [`Product::who_blocks`], [`Product::walk`], [`Product::follow`].
+
+use rayon::prelude::*;
+
+use super::{Blocker, CoopNoPath, CoopStep};
+use crate::grid::{Grid, Point, add, cheb};
+use crate::tower::{BuildError, TipTower};
+use crate::workpiece::{Pose, PoseSpace};
+
+/// A product node packed into 128 bits: the pose key, then every manipulator's tip node.
+pub(super) type State = u128;
+
+/// Packs product nodes: `bits[0]` for the pose key, `bits[m + 1]` for manipulator `m`.
+struct Codec {
+    shift: Vec<u32>,
+    mask: Vec<u128>,
+}
+
+impl Codec {
+    /// `None` when the fields do not fit in 128 bits.
+    fn new(sizes: &[usize]) -> Option<Codec> {
+        let mut shift = Vec::new();
+        let mut mask = Vec::new();
+        let mut at = 0u32;
+        for &n in sizes {
+            let b = usize::BITS - n.max(1).leading_zeros();
+            shift.push(at);
+            mask.push((1u128 << b) - 1);
+            at += b;
+        }
+        (at <= 128).then_some(Codec { shift, mask })
+    }
+    #[inline]
+    fn get(&self, s: State, i: usize) -> u32 {
+        ((s >> self.shift[i]) & self.mask[i]) as u32
+    }
+    #[inline]
+    fn set(&self, s: State, i: usize, v: u32) -> State {
+        (s & !(self.mask[i] << self.shift[i])) | ((v as u128 & self.mask[i]) << self.shift[i])
+    }
+}
+
+pub(super) struct Product<'p, 'a> {
+    grid: &'p Grid,
+    towers: &'p [TipTower<'a>],
+    poses: &'p PoseSpace<'p>,
+    codec: Codec,
+    moves: Vec<Point>,
+}
+
+/// Which part a search ignores (to find out who blocks).
+#[derive(Clone, Copy, PartialEq)]
+pub(super) enum Relax {
+    None,
+    Manipulator(usize),
+    Workpiece,
+}
+
+/// Marks a relaxed manipulator's field.
+const RELAXED: u32 = 0;
+
+impl<'p, 'a> Product<'p, 'a> {
+    /// The product graph over `towers`' top levels and the poses. Fails when its nodes do not
+    /// fit in 128 bits (see [`super::solve`]).
+    pub(super) fn new(
+        grid: &'p Grid,
+        towers: &'p [TipTower<'a>],
+        poses: &'p PoseSpace<'p>,
+    ) -> Result<Self, BuildError> {
+        let mut sizes = vec![grid.len() * poses.orientations];
+        sizes.extend(towers.iter().map(|t| t.top().len()));
+        let Some(codec) = Codec::new(&sizes) else {
+            return Err(BuildError::TooLarge {
+                level: usize::MAX,
+                nodes: sizes.iter().sum(),
+                bytes: 0,
+            });
+        };
+        let mut moves: Vec<Point> = vec![[0, 0, 0]];
+        moves.extend(grid.neighbour_offsets());
+        Ok(Product {
+            grid,
+            towers,
+            poses,
+            codec,
+            moves,
+        })
+    }
+}
+
+impl Product<'_, '_> {
+    fn key(&self, w: Pose) -> u32 {
+        (self.grid.index(w.point) * self.poses.orientations + w.orientation) as u32
+    }
+    fn pose(&self, key: u32) -> Pose {
+        let k = self.poses.orientations;
+        Pose {
+            point: self.grid.point(key as usize / k),
+            orientation: key as usize % k,
+        }
+    }
+    pub(super) fn state(&self, w: Pose, nodes: &[u32]) -> State {
+        let mut s = self.codec.set(0, 0, self.key(w));
+        for (m, &n) in nodes.iter().enumerate() {
+            s = self.codec.set(s, m + 1, n);
+        }
+        s
+    }
+
+    /// Successors of `s`, in a fixed order.
+    fn successors(&self, s: State, relax: Relax, out: &mut Vec<State>, opts: &mut [Vec<u32>]) {
+        let w = self.pose(self.codec.get(s, 0));
+        let m_count = self.towers.len();
+        for o2 in self.poses.orientation_moves(w.orientation) {
+            'pose: for d in &self.moves {
+                if o2 == w.orientation && *d == [0, 0, 0] {
+                    continue;
+                }
+                let w2 = Pose {
+                    point: add(w.point, *d),
+                    orientation: o2,
+                };
+                if !self.grid.contains(w2.point) {
+                    continue;
+                }
+                for (m, tower) in self.towers.iter().enumerate() {
+                    let o = &mut opts[m];
+                    o.clear();
+                    if relax == Relax::Manipulator(m) {
+                        o.push(RELAXED);
+                        continue;
+                    }
+                    let g1 = self.poses.grasp_point(w, m);
+                    let g2 = self.poses.grasp_point(w2, m);
+                    if !self.grid.contains(g2) || cheb(g1, g2) > 1 {
+                        continue 'pose;
+                    }
+                    let here = self.codec.get(s, m + 1);
+                    if g1 == g2 {
+                        o.push(here);
+                        continue;
+                    }
+                    let top = tower.top();
+                    let x2 = self.grid.index(g2) as u32;
+                    o.extend(
+                        top.neighbours(here)
+                            .iter()
+                            .copied()
+                            .filter(|&v| top.node_pos[v as usize] == x2),
+                    );
+                    if o.is_empty() {
+                        continue 'pose;
+                    }
+                }
+                if relax != Relax::Workpiece && !(self.poses.clear)(w2) {
+                    continue;
+                }
+                // Cartesian product, in order.
+                let base = self.codec.set(0, 0, self.key(w2));
+                let from = out.len();
+                out.push(base);
+                for (m, o) in opts.iter().enumerate().take(m_count) {
+                    let end = out.len();
+                    for i in from..end {
+                        let p = out[i];
+                        for (j, &v) in o.iter().enumerate() {
+                            let q = self.codec.set(p, m + 1, v);
+                            if j == 0 {
+                                out[i] = q;
+                            } else {
+                                out.push(q);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Lower bound on the moves from pose `w` to the goal pose.
+    fn h(&self, w: Pose) -> u32 {
+        let g = self.poses.goal;
+        let k = self.poses.orientations as i64;
+        let d = (w.orientation as i64 - g.orientation as i64).abs();
+        let od = if self.poses.cyclic { d.min(k - d) } else { d };
+        cheb(w.point, g.point).max(od as i32) as u32
+    }
+
+    /// Weighted A* (f = g + 2h; ties by insertion order, so deterministic) from `start` to
+    /// `goal`, expanding at most `cap` nodes. Returns the parent map, whether the goal was
+    /// reached, and whether the cap cut the search short. Which nodes are reachable does not
+    /// depend on the order, so a search that ends without the goal proves there is no path.
+    pub(super) fn search(
+        &self,
+        start: State,
+        goal: State,
+        relax: Relax,
+        cap: usize,
+    ) -> (ahash::AHashMap<State, State>, bool, bool) {
+        use std::cmp::Reverse;
+        let norm = |s: State| match relax {
+            Relax::Manipulator(m) => self.codec.set(s, m + 1, RELAXED),
+            _ => s,
+        };
+        let (start, goal) = (norm(start), norm(goal));
+        let mut parent: ahash::AHashMap<State, State> = ahash::AHashMap::new();
+        let mut cost: ahash::AHashMap<State, u32> = ahash::AHashMap::new();
+        parent.insert(start, start);
+        cost.insert(start, 0);
+        if start == goal {
+            return (parent, true, false);
+        }
+        let mut heap = std::collections::BinaryHeap::new();
+        let mut seq = 0u64;
+        heap.push((
+            Reverse(2 * self.h(self.pose(self.codec.get(start, 0)))),
+            Reverse(seq),
+            start,
+        ));
+        let mut buf = Vec::new();
+        let mut opts: Vec<Vec<u32>> = vec![Vec::new(); self.towers.len()];
+        let mut expanded = 0usize;
+        while let Some((_, _, s)) = heap.pop() {
+            let gs = cost[&s];
+            expanded += 1;
+            if expanded > cap {
+                return (parent, false, true);
+            }
+            buf.clear();
+            self.successors(s, relax, &mut buf, &mut opts);
+            for &t in &buf {
+                let gt = gs + 1;
+                if cost.get(&t).is_some_and(|&c| c <= gt) {
+                    continue;
+                }
+                cost.insert(t, gt);
+                parent.insert(t, s);
+                if t == goal {
+                    return (parent, true, false);
+                }
+                seq += 1;
+                let f = gt + 2 * self.h(self.pose(self.codec.get(t, 0)));
+                heap.push((Reverse(f), Reverse(seq), t));
+            }
+        }
+        (parent, false, false)
+    }
+
+    /// Why the search from `start` (`parent`: what it reached) does not reach `goal`: search
+    /// again without each part (bounded, so blame costs at most a few times the search that
+    /// proved there is no path).
+    pub(super) fn who_blocks(
+        &self,
+        start: State,
+        goal: State,
+        parent: &ahash::AHashMap<State, State>,
+    ) -> CoopNoPath {
+        let cap = 4 * parent.len() + 1000;
+        let mut blockers = Vec::new();
+        for m in 0..self.towers.len() {
+            if self.search(start, goal, Relax::Manipulator(m), cap).1 {
+                blockers.push(Blocker::Manipulator(m));
+            }
+        }
+        if self.search(start, goal, Relax::Workpiece, cap).1 {
+            blockers.push(Blocker::Workpiece);
+        }
+        let mut reached_points: Vec<Point> = parent
+            .keys()
+            .map(|&s| self.pose(self.codec.get(s, 0)).point)
+            .collect();
+        reached_points.sort_unstable();
+        reached_points.dedup();
+        CoopNoPath::Disconnected {
+            reached: parent.len(),
+            blockers,
+            reached_points,
+        }
+    }
+
+    /// The product walk from `start` to `goal` read back from a search's `parent` map: per
+    /// step the pose key, then every manipulator's tip node.
+    pub(super) fn walk(
+        &self,
+        parent: &ahash::AHashMap<State, State>,
+        start: State,
+        goal: State,
+    ) -> Vec<Vec<u32>> {
+        let mut chain = vec![goal];
+        while chain.last() != Some(&start) {
+            let p = parent[chain.last().expect("non-empty")];
+            chain.push(p);
+        }
+        chain.reverse();
+        chain
+            .iter()
+            .map(|&s| {
+                (0..=self.towers.len())
+                    .map(|i| self.codec.get(s, i))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Follow the product `walk`: every manipulator follows its walk of top-level nodes down
+    /// to its base (in parallel, ending at its `goal_chains` entry), then [`Product::merge`].
+    pub(super) fn follow(&self, walk: &[Vec<u32>], goal_chains: &[Vec<u32>]) -> Vec<CoopStep> {
+        let followed: Vec<(Vec<Vec<u32>>, Vec<usize>)> = self
+            .towers
+            .par_iter()
+            .enumerate()
+            .map(|(m, t)| {
+                let top: Vec<u32> = walk.iter().map(|s| s[m + 1]).collect();
+                t.follow(&top, &t.start_nodes, &goal_chains[m])
+            })
+            .collect();
+        self.merge(walk, &followed)
+    }
+
+    /// Merge the manipulators' followed walks step by step: at every product step their inner
+    /// moves (the steps whose origin is that product step) run side by side, the shorter ones
+    /// holding still at their last configuration.
+    fn merge(&self, walk: &[Vec<u32>], followed: &[(Vec<Vec<u32>>, Vec<usize>)]) -> Vec<CoopStep> {
+        let mut steps = Vec::new();
+        let mut at = vec![0usize; self.towers.len()];
+        for (i, s) in walk.iter().enumerate() {
+            let pose = self.pose(s[0]);
+            let runs: Vec<std::ops::Range<usize>> = followed
+                .iter()
+                .zip(&at)
+                .map(|((_, origin), &from)| {
+                    let mut to = from;
+                    while to < origin.len() && origin[to] == i {
+                        to += 1;
+                    }
+                    from..to
+                })
+                .collect();
+            let len = runs.iter().map(|r| r.len()).max().unwrap_or(0);
+            for j in 0..len {
+                let joints = runs
+                    .iter()
+                    .zip(followed)
+                    .zip(self.towers)
+                    .map(|((r, (st, _)), t)| {
+                        let idx = (r.start + j).min(r.end - 1);
+                        st[idx]
+                            .iter()
+                            .enumerate()
+                            .map(|(k, &n)| t.point_of(k, n))
+                            .collect()
+                    })
+                    .collect();
+                steps.push(CoopStep { pose, joints });
+            }
+            for (a, r) in at.iter_mut().zip(&runs) {
+                *a = r.end;
+            }
+        }
+        steps
+    }
+}
