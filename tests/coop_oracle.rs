@@ -118,7 +118,7 @@ impl Instance {
             goal: self.goal_pose,
         };
         let members = self.members(&self.start, &self.goal);
-        check_walk(&self.grid, &members, &poses, path)
+        check_walk(&self.grid, &members, &poses, path).map_err(|e| e.to_string())
     }
 
     /// Whether arm `arm` of a manipulator can lie from `x` to `y`: both on the grid, length

@@ -183,12 +183,7 @@ fn solve(
             total: total_arms,
         })
     })
-    .map_err(|e| PlanError::TowerTooLarge {
-        manipulator: format!("{} (cooperative)", wp.body),
-        level: e.level,
-        nodes: e.nodes,
-        limit_mib: e.bytes >> 20,
-    })?;
+    .map_err(|e| PlanError::tower(format!("{} (cooperative)", wp.body), e))?;
     walks.offline += f.tower_seconds;
     walks.realtime += f.product_seconds + f.follow_seconds;
     walks.tower_bytes = walks.tower_bytes.max(f.tower_bytes);

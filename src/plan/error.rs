@@ -1,5 +1,7 @@
 //! What can go wrong in a planning run: bad input, named.
 
+use crate::tower::BuildError;
+
 /// Bad input found while setting up a plan. Each names the culprit.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -109,4 +111,25 @@ pub enum PlanError {
         nodes: usize,
         limit_mib: u64,
     },
+}
+
+impl PlanError {
+    /// The error of a tower (of `manipulator`) that outgrew the memory limit. The planners
+    /// report a start without a node as a verdict, so only [`BuildError::TooLarge`] reaches
+    /// here; a `Start` would be a planner bug.
+    pub(super) fn tower(manipulator: String, e: BuildError) -> PlanError {
+        match e {
+            BuildError::TooLarge {
+                level,
+                nodes,
+                bytes,
+            } => PlanError::TowerTooLarge {
+                manipulator,
+                level,
+                nodes,
+                limit_mib: bytes >> 20,
+            },
+            BuildError::Start(e) => unreachable!("a start without a node is a verdict: {e:?}"),
+        }
+    }
 }

@@ -78,12 +78,7 @@ pub(super) fn plan_each(
                 total: total_arms,
             })
         })
-        .map_err(|e| PlanError::TowerTooLarge {
-            manipulator: m.name.clone(),
-            level: e.level,
-            nodes: e.nodes,
-            limit_mib: e.bytes >> 20,
-        })?;
+        .map_err(|e| PlanError::tower(m.name.clone(), e))?;
         levels_done += m.arms.len();
         out.offline += f.offline_seconds;
         out.realtime += f.realtime_seconds;
