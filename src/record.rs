@@ -17,6 +17,10 @@
 //!   start (the paper's n-reachable sets), static.
 //!
 //! Timelines: `step` (plan step) and `time` (0.1 s per step, nominal).
+//!
+//! Entry points: [`record`] logs to a stream, in named steps (world, manipulators,
+//! work-piece, clearance, contacts, reachable sets); [`save`] writes an `.rrd` file. Errors are
+//! rerun's, passed through in [`RecordError`].
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rerun::RecordingStream;
@@ -25,7 +29,7 @@ use crate::continuous::forward;
 use crate::harness::Report;
 use crate::mjcf::LoadedModel;
 use crate::plan::{PlanFile, VerdictInfo};
-use crate::scene::Shape;
+use crate::scene::{Scene, Shape, Workpiece};
 
 /// Nominal seconds per plan step on the `time` timeline.
 pub const SECONDS_PER_STEP: f64 = 0.1;
@@ -60,24 +64,73 @@ fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
     rerun::Quaternion::from_xyzw([c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32])
 }
 
-/// Log everything about `plan` (and `report`, if given) for `model` to `rec`.
+/// Why a recording could not be made: an error from rerun, passed through as it is.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// Logging to (or opening) the recording stream failed.
+    #[error(transparent)]
+    Stream(#[from] rerun::RecordingStreamError),
+    /// A batch of components could not be serialized.
+    #[error(transparent)]
+    Serialize(#[from] rerun::SerializationError),
+    /// The recording could not be flushed to its sink.
+    #[error(transparent)]
+    Flush(#[from] rerun::sink::SinkFlushError),
+}
+
+/// The grid's frame in the world: origin, cell and extent (the far corner minus the origin).
+struct Frame {
+    origin: Vector3<f64>,
+    cell: f64,
+    ext: Vector3<f64>,
+}
+
+impl Frame {
+    fn of(plan: &PlanFile) -> Frame {
+        let cell = plan.grid.cell;
+        Frame {
+            origin: Vector3::from(plan.grid.origin),
+            cell,
+            ext: Vector3::new(
+                (plan.grid.dims[0] - 1) as f64 * cell,
+                (plan.grid.dims[1] - 1) as f64 * cell,
+                (plan.grid.dims[2] - 1) as f64 * cell,
+            ),
+        }
+    }
+}
+
+/// Log everything about `plan` (and `report`, if given) for `model` to `rec`: the static
+/// world, the manipulators, the work-piece, then from the report the clearance plots and the
+/// contacts, and for a no-path verdict the reachable sets.
 pub fn record(
     rec: &RecordingStream,
     model: &LoadedModel,
     plan: &PlanFile,
     report: Option<&Report>,
-) -> anyhow::Result<()> {
+) -> Result<(), RecordError> {
     let scene = &model.scene;
+    let frame = Frame::of(plan);
+    log_world(rec, scene, &frame)?;
+    log_manipulators(rec, scene, plan)?;
+    if let Some(wp) = &scene.workpiece {
+        log_workpiece(rec, wp, plan, &frame)?;
+    }
+    if let Some(r) = report {
+        log_clearance(rec, r)?;
+        log_contacts(rec, r)?;
+    }
+    if let VerdictInfo::NoPath { reachable, .. } = &plan.verdict {
+        log_reachable(rec, reachable, &frame)?;
+    }
+    Ok(())
+}
+
+/// The static scene: the grid's bounds, the obstacles and the bases.
+fn log_world(rec: &RecordingStream, scene: &Scene, frame: &Frame) -> Result<(), RecordError> {
     // Translucent, so arms inside planar obstacles' thickness (they share the plane) stay visible.
     let grey = [150u8, 155, 165, 110];
-    // Static scene.
-    let o = Vector3::from(plan.grid.origin);
-    let cell = plan.grid.cell;
-    let ext = Vector3::new(
-        (plan.grid.dims[0] - 1) as f64 * cell,
-        (plan.grid.dims[1] - 1) as f64 * cell,
-        (plan.grid.dims[2] - 1) as f64 * cell,
-    );
+    let (o, ext) = (frame.origin, frame.ext);
     rec.log_static(
         "world/bounds",
         &rerun::Boxes3D::from_centers_and_half_sizes([p3(&(o + ext / 2.0))], [p3(&(ext / 2.0))])
@@ -94,9 +147,16 @@ pub fn record(
             .with_labels(scene.manipulators.iter().map(|m| m.name.clone()))
             .with_colors((0..scene.manipulators.len()).map(|i| PALETTE[i % PALETTE.len()])),
     )?;
+    Ok(())
+}
 
-    // The plan: one column per entity over all steps (send_columns), not one log call per
-    // arm per step, which keeps recording cheap next to planning and validation.
+/// The plan: one column per entity over all steps (send_columns), not one log call per arm
+/// per step, which keeps recording cheap next to planning and validation.
+fn log_manipulators(
+    rec: &RecordingStream,
+    scene: &Scene,
+    plan: &PlanFile,
+) -> Result<(), RecordError> {
     let steps = plan.steps.len();
     let step_col = || rerun::log::TimeColumn::new_sequence("step", 0..steps as i64);
     let time_col = || {
@@ -135,97 +195,114 @@ pub fn record(
             joints.columns(std::iter::repeat_n(per, steps))?,
         )?;
     }
-    // The work-piece: its geoms and grasp points static in its own frame, its pose per step
-    // (a transform; the viewer moves the children with it).
-    if let Some(wp) = &scene.workpiece {
-        let colour = [220u8, 60, 60, 230];
-        for g in &wp.geoms {
-            let path = format!("workpiece/{}", g.name);
-            if g.shape != Shape::HalfSpace {
-                log_shape(rec, path, &g.shape, &g.local, colour, &ext)?;
-            }
+    Ok(())
+}
+
+/// The work-piece: its geoms and grasp points static in its own frame, its pose per step
+/// (a transform; the viewer moves the children with it).
+fn log_workpiece(
+    rec: &RecordingStream,
+    wp: &Workpiece,
+    plan: &PlanFile,
+    frame: &Frame,
+) -> Result<(), RecordError> {
+    let colour = [220u8, 60, 60, 230];
+    for g in &wp.geoms {
+        let path = format!("workpiece/{}", g.name);
+        if g.shape != Shape::HalfSpace {
+            log_shape(rec, path, &g.shape, &g.local, colour, &frame.ext)?;
         }
-        rec.log_static(
-            "workpiece/grasps",
-            &rerun::Points3D::new(wp.grasps.iter().map(|g| p3(&g.local)))
-                .with_radii([0.015f32])
-                .with_colors([[250u8, 230, 0, 255]])
-                .with_labels(wp.grasps.iter().map(|g| g.equality.clone())),
+    }
+    rec.log_static(
+        "workpiece/grasps",
+        &rerun::Points3D::new(wp.grasps.iter().map(|g| p3(&g.local)))
+            .with_radii([0.015f32])
+            .with_colors([[250u8, 230, 0, 255]])
+            .with_labels(wp.grasps.iter().map(|g| g.equality.clone())),
+    )?;
+    let a = wp.qpos_adr;
+    for (t, st) in plan.steps.iter().enumerate() {
+        let q = &st.qpos;
+        let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[a + 3],
+            q[a + 4],
+            q[a + 5],
+            q[a + 6],
+        ));
+        rec.set_time_sequence("step", t as i64);
+        rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+        rec.log(
+            "workpiece",
+            &rerun::Transform3D::from_translation_rotation(
+                [q[a] as f32, q[a + 1] as f32, q[a + 2] as f32],
+                quat(&rot),
+            ),
         )?;
-        let a = wp.qpos_adr;
-        for (t, st) in plan.steps.iter().enumerate() {
-            let q = &st.qpos;
-            let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                q[a + 3],
-                q[a + 4],
-                q[a + 5],
-                q[a + 6],
-            ));
-            rec.set_time_sequence("step", t as i64);
-            rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
-            rec.log(
-                "workpiece",
-                &rerun::Transform3D::from_translation_rotation(
-                    [q[a] as f32, q[a + 1] as f32, q[a + 2] as f32],
-                    quat(&rot),
-                ),
-            )?;
-        }
     }
-    // Clearance plots: logged row by row (few rows; the viewer builds its time-series view
-    // from them).
-    if let Some(r) = report {
-        for (class, per_step) in &r.step_clearance {
-            for (t, d) in per_step.iter().enumerate() {
-                if let Some(d) = d {
-                    rec.set_time_sequence("step", t as i64);
-                    rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
-                    rec.log(format!("clearance/{class}"), &rerun::Scalars::single(*d))?;
-                }
+    Ok(())
+}
+
+/// Clearance plots: logged row by row (few rows; the viewer builds its time-series view from
+/// them).
+fn log_clearance(rec: &RecordingStream, r: &Report) -> Result<(), RecordError> {
+    for (class, per_step) in &r.step_clearance {
+        for (t, d) in per_step.iter().enumerate() {
+            if let Some(d) = d {
+                rec.set_time_sequence("step", t as i64);
+                rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+                rec.log(format!("clearance/{class}"), &rerun::Scalars::single(*d))?;
             }
         }
     }
+    Ok(())
+}
 
-    // Contacts from the report: every listed event, grouped by class and step.
-    if let Some(r) = report {
-        let mut groups: std::collections::BTreeMap<(&str, usize), Vec<&crate::harness::Event>> =
-            Default::default();
-        for e in &r.events {
-            groups.entry((e.class.name(), e.step)).or_default().push(e);
-        }
-        for ((class, step), evs) in groups {
-            rec.set_time_sequence("step", step as i64);
-            rec.set_duration_secs("time", step as f64 * SECONDS_PER_STEP);
-            rec.log(
-                format!("contacts/{class}"),
-                &rerun::Points3D::new(
-                    evs.iter()
-                        .map(|e| [e.pos[0] as f32, e.pos[1] as f32, e.pos[2] as f32]),
-                )
-                .with_radii([0.03f32])
-                .with_colors([class_colour(class)])
-                .with_labels(
-                    evs.iter()
-                        .map(|e| format!("{} - {} ({:.3} m)", e.geom1, e.geom2, e.depth)),
-                ),
-            )?;
-        }
+/// Contacts from the report: every listed event, grouped by class and step.
+fn log_contacts(rec: &RecordingStream, r: &Report) -> Result<(), RecordError> {
+    let mut groups: std::collections::BTreeMap<(&str, usize), Vec<&crate::harness::Event>> =
+        Default::default();
+    for e in &r.events {
+        groups.entry((e.class.name(), e.step)).or_default().push(e);
     }
+    for ((class, step), evs) in groups {
+        rec.set_time_sequence("step", step as i64);
+        rec.set_duration_secs("time", step as f64 * SECONDS_PER_STEP);
+        rec.log(
+            format!("contacts/{class}"),
+            &rerun::Points3D::new(
+                evs.iter()
+                    .map(|e| [e.pos[0] as f32, e.pos[1] as f32, e.pos[2] as f32]),
+            )
+            .with_radii([0.03f32])
+            .with_colors([class_colour(class)])
+            .with_labels(
+                evs.iter()
+                    .map(|e| format!("{} - {} ({:.3} m)", e.geom1, e.geom2, e.depth)),
+            ),
+        )?;
+    }
+    Ok(())
+}
 
-    // Reachable sets of a no-path verdict.
-    if let VerdictInfo::NoPath { reachable, .. } = &plan.verdict {
-        let n = reachable.len().max(1);
-        for (k, pts) in reachable.iter().enumerate() {
-            let shade = (60 + 180 * k / n) as u8;
-            rec.log_static(
-                format!("reachable/level{k}"),
-                &rerun::Points3D::new(pts.iter().map(|g| {
-                    p3(&(o + cell * Vector3::new(g[0] as f64, g[1] as f64, g[2] as f64)))
-                }))
-                .with_radii([(cell * 0.25) as f32])
-                .with_colors([[shade, 80, 255 - shade, 200]]),
-            )?;
-        }
+/// Reachable sets of a no-path verdict: the points of each level, static.
+fn log_reachable(
+    rec: &RecordingStream,
+    reachable: &[Vec<[i32; 3]>],
+    frame: &Frame,
+) -> Result<(), RecordError> {
+    let (o, cell) = (frame.origin, frame.cell);
+    let n = reachable.len().max(1);
+    for (k, pts) in reachable.iter().enumerate() {
+        let shade = (60 + 180 * k / n) as u8;
+        rec.log_static(
+            format!("reachable/level{k}"),
+            &rerun::Points3D::new(
+                pts.iter()
+                    .map(|g| p3(&(o + cell * Vector3::new(g[0] as f64, g[1] as f64, g[2] as f64)))),
+            )
+            .with_radii([(cell * 0.25) as f32])
+            .with_colors([[shade, 80, 255 - shade, 200]]),
+        )?;
     }
     Ok(())
 }
@@ -239,7 +316,7 @@ fn log_shape(
     pose: &nalgebra::Isometry3<f64>,
     colour: [u8; 4],
     ext: &Vector3<f64>,
-) -> anyhow::Result<()> {
+) -> Result<(), RecordError> {
     let c = pose.translation.vector;
     let r = pose.rotation;
     match *shape {
@@ -308,7 +385,7 @@ pub fn save(
     model: &LoadedModel,
     plan: &PlanFile,
     report: Option<&Report>,
-) -> anyhow::Result<()> {
+) -> Result<(), RecordError> {
     let rec = rerun::RecordingStreamBuilder::new("bfa").save(path)?;
     record(&rec, model, plan, report)?;
     rec.flush_blocking()?;
