@@ -608,7 +608,7 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
         record_failures: Some(a.record_failures),
         keep_plans: a.keep_plans,
     };
-    let results = check::run(&entries, &opts, say).map_err(anyhow::Error::msg)?;
+    let results = check::run(&entries, &opts, say)?;
     let wall = t0.elapsed().as_secs_f64();
     say("");
     say(check::table(&results).trim_end());
@@ -623,7 +623,7 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
             .map_err(|e| anyhow::anyhow!("cannot write the JUnit file {}: {e}", p.display()))?;
     }
     if a.bless {
-        let changed = check::bless(&entries, &results).map_err(anyhow::Error::msg)?;
+        let changed = check::bless(&entries, &results)?;
         if changed.is_empty() {
             say("bless: no expectation changed");
         }
