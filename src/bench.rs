@@ -2,10 +2,56 @@
 //! (median of the repeats, taken in rounds over all models): off-line and real-time seconds,
 //! steps, nodes, tower memory.
 //! Speed goals live here, not in timed test asserts.
+//!
+//! Entry points: [`run_all`] and [`table`] (the planner table over [`default_models`]),
+//! [`harness_rate`], [`thread_scaling`], [`coop_scaling`] (a generated cooperative scene,
+//! planned through [`crate::plan::plan`] like any model) and [`chain_seconds`]. Errors:
+//! [`BenchError`].
 
 use std::path::{Path, PathBuf};
 
-use crate::plan::{PlanOptions, VerdictInfo, plan};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+use crate::plan::{PlanError, PlanOptions, VerdictInfo, plan};
+use crate::scene::{
+    Arm, Bounds, Dim, Grasp, JointKind, Manipulator, ModelSettings, Scene, Workpiece,
+};
+
+/// Why a bench part could not run. Errors of the library pass through as they are.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// A model could not be loaded.
+    #[error(transparent)]
+    Model(#[from] crate::mjcf::ModelError),
+    /// The planner rejected a model.
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    /// Validation rejected a plan.
+    #[error(transparent)]
+    Validate(#[from] crate::harness::ValidateError),
+    /// A recording could not be written.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    /// A thread pool could not be started.
+    #[error(transparent)]
+    Pool(#[from] rayon::ThreadPoolBuildError),
+    /// The scratch folder could not be made.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// The model's plan has no path, so there is nothing to validate.
+    #[error("{model}: no path to validate")]
+    NothingToValidate { model: PathBuf },
+    /// The bare loop and validation checked a different number of configurations.
+    #[error("bare loop ran {bare} checks, validate {validate}")]
+    CheckCount { bare: usize, validate: usize },
+    /// [`coop_scaling`]: a keyframe chain does not close on the grid (two thin shells do not
+    /// always meet at a grid point).
+    #[error("no {key} chain for manipulator {manipulator}")]
+    NoChain { key: String, manipulator: usize },
+    /// [`coop_scaling`]: the planner found no path in free space.
+    #[error("no path in free space: {reason}")]
+    NoPath { reason: String },
+}
 
 /// One row of the table.
 #[derive(Debug, Clone)]
@@ -76,7 +122,7 @@ pub fn run_all(
     models: &[PathBuf],
     repeat: usize,
     mut progress: impl FnMut(&str),
-) -> anyhow::Result<Vec<Row>> {
+) -> Result<Vec<Row>, BenchError> {
     let mut loaded = Vec::with_capacity(models.len());
     for m in models {
         progress(&format!("loading {}", m.display()));
@@ -196,11 +242,13 @@ pub fn table(rows: &[Row]) -> String {
 /// Harness throughput on `model`'s plan: checks per second of [`crate::harness::validate`]
 /// on one thread against the bare kinematics + collision loop over the same configurations.
 /// Returns (checks, validate seconds, bare seconds), medians of `repeat` runs.
-pub fn harness_rate(model: &Path, repeat: usize) -> anyhow::Result<(usize, f64, f64)> {
+pub fn harness_rate(model: &Path, repeat: usize) -> Result<(usize, f64, f64), BenchError> {
     let loaded = crate::mjcf::load(model)?;
     let p = plan(&loaded.scene, &PlanOptions::default(), |_| {})?;
     if p.steps.is_empty() {
-        anyhow::bail!("{}: no path to validate", model.display());
+        return Err(BenchError::NothingToValidate {
+            model: model.to_path_buf(),
+        });
     }
     let opts = crate::harness::ValidateOptions::default();
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
@@ -213,11 +261,12 @@ pub fn harness_rate(model: &Path, repeat: usize) -> anyhow::Result<(usize, f64, 
         v.push(t0.elapsed().as_secs_f64());
         checks = r.checks;
         let (n, secs) = crate::harness::bare_loop(&loaded, &p, &opts);
-        anyhow::ensure!(
-            n == r.checks,
-            "bare loop ran {n} checks, validate {}",
-            r.checks
-        );
+        if n != r.checks {
+            return Err(BenchError::CheckCount {
+                bare: n,
+                validate: r.checks,
+            });
+        }
         b.push(secs);
     }
     Ok((checks, median(v), median(b)))
@@ -225,7 +274,7 @@ pub fn harness_rate(model: &Path, repeat: usize) -> anyhow::Result<(usize, f64, 
 
 /// Seconds to plan, validate and record (to a scratch `.rrd`) `model`, in-process, medians of
 /// `repeat` runs: (plan, validate, record).
-pub fn chain_seconds(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64, f64)> {
+pub fn chain_seconds(model: &Path, repeat: usize) -> Result<(f64, f64, f64), BenchError> {
     let loaded = crate::mjcf::load(model)?;
     let dir = std::env::temp_dir().join(format!("bfa-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
@@ -247,7 +296,7 @@ pub fn chain_seconds(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64, f
 
 /// Off-line seconds (clearance + towers) of planning `model` on a pool of 1 thread and on one
 /// of 2 threads, medians of `repeat` runs: the cooperative towers are built in parallel.
-pub fn thread_scaling(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64)> {
+pub fn thread_scaling(model: &Path, repeat: usize) -> Result<(f64, f64), BenchError> {
     let loaded = crate::mjcf::load(model)?;
     let mut out = Vec::new();
     for threads in [1, 2] {
@@ -266,145 +315,223 @@ pub fn thread_scaling(model: &Path, repeat: usize) -> anyhow::Result<(f64, f64)>
 
 /// Cooperative tower building and search against the number of arms: `m` manipulators of `n`
 /// arms (0.3 m each) holding one point in free space on a 4 m x 4 m grid of 5 cm cells,
-/// bases on a circle around the point, which moves 0.5 m. Returns the median seconds of
-/// `repeat` runs of [`crate::coop::solve`] (towers + product search + following) and the
-/// number of steps.
-pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> anyhow::Result<(f64, usize)> {
-    use crate::clearance::{AttitudeTable, Obstacles, distance_field};
-    use crate::coop::{CoopVerdict, Member, Pose, PoseSpace, solve};
-    use crate::grid::{Grid, Shell};
-    use crate::tower::ArmSpace;
-    use crate::workpiece::snap_closed;
-    use nalgebra::Vector3;
-
-    let cell = 0.05;
-    let grid = Grid {
-        origin: Vector3::new(-2.0, -2.0, 0.0),
-        cell,
-        dims: [81, 81, 1],
-    };
-    let length = 0.3;
-    let shell = [0.30, 0.35, 0.40, 0.45, 0.5]
-        .iter()
-        .map(|f| Shell::new(length, cell, f * cell, 2))
-        .find(|s| s.connected)
-        .expect("a connected shell");
-    let obstacles = Obstacles::new(&[]);
-    let field = distance_field(&grid, &obstacles);
-    let table = AttitudeTable::build(&grid, &shell, 0.02, &obstacles, &field);
-    let shells = vec![shell.clone(); n];
-    let p_start = Vector3::new(0.0, -0.25, 0.0);
-    let p_goal = Vector3::new(0.0, 0.25, 0.0);
-    // Bases on a circle at 60% of the reach; joints on a zig-zag of exact lengths.
-    let radius = 0.6 * length * n as f64;
-    // Joints on a circular arc of exact-length chords from the base to the tip.
-    let chain = |base: Vector3<f64>, tip: Vector3<f64>| -> Vec<Vector3<f64>> {
-        let d = tip - base;
-        let dist = d.norm();
-        let ratio = (dist / length).min(n as f64 - 1e-9);
-        // sin(n t / 2) / sin(t / 2) falls from n (t -> 0) to 0 (t = 2 pi / n): bisect.
-        let f = |t: f64| (n as f64 * t / 2.0).sin() / (t / 2.0).sin();
-        let (mut lo, mut hi) = (1e-9, std::f64::consts::TAU / n as f64);
-        for _ in 0..100 {
-            let mid = 0.5 * (lo + hi);
-            if f(mid) > ratio { lo = mid } else { hi = mid }
-        }
-        let t = 0.5 * (lo + hi);
-        let r = length / (2.0 * (t / 2.0).sin());
-        let mid = base + d / 2.0;
-        let perp = Vector3::new(-d.y, d.x, 0.0).normalize();
-        let off = (r * r - dist * dist / 4.0).max(0.0).sqrt();
-        // The arc spans n t; beyond a half turn the centre lies on the other side.
-        let centre = if n as f64 * t > std::f64::consts::PI {
-            mid - perp * off
-        } else {
-            mid + perp * off
-        };
-        let rot = |v: Vector3<f64>, a: f64| {
-            Vector3::new(
-                v.x * a.cos() - v.y * a.sin(),
-                v.x * a.sin() + v.y * a.cos(),
-                0.0,
-            )
-        };
-        let v0 = base - centre;
-        let best_sign = [1.0, -1.0]
-            .into_iter()
-            .min_by(|a, b| {
-                let ea = (centre + rot(v0, a * n as f64 * t) - tip).norm();
-                let eb = (centre + rot(v0, b * n as f64 * t) - tip).norm();
-                ea.total_cmp(&eb)
-            })
-            .expect("two signs");
-        (0..=n)
-            .map(|k| centre + rot(v0, best_sign * k as f64 * t))
-            .collect()
-    };
-    let clear = |_: Pose| true;
-    let start_pose = Pose {
-        point: grid.nearest(&p_start).expect("on grid"),
-        orientation: 0,
-    };
-    let goal_pose = Pose {
-        point: grid.nearest(&p_goal).expect("on grid"),
-        orientation: 0,
-    };
-    let clear_att = |_: usize, p: crate::grid::Point, k: usize| {
-        grid.contains(p) && table.clear(grid.index(p), k)
+/// bases on a circle around the point, which moves 0.5 m. The instance is a [`Scene`]
+/// ([`coop_scene`]) planned by [`plan`] like any model. Returns the median seconds of
+/// `repeat` runs of the cooperative part (towers + product search + following, the held
+/// manipulators' figures of the plan; not the clearance tables or the continuous
+/// configurations) and the number of steps.
+pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), BenchError> {
+    let scene = coop_scene(m, n);
+    // Free space needs no margin: the tables are those of capsules of radius 0.02 m.
+    let opts = PlanOptions {
+        cell: None,
+        margin: Some(0.0),
+        max_memory: Some(u64::MAX),
     };
     let mut times = Vec::new();
     let mut steps = 0;
     for _ in 0..repeat.max(1) {
-        let mut members = Vec::new();
-        for i in 0..m {
-            let a = std::f64::consts::TAU * i as f64 / m as f64;
-            let base = grid.world(
-                grid.nearest(&Vector3::new(radius * a.cos(), radius * a.sin(), 0.0))
-                    .expect("base on grid"),
-            );
-            let start = snap_closed(
-                &grid,
-                &shells,
-                &clear_att,
-                &chain(base, p_start),
-                start_pose.point,
-            )
-            .ok_or_else(|| anyhow::anyhow!("no start chain for manipulator {i}"))?;
-            let goal = snap_closed(
-                &grid,
-                &shells,
-                &clear_att,
-                &chain(base, p_goal),
-                goal_pose.point,
-            )
-            .ok_or_else(|| anyhow::anyhow!("no goal chain for manipulator {i}"))?;
-            members.push(Member {
-                arms: (0..n)
-                    .map(|_| ArmSpace {
-                        shell: &shell,
-                        table: &table,
-                    })
-                    .collect(),
-                start,
-                goal,
-            });
+        let p = plan(&scene, &opts, |_| {}).map_err(|e| match e {
+            PlanError::GraspSnap { key, manipulator } => BenchError::NoChain {
+                key,
+                manipulator: scene
+                    .manipulators
+                    .iter()
+                    .position(|x| x.name == manipulator)
+                    .unwrap_or_default(),
+            },
+            e => BenchError::Plan(e),
+        })?;
+        if let VerdictInfo::NoPath { reason, .. } = p.verdict {
+            return Err(BenchError::NoPath { reason });
         }
-        let poses = PoseSpace {
-            orientations: 1,
-            cyclic: false,
-            grasp: vec![vec![[0, 0, 0]; m]],
-            clear: &clear,
-            start: start_pose,
-            goal: goal_pose,
-        };
-        let t0 = std::time::Instant::now();
-        let (v, _) = solve(&grid, members, &poses, u64::MAX, || {})
-            .map_err(|e| anyhow::anyhow!("tower too large: {e:?}"))?;
-        times.push(t0.elapsed().as_secs_f64());
-        steps = match v {
-            CoopVerdict::Path(s) => s.len(),
-            CoopVerdict::NoPath(r) => anyhow::bail!("no path in free space: {r:?}"),
-        };
+        // Every held manipulator carries the cooperative run's figures.
+        let coop = &p.figures.manipulators[0];
+        times.push(coop.offline_seconds + coop.realtime_seconds);
+        steps = p.steps.len();
     }
     Ok((median(times), steps))
+}
+
+/// The scene of [`coop_scaling`]: `m` planar manipulators of `n` hinged arms of 0.3 m (radius
+/// 0.02 m), bases on the 5 cm lattice of the 4 m x 4 m workspace, on a circle at 60% of the
+/// reach around the held point, which moves from (0, -0.25) to (0, 0.25); no obstacles.
+/// Keyframe joints lie on circular arcs of exact-length chords from the base to the point.
+pub fn coop_scene(m: usize, n: usize) -> Scene {
+    let cell = 0.05;
+    let length = 0.3;
+    let corner = Vector3::new(-2.0, -2.0, 0.0);
+    // The lattice point nearest `v` (the planner's grid starts at `corner`).
+    let on_lattice = |v: Vector3<f64>| {
+        let q = (v - corner) / cell;
+        corner + cell * Vector3::new((q.x + 0.5).floor(), (q.y + 0.5).floor(), 0.0)
+    };
+    let p_start = Vector3::new(0.0, -0.25, 0.0);
+    let p_goal = Vector3::new(0.0, 0.25, 0.0);
+    let radius = 0.6 * length * n as f64;
+    let mut manipulators = Vec::with_capacity(m);
+    let (mut start_qpos, mut goal_qpos) = (Vec::new(), Vec::new());
+    let mut joint_names = Vec::new();
+    for i in 0..m {
+        let a = std::f64::consts::TAU * i as f64 / m as f64;
+        let base = on_lattice(Vector3::new(radius * a.cos(), radius * a.sin(), 0.0));
+        let start = arc_chain(base, p_start, n, length);
+        let goal = arc_chain(base, p_goal, n, length);
+        let (q_start, start_body_quats) = hinge_angles(&start);
+        start_qpos.extend(q_start);
+        goal_qpos.extend(hinge_angles(&goal).0);
+        let arms: Vec<Arm> = (1..=n)
+            .map(|k| Arm {
+                body: format!("m{i}_arm{k}"),
+                joint: format!("m{i}_joint{k}"),
+                geom: format!("m{i}_arm{k}"),
+                length,
+                radius: 0.02,
+                qpos_adr: i * n + k - 1,
+                qpos0: vec![0.0],
+                local_vector: Vector3::new(length, 0.0, 0.0),
+                body_quat: UnitQuaternion::identity(),
+                axis: Vector3::z(),
+                range: None,
+            })
+            .collect();
+        joint_names.extend(arms.iter().map(|a| a.joint.clone()));
+        manipulators.push(Manipulator {
+            name: format!("m{i}"),
+            kind: JointKind::Hinge { sign: 1.0 },
+            base,
+            base_parent_quat: UnitQuaternion::identity(),
+            arms,
+            tip_site: format!("m{i}_tip"),
+            start,
+            goal,
+            start_body_quats,
+        });
+    }
+    for (q, p) in [(&mut start_qpos, p_start), (&mut goal_qpos, p_goal)] {
+        q.extend([p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0]);
+    }
+    joint_names.push("point_free".to_string());
+    let pose = |p: Vector3<f64>| Isometry3::translation(p.x, p.y, p.z);
+    Scene {
+        model_name: format!("coop_scaling_{m}x{n}"),
+        model_sha256: String::new(),
+        dim: Dim::Planar { z: 0.0 },
+        manipulators,
+        obstacles: Vec::new(),
+        settings: ModelSettings {
+            cell: Some(cell),
+            bounds: Some(Bounds {
+                min: corner,
+                max: Vector3::new(2.0, 2.0, 0.0),
+            }),
+        },
+        nq: m * n + 7,
+        start_qpos,
+        goal_qpos,
+        joint_names,
+        workpiece: Some(Workpiece {
+            body: "point".to_string(),
+            joint: "point_free".to_string(),
+            qpos_adr: m * n,
+            geoms: Vec::new(),
+            grasps: (0..m)
+                .map(|i| Grasp {
+                    manipulator: i,
+                    equality: format!("m{i}_grasp"),
+                    local: Vector3::zeros(),
+                })
+                .collect(),
+            start: pose(p_start),
+            goal: pose(p_goal),
+        }),
+        constraints: Vec::new(),
+    }
+}
+
+/// The hinge angles (each relative to the arm below, at rest every arm along world x) and the
+/// arm bodies' world orientations of a planar chain with joints `pts`, base first.
+fn hinge_angles(pts: &[Vector3<f64>]) -> (Vec<f64>, Vec<UnitQuaternion<f64>>) {
+    let mut below = 0.0;
+    pts.windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let a = d.y.atan2(d.x);
+            let q = a - below;
+            below = a;
+            (q, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a))
+        })
+        .unzip()
+}
+
+/// Joints of `n` arms of `length` on a circular arc of exact-length chords from `base` to
+/// `tip` (the tip as near `tip` as `n` chords reach).
+fn arc_chain(base: Vector3<f64>, tip: Vector3<f64>, n: usize, length: f64) -> Vec<Vector3<f64>> {
+    let d = tip - base;
+    let dist = d.norm();
+    let ratio = (dist / length).min(n as f64 - 1e-9);
+    // sin(n t / 2) / sin(t / 2) falls from n (t -> 0) to 0 (t = 2 pi / n): bisect.
+    let f = |t: f64| (n as f64 * t / 2.0).sin() / (t / 2.0).sin();
+    let (mut lo, mut hi) = (1e-9, std::f64::consts::TAU / n as f64);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > ratio { lo = mid } else { hi = mid }
+    }
+    let t = 0.5 * (lo + hi);
+    let r = length / (2.0 * (t / 2.0).sin());
+    let mid = base + d / 2.0;
+    let perp = Vector3::new(-d.y, d.x, 0.0).normalize();
+    let off = (r * r - dist * dist / 4.0).max(0.0).sqrt();
+    // The arc spans n t; beyond a half turn the centre lies on the other side.
+    let centre = if n as f64 * t > std::f64::consts::PI {
+        mid - perp * off
+    } else {
+        mid + perp * off
+    };
+    let rot = |v: Vector3<f64>, a: f64| {
+        Vector3::new(
+            v.x * a.cos() - v.y * a.sin(),
+            v.x * a.sin() + v.y * a.cos(),
+            0.0,
+        )
+    };
+    let v0 = base - centre;
+    let best_sign = [1.0, -1.0]
+        .into_iter()
+        .min_by(|a, b| {
+            let ea = (centre + rot(v0, a * n as f64 * t) - tip).norm();
+            let eb = (centre + rot(v0, b * n as f64 * t) - tip).norm();
+            ea.total_cmp(&eb)
+        })
+        .expect("two signs");
+    (0..=n)
+        .map(|k| centre + rot(v0, best_sign * k as f64 * t))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coop_scene_chains_have_exact_lengths_and_hold_the_point() {
+        let scene = coop_scene(3, 4);
+        assert_eq!(scene.total_arms(), 12);
+        let wp = scene.workpiece.as_ref().unwrap();
+        for m in &scene.manipulators {
+            for (pts, at) in [(&m.start, &wp.start), (&m.goal, &wp.goal)] {
+                for w in pts.windows(2) {
+                    assert!(((w[1] - w[0]).norm() - 0.3).abs() < 1e-9);
+                }
+                assert!((pts[4] - at.translation.vector).norm() < 1e-6);
+            }
+        }
+    }
+
+    /// The instance kept its plan when it moved from hand-built tables to `plan::plan`.
+    #[test]
+    fn coop_scaling_plans_the_instance_of_the_old_bench() {
+        assert_eq!(coop_scaling(2, 2, 1).unwrap().1, 13);
+        assert_eq!(coop_scaling(3, 2, 1).unwrap().1, 11);
+    }
 }
