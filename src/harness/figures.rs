@@ -1,0 +1,108 @@
+//! The figures at a plan step, measured after the motion's last check on the same
+//! `MjData`: the closure residual of the grasps and the smallest work-piece-obstacle, self
+//! and inter-manipulator distances (MuJoCo's geom distance).
+
+use nalgebra::Vector3;
+
+use super::classify::Class;
+use super::contacts::{Cand, Checker};
+use super::report::MotionResult;
+
+impl Checker<'_> {
+    /// The figures at a plan step, after the motion's last check (at `checked`, which may differ
+    /// from the step's own `qpos` by rounding of the interpolation): MuJoCo's kinematics at the
+    /// step's `qpos` (rerun only when they differ), then the closure residual and the smallest
+    /// work-piece-obstacle and arm-arm distances.
+    pub(super) fn step_figures(
+        &mut self,
+        checked: &[f64],
+        qpos: &[f64],
+        points: &[Vec<Vector3<f64>>],
+        out: &mut MotionResult,
+    ) {
+        let Checker {
+            probe,
+            ctx,
+            scratch,
+        } = self;
+        let (scene, g) = (&ctx.model.scene, &ctx.g);
+        if checked
+            .iter()
+            .zip(qpos)
+            .any(|(a, b)| a.to_bits() != b.to_bits())
+        {
+            probe.data.qpos_mut().copy_from_slice(qpos);
+            probe.data.kinematics();
+        }
+        // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
+        for &(site, body, local) in &ctx.grasp_sites {
+            let tip = probe.data.site_xpos()[site];
+            let bp = probe.data.xpos()[body];
+            let m = probe.data.xmat()[body];
+            let rot = nalgebra::Matrix3::new(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
+            let want = Vector3::new(bp[0], bp[1], bp[2]) + rot * local;
+            let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
+            out.closure = Some(out.closure.unwrap_or(0.0).max(r));
+        }
+        // The smallest distance of a class and the first pair (in measuring order) with it.
+        let keep = |slot: &mut Option<(f64, usize, usize)>, d: f64, g1: usize, g2: usize| {
+            if slot.is_none_or(|(best, _, _)| d < best) {
+                *slot = Some((d, g1, g2));
+            }
+        };
+        // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
+        for &gw in &g.workpiece_geom {
+            for &go in &g.obstacle_geom {
+                let d = probe.data.geom_distance(gw, go, 10.0, None);
+                if d < 10.0 {
+                    keep(&mut out.step_min[0], d, gw, go);
+                }
+            }
+        }
+        // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
+        // exact), for the pairs that matter: in order of a cheap lower bound (bounding
+        // spheres), stopping once the bound exceeds the smallest distance found.
+        let segs = &mut scratch.segs;
+        segs.clear();
+        for (mi, man) in scene.manipulators.iter().enumerate() {
+            let pts = &points[mi];
+            for (k, a) in man.arms.iter().enumerate() {
+                segs.push((
+                    mi,
+                    k,
+                    (pts[k] + pts[k + 1]) / 2.0,
+                    a.length / 2.0 + a.radius,
+                ));
+            }
+        }
+        for (slot, class) in [(1, Class::SelfCollision), (2, Class::InterManipulator)] {
+            let cands = &mut scratch.cands;
+            cands.clear();
+            for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
+                for &(m2, k2, c2, r2) in &segs[i + 1..] {
+                    let same = m1 == m2;
+                    if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
+                        continue; // other class, or the same or adjacent arm
+                    }
+                    let lb = (c1 - c2).norm() - r1 - r2;
+                    cands.push(Cand(lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
+                }
+            }
+            // Popped in (bound, geoms) order; usually only a few before the bound passes the
+            // nearest pair, so a heap beats sorting them all.
+            let mut heap = std::collections::BinaryHeap::from(std::mem::take(cands));
+            let mut best = f64::INFINITY;
+            while let Some(Cand(lb, ga, gb)) = heap.pop() {
+                if lb > best {
+                    break;
+                }
+                let d = probe.data.geom_distance(ga, gb, 10.0, None);
+                if d < best {
+                    best = d;
+                    keep(&mut out.step_min[slot], d, ga, gb);
+                }
+            }
+            scratch.cands = heap.into_vec();
+        }
+    }
+}

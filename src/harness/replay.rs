@@ -1,0 +1,223 @@
+//! Kinematic replay of a plan: the substeps of every motion (so no arm point moves more than
+//! a fraction of the thinnest radius between checks), the interpolated configurations, and
+//! the run over all motions in contiguous chunks, one [`Checker`] (one `MjData`) per chunk.
+//! Also [`bare_loop`], the baseline of the harness's overhead.
+
+use mujoco_rs::prelude::*;
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::ValidateOptions;
+use super::contacts::{At, Checker, Ctx, Scratch};
+use super::probe::Probe;
+use super::report::MotionResult;
+use crate::continuous::{forward, interpolate_qpos};
+use crate::mjcf::LoadedModel;
+use crate::plan::PlanFile;
+
+/// The largest motion allowed between two checks (metres) and the number of checks of every
+/// motion: into step `t`, enough substeps that no arm point moves more than
+/// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
+///
+/// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
+pub(super) fn substeps(
+    model: &LoadedModel,
+    plan: &PlanFile,
+    points: &[Vec<Vec<Vector3<f64>>>],
+    opts: &ValidateOptions,
+) -> (f64, Vec<usize>) {
+    let scene = &model.scene;
+    let min_radius = scene
+        .manipulators
+        .iter()
+        .flat_map(|m| m.arms.iter().map(|a| a.radius))
+        .fold(f64::INFINITY, f64::min);
+    let step_len = opts.motion_fraction * min_radius;
+    // A work-piece point moves at most |translation| + extent * rotation angle.
+    let workpiece_motion = |a: &[f64], b: &[f64]| -> f64 {
+        let Some(wp) = &scene.workpiece else {
+            return 0.0;
+        };
+        let i = wp.qpos_adr;
+        let extent = wp
+            .geoms
+            .iter()
+            .map(|g| g.local.translation.vector.norm() + shape_extent(&g.shape))
+            .fold(0.0, f64::max);
+        let quat = |v: &[f64]| {
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                v[i + 3],
+                v[i + 4],
+                v[i + 5],
+                v[i + 6],
+            ))
+        };
+        let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
+        dp + extent * quat(a).angle_to(&quat(b))
+    };
+    let motion = |t: usize| -> f64 {
+        points[t - 1]
+            .iter()
+            .zip(&points[t])
+            .map(|(pa, pb)| {
+                // Linear interpolation of the joints bounds every arm point's motion by its
+                // joints'; angle interpolation bends it a little: 10% allowance.
+                1.1 * pa
+                    .iter()
+                    .zip(pb)
+                    .map(|(u, v)| (u - v).norm())
+                    .fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
+            .max(workpiece_motion(
+                &plan.steps[t - 1].qpos,
+                &plan.steps[t].qpos,
+            ))
+    };
+    let subs = (0..plan.steps.len())
+        .map(|t| {
+            if t == 0 {
+                1
+            } else {
+                ((motion(t) / step_len).ceil() as usize).max(1)
+            }
+        })
+        .collect();
+    (step_len, subs)
+}
+
+/// The joint positions (base first, tip last) of every manipulator at every plan step.
+pub(super) fn joint_points(model: &LoadedModel, plan: &PlanFile) -> Vec<Vec<Vec<Vector3<f64>>>> {
+    plan.steps
+        .iter()
+        .map(|st| {
+            model
+                .scene
+                .manipulators
+                .iter()
+                .map(|m| forward(m, &st.qpos).0)
+                .collect()
+        })
+        .collect()
+}
+
+/// Radius of a shape's bounding sphere about its own origin.
+fn shape_extent(shape: &crate::scene::Shape) -> f64 {
+    use crate::scene::Shape;
+    match *shape {
+        Shape::Box { half } => half.norm(),
+        Shape::Sphere { radius } => radius,
+        Shape::Capsule {
+            radius,
+            half_length,
+        } => radius + half_length,
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => (radius * radius + half_length * half_length).sqrt(),
+        Shape::HalfSpace => 0.0,
+    }
+}
+
+/// A plan to replay: its steps, the joint points at every step ([`joint_points`]) and the
+/// checks of every motion ([`substeps`]).
+pub(super) struct Replay<'a> {
+    pub(super) plan: &'a PlanFile,
+    pub(super) points: &'a [Vec<Vec<Vector3<f64>>>],
+    pub(super) subs: &'a [usize],
+}
+
+impl Replay<'_> {
+    /// Every motion checked, results in step order. Contiguous chunks of motions, one per
+    /// thread and one `MjData` per chunk (an `MjData` is a large allocation; a new one per
+    /// rayon split would cost more than the checks of a short plan).
+    pub(super) fn run(&self, ctx: &Ctx) -> Vec<MotionResult> {
+        let n = self.plan.steps.len();
+        let chunk = n.div_ceil(rayon::current_num_threads()).max(1);
+        let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+        starts
+            .par_iter()
+            .map(|&a| {
+                let mut checker = Checker {
+                    probe: Probe::new(&ctx.model.mj),
+                    ctx,
+                    scratch: Scratch::default(),
+                };
+                (a..(a + chunk).min(n))
+                    .map(|t| self.motion(&mut checker, t))
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .flatten()
+            .collect()
+    }
+
+    /// The checks of the motion into step `t` (motion 0: the first configuration alone),
+    /// then the figures at step `t`.
+    fn motion(&self, checker: &mut Checker, t: usize) -> MotionResult {
+        let (plan, subs) = (self.plan, self.subs);
+        let ctx = checker.ctx;
+        let scene = &ctx.model.scene;
+        let mut out = MotionResult::default();
+        for s in 1..=subs[t] {
+            let interpolated;
+            let (q, frac): (&[f64], f64) = if t == 0 {
+                (&plan.steps[0].qpos, 0.0)
+            } else {
+                let f = s as f64 / subs[t] as f64;
+                let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+                interpolated =
+                    interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f);
+                (&interpolated, f)
+            };
+            let time = if t == 0 { 0.0 } else { (t - 1) as f64 + frac };
+            let at_step = s == subs[t];
+            let at = At {
+                q,
+                step: t,
+                substep: s,
+                time,
+                at_step,
+            };
+            checker.check(&at, &mut out);
+            if at_step {
+                checker.step_figures(q, &plan.steps[t].qpos, &self.points[t], &mut out);
+            }
+        }
+        out
+    }
+}
+
+/// The baseline for the harness's overhead: the same configurations as
+/// [`validate`](super::validate) checks (same substeps), through a bare loop of
+/// `mj_kinematics` + `mj_collision` on one thread, nothing else. Returns (checks, seconds).
+pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
+    let scene = &model.scene;
+    let (_, subs) = substeps(model, plan, &joint_points(model, plan), opts);
+    let mut configs = vec![plan.steps[0].qpos.clone()];
+    for (w, &n) in plan.steps.windows(2).zip(&subs[1..]) {
+        for s in 1..=n {
+            let f = s as f64 / n as f64;
+            configs.push(interpolate_qpos(
+                &scene.manipulators,
+                scene.workpiece.as_ref(),
+                &w[0].qpos,
+                &w[1].qpos,
+                f,
+            ));
+        }
+    }
+    let mut data = MjData::new(&model.mj);
+    let t0 = std::time::Instant::now();
+    let mut contacts = 0usize;
+    for q in &configs {
+        data.qpos_mut().copy_from_slice(q);
+        data.kinematics();
+        data.collision();
+        contacts += data.contact().len();
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    std::hint::black_box(contacts);
+    (configs.len(), secs)
+}
