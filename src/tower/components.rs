@@ -1,0 +1,338 @@
+//! Local components (steps 1-3 of a level, DESIGN §3): the members of one grid point and the
+//! connected components of the local graph on them ([`local_components`]), with the
+//! union-find ([`unite`]) and the grouping ([`group`]) they are found with, the shell's own
+//! adjacency ([`ShellUp`]) and the components of shell patterns ([`MaskLabels`]).
+
+use super::NONE;
+use super::level::{ArmSpace, Level};
+use super::pairs::Blocks;
+use crate::grid::{Grid, Point, Shell, add};
+
+/// The local components at one point, flattened: the members of component `c` are
+/// `mem[first[c]..first[c + 1]]`, sorted; components in order of their smallest member (long
+/// narrow passages can hold thousands at one point).
+#[derive(Default)]
+pub(super) struct PointComps {
+    pub(super) first: Vec<u32>,
+    pub(super) mem: Vec<u32>,
+}
+
+impl PointComps {
+    /// Number of components.
+    #[inline]
+    pub(super) fn len(&self) -> usize {
+        self.first.len().saturating_sub(1)
+    }
+    /// Members of component `c`.
+    #[inline]
+    pub(super) fn comp(&self, c: usize) -> &[u32] {
+        &self.mem[self.first[c] as usize..self.first[c + 1] as usize]
+    }
+    /// Members of every component, component after component.
+    #[inline]
+    pub(super) fn iter(&self) -> impl Iterator<Item = &[u32]> {
+        (0..self.len()).map(|c| self.comp(c))
+    }
+    /// All members grouped by component, with a label per member: `(c, member)`.
+    #[inline]
+    pub(super) fn labelled(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        (0..self.len()).flat_map(move |c| self.comp(c).iter().map(move |&u| (c as u32, u)))
+    }
+}
+
+/// For every shell offset `k`, the offsets adjacent to it (Chebyshev distance 1) with a higher
+/// index, flattened: `to[first[k]..first[k + 1]]`, each with the forward direction that leads
+/// there (`dir`, see [`Blocks`]).
+pub(super) struct ShellUp {
+    first: Vec<u32>,
+    to: Vec<u32>,
+    dir: Vec<u8>,
+}
+
+impl ShellUp {
+    pub(super) fn new(shell: &Shell, nbr: &[Point]) -> ShellUp {
+        let mut first = vec![0u32];
+        let mut to = Vec::new();
+        let mut dir = Vec::new();
+        for (k, d) in shell.offsets.iter().enumerate() {
+            let mut row: Vec<(u32, u8)> = nbr
+                .iter()
+                .enumerate()
+                .filter_map(|(f, e)| shell.find(add(*d, *e)).map(|j| (j, f)))
+                .filter(|&(j, _)| j > k)
+                .map(|(j, f)| (j as u32, (f - nbr.len() / 2) as u8))
+                .collect();
+            row.sort_unstable();
+            to.extend(row.iter().map(|r| r.0));
+            dir.extend(row.iter().map(|r| r.1));
+            first.push(to.len() as u32);
+        }
+        ShellUp { first, to, dir }
+    }
+
+    /// The offsets adjacent to offset `k` with a higher index.
+    #[inline]
+    pub(super) fn of(&self, k: usize) -> &[u32] {
+        &self.to[self.first[k] as usize..self.first[k + 1] as usize]
+    }
+
+    /// [`ShellUp::of`] with the direction of each.
+    #[inline]
+    pub(super) fn of_dir(&self, k: usize) -> impl Iterator<Item = (u32, usize)> + '_ {
+        let r = self.first[k] as usize..self.first[k + 1] as usize;
+        self.to[r.clone()]
+            .iter()
+            .zip(&self.dir[r])
+            .map(|(&k2, &f)| (k2, f as usize))
+    }
+}
+
+/// Components of the shell's adjacency graph restricted to a set of positions (a bitset),
+/// remembered across the points of one level: label per shell offset (`NONE` outside the
+/// set), labels in order of their first offset.
+#[derive(Default)]
+pub(super) struct MaskLabels {
+    seen: std::sync::Mutex<ahash::AHashMap<Vec<u64>, std::sync::Arc<Vec<u32>>>>,
+}
+
+impl MaskLabels {
+    /// At most this many patterns are remembered (about 1.3 kB each for a 3D shell of 300).
+    const CAPACITY: usize = 4096;
+
+    pub(super) fn labels(&self, mask: &[u64], up: &ShellUp) -> std::sync::Arc<Vec<u32>> {
+        if let Some(l) = self.seen.lock().expect("not poisoned").get(mask) {
+            return l.clone();
+        }
+        let n = up.first.len() - 1;
+        let on = |k: usize| mask[k / 64] >> (k % 64) & 1 == 1;
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        for k in (0..n).filter(|&k| on(k)) {
+            for &k2 in up.of(k) {
+                if on(k2 as usize) {
+                    unite(&mut parent, k as u32, k2);
+                }
+            }
+        }
+        // Every parent is at most its child, and in the set: one pass in offset order.
+        let mut label = vec![NONE; n];
+        let mut next = 0;
+        for k in (0..n).filter(|&k| on(k)) {
+            let p = parent[k] as usize;
+            label[k] = if p == k {
+                next += 1;
+                next - 1
+            } else {
+                label[p]
+            };
+        }
+        let label = std::sync::Arc::new(label);
+        let mut seen = self.seen.lock().expect("not poisoned");
+        if seen.len() < Self::CAPACITY {
+            seen.insert(mask.to_vec(), label.clone());
+        }
+        label
+    }
+}
+
+/// What [`local_components`] reads, the same at every point of one level: the grid and its
+/// point table, the arm, the shell's adjacency and the shell patterns seen so far, and the
+/// level above with its [`Blocks`].
+#[derive(Clone, Copy)]
+pub(super) struct Local<'s> {
+    pub(super) grid: &'s Grid,
+    pub(super) pts: &'s [Point],
+    pub(super) arm: &'s ArmSpace<'s>,
+    pub(super) up: &'s ShellUp,
+    pub(super) masks: &'s MaskLabels,
+    pub(super) above: &'s Level,
+    pub(super) blocks: &'s Blocks,
+}
+
+/// Steps 1-3 at one point `x`: members and their local components.
+///
+/// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
+/// indices of `x + d` increase along the shell, and nodes are numbered by grid index.
+///
+/// Local edges join members at adjacent shell positions; each is found from the position with
+/// the lower index ([`ShellUp`]). A complete member (alone at its point, joined to the node at
+/// every adjacent point, each holding at most one) is joined to the member at every adjacent
+/// clear shell position; the members at any other point take their edges from its
+/// [`Blocks`].
+pub(super) fn local_components(cx: &Local, x: usize) -> PointComps {
+    let Local {
+        grid,
+        pts,
+        arm,
+        up,
+        masks,
+        above,
+        blocks,
+    } = *cx;
+    let shell = arm.shell;
+    let xp = pts[x];
+    let mut members: Vec<u32> = Vec::with_capacity(shell.len());
+    // The members at x + d_k have local indices at[k]..at[k + 1] (none where not clear).
+    let mut at = Vec::with_capacity(shell.len() + 1);
+    let mut all_complete = shell.connected;
+    // Every position with members holds one complete node (then the local graph is the
+    // shell's adjacency graph on those positions), and which positions those are.
+    let mut singles = true;
+    let mut mask = vec![0u64; shell.len().div_ceil(64)];
+    // Grid index of x + d_k, where clear.
+    let mut pix = vec![0u32; shell.len()];
+    for (k, d) in shell.offsets.iter().enumerate() {
+        at.push(members.len() as u32);
+        if !arm.table.clear(x, k) {
+            all_complete = false;
+            continue;
+        }
+        pix[k] = grid.index(add(xp, *d)) as u32;
+        let nodes = above.nodes_at(pix[k] as usize);
+        if nodes.len() != 1 || !above.complete[nodes.start as usize] {
+            all_complete = false;
+            singles &= nodes.is_empty();
+        }
+        if !nodes.is_empty() {
+            mask[k / 64] |= 1 << (k % 64);
+        }
+        members.extend(nodes);
+    }
+    at.push(members.len() as u32);
+    debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members sorted");
+    if members.is_empty() {
+        return PointComps::default();
+    }
+    if all_complete {
+        // Every shell position is clear and holds one complete node: the local graph is the
+        // shell's own adjacency graph, which is connected (`Shell::connected`).
+        return PointComps {
+            first: vec![0, members.len() as u32],
+            mem: members,
+        };
+    }
+    if singles {
+        // The components depend only on which positions hold a node: many points share that
+        // pattern (in free space it depends on the height and the grid's walls only).
+        let labels = masks.labels(&mask, up);
+        let label: Vec<u32> = (0..shell.len())
+            .filter(|&k| at[k + 1] > at[k])
+            .map(|k| labels[k])
+            .collect();
+        return group(members, &label);
+    }
+    // Union-find over local indices, every parent at most its child (so the root of a set is
+    // its smallest index): Rem's algorithm with splicing joins the sets of `x` and `y` in one
+    // walk up both paths, which stops early where they meet.
+    let mut parent: Vec<u32> = (0..members.len() as u32).collect();
+    for k in 0..shell.len() {
+        let (ls, end) = (at[k], at[k + 1]);
+        if ls == end {
+            continue;
+        }
+        let s = blocks.slot[pix[k] as usize];
+        if s == NONE {
+            // One complete node: joined to the member at every adjacent clear position.
+            for &k2 in up.of(k) {
+                let b = at[k2 as usize];
+                if at[k2 as usize + 1] > b {
+                    unite(&mut parent, ls, b);
+                }
+            }
+            continue;
+        }
+        // Every node at x + d_k2 is a member (the position is clear), so the block's local
+        // indices there are offsets from at[k2].
+        for (k2, f) in up.of_dir(k) {
+            let b0 = at[k2 as usize];
+            if at[k2 as usize + 1] == b0 {
+                continue; // not clear, or no nodes
+            }
+            for &(i, j) in blocks.get(s, f) {
+                unite(&mut parent, ls + i, b0 + j);
+            }
+        }
+    }
+    // Number the roots in order of their smallest member. Every parent is at most its child
+    // (splicing only ever gives a node a smaller parent), so one pass in index order labels
+    // each member from its parent's label, set before it (labels overwrite the parents in
+    // place).
+    let mut next = 0;
+    for a in 0..members.len() {
+        let p = parent[a] as usize;
+        parent[a] = if p == a {
+            next += 1;
+            next - 1
+        } else {
+            parent[p]
+        };
+    }
+    group(members, &parent)
+}
+
+/// Join the sets of `x` and `y` in a union-find forest where every parent is at most its
+/// child (so a set's root is its smallest element): Rem's algorithm with splicing, one walk
+/// up both paths that stops early where they meet.
+#[inline]
+pub(super) fn unite(parent: &mut [u32], mut x: u32, mut y: u32) {
+    loop {
+        let (px, py) = (parent[x as usize], parent[y as usize]);
+        if px == py {
+            return;
+        }
+        if px < py {
+            parent[y as usize] = px;
+            if py == y {
+                return;
+            }
+            y = py;
+        } else {
+            parent[x as usize] = py;
+            if px == x {
+                return;
+            }
+            x = px;
+        }
+    }
+}
+
+/// Group `members` (sorted) by `label[local index]`; labels are numbered in order of their
+/// first member, so components come out in order of their smallest member, members sorted.
+/// When the labels never decrease (one component, or components in runs) the members stay
+/// where they are.
+pub(super) fn group(members: Vec<u32>, label: &[u32]) -> PointComps {
+    let mut first: Vec<u32> = Vec::new();
+    let mut runs = true;
+    let mut last = 0;
+    for &l in label {
+        let l = l as usize;
+        if l == first.len() {
+            first.push(0);
+        }
+        runs &= l >= last;
+        last = l;
+        first[l] += 1;
+    }
+    // first[c] = start of component c, then used as the insertion cursor.
+    let mut sum = 0;
+    for f in first.iter_mut() {
+        let n = *f;
+        *f = sum;
+        sum += n;
+    }
+    if runs {
+        first.push(sum);
+        return PointComps {
+            first,
+            mem: members,
+        };
+    }
+    let mut cursor = first.clone();
+    first.push(sum);
+    let mut mem = vec![0u32; members.len()];
+    for (&u, &l) in members.iter().zip(label) {
+        let c = &mut cursor[l as usize];
+        mem[*c as usize] = u;
+        *c += 1;
+    }
+    PointComps { first, mem }
+}

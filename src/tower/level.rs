@@ -1,0 +1,186 @@
+//! Level data: a [`Level`] of the tower (nodes by grid point, adjacency, members), the
+//! arm as the tower sees it ([`ArmSpace`]), the first level of either tower, and the checks
+//! of a configuration before it is mapped to nodes ([`MapError`]).
+
+use crate::clearance::AttitudeTable;
+use crate::grid::{Grid, Point, Shell, add, sub};
+
+/// One level of the tower: nodes grouped by grid point, adjacency, and (below the top) the
+/// members of each node (sorted node ids of the level above).
+#[derive(Debug, Clone, Default)]
+pub struct Level {
+    /// Nodes at grid point `i` are `pos_first[i]..pos_first[i + 1]`.
+    pub pos_first: Vec<u32>,
+    /// Grid index of every node.
+    pub node_pos: Vec<u32>,
+    /// Neighbours of node `n` are `adj[adj_first[n]..adj_first[n + 1]]`, sorted.
+    pub adj_first: Vec<u32>,
+    /// Flattened neighbour lists.
+    pub adj: Vec<u32>,
+    /// Members of node `n` are `mem[mem_first[n]..mem_first[n + 1]]`, sorted (empty on the top).
+    pub mem_first: Vec<u32>,
+    /// Flattened member lists.
+    pub mem: Vec<u32>,
+    /// `complete[n]`: `n` is the only node at its point, every adjacent grid point holds at
+    /// most one node, and `n` is joined to each of them. Lets the next level take a fast path
+    /// in free space (and at the grid's walls, where some adjacent points hold none).
+    pub complete: Vec<bool>,
+}
+
+impl Level {
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.node_pos.len()
+    }
+    /// Whether the level has no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.node_pos.is_empty()
+    }
+    /// Nodes at grid index `i`.
+    #[inline]
+    pub fn nodes_at(&self, i: usize) -> std::ops::Range<u32> {
+        self.pos_first[i]..self.pos_first[i + 1]
+    }
+    /// Neighbours of node `n`.
+    #[inline]
+    pub fn neighbours(&self, n: u32) -> &[u32] {
+        &self.adj[self.adj_first[n as usize] as usize..self.adj_first[n as usize + 1] as usize]
+    }
+    /// Members of node `n`.
+    #[inline]
+    pub fn members(&self, n: u32) -> &[u32] {
+        &self.mem[self.mem_first[n as usize] as usize..self.mem_first[n as usize + 1] as usize]
+    }
+    /// Number of edges (each counted once).
+    pub fn edges(&self) -> usize {
+        self.adj.len() / 2
+    }
+    /// Bytes used.
+    pub fn bytes(&self) -> usize {
+        4 * (self.pos_first.len()
+            + self.node_pos.len()
+            + self.adj_first.len()
+            + self.adj.len()
+            + self.mem_first.len()
+            + self.mem.len())
+            + self.complete.len()
+    }
+}
+
+/// An arm as the tower sees it: its shell and the clearance of its attitudes.
+pub struct ArmSpace<'a> {
+    /// Offsets `d` with `|cell*|d| - L| <= tol`.
+    pub shell: &'a Shell,
+    /// Clearance of the attitudes (point, offset), evaluated wherever a tower can read them
+    /// (within the reach of the arms below; reads elsewhere panic, see [`AttitudeTable`]).
+    pub table: &'a AttitudeTable,
+}
+
+/// Why a configuration has no node at some level.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MapError {
+    /// Joint `joint` (0 = base) lies outside the grid.
+    #[error("joint {joint} lies outside the grid")]
+    OutsideGrid { joint: usize },
+    /// The offset of arm `arm` (1-based) is not in its shell (length off by more than tol).
+    #[error("the offset of arm {arm} is not in its shell")]
+    NotInShell { arm: usize },
+    /// Attitude of arm `arm` (1-based) is not clear.
+    #[error("the attitude of arm {arm} is not clear")]
+    NotClear { arm: usize },
+    /// Arm `arm`'s attitude is clear but no configuration of the arms above it is feasible
+    /// from there (it is not a member of any node).
+    #[error("arm {arm} is clear but no configuration of the arms above it is feasible")]
+    NoNode { arm: usize },
+    /// The configuration is valid but not reachable from the start: it has no node at
+    /// `level` (the highest such level) in the start's reachable part of the tower.
+    #[error("the configuration is not reachable from the start (no node at level {level})")]
+    Unreachable { level: usize },
+}
+
+/// Check a configuration before mapping it: every joint on the grid, the base at `base`,
+/// every arm offset in its shell and its attitude clear (attitudes first, so an infeasible
+/// attitude is reported as such rather than as unreachable).
+pub(super) fn check_config(
+    grid: &Grid,
+    arms: &[ArmSpace],
+    base: usize,
+    joints: &[Point],
+) -> Result<(), MapError> {
+    assert_eq!(joints.len(), arms.len() + 1, "one point per joint");
+    for (j, p) in joints.iter().enumerate() {
+        if !grid.contains(*p) {
+            return Err(MapError::OutsideGrid { joint: j });
+        }
+    }
+    if grid.index(joints[0]) != base {
+        return Err(MapError::OutsideGrid { joint: 0 });
+    }
+    for (k, arm) in arms.iter().enumerate() {
+        let Some(di) = arm.shell.find(sub(joints[k + 1], joints[k])) else {
+            return Err(MapError::NotInShell { arm: k + 1 });
+        };
+        if !arm.table.clear(grid.index(joints[k]), di) {
+            return Err(MapError::NotClear { arm: k + 1 });
+        }
+    }
+    Ok(())
+}
+
+/// The base-rooted tower's level N: one node per grid point, edges between adjacent points.
+pub(super) fn top_level(grid: &Grid) -> Level {
+    let v = grid.len();
+    let nbr = grid.neighbour_offsets();
+    let mut adj_first = Vec::with_capacity(v + 1);
+    let mut adj = Vec::with_capacity(v * nbr.len());
+    adj_first.push(0);
+    for i in 0..v {
+        let p = grid.point(i);
+        let mut row: Vec<u32> = nbr
+            .iter()
+            .map(|e| add(p, *e))
+            .filter(|q| grid.contains(*q))
+            .map(|q| grid.index(q) as u32)
+            .collect();
+        row.sort_unstable();
+        adj.extend(row);
+        adj_first.push(adj.len() as u32);
+    }
+    // Every point holds one node, joined to the node at every adjacent point in the grid.
+    let complete = vec![true; v];
+    Level {
+        pos_first: (0..=v as u32).collect(),
+        node_pos: (0..v as u32).collect(),
+        adj_first,
+        adj,
+        mem_first: vec![0; v + 1],
+        mem: Vec::new(),
+        complete,
+    }
+}
+
+/// The tip-rooted tower's level 0: one node, at the base (grid index `base`), no edges.
+pub(super) fn base_level(grid: &Grid, base: usize) -> Level {
+    let v = grid.len();
+    let mut pos_first = vec![0u32; v + 1];
+    for slot in pos_first.iter_mut().skip(base + 1) {
+        *slot = 1;
+    }
+    Level {
+        pos_first,
+        node_pos: vec![base as u32],
+        adj_first: vec![0, 0],
+        adj: Vec::new(),
+        mem_first: vec![0, 0],
+        mem: Vec::new(),
+        complete: vec![false],
+    }
+}
+
+/// A point is *simple* at a level when it holds one node and that node is complete: then it
+/// is joined to the node at every adjacent point that holds one (and none holds more).
+#[inline]
+pub(super) fn simple(lvl: &Level, p: usize) -> bool {
+    let r = lvl.nodes_at(p);
+    r.len() == 1 && lvl.complete[r.start as usize]
+}
