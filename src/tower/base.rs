@@ -108,3 +108,89 @@ impl<'a> Tower<'a> {
         self.levels.iter().map(Level::bytes).sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::testkit::{free_arms, free_space, spaces};
+
+    /// One arm of length 1 on a strip one point wide, base in the middle: the tip can be
+    /// left or right of the base but cannot swing from one side to the other, so the base
+    /// holds two components of which the tower keeps the start's.
+    #[test]
+    fn on_a_strip_the_arm_cannot_swing_over() {
+        let grid = free_space([5, 1, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [1, 0, 0]];
+        let tower = Tower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        assert_eq!(tower.levels[1].len(), 5, "the top holds every point");
+        assert_eq!(tower.levels[1].neighbours(2), [1, 3]);
+        let base = &tower.levels[0];
+        assert_eq!((base.len(), base.node_pos[0]), (1, 2));
+        assert_eq!(base.members(0), [1], "the left tip only");
+        assert_eq!(tower.start_nodes, [0, 1]);
+        assert_eq!(tower.map_config(&start), Ok(vec![0, 1]));
+        let right = [[2, 0, 0], [3, 0, 0]];
+        assert_eq!(
+            tower.map_config(&right),
+            Err(MapError::Unreachable { level: 0 })
+        );
+    }
+
+    /// The same arm on a strip two points wide swings over the row above the base: one
+    /// node at the base holding the five tip positions around it, and following from the
+    /// left to the right goes through the point above the base (the only point next to both).
+    #[test]
+    fn on_a_wider_strip_the_arm_swings_over_the_top() {
+        let grid = free_space([5, 2, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [1, 0, 0]];
+        let tower = Tower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        let base = &tower.levels[0];
+        // (1,0), (3,0), (1,1), (2,1), (3,1) are points 1, 3, 6, 7, 8.
+        assert_eq!(base.len(), 1);
+        assert_eq!(base.members(0), [1, 3, 6, 7, 8]);
+        let goal = tower
+            .map_config(&[[2, 0, 0], [3, 0, 0]])
+            .expect("reachable");
+        assert_eq!(goal, [0, 3]);
+        assert_eq!(
+            tower.follow(&tower.start_nodes, &goal),
+            [[0, 1], [0, 7], [0, 3]]
+        );
+        assert_eq!(tower.point_of(1, 7), [2, 1, 0]);
+    }
+
+    /// Two arms of length 1 on a strip one point wide, base in the middle: joint 1 left or
+    /// right of the base, the tip left or right of joint 1; from the start (left, left) the
+    /// tip cannot fold back over joint 1, nor joint 1 swing over the base.
+    #[test]
+    fn two_arms_on_a_strip_keep_to_the_start() {
+        let grid = free_space([7, 1, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0, 1.0]);
+        let start = [[3, 0, 0], [2, 0, 0], [1, 0, 0]];
+        let tower = Tower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        let mid = &tower.levels[1];
+        assert_eq!((mid.len(), mid.node_pos[0]), (1, 2));
+        assert_eq!(mid.members(0), [1]);
+        assert_eq!(tower.levels[0].members(0), [0]);
+        assert_eq!(tower.map_config(&start), Ok(vec![0, 0, 1]));
+        let folded = [[3, 0, 0], [2, 0, 0], [3, 0, 0]];
+        assert_eq!(
+            tower.map_config(&folded),
+            Err(MapError::Unreachable { level: 1 })
+        );
+        let over = [[3, 0, 0], [4, 0, 0], [5, 0, 0]];
+        assert_eq!(
+            tower.map_config(&over),
+            Err(MapError::Unreachable { level: 1 })
+        );
+        assert_eq!(
+            tower.bytes(),
+            tower.levels.iter().map(Level::bytes).sum::<usize>()
+        );
+    }
+}

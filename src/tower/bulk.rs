@@ -456,3 +456,198 @@ impl PhaseClock {
 /// Local components are computed in chunks of this many candidates, the budget checked after
 /// each.
 const CHUNK: usize = 4096;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::cheb;
+    use crate::tower::Tower;
+    use crate::tower::testkit::{Instance, assert_well_formed, bfs_components, withins};
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+    use std::collections::BTreeSet;
+
+    /// A level built the plain way: every point `within` (and `x_start`), its members'
+    /// components by breadth-first search, edges pair by pair, all of it before any cut.
+    struct Full {
+        /// `(grid index, members)` of every node, by point, then smallest member.
+        nodes: Vec<(usize, Vec<u32>)>,
+        adj: Vec<Vec<u32>>,
+    }
+
+    impl Full {
+        fn new(
+            grid: &Grid,
+            arm: &ArmSpace,
+            above: &Level,
+            within: &Within,
+            x_start: usize,
+        ) -> Full {
+            let pts = grid.points();
+            let mut nodes = Vec::new();
+            for (x, p) in pts.iter().enumerate() {
+                if !within.contains(x, *p) && x != x_start {
+                    continue;
+                }
+                let mut members = Vec::new();
+                for (j, d) in arm.shell.offsets.iter().enumerate() {
+                    if arm.table.clear(x, j) {
+                        members.extend(above.nodes_at(grid.index(add(*p, *d))));
+                    }
+                }
+                for c in bfs_components(&members, |u, v| above.neighbours(u).contains(&v)) {
+                    nodes.push((x, c));
+                }
+            }
+            let joined = |a: &[u32], b: &[u32]| {
+                a.iter()
+                    .any(|u| b.iter().any(|v| u == v || above.neighbours(*u).contains(v)))
+            };
+            let adj = nodes
+                .iter()
+                .map(|(x, m)| {
+                    (0..nodes.len() as u32)
+                        .filter(|&w| {
+                            let (y, mw) = &nodes[w as usize];
+                            cheb(pts[*x], pts[*y]) == 1 && joined(m, mw)
+                        })
+                        .collect()
+                })
+                .collect();
+            Full { nodes, adj }
+        }
+
+        /// Whether node `n` is complete: alone at its point, every adjacent point holds at
+        /// most one node, and `n` is joined to each.
+        fn complete(&self, grid: &Grid, n: usize) -> bool {
+            let at = |x: usize| self.nodes.iter().filter(|(y, _)| *y == x).count();
+            let p = grid.point(self.nodes[n].0);
+            at(self.nodes[n].0) == 1
+                && grid.neighbour_offsets().iter().all(|e| {
+                    let q = add(p, *e);
+                    !grid.contains(q) || {
+                        let there = at(grid.index(q));
+                        there == 0
+                            || there == 1
+                                && self.adj[n]
+                                    .iter()
+                                    .any(|&w| self.nodes[w as usize].0 == grid.index(q))
+                    }
+                })
+        }
+    }
+
+    /// The bulk build gives the start's connected part of the plain level: the same nodes in
+    /// the same order, the same edges, the start's node, complete flags as on the plain
+    /// level, and blocks that hold the new level's edges.
+    #[test]
+    fn build_reachable_is_the_start_part_of_the_plain_level() {
+        let mut rng = StdRng::seed_from_u64(31);
+        let mut cut = 0;
+        for round in 0..24 {
+            let dims = if round % 3 == 2 { [4, 4, 3] } else { [7, 6, 1] };
+            let inst = Instance::random(&mut rng, dims, 1..=3, 5);
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let (grid, pts, nbr) = (
+                &inst.grid,
+                inst.grid.points(),
+                inst.grid.neighbour_offsets(),
+            );
+            for k in 1..tower.levels.len() {
+                let (above, arm) = (&tower.levels[k], &tower.arms[k - 1]);
+                let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let x_start = grid.index(inst.start[k - 1]);
+                let from = Above {
+                    level: above,
+                    blocks: &blocks,
+                    node: tower.start_nodes[k],
+                };
+                for within in withins(&mut rng, grid, inst.base) {
+                    let full = Full::new(grid, arm, above, &within, x_start);
+                    let (lvl, s, got_blocks) =
+                        build_reachable(grid, arm, from, x_start, &within, u64::MAX)
+                            .expect("within the budget")
+                            .expect("the start has a node");
+                    assert_well_formed(&lvl, grid.len());
+                    // The plain level's start node and its connected part, by search.
+                    let s_full = full
+                        .nodes
+                        .iter()
+                        .position(|(x, m)| *x == x_start && m.contains(&from.node))
+                        .expect("the start is a member");
+                    let all: Vec<u32> = (0..full.nodes.len() as u32).collect();
+                    let parts = bfs_components(&all, |a, b| full.adj[a as usize].contains(&b));
+                    let part = parts.iter().find(|c| c.contains(&(s_full as u32))).unwrap();
+                    cut += usize::from(part.len() < full.nodes.len());
+                    assert_eq!(lvl.len(), part.len(), "round {round}, level {k}");
+                    let new_id = |old: u32| part.binary_search(&old).unwrap() as u32;
+                    assert_eq!(s, new_id(s_full as u32));
+                    for (n, &old) in part.iter().enumerate() {
+                        let (x, members) = &full.nodes[old as usize];
+                        let n = n as u32;
+                        assert_eq!(lvl.node_pos[n as usize] as usize, *x);
+                        assert_eq!(lvl.members(n), members.as_slice());
+                        let adj: Vec<u32> =
+                            full.adj[old as usize].iter().map(|&w| new_id(w)).collect();
+                        assert_eq!(lvl.neighbours(n), adj.as_slice());
+                        assert_eq!(lvl.complete[n as usize], full.complete(grid, old as usize));
+                    }
+                    let fresh = Blocks::new(grid, &pts, &lvl, &nbr);
+                    for p in 0..grid.len() {
+                        assert_eq!(got_blocks.slot[p] == NONE, fresh.slot[p] == NONE);
+                        if fresh.slot[p] == NONE {
+                            continue;
+                        }
+                        for f in 0..nbr.len() / 2 {
+                            let a: BTreeSet<_> =
+                                got_blocks.get(got_blocks.slot[p], f).iter().collect();
+                            let b: BTreeSet<_> = fresh.get(fresh.slot[p], f).iter().collect();
+                            assert_eq!(a, b, "blocks of point {p}, direction {f}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(cut > 0, "some level is cut to the start's part");
+    }
+
+    /// Without a node for the start there is no level; over the budget the build stops with
+    /// the number of nodes found so far (one chunk here: every node at every candidate).
+    #[test]
+    fn build_reachable_reports_no_start_and_the_budget() {
+        let mut rng = StdRng::seed_from_u64(32);
+        for _ in 0..10 {
+            let inst = Instance::random(&mut rng, [7, 6, 1], 2..=2, 4);
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let (grid, pts, nbr) = (
+                &inst.grid,
+                inst.grid.points(),
+                inst.grid.neighbour_offsets(),
+            );
+            let (above, arm) = (&tower.levels[2], &tower.arms[1]);
+            let blocks = Blocks::new(grid, &pts, above, &nbr);
+            let node = tower.start_nodes[2];
+            let from = Above {
+                level: above,
+                blocks: &blocks,
+                node,
+            };
+            let everywhere = Within::Set(vec![u64::MAX; grid.len().div_ceil(64)]);
+            // The start's level-2 node is not on the shell of its own point.
+            let own = above.node_pos[node as usize] as usize;
+            assert!(
+                build_reachable(grid, arm, from, own, &everywhere, u64::MAX)
+                    .unwrap()
+                    .is_none()
+            );
+            let x_start = grid.index(inst.start[1]);
+            let full = Full::new(grid, arm, above, &everywhere, x_start);
+            assert_eq!(
+                build_reachable(grid, arm, from, x_start, &everywhere, 0).err(),
+                Some(full.nodes.len())
+            );
+        }
+    }
+}

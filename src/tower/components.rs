@@ -336,3 +336,168 @@ pub(super) fn group(members: Vec<u32>, label: &[u32]) -> PointComps {
     }
     PointComps { first, mem }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::cheb;
+    use crate::tower::Tower;
+    use crate::tower::testkit::{Instance, bfs_components};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// The root of `x` in a union-find forest.
+    fn root(parent: &[u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            x = parent[x as usize];
+        }
+        x
+    }
+
+    /// After any unions, every parent is at most its child, a set's root is its smallest
+    /// element, and two elements share a root iff the unions connect them.
+    #[test]
+    fn unite_keeps_smallest_roots_and_joins_what_is_connected() {
+        let mut rng = StdRng::seed_from_u64(1);
+        for _ in 0..200 {
+            let n = rng.random_range(1..40u32);
+            let pairs: Vec<(u32, u32)> = (0..rng.random_range(0..2 * n))
+                .map(|_| (rng.random_range(0..n), rng.random_range(0..n)))
+                .collect();
+            let mut parent: Vec<u32> = (0..n).collect();
+            for &(a, b) in &pairs {
+                unite(&mut parent, a, b);
+                assert!(parent.iter().enumerate().all(|(i, &p)| p as usize <= i));
+            }
+            let nodes: Vec<u32> = (0..n).collect();
+            let joined = |a: u32, b: u32| pairs.contains(&(a, b)) || pairs.contains(&(b, a));
+            for comp in bfs_components(&nodes, joined) {
+                for &u in &comp {
+                    assert_eq!(root(&parent, u), comp[0], "{u} in {comp:?}");
+                }
+            }
+        }
+    }
+
+    /// Grouping by labels numbered in order of first appearance keeps each label's members
+    /// in order, components in label order, whether or not the labels come in runs.
+    #[test]
+    fn group_collects_members_by_label() {
+        let mut rng = StdRng::seed_from_u64(2);
+        for _ in 0..200 {
+            let len = rng.random_range(1..30);
+            let mut members: Vec<u32> = (0..len).map(|_| rng.random_range(0..100)).collect();
+            members.sort_unstable();
+            members.dedup();
+            let mut label = Vec::new();
+            let mut next = 0;
+            for _ in &members {
+                let l = if next == 0 || rng.random_bool(0.3) {
+                    next += 1;
+                    next - 1
+                } else {
+                    rng.random_range(0..next)
+                };
+                label.push(l);
+            }
+            let pc = group(members.clone(), &label);
+            assert_eq!(pc.len(), next as usize);
+            for c in 0..pc.len() {
+                let want: Vec<u32> = members
+                    .iter()
+                    .zip(&label)
+                    .filter(|&(_, &l)| l == c as u32)
+                    .map(|(&u, _)| u)
+                    .collect();
+                assert_eq!(pc.comp(c), want, "component {c}");
+            }
+        }
+    }
+
+    /// The labels of a shell pattern are its components under Chebyshev adjacency, numbered
+    /// in order of their first offset, `NONE` outside the pattern; a pattern seen before
+    /// gives the same labels.
+    #[test]
+    fn mask_labels_are_the_components_of_the_pattern() {
+        let mut rng = StdRng::seed_from_u64(3);
+        for _ in 0..60 {
+            let ndim = if rng.random_bool(0.5) { 2 } else { 3 };
+            let shell = Shell::new(rng.random_range(1.0..3.0), 1.0, 0.5, ndim);
+            let grid = crate::tower::testkit::free_space([3, 3, if ndim == 3 { 3 } else { 1 }]);
+            let up = ShellUp::new(&shell, &grid.neighbour_offsets());
+            let masks = MaskLabels::default();
+            let p = rng.random_range(0.2..1.0);
+            let on: Vec<bool> = (0..shell.len()).map(|_| rng.random_bool(p)).collect();
+            let mut mask = vec![0u64; shell.len().div_ceil(64)];
+            for (k, _) in on.iter().enumerate().filter(|(_, o)| **o) {
+                mask[k / 64] |= 1 << (k % 64);
+            }
+            let labels = masks.labels(&mask, &up);
+            let set: Vec<u32> = (0..shell.len() as u32)
+                .filter(|&k| on[k as usize])
+                .collect();
+            let adjacent =
+                |a: u32, b: u32| cheb(shell.offsets[a as usize], shell.offsets[b as usize]) == 1;
+            for (c, comp) in bfs_components(&set, adjacent).iter().enumerate() {
+                for &k in comp {
+                    assert_eq!(labels[k as usize], c as u32, "offset {k}");
+                }
+            }
+            for k in (0..shell.len()).filter(|&k| !on[k]) {
+                assert_eq!(labels[k], NONE);
+            }
+            assert_eq!(*masks.labels(&mask, &up), *labels);
+        }
+    }
+
+    /// At every point of random instances, the local components are those a breadth-first
+    /// search finds on the members (clear shell positions' nodes of the level above, joined
+    /// by that level's edges), whichever path (free space, shell patterns, union-find over
+    /// blocks) computes them.
+    #[test]
+    fn local_components_match_a_breadth_first_labelling() {
+        let mut rng = StdRng::seed_from_u64(4);
+        let mut copies = 0;
+        for round in 0..24 {
+            let dims = if round % 3 == 2 { [4, 4, 3] } else { [7, 6, 1] };
+            let inst = Instance::random(&mut rng, dims, 1..=3, 5);
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let (grid, pts, nbr) = (
+                &inst.grid,
+                inst.grid.points(),
+                inst.grid.neighbour_offsets(),
+            );
+            for k in 1..tower.levels.len() {
+                let above = &tower.levels[k];
+                let arm = &tower.arms[k - 1];
+                let up = ShellUp::new(arm.shell, &nbr);
+                let masks = MaskLabels::default();
+                let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let cx = Local {
+                    grid,
+                    pts: &pts,
+                    arm,
+                    up: &up,
+                    masks: &masks,
+                    above,
+                    blocks: &blocks,
+                };
+                for (x, p) in pts.iter().enumerate() {
+                    let got = local_components(&cx, x);
+                    let mut members = Vec::new();
+                    for (j, d) in arm.shell.offsets.iter().enumerate() {
+                        if arm.table.clear(x, j) {
+                            members.extend(above.nodes_at(grid.index(add(*p, *d))));
+                        }
+                    }
+                    let want = bfs_components(&members, |u, v| above.neighbours(u).contains(&v));
+                    copies += usize::from(want.len() > 1);
+                    let got: Vec<Vec<u32>> = got.iter().map(<[u32]>::to_vec).collect();
+                    assert_eq!(got, want, "round {round}, level {k}, point {x}");
+                }
+            }
+        }
+        assert!(copies > 0, "some point holds several components");
+    }
+}

@@ -110,3 +110,163 @@ pub(super) fn local_search(
     }
     None
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::testkit::{Instance, level_walk};
+    use crate::tower::{TipTower, Tower};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// Random instances, some planar and some spatial.
+    fn instances(seed: u64, rounds: usize) -> Vec<Instance> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        (0..rounds)
+            .map(|round| {
+                let dims = if round % 3 == 2 { [4, 4, 3] } else { [7, 6, 1] };
+                Instance::random(&mut rng, dims, 1..=3, 4)
+            })
+            .collect()
+    }
+
+    /// Every entry of a step at level `k` and the next are the same node or joined there.
+    fn assert_moves(levels: &[Level], steps: &[Vec<u32>]) {
+        for w in steps.windows(2) {
+            for (k, lvl) in levels.iter().enumerate() {
+                let (a, b) = (w[0][k], w[1][k]);
+                assert!(
+                    a == b || lvl.neighbours(a).contains(&b),
+                    "level {k}: {a} -> {b}"
+                );
+            }
+        }
+    }
+
+    /// The walk inside a component goes from `from` to the target by joined members, as short
+    /// as a breadth-first search on the component finds; a start outside it finds nothing.
+    #[test]
+    fn local_search_walks_inside_the_component() {
+        let mut rng = StdRng::seed_from_u64(41);
+        for inst in instances(41, 12) {
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            for k in 1..tower.levels.len() {
+                let (walk_lvl, lvl) = (&tower.levels[k - 1], &tower.levels[k]);
+                for c in 0..walk_lvl.len() as u32 {
+                    let members = walk_lvl.members(c);
+                    let (a, b) = (
+                        members[rng.random_range(0..members.len())],
+                        members[rng.random_range(0..members.len())],
+                    );
+                    let (path, v) = local_search(lvl, members, a, |u| (u == b).then_some(u))
+                        .expect("a component is connected");
+                    assert_eq!((path[0], *path.last().unwrap(), v), (a, b, b));
+                    for w in path.windows(2) {
+                        assert!(lvl.neighbours(w[0]).contains(&w[1]));
+                    }
+                    assert!(path.iter().all(|u| members.binary_search(u).is_ok()));
+                    // As short as a breadth-first search over the component finds.
+                    let mut dist = std::collections::HashMap::from([(a, 0usize)]);
+                    let mut queue = std::collections::VecDeque::from([a]);
+                    while let Some(u) = queue.pop_front() {
+                        for &w in lvl.neighbours(u) {
+                            if members.binary_search(&w).is_ok() && !dist.contains_key(&w) {
+                                dist.insert(w, dist[&u] + 1);
+                                queue.push_back(w);
+                            }
+                        }
+                    }
+                    assert_eq!(path.len() - 1, dist[&b]);
+                    let outside = (0..lvl.len() as u32).find(|u| members.binary_search(u).is_err());
+                    if let Some(u) = outside {
+                        assert!(local_search(lvl, members, u, Some).is_none());
+                    }
+                }
+            }
+        }
+    }
+
+    /// Following a feasible verdict in the base-rooted tower: a walk from the start's chain
+    /// to the goal's, every step a chain (each level's node a member of the node below), every
+    /// level moving by joined nodes.
+    #[test]
+    fn tower_follow_walks_from_start_to_goal_by_chains() {
+        let mut rng = StdRng::seed_from_u64(42);
+        let mut followed = 0;
+        for inst in instances(43, 24) {
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let start = tower.map_config(&inst.start).expect("the start maps");
+            for _ in 0..6 {
+                let Some(goal) = inst.random_config(&mut rng) else {
+                    continue;
+                };
+                let Ok(goal) = tower.map_config(&goal) else {
+                    continue;
+                };
+                let steps = tower.follow(&start, &goal);
+                assert_eq!(steps.first(), Some(&start));
+                assert_eq!(steps.last(), Some(&goal));
+                for s in &steps {
+                    assert_eq!(s[0], start[0]);
+                    for k in 1..s.len() {
+                        assert!(
+                            tower.levels[k - 1]
+                                .members(s[k - 1])
+                                .binary_search(&s[k])
+                                .is_ok()
+                        );
+                    }
+                }
+                assert_moves(&tower.levels, &steps);
+                followed += 1;
+            }
+        }
+        assert!(followed > 20, "followed {followed}");
+    }
+
+    /// Following a walk of tip nodes in the tip-rooted tower: a walk from the start's chain
+    /// to the goal's whose tip keeps to the given walk in order (the origin of each step), every
+    /// step a chain, every level moving by joined nodes.
+    #[test]
+    fn tip_follow_keeps_to_the_tip_walk() {
+        let mut rng = StdRng::seed_from_u64(44);
+        let mut followed = 0;
+        for inst in instances(45, 24) {
+            let tower = TipTower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let n = tower.arms();
+            let start = tower.map_config(&inst.start).expect("the start maps");
+            for _ in 0..6 {
+                let Some(goal) = inst.random_config(&mut rng) else {
+                    continue;
+                };
+                let Ok(goal) = tower.map_config(&goal) else {
+                    continue;
+                };
+                let walk = level_walk(tower.top(), start[n], goal[n]).expect("reachable");
+                let (steps, origin) = tower.follow(&walk, &start, &goal);
+                assert_eq!(steps.first(), Some(&start));
+                assert_eq!(steps.last(), Some(&goal));
+                assert_eq!(steps.len(), origin.len());
+                assert_eq!((origin[0], *origin.last().unwrap()), (0, walk.len() - 1));
+                assert!(origin.windows(2).all(|o| o[0] <= o[1] && o[1] <= o[0] + 1));
+                for (s, &o) in steps.iter().zip(&origin) {
+                    assert_eq!((s[0], s[n]), (0, walk[o]));
+                    for k in 1..=n {
+                        assert!(
+                            tower.levels[k]
+                                .members(s[k])
+                                .binary_search(&s[k - 1])
+                                .is_ok()
+                        );
+                    }
+                }
+                assert_moves(&tower.levels, &steps);
+                followed += 1;
+            }
+        }
+        assert!(followed > 20, "followed {followed}");
+    }
+}

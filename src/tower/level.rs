@@ -184,3 +184,91 @@ pub(super) fn simple(lvl: &Level, p: usize) -> bool {
     let r = lvl.nodes_at(p);
     r.len() == 1 && lvl.complete[r.start as usize]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::cheb;
+    use crate::scene::{Obstacle, Shape};
+    use crate::tower::testkit::{arms_among, free_arms, free_space, spaces};
+    use nalgebra::{Isometry3, Vector3};
+
+    /// The top level is the grid's own adjacency: node `i` at point `i`, joined to exactly the
+    /// points at Chebyshev distance 1, every node complete.
+    #[test]
+    fn top_level_is_the_grid_graph() {
+        for dims in [[4, 3, 1], [3, 3, 3], [1, 5, 1]] {
+            let grid = free_space(dims);
+            let lvl = top_level(&grid);
+            assert_eq!(lvl.len(), grid.len());
+            for i in 0..grid.len() {
+                assert_eq!(lvl.nodes_at(i), i as u32..i as u32 + 1);
+                let want: Vec<u32> = (0..grid.len() as u32)
+                    .filter(|&j| cheb(grid.point(i), grid.point(j as usize)) == 1)
+                    .collect();
+                assert_eq!(lvl.neighbours(i as u32), want, "point {i} in {dims:?}");
+                assert!(lvl.members(i as u32).is_empty());
+                assert!(simple(&lvl, i));
+            }
+            assert_eq!(2 * lvl.edges(), lvl.adj.len());
+        }
+    }
+
+    /// Level 0 of the tip tower holds one node, at the base, and nothing anywhere else.
+    #[test]
+    fn base_level_holds_the_base_alone() {
+        let grid = free_space([4, 3, 2]);
+        for base in [0, 7, grid.len() - 1] {
+            let lvl = base_level(&grid, base);
+            assert_eq!(lvl.len(), 1);
+            for i in 0..grid.len() {
+                assert_eq!(lvl.nodes_at(i).len(), usize::from(i == base), "point {i}");
+            }
+            assert_eq!(lvl.nodes_at(base), 0..1);
+            assert!(lvl.neighbours(0).is_empty() && lvl.members(0).is_empty());
+            assert!(!simple(&lvl, base));
+        }
+    }
+
+    /// Each failure of a configuration is named by the first joint or arm that fails it.
+    #[test]
+    fn check_config_names_the_first_failure() {
+        let grid = free_space([5, 5, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0, 1.0]);
+        let arms = spaces(&shells, &tables);
+        let base = grid.index([2, 2, 0]);
+        let ok = [[2, 2, 0], [3, 2, 0], [3, 3, 0]];
+        assert_eq!(check_config(&grid, &arms, base, &ok), Ok(()));
+        let outside = [[2, 2, 0], [3, 2, 0], [3, 5, 0]];
+        assert_eq!(
+            check_config(&grid, &arms, base, &outside),
+            Err(MapError::OutsideGrid { joint: 2 })
+        );
+        let elsewhere = [[1, 2, 0], [2, 2, 0], [3, 2, 0]];
+        assert_eq!(
+            check_config(&grid, &arms, base, &elsewhere),
+            Err(MapError::OutsideGrid { joint: 0 })
+        );
+        let long = [[2, 2, 0], [4, 2, 0], [4, 3, 0]];
+        assert_eq!(
+            check_config(&grid, &arms, base, &long),
+            Err(MapError::NotInShell { arm: 1 })
+        );
+        // A post between the base and joint 1.
+        let post = Obstacle {
+            name: "post".into(),
+            shape: Shape::Box {
+                half: Vector3::new(0.3, 0.3, 1.0),
+            },
+            pose: Isometry3::translation(2.5, 2.0, 0.0),
+        };
+        let (shells, tables) = arms_among(&grid, &[1.0, 1.0], &[post]);
+        let arms = spaces(&shells, &tables);
+        assert_eq!(
+            check_config(&grid, &arms, base, &ok),
+            Err(MapError::NotClear { arm: 1 })
+        );
+        let around = [[2, 2, 0], [2, 3, 0], [3, 3, 0]];
+        assert_eq!(check_config(&grid, &arms, base, &around), Ok(()));
+    }
+}

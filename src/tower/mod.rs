@@ -36,6 +36,8 @@ mod follow;
 mod level;
 mod pairs;
 mod stack;
+#[cfg(test)]
+mod testkit;
 mod tip;
 mod within;
 

@@ -303,3 +303,153 @@ impl Blocks {
         4 * self.slot.len() + self.edges.iter().map(PairEdges::bytes).sum::<usize>()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::cheb;
+    use crate::tower::Tower;
+    use crate::tower::components::{Local, MaskLabels, ShellUp, local_components};
+    use crate::tower::testkit::Instance;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+    use std::collections::BTreeSet;
+
+    /// Random instances with their towers (the levels to build the next level from).
+    fn instances(seed: u64, rounds: usize) -> Vec<Instance> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        (0..rounds)
+            .map(|round| {
+                let dims = if round % 3 == 2 { [4, 4, 3] } else { [7, 6, 1] };
+                Instance::random(&mut rng, dims, 1..=3, 5)
+            })
+            .collect()
+    }
+
+    /// The edges from every point's [`pair_edges`] are, once each, the pairs of components
+    /// at adjacent points joined by a shared member or a level-k edge between their members
+    /// (checked pair by pair over all components at every two adjacent points).
+    #[test]
+    fn pair_edges_match_a_brute_force_adjacency() {
+        let mut checked = 0;
+        for inst in instances(21, 18) {
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let (grid, pts, nbr) = (
+                &inst.grid,
+                inst.grid.points(),
+                inst.grid.neighbour_offsets(),
+            );
+            for k in 1..tower.levels.len() {
+                let (above, arm) = (&tower.levels[k], &tower.arms[k - 1]);
+                let up = ShellUp::new(arm.shell, &nbr);
+                let masks = MaskLabels::default();
+                let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let cx = Local {
+                    grid,
+                    pts: &pts,
+                    arm,
+                    up: &up,
+                    masks: &masks,
+                    above,
+                    blocks: &blocks,
+                };
+                let (mut held, mut at_point, mut slot, mut base) =
+                    (vec![], vec![], vec![], vec![0]);
+                for x in 0..grid.len() {
+                    let c = local_components(&cx, x);
+                    slot.push(if c.len() > 0 { held.len() as u32 } else { NONE });
+                    if c.len() > 0 {
+                        base.push(base.last().unwrap() + c.len() as u32);
+                        held.push(c);
+                        at_point.push(x as u32);
+                    }
+                }
+                let s = Pairs {
+                    grid,
+                    pts: &pts,
+                    arm,
+                    above,
+                    nbr: &nbr,
+                    held: &held,
+                    at_point: &at_point,
+                    slot: &slot,
+                    base: &base,
+                };
+                let mut got = Vec::new();
+                for (i, &b1) in base[..held.len()].iter().enumerate() {
+                    pair_edges(&s, i).each(b1, |a, b| got.push((a, b)));
+                }
+                let mut want = Vec::new();
+                for (i, here) in held.iter().enumerate() {
+                    for (j, there) in held.iter().enumerate().skip(i + 1) {
+                        let (x1, x2) = (at_point[i] as usize, at_point[j] as usize);
+                        if cheb(pts[x1], pts[x2]) != 1 {
+                            continue;
+                        }
+                        for (c1, m1) in here.iter().enumerate() {
+                            for (c2, m2) in there.iter().enumerate() {
+                                let joined = m1.iter().any(|u| {
+                                    m2.iter()
+                                        .any(|v| u == v || above.neighbours(*u).contains(v))
+                                });
+                                if joined {
+                                    want.push((base[i] + c1 as u32, base[j] + c2 as u32));
+                                }
+                            }
+                        }
+                    }
+                }
+                let set: BTreeSet<(u32, u32)> = got.iter().copied().collect();
+                assert_eq!(set.len(), got.len(), "every edge once");
+                assert_eq!(set, want.into_iter().collect(), "level {k}");
+                checked += got.len();
+            }
+        }
+        assert!(checked > 0);
+    }
+
+    /// A level's blocks hold exactly its edges from each point that is not simple to the
+    /// point in each forward direction, as local indices; simple points have none.
+    #[test]
+    fn blocks_hold_the_edges_by_point_and_direction() {
+        for inst in instances(22, 12) {
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let (grid, pts, nbr) = (
+                &inst.grid,
+                inst.grid.points(),
+                inst.grid.neighbour_offsets(),
+            );
+            let fd = nbr.len() / 2;
+            for lvl in &tower.levels {
+                let blocks = Blocks::new(grid, &pts, lvl, &nbr);
+                for (p, pp) in pts.iter().enumerate() {
+                    let nodes = lvl.nodes_at(p);
+                    if nodes.is_empty() || simple(lvl, p) {
+                        assert_eq!(blocks.slot[p], NONE, "point {p}");
+                        continue;
+                    }
+                    let s = blocks.slot[p];
+                    assert_ne!(s, NONE);
+                    for (f, e) in nbr[fd..].iter().enumerate() {
+                        let q = add(*pp, *e);
+                        let mut want = BTreeSet::new();
+                        if grid.contains(q) {
+                            let there = lvl.nodes_at(grid.index(q));
+                            for u in nodes.clone() {
+                                for w in there.clone() {
+                                    if lvl.neighbours(u).contains(&w) {
+                                        want.insert((u - nodes.start, w - there.start));
+                                    }
+                                }
+                            }
+                        }
+                        let got: BTreeSet<(u32, u32)> = blocks.get(s, f).iter().copied().collect();
+                        assert_eq!(got, want, "point {p}, direction {f}");
+                    }
+                }
+            }
+        }
+    }
+}

@@ -159,3 +159,116 @@ fn built(
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::testkit::{Instance, assert_well_formed, free_arms, free_space, spaces};
+    use crate::tower::{TipTower, Tower};
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    /// Built top down or bottom up, a tower holds well-formed levels, reports every level
+    /// done in order, maps the start to its start nodes, and both ways agree on which
+    /// configurations the start reaches.
+    #[test]
+    fn both_ways_agree_on_what_the_start_reaches() {
+        let mut rng = StdRng::seed_from_u64(51);
+        let (mut reached, mut not) = (0, 0);
+        for round in 0..30 {
+            let dims = if round % 3 == 2 { [4, 4, 3] } else { [7, 6, 1] };
+            let inst = Instance::random(&mut rng, dims, 1..=3, 5);
+            let n = inst.shells.len();
+            let (mut down, mut up) = (Vec::new(), Vec::new());
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |d| {
+                down.push(d)
+            })
+            .expect("the start is clear");
+            let tip = TipTower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |d| {
+                up.push(d)
+            })
+            .expect("the start is clear");
+            let all: Vec<usize> = (1..=n).collect();
+            assert_eq!((&down, &up), (&all, &all));
+            for lvl in tower.levels.iter().chain(&tip.levels) {
+                assert_well_formed(lvl, inst.grid.len());
+            }
+            assert_eq!(tower.map_config(&inst.start), Ok(tower.start_nodes.clone()));
+            assert_eq!(tip.map_config(&inst.start), Ok(tip.start_nodes.clone()));
+            for _ in 0..20 {
+                let Some(c) = inst.random_config(&mut rng) else {
+                    continue;
+                };
+                let (a, b) = (tower.map_config(&c), tip.map_config(&c));
+                assert_eq!(a.is_ok(), b.is_ok(), "round {round}: {c:?}");
+                if a.is_ok() {
+                    reached += 1;
+                } else {
+                    not += 1;
+                    assert!(matches!(a, Err(MapError::Unreachable { .. })));
+                    assert!(matches!(b, Err(MapError::Unreachable { .. })));
+                }
+            }
+        }
+        assert!(reached > 0 && not > 0, "reached {reached}, not {not}");
+    }
+
+    /// A start that has no node fails before any level that reads the failing joint or arm:
+    /// top down the highest arm first, bottom up the lowest; an empty budget stops the first
+    /// level built, the bytes being those of the first level.
+    #[test]
+    fn start_and_budget_errors() {
+        let grid = free_space([7, 7, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0, 1.0]);
+        let arms = || spaces(&shells, &tables);
+        let down =
+            |start: &[Point], budget| Tower::build(&grid, arms(), start, budget, |_| {}).err();
+        let up =
+            |start: &[Point], budget| TipTower::build(&grid, arms(), start, budget, |_| {}).err();
+        let start_err = |e| Some(BuildError::Start(e));
+        let outside = [[3, 3, 0], [3, 4, 0], [3, 7, 0]];
+        for got in [down(&outside, u64::MAX), up(&outside, u64::MAX)] {
+            assert_eq!(got, start_err(MapError::OutsideGrid { joint: 2 }));
+        }
+        let first_bad = [[3, 3, 0], [3, 5, 0], [3, 6, 0]];
+        for got in [down(&first_bad, u64::MAX), up(&first_bad, u64::MAX)] {
+            assert_eq!(got, start_err(MapError::NotInShell { arm: 1 }));
+        }
+        let both_bad = [[3, 3, 0], [3, 5, 0], [3, 3, 0]];
+        assert_eq!(
+            down(&both_bad, u64::MAX),
+            start_err(MapError::NotInShell { arm: 2 })
+        );
+        assert_eq!(
+            up(&both_bad, u64::MAX),
+            start_err(MapError::NotInShell { arm: 1 })
+        );
+        let ok = [[3, 3, 0], [3, 4, 0], [4, 5, 0]];
+        let top = top_level(&grid).bytes() as u64;
+        let base = base_level(&grid, grid.index(ok[0])).bytes() as u64;
+        match down(&ok, 0) {
+            Some(BuildError::TooLarge {
+                level,
+                nodes,
+                bytes,
+            }) => {
+                assert_eq!((level, bytes), (1, top));
+                assert!(nodes > 0);
+            }
+            other => panic!("{other:?}"),
+        }
+        match up(&ok, 0) {
+            Some(BuildError::TooLarge {
+                level,
+                nodes,
+                bytes,
+            }) => {
+                assert_eq!((level, bytes), (1, base));
+                assert!(nodes > 0);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(down(&ok, u64::MAX), None);
+        assert_eq!(up(&ok, u64::MAX), None);
+    }
+}

@@ -128,3 +128,59 @@ impl<'a> TipTower<'a> {
         self.levels.iter().map(Level::bytes).sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::testkit::{free_arms, free_space, spaces};
+
+    /// One arm of length 1 on a strip two points wide, base at (2, 0): the tip positions are
+    /// the five points around the base, each one node holding the base, joined where the
+    /// points are adjacent; following a tip walk keeps the base where it is.
+    #[test]
+    fn one_arm_tip_positions_around_the_base() {
+        let grid = free_space([5, 2, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [1, 0, 0]];
+        let tower = TipTower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        assert_eq!(tower.levels[0].len(), 1);
+        let top = tower.top();
+        // Nodes 0..5 at (1,0), (3,0), (1,1), (2,1), (3,1): points 1, 3, 6, 7, 8.
+        assert_eq!(top.node_pos, [1, 3, 6, 7, 8]);
+        for n in 0..5 {
+            assert_eq!(top.members(n), [0]);
+        }
+        let adj: [&[u32]; 5] = [&[2, 3], &[3, 4], &[0, 3], &[0, 1, 2, 4], &[1, 3]];
+        for (n, want) in adj.iter().enumerate() {
+            assert_eq!(top.neighbours(n as u32), *want, "node {n}");
+        }
+        assert_eq!(tower.start_nodes, [0, 0]);
+        let goal = tower
+            .map_config(&[[2, 0, 0], [3, 0, 0]])
+            .expect("reachable");
+        assert_eq!(goal, [0, 1]);
+        let (steps, origin) = tower.follow(&[0, 3, 1], &tower.start_nodes, &goal);
+        assert_eq!(steps, [[0, 0], [0, 3], [0, 1]]);
+        assert_eq!(origin, [0, 1, 2]);
+        assert_eq!(tower.point_of(1, 3), [2, 1, 0]);
+    }
+
+    /// The same arm on a strip one point wide: the tip cannot swing over the base, so the
+    /// top level holds the start's tip position alone.
+    #[test]
+    fn one_arm_on_a_strip_keeps_its_side() {
+        let grid = free_space([5, 1, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [3, 0, 0]];
+        let tower = TipTower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        assert_eq!(tower.top().node_pos, [3]);
+        assert_eq!(tower.map_config(&start), Ok(vec![0, 0]));
+        let left = [[2, 0, 0], [1, 0, 0]];
+        assert_eq!(
+            tower.map_config(&left),
+            Err(MapError::Unreachable { level: 1 })
+        );
+    }
+}

@@ -174,3 +174,119 @@ pub(super) fn candidates(
     set_bit(&mut marks, x_start);
     (0..v).filter(|&i| has_bit(&marks, i)).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::Tower;
+    use crate::tower::testkit::{Instance, free_space, withins};
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// The joint sets are exactly the ends of the clear chains from the base, found here by
+    /// enumerating every chain.
+    #[test]
+    fn joint_sets_are_the_ends_of_clear_chains() {
+        let mut rng = StdRng::seed_from_u64(11);
+        for _ in 0..12 {
+            let inst = Instance::random(&mut rng, [6, 5, 1], 3..=3, 6);
+            let arms = inst.arms();
+            let base = inst.grid.index(inst.base);
+            let w = joint_sets(&inst.grid, &arms, base);
+            assert_eq!(w.len(), arms.len());
+            let mut ends = vec![base];
+            for (j, set) in w.iter().enumerate() {
+                let mut want = vec![false; inst.grid.len()];
+                for &e in &ends {
+                    want[e] = true;
+                }
+                for (i, &w) in want.iter().enumerate() {
+                    assert_eq!(has_bit(set, i), w, "joint {j}, point {i}");
+                }
+                let arm = &arms[j];
+                let mut next: Vec<usize> = Vec::new();
+                for &x in &ends {
+                    for (k, d) in arm.shell.offsets.iter().enumerate() {
+                        if arm.table.clear(x, k) {
+                            next.push(inst.grid.index(add(inst.grid.point(x), *d)));
+                        }
+                    }
+                }
+                next.sort_unstable();
+                next.dedup();
+                ends = next;
+            }
+        }
+    }
+
+    /// A disc holds the points within its radius and no others; a set holds its bits.
+    #[test]
+    fn within_contains_its_points() {
+        let grid = free_space([7, 6, 1]);
+        let mut rng = StdRng::seed_from_u64(5);
+        let mut bits = vec![0u64; grid.len().div_ceil(64)];
+        let mut want = vec![false; grid.len()];
+        for (i, w) in want.iter_mut().enumerate() {
+            if rng.random_bool(0.3) {
+                set_bit(&mut bits, i);
+                *w = true;
+            }
+        }
+        let set = Within::Set(bits);
+        let disc = Within::Disc {
+            base: [3, 2, 0],
+            radius: 2.5,
+        };
+        for (i, p) in grid.points().into_iter().enumerate() {
+            assert_eq!(set.contains(i, p), want[i]);
+            let (dx, dy) = (f64::from(p[0] - 3), f64::from(p[1] - 2));
+            assert_eq!(disc.contains(i, p), dx.hypot(dy) <= 2.5, "{p:?}");
+        }
+    }
+
+    /// The reach adds up the longest offset of every arm.
+    #[test]
+    fn reach_sums_the_longest_offsets() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let inst = Instance::random(&mut rng, [6, 6, 1], 3..=3, 0);
+        let arms = inst.arms();
+        let r = reach(&arms);
+        assert_eq!(r[0], 0.0);
+        for k in 1..=arms.len() {
+            let step = r[k] - r[k - 1];
+            assert!((step - arms[k - 1].shell.longest()).abs() < 1e-12);
+        }
+    }
+
+    /// The candidates are the points `within` with a node of the level above on their
+    /// shell, and the start's point, in grid order.
+    #[test]
+    fn candidates_are_the_points_with_a_node_on_their_shell() {
+        let mut rng = StdRng::seed_from_u64(33);
+        for round in 0..12 {
+            let dims = if round % 2 == 1 { [4, 4, 3] } else { [7, 6, 1] };
+            let inst = Instance::random(&mut rng, dims, 2..=2, 5);
+            let tower = Tower::build(&inst.grid, inst.arms(), &inst.start, u64::MAX, |_| {})
+                .expect("the start is clear");
+            let (grid, pts) = (&inst.grid, inst.grid.points());
+            for k in 1..tower.levels.len() {
+                let (above, shell) = (&tower.levels[k], tower.arms[k - 1].shell);
+                let x_start = rng.random_range(0..grid.len());
+                for within in withins(&mut rng, grid, inst.base) {
+                    let want: Vec<usize> = (0..grid.len())
+                        .filter(|&x| {
+                            x == x_start
+                                || within.contains(x, pts[x])
+                                    && shell.offsets.iter().any(|d| {
+                                        let q = add(pts[x], *d);
+                                        grid.contains(q)
+                                            && !above.nodes_at(grid.index(q)).is_empty()
+                                    })
+                        })
+                        .collect();
+                    assert_eq!(candidates(grid, &pts, shell, above, &within, x_start), want);
+                }
+            }
+        }
+    }
+}
