@@ -1,0 +1,186 @@
+//! The tip-rooted tower of one manipulator (DESIGN §4): built from the base up
+//! ([`TipTower::build`]), configurations mapped to their nodes ([`TipTower::map_config`]),
+//! and the walk of every level from a walk of tip nodes ([`TipTower::follow`]). The
+//! cooperative planner builds one per manipulator.
+
+use super::follow::expand;
+use super::level::{ArmSpace, Level, MapError, check_config};
+use super::stack::{BuildError, Stacking, stack};
+use crate::grid::{Grid, Point};
+
+/// The tip-rooted tower of one manipulator (DESIGN §4), the base-rooted
+/// [`Tower`](super::Tower) built the other way round: level 0 is the single node at the base,
+/// and level `k` is built from level `k-1` by arm `k` with the same four steps (the members of
+/// `X` are the level-`(k-1)` nodes at `X + d`, `d` in the shell, whose attitude to `X` is
+/// clear; shells are symmetric and a capsule is the same from either end, so the arm's
+/// [`AttitudeTable`](crate::clearance::AttitudeTable) serves unchanged). A top-level node
+/// `(P, C)` is a connected family of configurations with the base at the base and the tip at
+/// `P`; an edge says the tip can step to an adjacent point while the arms below follow. Only
+/// the part reachable from the start configuration is built (the argument of
+/// [`build_reachable`](super::bulk::build_reachable) holds level by level: a reachable
+/// level-`k` node's members are all connected, at level `k-1`, to the start's node).
+///
+/// Entry points: [`TipTower::build`], [`TipTower::map_config`], [`TipTower::follow`].
+pub struct TipTower<'a> {
+    /// The grid.
+    pub grid: &'a Grid,
+    /// Arm `k` (1-based) is `arms[k - 1]`.
+    pub arms: Vec<ArmSpace<'a>>,
+    /// `levels[k]`: nodes over the positions of joint `k`; `levels[0]` is the base alone and
+    /// `levels[N]` is over tip positions.
+    pub levels: Vec<Level>,
+    /// Grid index of the base.
+    pub base: usize,
+    /// The start configuration's node at every level.
+    pub start_nodes: Vec<u32>,
+}
+
+impl<'a> TipTower<'a> {
+    /// Build the tower from the base up, restricted to what the start configuration `start`
+    /// (grid points of joints 0..=N, base first) reaches. `progress` is called after each
+    /// level with the number of levels done.
+    pub fn build(
+        grid: &'a Grid,
+        arms: Vec<ArmSpace<'a>>,
+        start: &[Point],
+        budget_bytes: u64,
+        progress: impl FnMut(usize),
+    ) -> Result<TipTower<'a>, BuildError> {
+        let (levels, start_nodes) =
+            stack(grid, &arms, start, budget_bytes, Stacking::Up, progress)?;
+        Ok(TipTower {
+            grid,
+            arms,
+            levels,
+            base: grid.index(start[0]),
+            start_nodes,
+        })
+    }
+
+    /// Number of arms.
+    pub fn arms(&self) -> usize {
+        self.arms.len()
+    }
+
+    /// The top level (over tip positions).
+    pub fn top(&self) -> &Level {
+        &self.levels[self.arms()]
+    }
+
+    /// Map a configuration (joints 0..=N, base first) to its node at every level, bottom-up.
+    /// A configuration the start cannot reach maps to `Err(Unreachable { level })`, the lowest
+    /// level at which it has no node.
+    pub fn map_config(&self, joints: &[Point]) -> Result<Vec<u32>, MapError> {
+        let n = self.arms();
+        check_config(self.grid, &self.arms, self.base, joints)?;
+        let mut nodes = vec![0u32; n + 1];
+        for k in 1..=n {
+            let x = self.grid.index(joints[k]);
+            let lvl = &self.levels[k];
+            let u = nodes[k - 1];
+            match lvl
+                .nodes_at(x)
+                .find(|&c| lvl.members(c).binary_search(&u).is_ok())
+            {
+                Some(c) => nodes[k] = c,
+                None => return Err(MapError::Unreachable { level: k }),
+            }
+        }
+        Ok(nodes)
+    }
+
+    /// The real-time part for one manipulator: given a walk of top-level nodes (consecutive
+    /// nodes equal or joined) from `start[N]` to `goal[N]`, and the start and goal node chains
+    /// (from [`TipTower::map_config`]), produce the walk of every level from the tip down to
+    /// the base. Returns `steps[t][k]` (node of level `k`, base first) and, per step, the index
+    /// of the walk step it belongs to (steps that move the arms while the tip holds still
+    /// belong to the walk step they follow).
+    pub fn follow(&self, walk: &[u32], start: &[u32], goal: &[u32]) -> (Vec<Vec<u32>>, Vec<usize>) {
+        let n = self.arms();
+        assert_eq!(walk.first(), Some(&start[n]), "walk starts at the start");
+        assert_eq!(walk.last(), Some(&goal[n]), "walk ends at the goal");
+        let mut steps: Vec<Vec<u32>> = walk.iter().map(|&u| vec![u]).collect();
+        let mut origin: Vec<usize> = (0..walk.len()).collect();
+        for k in (1..=n).rev() {
+            (steps, origin) = expand(
+                &self.levels[k],
+                &self.levels[k - 1],
+                &steps,
+                &origin,
+                start[k - 1],
+                goal[k - 1],
+            );
+        }
+        for s in &mut steps {
+            s.reverse();
+        }
+        (steps, origin)
+    }
+
+    /// Grid point of node `node` of level `k`.
+    pub fn point_of(&self, k: usize, node: u32) -> Point {
+        self.grid
+            .point(self.levels[k].node_pos[node as usize] as usize)
+    }
+
+    /// Bytes used by the levels.
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(Level::bytes).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::testkit::{free_arms, free_space, spaces};
+
+    /// One arm of length 1 on a strip two points wide, base at (2, 0): the tip positions are
+    /// the five points around the base, each one node holding the base, joined where the
+    /// points are adjacent; following a tip walk keeps the base where it is.
+    #[test]
+    fn one_arm_tip_positions_around_the_base() {
+        let grid = free_space([5, 2, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [1, 0, 0]];
+        let tower = TipTower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        assert_eq!(tower.levels[0].len(), 1);
+        let top = tower.top();
+        // Nodes 0..5 at (1,0), (3,0), (1,1), (2,1), (3,1): points 1, 3, 6, 7, 8.
+        assert_eq!(top.node_pos, [1, 3, 6, 7, 8]);
+        for n in 0..5 {
+            assert_eq!(top.members(n), [0]);
+        }
+        let adj: [&[u32]; 5] = [&[2, 3], &[3, 4], &[0, 3], &[0, 1, 2, 4], &[1, 3]];
+        for (n, want) in adj.iter().enumerate() {
+            assert_eq!(top.neighbours(n as u32), *want, "node {n}");
+        }
+        assert_eq!(tower.start_nodes, [0, 0]);
+        let goal = tower
+            .map_config(&[[2, 0, 0], [3, 0, 0]])
+            .expect("reachable");
+        assert_eq!(goal, [0, 1]);
+        let (steps, origin) = tower.follow(&[0, 3, 1], &tower.start_nodes, &goal);
+        assert_eq!(steps, [[0, 0], [0, 3], [0, 1]]);
+        assert_eq!(origin, [0, 1, 2]);
+        assert_eq!(tower.point_of(1, 3), [2, 1, 0]);
+    }
+
+    /// The same arm on a strip one point wide: the tip cannot swing over the base, so the
+    /// top level holds the start's tip position alone.
+    #[test]
+    fn one_arm_on_a_strip_keeps_its_side() {
+        let grid = free_space([5, 1, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [3, 0, 0]];
+        let tower = TipTower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        assert_eq!(tower.top().node_pos, [3]);
+        assert_eq!(tower.map_config(&start), Ok(vec![0, 0]));
+        let left = [[2, 0, 0], [1, 0, 0]];
+        assert_eq!(
+            tower.map_config(&left),
+            Err(MapError::Unreachable { level: 1 })
+        );
+    }
+}
