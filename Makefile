@@ -1,7 +1,7 @@
 # bfa: the two commands of the README.
 #   make demo   run the main job on a bundled model
-#   make test   fmt + clippy (-D warnings) + the whole test suite + `rerun rrd verify` of
-#               fresh recordings (what CI runs)
+#   make test   fmt + layout limits + clippy (-D warnings) + the whole test suite +
+#               `rerun rrd verify` of fresh recordings (what CI runs)
 #   make check  the collision-regression suite: bfa check validation/ (CI runs it after test)
 # Both first install MuJoCo 3.17.0 from its PyPI wheel into .mujoco/ (a no-op once done).
 
@@ -26,6 +26,7 @@ demo: setup
 
 test: setup
 	cargo fmt --check
+	scripts/structure-limits.py
 	cargo clippy --release --all-targets --quiet -- -D warnings
 	cargo test --release
 	cargo build --release --quiet
