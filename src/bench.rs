@@ -328,6 +328,7 @@ pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), B
         cell: None,
         margin: Some(0.0),
         max_memory: Some(u64::MAX),
+        allow_arm_contacts: false,
     };
     let mut times = Vec::new();
     let mut steps = 0;

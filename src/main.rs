@@ -1,5 +1,6 @@
 //! The `bfa` command line. Exit codes: 0 success, 1 collisions found (check: a regression),
-//! 2 bad input (check: a broken case file), 3 no path exists at this resolution.
+//! 2 bad input (check: a broken case file), 3 no path exists at this resolution, 4 no path
+//! found that keeps the arms of different manipulators apart (the obstacles allow one).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,6 +15,8 @@ const EXIT_COLLISION: u8 = 1;
 const EXIT_BAD_INPUT: u8 = 2;
 /// Exit code: no path exists at this resolution.
 const EXIT_NO_PATH: u8 = 3;
+/// Exit code: the obstacles allow a path, but none was found that keeps the arms apart.
+const EXIT_NO_ARM_CLEAR_PATH: u8 = 4;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -24,8 +27,10 @@ const EXIT_NO_PATH: u8 = 3;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n\n\
-Not implemented yet: avoiding collisions between arms (BFA ignores them, like the paper; validate reports them)."
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms of different\n     manipulators apart (plan; --allow-arm-contacts gives the obstacle-only plan)\n\n\
+Contacts between arms: independent manipulators move one at a time with the others parked (exit 4 when no order \
+works; --allow-arm-contacts: side by side, as the paper). Not implemented yet: contacts within one manipulator and \
+within a group holding a work-piece (BFA ignores them, like the paper; validate reports them)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -66,6 +71,11 @@ enum Command {
         /// No progress bars or summary on stderr (errors and no-path reasons still print).
         #[arg(long)]
         quiet: bool,
+        /// Ignore contacts between arms of different manipulators, as the paper's BFA does:
+        /// independent manipulators move side by side. Default: they move one at a time with
+        /// the others parked, so their arms stay apart (exit 4 when no order works).
+        #[arg(long)]
+        allow_arm_contacts: bool,
     },
     /// Replay a plan kinematically in MuJoCo (substeps between steps), classify every
     /// contact (arm-obstacle, self, inter-manipulator, work-piece), cross-check arm-obstacle
@@ -237,12 +247,14 @@ fn main() -> ExitCode {
             threads,
             max_memory,
             quiet,
+            allow_arm_contacts,
         } => {
             use_threads(threads);
             let opts = bfa::plan::PlanOptions {
                 cell,
                 margin,
                 max_memory,
+                allow_arm_contacts,
             };
             plan_cmd(&model, &opts, out.as_deref(), quiet)
         }
@@ -436,9 +448,17 @@ fn plan_cmd(
             }
             Ok(EXIT_OK)
         }
-        bfa::planfile::VerdictInfo::NoPath { reason, .. } => {
+        bfa::planfile::VerdictInfo::NoPath {
+            reason,
+            arm_contact,
+            ..
+        } => {
             eprintln!("{reason}");
-            Ok(EXIT_NO_PATH)
+            Ok(if *arm_contact {
+                EXIT_NO_ARM_CLEAR_PATH
+            } else {
+                EXIT_NO_PATH
+            })
         }
     }
 }

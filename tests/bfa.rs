@@ -1,5 +1,6 @@
 //! The one integration-test binary (ripgrep style): each module of tests/ is one concern.
 
+mod arm_contacts;
 mod bad_input;
 mod check;
 mod common;

@@ -252,6 +252,7 @@ fn observe(case: &Case, path: &Path) -> Result<(crate::mjcf::LoadedModel, Observ
         cell: case.file.plan.cell,
         margin: case.file.plan.margin,
         max_memory: None,
+        allow_arm_contacts: false,
     };
     let plan = plan(&model.scene, &opts, |_| {}).map_err(|error| CheckError::Plan {
         case: path.to_path_buf(),

@@ -22,6 +22,8 @@ pub(super) struct ConfigInputs<'a> {
     pub(super) obstacles: &'a Obstacles,
     /// Every manipulator's grid walk (scene order).
     pub(super) walks: &'a [Vec<Vec<Point>>],
+    /// The plan step at which each walk begins (before it: the start; after it: the goal).
+    pub(super) offsets: &'a [usize],
     /// Manipulators holding the work-piece, in grasp order.
     pub(super) held: &'a [usize],
     /// The cooperative walk's poses, when there is a work-piece.
@@ -99,7 +101,7 @@ fn fit_step(
         .enumerate()
         .map(|(mi, m)| {
             let w = &walks[mi];
-            let tt = t.min(w.len() - 1);
+            let tt = own_step(inp, mi, t);
             if tt == 0 || tt == w.len() - 1 {
                 return None;
             }
@@ -116,11 +118,23 @@ fn fit_step(
     (held_fit, chains)
 }
 
+/// The step of manipulator `mi`'s own walk at plan step `t`: its first before its offset,
+/// its last after its walk.
+fn own_step(inp: &ConfigInputs, mi: usize, t: usize) -> usize {
+    t.saturating_sub(inp.offsets[mi])
+        .min(inp.walks[mi].len() - 1)
+}
+
 /// Fit every step in parallel, then write the qpos of each in order (the trackers that keep
 /// hinge angles and quaternions continuous are sequential).
 fn write_steps(inp: &ConfigInputs, out: &mut Configs) {
     let (scene, grid, walks) = (inp.scene, inp.grid, inp.walks);
-    let total = walks.iter().map(Vec::len).max().unwrap_or(0);
+    let total = walks
+        .iter()
+        .zip(inp.offsets)
+        .map(|(w, o)| w.len() + o)
+        .max()
+        .unwrap_or(0);
     let lengths: Vec<Vec<f64>> = scene
         .manipulators
         .iter()
@@ -144,7 +158,7 @@ fn write_steps(inp: &ConfigInputs, out: &mut Configs) {
         }
         for (mi, (m, chain)) in scene.manipulators.iter().zip(chains).enumerate() {
             let w = &walks[mi];
-            let tt = t.min(w.len() - 1);
+            let tt = own_step(inp, mi, t);
             let g = &w[tt];
             let exact = match chain {
                 Some(y) => {

@@ -8,6 +8,7 @@
 //! | tables | `tables` | clearance tables, each only where its arms can be |
 //! | per manipulator | `single` | BFA ([`crate::planner`]) for every manipulator on its own |
 //! | cooperative | `cooperative` | the work-piece's poses and cooperative BFA ([`crate::coop`]) |
+//! | arms apart | `sequence` | independent manipulators one at a time, the others parked |
 //! | continuous | `configs` | exact link lengths and qpos for every step |
 //! | verdict text | `reasons` | the words of a no-path verdict |
 //!
@@ -24,6 +25,7 @@ mod cooperative;
 mod error;
 mod keyframes;
 mod reasons;
+mod sequence;
 mod setup;
 mod single;
 mod tables;
@@ -48,6 +50,10 @@ pub struct PlanOptions {
     pub margin: Option<f64>,
     /// Memory limit for the tower (bytes); default: the machine's available memory.
     pub max_memory: Option<u64>,
+    /// Plan as BFA does, looking at the obstacles only: arms may pass through each other
+    /// (`--allow-arm-contacts`). Default: independent manipulators move one at a time so
+    /// their arms stay apart ([`sequence`]).
+    pub allow_arm_contacts: bool,
 }
 
 /// Progress events of a planning run.
@@ -101,6 +107,19 @@ pub fn plan(
         },
         &mut progress,
     )?;
+    if !opts.allow_arm_contacts {
+        sequence::plan_parked(
+            &sequence::ParkedInputs {
+                scene,
+                grid,
+                shells: &shells.shells,
+                margin: s.margin,
+                held: &held,
+                limit: memory.limit,
+            },
+            &mut walks,
+        )?;
+    }
     let (pose_set, coop) = cooperative::plan_held(
         &cooperative::CoopInputs {
             scene,
@@ -121,6 +140,7 @@ pub fn plan(
             grid,
             obstacles: &obstacles,
             walks: &walks.walks,
+            offsets: &walks.offsets,
             held: &held,
             coop: coop.as_ref(),
             pose_set: pose_set.as_ref(),

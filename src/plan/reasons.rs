@@ -111,6 +111,7 @@ pub(super) fn no_path_info(
         level,
         point,
         reachable,
+        arm_contact: false,
     }
 }
 
@@ -206,5 +207,6 @@ pub(super) fn coop_no_path_info(
         level: None,
         point: None,
         reachable,
+        arm_contact: false,
     }
 }

@@ -16,6 +16,10 @@ pub(super) struct Walks {
     /// Every manipulator's walk: per step, its joints' grid points (empty without a path,
     /// and for held manipulators until the cooperative stage fills it).
     pub(super) walks: Vec<Vec<Vec<Point>>>,
+    /// The step at which every manipulator's walk begins (all 0 when they move side by
+    /// side; phases when they move one at a time, [`super::sequence`]). Before it a
+    /// manipulator holds its start, after its walk its goal.
+    pub(super) offsets: Vec<usize>,
     /// Every manipulator's figures.
     pub(super) figs: Vec<ManipulatorFigures>,
     /// Largest tower held at once (bytes).
@@ -51,6 +55,7 @@ pub(super) fn plan_each(
     let total_arms = scene.total_arms();
     let mut out = Walks {
         walks: Vec::new(),
+        offsets: vec![0; scene.manipulators.len()],
         figs: Vec::new(),
         tower_bytes: 0,
         offline: tables.seconds,
