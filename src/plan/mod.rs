@@ -38,6 +38,7 @@ use crate::planfile::{
     FORMAT, GridInfo, ModelInfo, PlanFigures, PlanFile, VERSION, VerdictInfo, WorkpieceInfo,
 };
 use crate::scene::Scene;
+use crate::workpiece;
 
 /// Options of one planning run (command-line flags override the model's `<custom>` values).
 #[derive(Debug, Clone, Default)]
@@ -151,12 +152,7 @@ pub fn plan(
     Ok(PlanFile {
         format: FORMAT.to_string(),
         version: VERSION,
-        model: ModelInfo {
-            name: scene.model_name.clone(),
-            sha256: scene.model_sha256.clone(),
-            nq: scene.nq,
-            joint_names: scene.joint_names.clone(),
-        },
+        model: model_info(scene),
         grid: GridInfo {
             origin: [grid.origin.x, grid.origin.y, grid.origin.z],
             cell: grid.cell,
@@ -165,20 +161,7 @@ pub fn plan(
         margin: s.margin,
         shell_tolerance: shells.tolerances,
         manipulators: scene.manipulators.iter().map(|m| m.name.clone()).collect(),
-        workpiece: match (&scene.workpiece, &pose_set) {
-            (Some(wp), Some(ps)) => Some(WorkpieceInfo {
-                body: wp.body.clone(),
-                held_by: held
-                    .iter()
-                    .map(|&mi| scene.manipulators[mi].name.clone())
-                    .collect(),
-                orientations: ps.orientations,
-                step_radians: ps.step,
-                margin: ps.margin,
-                grasp_offsets: ps.grasp.clone(),
-            }),
-            _ => None,
-        },
+        workpiece: pose_set.as_ref().map(|ps| workpiece_info(scene, &held, ps)),
         verdict: walks.no_path.unwrap_or(VerdictInfo::Path),
         steps: configs.steps,
         figures: PlanFigures {
@@ -196,4 +179,29 @@ pub fn plan(
             max_closure_residual: configs.max_closure,
         },
     })
+}
+
+/// The identity of the model a plan is for.
+fn model_info(scene: &Scene) -> ModelInfo {
+    ModelInfo {
+        name: scene.model_name.clone(),
+        sha256: scene.model_sha256.clone(),
+        nq: scene.nq,
+        joint_names: scene.joint_names.clone(),
+    }
+}
+
+/// How the work-piece was planned (there is a pose set only with a work-piece).
+fn workpiece_info(scene: &Scene, held: &[usize], ps: &workpiece::PoseSet) -> WorkpieceInfo {
+    WorkpieceInfo {
+        body: ps.workpiece.body.clone(),
+        held_by: held
+            .iter()
+            .map(|&mi| scene.manipulators[mi].name.clone())
+            .collect(),
+        orientations: ps.orientations,
+        step_radians: ps.step,
+        margin: ps.margin,
+        grasp_offsets: ps.grasp.clone(),
+    }
 }
