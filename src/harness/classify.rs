@@ -4,6 +4,7 @@
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 use serde::{Deserialize, Serialize};
 
+use super::fits::ValidateError;
 use crate::mjcf::LoadedModel;
 
 /// Contact classes, by the bodies a contact touches.
@@ -64,17 +65,25 @@ pub(super) struct Geoms {
     pub(super) obstacle_geom: Vec<usize>,
 }
 
-/// Who owns each geom of `model` (the names come from the loader).
-pub(super) fn geoms(model: &LoadedModel) -> Geoms {
+/// Who owns each geom of `model` (the names come from the loader). An arm, obstacle or
+/// work-piece geom that is not found by its name is an error (the loader names all of them;
+/// a model built otherwise may not).
+pub(super) fn geoms(model: &LoadedModel) -> Result<Geoms, ValidateError> {
     let m = &model.mj;
     let ngeom = m.ffi().ngeom as usize;
     let mut owner = vec![Owner::Other; ngeom];
     let id = |n: &str| m.name_to_id(MjtObjBase::mjOBJ_GEOM, n);
+    // `name_to_id` returns ids of the model's geoms, so every `owner[g]` below is in range
+    // (the `geom#<id>` fallback is checked).
+    let missing = |what: &'static str, name: &str| ValidateError::NotInModel {
+        what,
+        name: name.to_string(),
+    };
     let mut arm_geom = Vec::new();
     for (mi, man) in model.scene.manipulators.iter().enumerate() {
         let mut row = Vec::new();
         for (k, a) in man.arms.iter().enumerate() {
-            let g = id(&a.geom).expect("arm geoms are named by the loader");
+            let g = id(&a.geom).ok_or_else(|| missing("arm geom", &a.geom))?;
             owner[g] = Owner::Arm { man: mi, arm: k };
             row.push(g);
         }
@@ -85,7 +94,8 @@ pub(super) fn geoms(model: &LoadedModel) -> Geoms {
         // Unnamed obstacles are called geom#<id> by the loader.
         let g = id(&o.name)
             .or_else(|| o.name.strip_prefix("geom#").and_then(|s| s.parse().ok()))
-            .expect("obstacle geom exists");
+            .filter(|&g| g < ngeom)
+            .ok_or_else(|| missing("obstacle geom", &o.name))?;
         owner[g] = Owner::Obstacle(oi);
         obstacle_geom.push(g);
     }
@@ -93,22 +103,31 @@ pub(super) fn geoms(model: &LoadedModel) -> Geoms {
     let mut workpiece_geom = Vec::new();
     if let Some(wp) = &model.scene.workpiece {
         for geom in &wp.geoms {
-            let g = id(&geom.name).expect("work-piece geoms are named by the loader");
+            let g = id(&geom.name).ok_or_else(|| missing("work-piece geom", &geom.name))?;
             owner[g] = Owner::Workpiece;
             workpiece_geom.push(g);
         }
         for gr in &wp.grasps {
-            let arms = model.scene.manipulators[gr.manipulator].arms.len();
-            holding.push((gr.manipulator, arms - 1));
+            // The loader's grasps name manipulators of the scene, each with at least one
+            // arm; a grasp that does not is skipped rather than indexed.
+            if let Some(arms) = model
+                .scene
+                .manipulators
+                .get(gr.manipulator)
+                .map(|m| m.arms.len())
+                && arms > 0
+            {
+                holding.push((gr.manipulator, arms - 1));
+            }
         }
     }
-    Geoms {
+    Ok(Geoms {
         owner,
         holding,
         workpiece_geom,
         arm_geom,
         obstacle_geom,
-    }
+    })
 }
 
 /// The class of a contact between geoms of owners `a` and `b`, if it is one to report

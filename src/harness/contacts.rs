@@ -7,6 +7,7 @@ use nalgebra::Vector3;
 
 use super::ValidateOptions;
 use super::classify::{Class, Geoms, Owner, classify, geoms};
+use super::fits::ValidateError;
 use super::probe::{Names, Probe};
 use super::report::{MotionResult, RawEvent};
 use crate::clearance::{Obstacles, to_parry};
@@ -25,30 +26,39 @@ pub(super) struct Ctx<'a> {
 }
 
 impl<'a> Ctx<'a> {
-    /// The context of a run on `model` with `opts`.
-    pub(super) fn new(model: &'a LoadedModel, opts: &'a ValidateOptions) -> Self {
+    /// The context of a run on `model` with `opts`. A geom, body or site of the scene not
+    /// found by name in the MuJoCo model is an error.
+    pub(super) fn new(
+        model: &'a LoadedModel,
+        opts: &'a ValidateOptions,
+    ) -> Result<Self, ValidateError> {
         let scene = &model.scene;
-        let g = geoms(model);
+        let g = geoms(model)?;
         let obstacles = Obstacles::new(&scene.obstacles);
+        let missing = |what: &'static str, name: &str| ValidateError::NotInModel {
+            what,
+            name: name.to_string(),
+        };
         let grasp_sites: Vec<(usize, usize, Vector3<f64>)> = match &scene.workpiece {
             Some(wp) => {
                 let body = model
                     .mj
                     .name_to_id(MjtObjBase::mjOBJ_BODY, &wp.body)
-                    .expect("work-piece body is named");
+                    .ok_or_else(|| missing("work-piece body", &wp.body))?;
                 wp.grasps
                     .iter()
                     .map(|gr| {
+                        let tip = scene
+                            .manipulators
+                            .get(gr.manipulator)
+                            .map_or("", |m| m.tip_site.as_str());
                         let site = model
                             .mj
-                            .name_to_id(
-                                MjtObjBase::mjOBJ_SITE,
-                                &scene.manipulators[gr.manipulator].tip_site,
-                            )
-                            .expect("tip site is named");
-                        (site, body, gr.local)
+                            .name_to_id(MjtObjBase::mjOBJ_SITE, tip)
+                            .ok_or_else(|| missing("tip site", tip))?;
+                        Ok((site, body, gr.local))
                     })
-                    .collect()
+                    .collect::<Result<_, ValidateError>>()?
             }
             None => Vec::new(),
         };
@@ -61,14 +71,14 @@ impl<'a> Ctx<'a> {
                 (b.mins.coords.into(), b.maxs.coords.into())
             })
             .collect();
-        Ctx {
+        Ok(Ctx {
             model,
             g,
             obstacles,
             obstacle_boxes,
             grasp_sites,
             opts,
-        }
+        })
     }
 }
 
@@ -182,6 +192,8 @@ impl Checker<'_> {
     /// of the deepest), by pair.
     fn mujoco_contacts(&mut self, q: &[f64]) {
         let probe = &mut self.probe;
+        // `q` has the model's nq values: a plan step's (checked by `check_plan_fits`) or an
+        // interpolation of two of them.
         probe.data.qpos_mut().copy_from_slice(q);
         probe.data.kinematics();
         probe.data.collision();
@@ -335,13 +347,15 @@ impl Checker<'_> {
                 (Some(s), Some(p)) => s.0.min(p.0),
                 (Some(s), None) => s.0,
                 (None, Some(p)) => p.0,
-                (None, None) => unreachable!(),
+                (None, None) => unreachable!("the loop runs while one of them has an entry"),
             };
             let mj_entry = seen.get(i).filter(|s| s.0 == key).map(|s| (s.1, s.2));
             let pa_entry = parry.get(j).filter(|p| p.0 == key).map(|p| p.1);
             i += usize::from(mj_entry.is_some());
             j += usize::from(pa_entry.is_some());
             let (g1, g2) = key;
+            // Geom ids from MuJoCo's contacts and from `Geoms`: all below ngeom, the length of
+            // `owner` (and of `xpos` below).
             let Some(class) = classify(g, g.owner[g1], g.owner[g2]) else {
                 continue;
             };

@@ -31,10 +31,12 @@ impl Checker<'_> {
             .zip(qpos)
             .any(|(a, b)| a.to_bits() != b.to_bits())
         {
+            // A plan step's qpos: the model's nq values (`check_plan_fits`).
             probe.data.qpos_mut().copy_from_slice(qpos);
             probe.data.kinematics();
         }
-        // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
+        // Closure: every holding tip against its grasp point, from MuJoCo's kinematics (site
+        // and body ids from MuJoCo's names, in range of its arrays).
         for &(site, body, local) in &ctx.grasp_sites {
             let tip = probe.data.site_xpos()[site];
             let bp = probe.data.xpos()[body];
@@ -65,6 +67,7 @@ impl Checker<'_> {
         let segs = &mut scratch.segs;
         segs.clear();
         for (mi, man) in scene.manipulators.iter().enumerate() {
+            // `forward`'s points of this manipulator: arms + 1 of them.
             let pts = &points[mi];
             for (k, a) in man.arms.iter().enumerate() {
                 segs.push((

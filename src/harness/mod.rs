@@ -7,9 +7,12 @@
 //! Entry points:
 //! - [`Probe`] (`probe`): the contacts at one configuration.
 //! - [`validate`]: plan validation (DESIGN §7), the pipeline below; [`check_plan_fits`] is
-//!   its first step, [`bare_loop`] the baseline of its overhead.
+//!   its first step (and [`record`](crate::record::record)'s), [`bare_loop`] the baseline of
+//!   its overhead.
 //!
 //! Submodules, in the order [`validate`] uses them:
+//! - `fits`: whether the plan fits the model, number by number ([`check_plan_fits`]), and
+//!   [`ValidateError`].
 //! - `classify`: who owns each geom, and the contact [`Class`]es.
 //! - `replay`: substeps per motion, interpolation, the parallel run over motions.
 //! - `contacts`: the check at one configuration (MuJoCo's contacts, the parry3d
@@ -20,11 +23,15 @@
 mod classify;
 mod contacts;
 mod figures;
+mod fits;
 mod probe;
 mod replay;
 mod report;
 
 pub use classify::Class;
+pub use fits::{
+    MAX_CHECKS_PER_STEP, MAX_STEP_CELLS, QUAT_TOLERANCE, ValidateError, check_plan_fits,
+};
 pub use probe::{Contact, HarnessError, Probe};
 pub use replay::bare_loop;
 pub use report::{
@@ -33,7 +40,7 @@ pub use report::{
 };
 
 use crate::mjcf::LoadedModel;
-use crate::planfile::{FORMAT, PlanFile, VERSION};
+use crate::planfile::PlanFile;
 use contacts::Ctx;
 use probe::Names;
 use replay::{Replay, joint_points, substeps};
@@ -58,70 +65,6 @@ impl Default for ValidateOptions {
     }
 }
 
-/// Bad input for validation: the plan does not fit the model or is not a plan.
-#[derive(Debug, thiserror::Error)]
-pub enum ValidateError {
-    /// Not a bfa plan, or of another version.
-    #[error("{0}")]
-    BadPlan(String),
-    /// The plan was made for another model.
-    #[error("the plan was made for another model: {0}")]
-    OtherModel(String),
-}
-
-/// Check that `plan` belongs to `model`.
-pub fn check_plan_fits(model: &LoadedModel, plan: &PlanFile) -> Result<(), ValidateError> {
-    if plan.format != FORMAT || plan.version != VERSION {
-        return Err(ValidateError::BadPlan(format!(
-            "this is a '{}' file of version {}; bfa reads '{FORMAT}' version {VERSION}",
-            plan.format, plan.version
-        )));
-    }
-    let s = &model.scene;
-    if plan.model.sha256 != s.model_sha256 {
-        return Err(ValidateError::OtherModel(format!(
-            "model sha256 {} in the plan, {} for {}",
-            plan.model.sha256,
-            s.model_sha256,
-            model.path.display()
-        )));
-    }
-    if plan.model.nq != s.nq || plan.model.joint_names != s.joint_names {
-        return Err(ValidateError::OtherModel(format!(
-            "qpos size {} and joints {:?} in the plan, {} and {:?} in the model",
-            plan.model.nq, plan.model.joint_names, s.nq, s.joint_names
-        )));
-    }
-    if plan.steps.is_empty() {
-        return Err(ValidateError::BadPlan(
-            "the plan has no steps (its verdict is no path): nothing to validate".into(),
-        ));
-    }
-    if let Some((i, st)) = plan
-        .steps
-        .iter()
-        .enumerate()
-        .find(|(_, st)| st.qpos.len() != s.nq)
-    {
-        return Err(ValidateError::BadPlan(format!(
-            "step {i} has {} qpos values, the model has {}",
-            st.qpos.len(),
-            s.nq
-        )));
-    }
-    if let Some(i) = plan
-        .steps
-        .iter()
-        .position(|st| st.qpos.iter().any(|v| !v.is_finite()))
-    {
-        return Err(ValidateError::BadPlan(format!(
-            "step {i} has a non-finite qpos value"
-        )));
-    }
-    let _ = s;
-    Ok(())
-}
-
 /// Replay `plan` on `model` kinematically and report every contact. Substeps are chosen per
 /// motion so no arm point moves more than `motion_fraction` of the thinnest radius between
 /// checks; chunks run in parallel (one `MjData` each) and the report is the same for any
@@ -133,10 +76,13 @@ pub fn validate(
     opts: &ValidateOptions,
 ) -> Result<Report, ValidateError> {
     check_plan_fits(model, plan)?;
+    if plan.steps.is_empty() {
+        return Err(ValidateError::NoSteps);
+    }
     let scene = &model.scene;
-    let ctx = Ctx::new(model, opts);
+    let ctx = Ctx::new(model, opts)?;
     let points = joint_points(model, plan);
-    let (step_len, subs) = substeps(model, plan, &points, opts);
+    let (step_len, subs) = substeps(model, plan, &points, opts)?;
     let n = plan.steps.len();
     let checks: usize = subs.iter().sum();
 

@@ -2,6 +2,10 @@
 //! a fraction of the thinnest radius between checks), the interpolated configurations, and
 //! the run over all motions in contiguous chunks, one [`Checker`] (one `MjData`) per chunk.
 //! Also [`bare_loop`], the baseline of the harness's overhead.
+//!
+//! Every plan here passed [`check_plan_fits`] (each step has the model's nq finite values;
+//! every joint's and the work-piece's coordinates are inside them), so the indexing of a
+//! step's qpos below is in range; steps, `points` and `subs` have one entry per plan step.
 
 use mujoco_rs::prelude::*;
 use nalgebra::Vector3;
@@ -9,6 +13,7 @@ use rayon::prelude::*;
 
 use super::ValidateOptions;
 use super::contacts::{At, Checker, Ctx, Scratch};
+use super::fits::{MAX_CHECKS_PER_STEP, ValidateError, check_plan_fits};
 use super::probe::Probe;
 use super::report::MotionResult;
 use crate::continuous::{forward, interpolate_qpos};
@@ -20,12 +25,15 @@ use crate::planfile::PlanFile;
 /// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
 ///
 /// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
+/// A motion that needs more than [`MAX_CHECKS_PER_STEP`] checks is an error (the plan passed
+/// [`check_plan_fits`](super::check_plan_fits), so only a grid far coarser than the arms
+/// gets there).
 pub(super) fn substeps(
     model: &LoadedModel,
     plan: &PlanFile,
     points: &[Vec<Vec<Vector3<f64>>>],
     opts: &ValidateOptions,
-) -> (f64, Vec<usize>) {
+) -> Result<(f64, Vec<usize>), ValidateError> {
     let scene = &model.scene;
     let min_radius = scene
         .manipulators
@@ -38,7 +46,7 @@ pub(super) fn substeps(
         let Some(wp) = &scene.workpiece else {
             return 0.0;
         };
-        let i = wp.qpos_adr;
+        let i = wp.qpos_adr; // its 7 coordinates are inside qpos (the loader's address)
         let extent = wp
             .geoms
             .iter()
@@ -77,13 +85,22 @@ pub(super) fn substeps(
     let subs = (0..plan.steps.len())
         .map(|t| {
             if t == 0 {
-                1
-            } else {
-                ((motion(t) / step_len).ceil() as usize).max(1)
+                return Ok(1);
             }
+            let checks = (motion(t) / step_len).ceil();
+            // NaN (an arm of radius 0 would give 0 / 0) is over the cap too.
+            if checks > MAX_CHECKS_PER_STEP as f64 || checks.is_nan() {
+                return Err(ValidateError::TooManyChecks {
+                    step: t,
+                    checks,
+                    step_len,
+                    cell: plan.grid.cell,
+                });
+            }
+            Ok((checks as usize).max(1))
         })
-        .collect();
-    (step_len, subs)
+        .collect::<Result<_, _>>()?;
+    Ok((step_len, subs))
 }
 
 /// The joint positions (base first, tip last) of every manipulator at every plan step.
@@ -191,11 +208,20 @@ impl Replay<'_> {
 
 /// The baseline for the harness's overhead: the same configurations as
 /// [`validate`](super::validate) checks (same substeps), through a bare loop of
-/// `mj_kinematics` + `mj_collision` on one thread, nothing else. Returns (checks, seconds).
+/// `mj_kinematics` + `mj_collision` on one thread, nothing else. Returns (checks, seconds):
+/// (0, 0.0) for a plan that [`validate`](super::validate) rejects (nothing is replayed).
 pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
     let scene = &model.scene;
-    let (_, subs) = substeps(model, plan, &joint_points(model, plan), opts);
-    let mut configs = vec![plan.steps[0].qpos.clone()];
+    let Some(first) = plan.steps.first() else {
+        return (0, 0.0);
+    };
+    if check_plan_fits(model, plan).is_err() {
+        return (0, 0.0);
+    }
+    let Ok((_, subs)) = substeps(model, plan, &joint_points(model, plan), opts) else {
+        return (0, 0.0);
+    };
+    let mut configs = vec![first.qpos.clone()];
     for (w, &n) in plan.steps.windows(2).zip(&subs[1..]) {
         for s in 1..=n {
             let f = s as f64 / n as f64;

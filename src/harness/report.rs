@@ -301,7 +301,8 @@ pub(super) fn summarise_steps(
     let mut violations = Vec::new();
     let mut closure: Option<f64> = None;
     for (t, st) in plan.steps.iter().enumerate() {
-        let fig = &per_motion[t];
+        let fig = &per_motion[t]; // one result per plan step
+
         let (obstacle_min, step_min, step_closure) =
             (&fig.step_obstacle_min, &fig.step_min, &fig.closure);
         // Closure: every holding tip against its grasp point, from MuJoCo's kinematics.
@@ -342,6 +343,7 @@ pub(super) fn summarise_steps(
         for man in &scene.manipulators {
             for a in &man.arms {
                 if let (Some([lo, hi]), JointKind::Hinge { .. }) = (a.range, man.kind) {
+                    // In range: the step's qpos has the model's nq values (`check_plan_fits`).
                     let v = st.qpos[a.qpos_adr];
                     if v < lo - 1e-9 || v > hi + 1e-9 {
                         violations.push(RangeViolation {
