@@ -533,15 +533,9 @@ fn record_cmd(
 ) -> anyhow::Result<u8> {
     let model = bfa::mjcf::load(model_path)?;
     let plan = read_plan(plan_path)?;
-    if plan.model.sha256 != model.scene.model_sha256 {
-        anyhow::bail!(
-            "{}: the plan was made for another model (sha256 {} in the plan, {} for {})",
-            plan_path.display(),
-            plan.model.sha256,
-            model.scene.model_sha256,
-            model_path.display()
-        );
-    }
+    // The check `validate` makes, before anything is written (a bad plan leaves no file).
+    bfa::harness::check_plan_fits(&model, &plan)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", plan_path.display()))?;
     let report: Option<bfa::harness::Report> = match report_path {
         None => None,
         Some(p) => {
@@ -549,9 +543,8 @@ fn record_cmd(
                 .map_err(|e| anyhow::anyhow!("{}: cannot read the report: {e}", p.display()))?;
             let r: bfa::harness::Report = serde_json::from_str(&text)
                 .map_err(|e| anyhow::anyhow!("{}: not a bfa report: {e}", p.display()))?;
-            if r.model_sha256 != model.scene.model_sha256 {
-                anyhow::bail!("{}: the report was made for another model", p.display());
-            }
+            bfa::record::check_report(&model, &plan, &r)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
             Some(r)
         }
     };

@@ -26,7 +26,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rerun::RecordingStream;
 
 use crate::continuous::forward;
-use crate::harness::Report;
+use crate::harness::{REPORT_FORMAT, REPORT_VERSION, Report, ValidateError, check_plan_fits};
 use crate::mjcf::LoadedModel;
 use crate::planfile::{PlanFile, VerdictInfo};
 use crate::scene::{Scene, Shape, Workpiece};
@@ -64,9 +64,31 @@ fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
     rerun::Quaternion::from_xyzw([c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32])
 }
 
-/// Why a recording could not be made: an error from rerun, passed through as it is.
+/// Why a recording could not be made: the plan or the report does not fit (checked before
+/// anything is logged), or an error from rerun, passed through as it is.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
+    /// The plan does not fit the model: the check [`crate::harness::validate`] makes
+    /// ([`check_plan_fits`]).
+    #[error(transparent)]
+    Plan(#[from] ValidateError),
+    /// The report was made for another model.
+    #[error(
+        "the report was made for another model (model sha256 {report} in the report, {model} in the model)"
+    )]
+    ReportModel { report: String, model: String },
+    /// The report is not a bfa report of this version.
+    #[error(
+        "this is a '{format}' report of version {version}; bfa reads '{REPORT_FORMAT}' version {REPORT_VERSION}"
+    )]
+    ReportVersion { format: String, version: u32 },
+    /// The report is of another plan: its steps are not the plan's.
+    #[error("the report's {field} is for {got} steps, the plan has {steps}")]
+    ReportSteps {
+        field: String,
+        got: usize,
+        steps: usize,
+    },
     /// Logging to (or opening) the recording stream failed.
     #[error(transparent)]
     Stream(#[from] rerun::RecordingStreamError),
@@ -86,6 +108,8 @@ struct Frame {
 }
 
 impl Frame {
+    /// The frame of a plan whose grid passed [`check_plan_fits`] (at least one point per axis,
+    /// so `dims - 1` does not overflow).
     fn of(plan: &PlanFile) -> Frame {
         let cell = plan.grid.cell;
         Frame {
@@ -100,10 +124,78 @@ impl Frame {
     }
 }
 
+/// Check that `report` can be drawn over `plan` for `model`: a bfa report of this version,
+/// for this model, of as many steps as the plan (its clearance plots and its events within
+/// them).
+pub fn check_report(
+    model: &LoadedModel,
+    plan: &PlanFile,
+    report: &Report,
+) -> Result<(), RecordError> {
+    if report.format != REPORT_FORMAT || report.version != REPORT_VERSION {
+        return Err(RecordError::ReportVersion {
+            format: report.format.clone(),
+            version: report.version,
+        });
+    }
+    if report.model_sha256 != model.scene.model_sha256 {
+        return Err(RecordError::ReportModel {
+            report: report.model_sha256.clone(),
+            model: model.scene.model_sha256.clone(),
+        });
+    }
+    let steps = plan.steps.len();
+    let wrong = |field: String, got: usize| RecordError::ReportSteps { field, got, steps };
+    if report.steps != steps {
+        return Err(wrong("'steps'".into(), report.steps));
+    }
+    for (class, per_step) in &report.step_clearance {
+        if per_step.len() != steps {
+            return Err(wrong(
+                format!("'step_clearance' of {class}"),
+                per_step.len(),
+            ));
+        }
+    }
+    if let Some((i, e)) = report
+        .events
+        .iter()
+        .enumerate()
+        .find(|(_, e)| e.step >= steps)
+    {
+        return Err(wrong(format!("event {i} (at step {})", e.step), e.step + 1));
+    }
+    Ok(())
+}
+
 /// Log everything about `plan` (and `report`, if given) for `model` to `rec`: the static
 /// world, the manipulators, the work-piece, then from the report the clearance plots and the
-/// contacts, and for a no-path verdict the reachable sets.
+/// contacts, and for a no-path verdict the reachable sets. First the plan is checked against
+/// the model ([`check_plan_fits`], as `validate` does) and the report against both
+/// ([`check_report`]): nothing is logged for a plan or report that does not fit.
 pub fn record(
+    rec: &RecordingStream,
+    model: &LoadedModel,
+    plan: &PlanFile,
+    report: Option<&Report>,
+) -> Result<(), RecordError> {
+    check(model, plan, report)?;
+    log_all(rec, model, plan, report)
+}
+
+/// [`check_plan_fits`] and [`check_report`].
+fn check(model: &LoadedModel, plan: &PlanFile, report: Option<&Report>) -> Result<(), RecordError> {
+    check_plan_fits(model, plan)?;
+    if let Some(r) = report {
+        check_report(model, plan, r)?;
+    }
+    Ok(())
+}
+
+/// [`record`] after its checks. Every index into a step's qpos below is in range: the plan
+/// passed [`check_plan_fits`] (every step has the model's `nq` values), and the model's joint
+/// addresses are inside its qpos.
+fn log_all(
     rec: &RecordingStream,
     model: &LoadedModel,
     plan: &PlanFile,
@@ -167,6 +259,7 @@ fn log_manipulators(
     };
     for (mi, m) in scene.manipulators.iter().enumerate() {
         let colour = PALETTE[mi % PALETTE.len()];
+        // `forward` gives arms + 1 points (base first), so `pts[k + 1]` is in range.
         let fk: Vec<Vec<Vector3<f64>>> =
             plan.steps.iter().map(|st| forward(m, &st.qpos).0).collect();
         for (k, a) in m.arms.iter().enumerate() {
@@ -185,7 +278,7 @@ fn log_manipulators(
         let per = m.arms.len() + 1;
         let joints = rerun::Points3D::new(fk.iter().flat_map(|pts| pts.iter().map(p3)))
             .with_radii(std::iter::repeat_n(
-                (m.arms[0].radius * 1.4) as f32,
+                (m.arms.first().map_or(0.0, |a| a.radius) * 1.4) as f32,
                 per * steps,
             ))
             .with_colors(std::iter::repeat_n([30u8, 30, 30, 255], per * steps));
@@ -220,7 +313,7 @@ fn log_workpiece(
             .with_colors([[250u8, 230, 0, 255]])
             .with_labels(wp.grasps.iter().map(|g| g.equality.clone())),
     )?;
-    let a = wp.qpos_adr;
+    let a = wp.qpos_adr; // its 7 coordinates are inside every step's qpos (checked)
     for (t, st) in plan.steps.iter().enumerate() {
         let q = &st.qpos;
         let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
@@ -379,15 +472,17 @@ fn log_shape(
     Ok(())
 }
 
-/// Record to an `.rrd` file.
+/// Record to an `.rrd` file. The checks of [`record`] come first: a plan or report that does
+/// not fit leaves no file.
 pub fn save(
     path: &std::path::Path,
     model: &LoadedModel,
     plan: &PlanFile,
     report: Option<&Report>,
 ) -> Result<(), RecordError> {
+    check(model, plan, report)?;
     let rec = rerun::RecordingStreamBuilder::new("bfa").save(path)?;
-    record(&rec, model, plan, report)?;
+    log_all(&rec, model, plan, report)?;
     rec.flush_blocking()?;
     Ok(())
 }
