@@ -17,11 +17,12 @@
 //! | a step's qpos one value long, `record` | 2, no file | `step 4 has 3 qpos values, the model has 2` | `a_long_qpos_is_rejected_by_record` |
 //! | `record` of a plan for another model (it recorded it) | 2, no file | `the plan was made for another model: model sha256 ... in the plan, ... for .../fig2_3arms.xml` | `record_rejects_a_plan_for_another_model_as_validate_does` |
 //! | plan's joint names edited, `validate` and `record` | 2 | `the plan was made for another model: qpos size 2 and joints [...] in the plan, 2 and [...] in the model` | `record_rejects_a_plan_for_another_model_as_validate_does` |
-//! | work-piece moved 1e9 m in one step (`validate` never ended) | 2, at once | `step 40 moves the work-piece 'bar' by up to 1e9 m (20000000000.0 cells of 0.05 m) from step 39; a step of a plan moves every joint about one cell, at most 8 cells` | `a_work_piece_moved_far_in_one_step_is_rejected_at_once` |
-//! | work-piece moved 1e4 m in one step (took 8 s) | 2, at once | the same, 1e4 m | `a_work_piece_moved_far_in_one_step_is_rejected_at_once` |
-//! | an arm swung by 1 rad in one step | 2 | `step 20 moves the end of arm 1 (body 'arm') of manipulator 'arm' by up to ... m (... cells of 0.05 m) from step 19; ...` | `an_arm_swung_far_in_one_step_is_rejected` |
-//! | a hinge turned a full turn more from one step on (same poses: validate said clear, never checking the sweep) | 2 | `step 10 turns joint 'arm_j1' of manipulator 'arm' by 6.28... rad from step 9; a step turns a hinge at most half a turn ...` | `a_hinge_turning_the_long_way_round_is_rejected` |
-//! | grid cell 1e6 m and the work-piece moved 1e4 m | 2 | `step 40 needs ... checks (...), more than 10000 per step: the plan's grid cell (1000000 m) is far coarser than the model's arms` | `a_grid_far_coarser_than_the_arms_is_capped` |
+//! | work-piece moved 1e9 m in one step (`validate` never ended) | 2, at once | `step 40 moves the work-piece 'bar' by up to 1.000e9 m from step 39: 2.000e11 checks no more than 0.0050 m apart, more than the 10000 a step may take (a step of a plan moves every joint about one grid cell)` | `a_work_piece_moved_far_in_one_step_is_rejected_at_once` |
+//! | work-piece moved 1e4 m in one step (took 8 s) | 2, at once | the same, `1.000e4 m`, `2.000e6 checks` | `a_work_piece_moved_far_in_one_step_is_rejected_at_once` |
+//! | work-piece moved 60 m in one step | 2 | the same, `by up to 60.1092 m`, `1.202e4 checks` | `a_work_piece_moved_within_the_check_cap_is_replayed` |
+//! | work-piece moved 40 m in one step (8000 checks) | 1 | replayed: contacts | `a_work_piece_moved_within_the_check_cap_is_replayed` |
+//! | an arm swung by 3 rad in one step (as the harness's fault injections do) | 0 or 1 | replayed, not refused | `an_arm_swung_across_its_reach_in_one_step_is_replayed_not_refused` |
+//! | a hinge a full turn further from one step on (same poses; the turn's sweep was never checked) | 2 | `step 10 turns joint 'arm_j1' of manipulator 'arm' by 6.3794 rad from step 9; a step turns a hinge at most three quarters of a turn (4.7124 rad)` | `a_hinge_turning_the_long_way_round_is_rejected` |
 //! | grid cell 0, `validate` and `record` | 2 | `grid: 'cell' is 0; it must be a positive finite number of metres` | `an_unusable_grid_is_rejected` |
 //! | grid cell -0.05 | 2 | `grid: 'cell' is -0.05; ...` | `an_unusable_grid_is_rejected` |
 //! | grid dims [0, 81, 1], `record` | 2 | `grid: 'dims' is [0, 81, 1]; it must be at least one point per axis` | `an_unusable_grid_is_rejected` |
@@ -296,24 +297,18 @@ fn record_rejects_a_plan_for_another_model_as_validate_does() {
 }
 
 /// Move the work-piece (fig10_bar_gap's bar, qpos[6..9]) by `dx` along x at step 40.
-fn bar_moved(dx: f64, cell: Option<f64>) -> (tempfile::TempDir, PathBuf) {
+fn bar_moved(dx: f64) -> (tempfile::TempDir, PathBuf) {
     let (dir, _, mut v) = planned("fig10_bar_gap.xml");
     let q = qpos(&mut v, 40);
     q[6] = (q[6].as_f64().unwrap() + dx).into();
-    if let Some(c) = cell {
-        v["grid"]["cell"] = c.into();
-    }
     let bad = write(&dir, "far.json", &v);
     (dir, bad)
 }
 
 #[test]
 fn a_work_piece_moved_far_in_one_step_is_rejected_at_once() {
-    for (dx, shown) in [
-        (1e9, "by 1.000e9 m (2.000e10 cells"),
-        (1e4, "by 1.000e4 m (2.000e5 cells"),
-    ] {
-        let (_dir, bad) = bar_moved(dx, None);
+    for (dx, shown) in [(1e9, "by up to 1.000e9 m"), (1e4, "by up to 1.000e4 m")] {
+        let (_dir, bad) = bar_moved(dx);
         let t0 = Instant::now();
         let got = validate_cli("fig10_bar_gap.xml", &bad);
         assert!(
@@ -326,33 +321,46 @@ fn a_work_piece_moved_far_in_one_step_is_rejected_at_once() {
             got,
             &bad,
             &[
-                "step 40",
-                "the work-piece 'bar'",
+                "step 40 moves the work-piece 'bar'",
                 shown,
                 "from step 39",
-                "8 cells",
+                "more than the 10000 a step may take",
             ],
         );
     }
 }
 
 #[test]
-fn an_arm_swung_far_in_one_step_is_rejected() {
-    let (dir, _, mut v) = planned("fig2_2arms.xml");
-    let q = qpos(&mut v, 20);
-    q[0] = (q[0].as_f64().unwrap() + 1.0).into();
-    let bad = write(&dir, "swing.json", &v);
+fn a_work_piece_moved_within_the_check_cap_is_replayed() {
+    // The bar's checks are 5 mm apart (a quarter of the thinnest arm radius): 40 m is about
+    // 8000 checks, under the cap of 10000, so the step is replayed (and the bar, away from
+    // its grasps and through the walls, is not clear); 60 m is about 12000, over it.
+    let (_dir, ok) = bar_moved(40.0);
+    let (code, out, err) = validate_cli("fig10_bar_gap.xml", &ok);
+    assert_eq!(code, 1, "replayed, with contacts: {out}{err}");
+    let (_dir, bad) = bar_moved(60.0);
     refused(
-        "swung arm",
-        validate_cli("fig2_2arms.xml", &bad),
+        "60 m",
+        validate_cli("fig10_bar_gap.xml", &bad),
         &bad,
         &[
-            "step 20",
-            "the end of arm 1 (body 'arm')",
-            "'arm'",
-            "cells of 0.05 m",
+            "step 40",
+            "by up to 60.",
+            "1.202e4 checks no more than 0.0050 m apart",
         ],
     );
+}
+
+#[test]
+fn an_arm_swung_across_its_reach_in_one_step_is_replayed_not_refused() {
+    // A teleport within the arm's reach is a plan the harness can replay (its fault
+    // injections are such steps): bounded by the model, it is checked, not refused.
+    let (dir, _, mut v) = planned("fig2_2arms.xml");
+    let q = qpos(&mut v, 20);
+    q[0] = (q[0].as_f64().unwrap() + 3.0).into();
+    let swung = write(&dir, "swing.json", &v);
+    let (code, out, err) = validate_cli("fig2_2arms.xml", &swung);
+    assert!(code == 0 || code == 1, "replayed: {out}{err}");
 }
 
 #[test]
@@ -361,7 +369,7 @@ fn a_hinge_turning_the_long_way_round_is_rejected() {
     let (code, _, err) = validate_cli("fig2_2arms.xml", &plan);
     assert_eq!(code, 0, "the unmutated plan is clear: {err}");
     // The same poses at every step, but from step 10 on arm_j1 is a full turn further: the
-    // motion into step 10 sweeps the whole circle, which a check at its ends cannot see.
+    // motion into step 10 sweeps the whole circle, which checks counted from its ends miss.
     let n = v["steps"].as_array().unwrap().len();
     for t in 10..n {
         let q = qpos(&mut v, t);
@@ -372,21 +380,12 @@ fn a_hinge_turning_the_long_way_round_is_rejected() {
         "long turn",
         validate_cli("fig2_2arms.xml", &bad),
         &bad,
-        &["step 10", "'arm_j1'", "from step 9", "half a turn"],
-    );
-}
-
-#[test]
-fn a_grid_far_coarser_than_the_arms_is_capped() {
-    let (_dir, bad) = bar_moved(1e4, Some(1e6));
-    let t0 = Instant::now();
-    let got = validate_cli("fig10_bar_gap.xml", &bad);
-    assert!(t0.elapsed() < Duration::from_secs(30), "{:?}", t0.elapsed());
-    refused(
-        "coarse grid",
-        got,
-        &bad,
-        &["step 40", "more than 10000 per step", "1000000 m"],
+        &[
+            "step 10",
+            "'arm_j1'",
+            "from step 9",
+            "three quarters of a turn",
+        ],
     );
 }
 

@@ -10,42 +10,39 @@
 //! 5. at every step, every ball-joint and free-joint quaternion of unit norm within
 //!    [`QUAT_TOLERANCE`] (a zero or scaled quaternion is rejected, never normalised: MuJoCo
 //!    would silently turn a zero one into the identity, and a scaled one overflows);
-//! 6. the reachable points of a no-path verdict inside the grid (a recording draws them);
-//! 7. every step a short motion: no joint point and not the work-piece's origin moves more
-//!    than [`MAX_STEP_CELLS`] cells of the plan's grid, and no hinge turns more than half a
-//!    turn (a step of a bfa plan moves every joint about one cell; the replay's substeps grow
-//!    with the motion, so an unbounded step would be an unbounded replay, and they are counted
-//!    from the motion's ends, which a hinge going the long way round would fool).
+//! 6. the reachable points of a no-path verdict inside the grid (a recording draws them).
 //!
-//! [`validate`](super::validate) then caps the checks of one step at
-//! [`MAX_CHECKS_PER_STEP`] (only a grid cell far coarser than the arms reaches it).
+//! [`validate`](super::validate) then requires of every step a motion it can replay in bounded
+//! time and check densely enough: no hinge turns more than [`MAX_STEP_TURN`] (the replay's
+//! checks are counted from the motion's ends, which a hinge going round would fool), and at
+//! most [`MAX_CHECKS_PER_STEP`] checks (they grow with the motion: a work-piece moved 1e9 m
+//! in one step would be an endless replay).
 
 use std::path::PathBuf;
 
 use mujoco_rs::wrappers::mj_model::MjtJoint;
-use nalgebra::Vector3;
 
-use crate::continuous::forward;
 use crate::mjcf::LoadedModel;
 use crate::planfile::{FORMAT, PlanFile, VERSION, VerdictInfo};
-use crate::scene::{JointKind, Manipulator};
+use crate::scene::JointKind;
 
 /// How far from 1 the norm of a plan's quaternion may be. Plans bfa writes are unit to about
 /// 1e-12; a hand-edited plan with quaternions rounded to 7 digits still passes.
 pub const QUAT_TOLERANCE: f64 = 1e-6;
 
-/// The most a plan step may move any joint point (base, arm ends) or the work-piece's origin,
-/// in cells of the plan's grid, from one step to the next. A bfa plan moves every joint to a
-/// neighbouring grid point (up to sqrt(3) cells) and projects it to the exact arm lengths (a
-/// fraction of a cell): the bundled plans move at most 2.5 cells (arm points) and 1.8 cells
-/// (work-piece), so 8 leaves a margin. The work-piece's turn needs no bound: it moves its
-/// points at most half a turn times their distance from its origin, a length of the model.
-pub const MAX_STEP_CELLS: f64 = 8.0;
+/// The most a plan step may turn a hinge (radians): three quarters of a turn. The replay
+/// interpolates hinge angles linearly and counts a motion's checks from the distance its
+/// points move end to end, with a 10% allowance for the bend; a turn of angle `a` moves a
+/// point along an arc `(a / 2) / sin(a / 2)` times that distance, so up to three quarters of
+/// a turn the checks are at most twice as far apart as the report says, and a full turn
+/// (both ends alike) would be one check. bfa writes every angle as the representative
+/// nearest the previous step's (at most half a turn; the bundled plans turn at most 1.6 rad).
+pub const MAX_STEP_TURN: f64 = 1.5 * std::f64::consts::PI;
 
-/// The most checks (substeps) the replay runs for one plan step. The substeps of a step grow
-/// with its motion over the thinnest arm radius; with every step within [`MAX_STEP_CELLS`]
-/// only a grid cell far coarser than the arms reaches this (the bundled plans need at most
-/// 54).
+/// The most checks (substeps) the replay runs for one plan step. A motion's checks are its
+/// largest point motion over a quarter of the thinnest arm radius; the bundled plans need at
+/// most 54, an arm swung across its whole reach a few hundred, while a work-piece moved 1e4 m
+/// in one step would need two million.
 pub const MAX_CHECKS_PER_STEP: usize = 10_000;
 
 /// Bad input for validation or recording: the plan does not fit the model or is not a plan.
@@ -120,24 +117,9 @@ pub enum ValidateError {
         point: [i32; 3],
         dims: [i32; 3],
     },
-    /// A step moves a point of the model too far.
+    /// A step turns a hinge more than [`MAX_STEP_TURN`].
     #[error(
-        "step {step} moves {what} by {} m ({} cells of {cell} m) from step {}; a step of a plan moves every joint about one cell, at most {MAX_STEP_CELLS} cells",
-        short(*distance),
-        short(*cells),
-        step - 1
-    )]
-    StepTooLong {
-        step: usize,
-        what: String,
-        distance: f64,
-        cells: f64,
-        cell: f64,
-    },
-    /// A step turns a hinge more than half a turn (the replay's interpolation would go the
-    /// long way round).
-    #[error(
-        "step {step} turns joint '{joint}' of manipulator '{manipulator}' by {} rad from step {}; a step turns a hinge at most half a turn (bfa writes each angle nearest the previous step's)",
+        "step {step} turns joint '{joint}' of manipulator '{manipulator}' by {} rad from step {}; a step turns a hinge at most three quarters of a turn ({MAX_STEP_TURN:.4} rad)",
         short(*turn),
         step - 1
     )]
@@ -147,15 +129,20 @@ pub enum ValidateError {
         manipulator: String,
         turn: f64,
     },
-    /// A step needs more checks than the replay runs for one step.
+    /// A step moves a point so far that its replay would need more than
+    /// [`MAX_CHECKS_PER_STEP`] checks.
     #[error(
-        "step {step} needs {checks:.0} checks (no arm point may move more than {step_len:.4} m between two), more than {MAX_CHECKS_PER_STEP} per step: the plan's grid cell ({cell} m) is far coarser than the model's arms"
+        "step {step} moves {what} by up to {} m from step {}: {} checks no more than {step_len:.4} m apart, more than the {MAX_CHECKS_PER_STEP} a step may take (a step of a plan moves every joint about one grid cell)",
+        short(*distance),
+        step - 1,
+        short(*checks)
     )]
-    TooManyChecks {
+    StepTooLong {
         step: usize,
+        what: String,
+        distance: f64,
         checks: f64,
         step_len: f64,
-        cell: f64,
     },
     /// An element of the scene is not found by its name in the compiled MuJoCo model (the
     /// loader names every element it keeps; a model built otherwise may not).
@@ -165,7 +152,7 @@ pub enum ValidateError {
     NotInModel { what: &'static str, name: String },
 }
 
-/// A length or count for a message: 4 decimals, or 4 digits in scientific notation when
+/// A length, angle or count for a message: 4 decimals, or 4 digits in scientific notation when
 /// large (a work-piece moved 1e9 m is `1.000e9`, not ten digits).
 fn short(x: f64) -> String {
     if x.abs() < 1e4 {
@@ -202,8 +189,7 @@ pub fn check_plan_fits(model: &LoadedModel, plan: &PlanFile) -> Result<(), Valid
     }
     check_grid(plan)?;
     check_qpos(model, plan)?;
-    check_reachable(plan)?;
-    check_motion(model, plan)
+    check_reachable(plan)
 }
 
 /// The grid: a finite origin, a positive finite cell, at least one point per axis.
@@ -340,82 +326,25 @@ fn check_reachable(plan: &PlanFile) -> Result<(), ValidateError> {
     Ok(())
 }
 
-/// The first hinge of `man` that turns more than half a turn from `a` to `b`: (arm, turn).
-/// The replay interpolates hinge angles linearly, so such a step goes the long way round;
-/// bfa writes every angle as the representative nearest the previous step's.
-fn long_turn(man: &Manipulator, a: &[f64], b: &[f64]) -> Option<(usize, f64)> {
-    if !matches!(man.kind, JointKind::Hinge { .. }) {
-        return None; // a ball joint's slerp takes the shortest way
-    }
-    man.arms.iter().enumerate().find_map(|(k, arm)| {
-        let turn = b[arm.qpos_adr] - a[arm.qpos_adr];
-        (turn.abs() > std::f64::consts::PI + 1e-9).then_some((k, turn))
-    })
-}
-
-/// Whether a distance is over `limit` (NaN, from an overflow, is).
-fn beyond(d: f64, limit: f64) -> bool {
-    d > limit || d.is_nan()
-}
-
-/// Every step moves every arm point and the work-piece's origin within [`MAX_STEP_CELLS`]
-/// cells, and turns no hinge more than half a turn.
-fn check_motion(model: &LoadedModel, plan: &PlanFile) -> Result<(), ValidateError> {
-    let scene = &model.scene;
-    let cell = plan.grid.cell;
-    let limit = MAX_STEP_CELLS * cell;
-    let too_long = |step: usize, what: String, distance: f64| ValidateError::StepTooLong {
-        step,
-        what,
-        distance,
-        cells: distance / cell,
-        cell,
-    };
-    for man in &scene.manipulators {
-        let mut prev: Option<Vec<Vector3<f64>>> = None;
-        for (t, st) in plan.steps.iter().enumerate() {
-            let pts = forward(man, &st.qpos).0;
-            if let Some(before) = &prev {
-                let a = &plan.steps[t - 1].qpos;
-                if let Some((k, turn)) = long_turn(man, a, &st.qpos) {
+/// No step turns a hinge more than [`MAX_STEP_TURN`] (a plan that passed
+/// [`check_plan_fits`]).
+pub(super) fn check_turns(model: &LoadedModel, plan: &PlanFile) -> Result<(), ValidateError> {
+    for (t, w) in plan.steps.windows(2).enumerate() {
+        let (a, b) = (&w[0].qpos, &w[1].qpos);
+        for man in &model.scene.manipulators {
+            if !matches!(man.kind, JointKind::Hinge { .. }) {
+                continue; // a ball joint's slerp takes the shortest way: at most half a turn
+            }
+            for arm in &man.arms {
+                let turn = b[arm.qpos_adr] - a[arm.qpos_adr];
+                if turn.abs() > MAX_STEP_TURN {
                     return Err(ValidateError::LongTurn {
-                        step: t,
-                        joint: man.arms[k].joint.clone(),
+                        step: t + 1,
+                        joint: arm.joint.clone(),
                         manipulator: man.name.clone(),
                         turn,
                     });
                 }
-                // Point 0 is the base; point k + 1 the end of arm k.
-                let far = before
-                    .iter()
-                    .zip(&pts)
-                    .map(|(u, v)| (u - v).norm())
-                    .enumerate()
-                    .find(|&(_, d)| beyond(d, limit));
-                if let Some((k, d)) = far {
-                    let what = match k.checked_sub(1).and_then(|a| man.arms.get(a)) {
-                        Some(arm) => format!(
-                            "the end of arm {k} (body '{}') of manipulator '{}'",
-                            arm.body, man.name
-                        ),
-                        None => format!("the base of manipulator '{}'", man.name),
-                    };
-                    return Err(too_long(t, what, d));
-                }
-            }
-            prev = Some(pts);
-        }
-    }
-    if let Some(wp) = &scene.workpiece {
-        let i = wp.qpos_adr;
-        for (t, w) in plan.steps.windows(2).enumerate() {
-            let (a, b) = (&w[0].qpos, &w[1].qpos);
-            let d = (Vector3::new(b[i], b[i + 1], b[i + 2])
-                - Vector3::new(a[i], a[i + 1], a[i + 2]))
-            .norm();
-            if beyond(d, limit) {
-                let what = format!("the work-piece '{}'", wp.body);
-                return Err(too_long(t + 1, what, d));
             }
         }
     }

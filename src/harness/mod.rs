@@ -30,7 +30,7 @@ mod report;
 
 pub use classify::Class;
 pub use fits::{
-    MAX_CHECKS_PER_STEP, MAX_STEP_CELLS, QUAT_TOLERANCE, ValidateError, check_plan_fits,
+    MAX_CHECKS_PER_STEP, MAX_STEP_TURN, QUAT_TOLERANCE, ValidateError, check_plan_fits,
 };
 pub use probe::{Contact, HarnessError, Probe};
 pub use replay::bare_loop;
@@ -79,6 +79,7 @@ pub fn validate(
     if plan.steps.is_empty() {
         return Err(ValidateError::NoSteps);
     }
+    fits::check_turns(model, plan)?;
     let scene = &model.scene;
     let ctx = Ctx::new(model, opts)?;
     let points = joint_points(model, plan);

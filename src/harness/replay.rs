@@ -25,9 +25,8 @@ use crate::planfile::PlanFile;
 /// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
 ///
 /// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
-/// A motion that needs more than [`MAX_CHECKS_PER_STEP`] checks is an error (the plan passed
-/// [`check_plan_fits`](super::check_plan_fits), so only a grid far coarser than the arms
-/// gets there).
+/// A motion that needs more than [`MAX_CHECKS_PER_STEP`] checks is an error naming the step
+/// and what moves how far (a work-piece moved 1e9 m in one step would be an endless replay).
 pub(super) fn substeps(
     model: &LoadedModel,
     plan: &PlanFile,
@@ -63,44 +62,81 @@ pub(super) fn substeps(
         let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
         dp + extent * quat(a).angle_to(&quat(b))
     };
-    let motion = |t: usize| -> f64 {
-        points[t - 1]
-            .iter()
-            .zip(&points[t])
-            .map(|(pa, pb)| {
+    // The largest motion into step `t` and what makes it.
+    let motion = |t: usize| -> (f64, Mover) {
+        let mut most = (0.0, Mover::Nothing);
+        for (mi, (pa, pb)) in points[t - 1].iter().zip(&points[t]).enumerate() {
+            for (k, (u, v)) in pa.iter().zip(pb).enumerate() {
                 // Linear interpolation of the joints bounds every arm point's motion by its
                 // joints'; angle interpolation bends it a little: 10% allowance.
-                1.1 * pa
-                    .iter()
-                    .zip(pb)
-                    .map(|(u, v)| (u - v).norm())
-                    .fold(0.0, f64::max)
-            })
-            .fold(0.0, f64::max)
-            .max(workpiece_motion(
-                &plan.steps[t - 1].qpos,
-                &plan.steps[t].qpos,
-            ))
+                let d = 1.1 * (u - v).norm();
+                if d > most.0 {
+                    most = (d, Mover::Point(mi, k));
+                }
+            }
+        }
+        let w = workpiece_motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+        if w > most.0 {
+            most = (w, Mover::Workpiece);
+        }
+        most
     };
     let subs = (0..plan.steps.len())
         .map(|t| {
             if t == 0 {
                 return Ok(1);
             }
-            let checks = (motion(t) / step_len).ceil();
-            // NaN (an arm of radius 0 would give 0 / 0) is over the cap too.
-            if checks > MAX_CHECKS_PER_STEP as f64 || checks.is_nan() {
-                return Err(ValidateError::TooManyChecks {
+            let (d, mover) = motion(t);
+            let checks = (d / step_len).ceil();
+            // Over the cap, infinite or NaN (0 / 0 of an arm of radius 0 that moves nothing
+            // is one check, as before).
+            if checks > MAX_CHECKS_PER_STEP as f64 || (checks.is_nan() && d != 0.0) {
+                return Err(ValidateError::StepTooLong {
                     step: t,
+                    what: mover.describe(scene),
+                    distance: if matches!(mover, Mover::Point(..)) {
+                        d / 1.1
+                    } else {
+                        d
+                    },
                     checks,
                     step_len,
-                    cell: plan.grid.cell,
                 });
             }
             Ok((checks as usize).max(1))
         })
         .collect::<Result<_, _>>()?;
     Ok((step_len, subs))
+}
+
+/// What moves most in a motion: joint point `k` (0 the base) of manipulator `m`, or the
+/// work-piece.
+enum Mover {
+    Nothing,
+    Point(usize, usize),
+    Workpiece,
+}
+
+impl Mover {
+    fn describe(&self, scene: &crate::scene::Scene) -> String {
+        match *self {
+            Mover::Point(m, k) => {
+                let man = &scene.manipulators[m]; // an index of the scene's manipulators
+                match k.checked_sub(1).and_then(|a| man.arms.get(a)) {
+                    Some(arm) => format!(
+                        "the end of arm {k} (body '{}') of manipulator '{}'",
+                        arm.body, man.name
+                    ),
+                    None => format!("the base of manipulator '{}'", man.name),
+                }
+            }
+            Mover::Workpiece => match &scene.workpiece {
+                Some(wp) => format!("the work-piece '{}'", wp.body),
+                None => "the work-piece".to_string(),
+            },
+            Mover::Nothing => "nothing".to_string(),
+        }
+    }
 }
 
 /// The joint positions (base first, tip last) of every manipulator at every plan step.
