@@ -2,6 +2,7 @@
 
 mod arm_contacts;
 mod bad_input;
+mod bad_plan;
 mod check;
 mod common;
 mod coop_oracle;

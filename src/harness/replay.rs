@@ -2,6 +2,10 @@
 //! a fraction of the thinnest radius between checks), the interpolated configurations, and
 //! the run over all motions in contiguous chunks, one [`Checker`] (one `MjData`) per chunk.
 //! Also [`bare_loop`], the baseline of the harness's overhead.
+//!
+//! Every plan here passed [`check_plan_fits`] (each step has the model's nq finite values;
+//! every joint's and the work-piece's coordinates are inside them), so the indexing of a
+//! step's qpos below is in range; steps, `points` and `subs` have one entry per plan step.
 
 use mujoco_rs::prelude::*;
 use nalgebra::Vector3;
@@ -9,6 +13,7 @@ use rayon::prelude::*;
 
 use super::ValidateOptions;
 use super::contacts::{At, Checker, Ctx, Scratch};
+use super::fits::{MAX_CHECKS_PER_STEP, ValidateError, check_plan_fits};
 use super::probe::Probe;
 use super::report::MotionResult;
 use crate::continuous::{forward, interpolate_qpos};
@@ -20,12 +25,14 @@ use crate::planfile::PlanFile;
 /// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
 ///
 /// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
+/// A motion that needs more than [`MAX_CHECKS_PER_STEP`] checks is an error naming the step
+/// and what moves how far (a work-piece moved 1e9 m in one step would be an endless replay).
 pub(super) fn substeps(
     model: &LoadedModel,
     plan: &PlanFile,
     points: &[Vec<Vec<Vector3<f64>>>],
     opts: &ValidateOptions,
-) -> (f64, Vec<usize>) {
+) -> Result<(f64, Vec<usize>), ValidateError> {
     let scene = &model.scene;
     let min_radius = scene
         .manipulators
@@ -38,7 +45,7 @@ pub(super) fn substeps(
         let Some(wp) = &scene.workpiece else {
             return 0.0;
         };
-        let i = wp.qpos_adr;
+        let i = wp.qpos_adr; // its 7 coordinates are inside qpos (the loader's address)
         let extent = wp
             .geoms
             .iter()
@@ -55,35 +62,81 @@ pub(super) fn substeps(
         let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
         dp + extent * quat(a).angle_to(&quat(b))
     };
-    let motion = |t: usize| -> f64 {
-        points[t - 1]
-            .iter()
-            .zip(&points[t])
-            .map(|(pa, pb)| {
+    // The largest motion into step `t` and what makes it.
+    let motion = |t: usize| -> (f64, Mover) {
+        let mut most = (0.0, Mover::Nothing);
+        for (mi, (pa, pb)) in points[t - 1].iter().zip(&points[t]).enumerate() {
+            for (k, (u, v)) in pa.iter().zip(pb).enumerate() {
                 // Linear interpolation of the joints bounds every arm point's motion by its
                 // joints'; angle interpolation bends it a little: 10% allowance.
-                1.1 * pa
-                    .iter()
-                    .zip(pb)
-                    .map(|(u, v)| (u - v).norm())
-                    .fold(0.0, f64::max)
-            })
-            .fold(0.0, f64::max)
-            .max(workpiece_motion(
-                &plan.steps[t - 1].qpos,
-                &plan.steps[t].qpos,
-            ))
+                let d = 1.1 * (u - v).norm();
+                if d > most.0 {
+                    most = (d, Mover::Point(mi, k));
+                }
+            }
+        }
+        let w = workpiece_motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+        if w > most.0 {
+            most = (w, Mover::Workpiece);
+        }
+        most
     };
     let subs = (0..plan.steps.len())
         .map(|t| {
             if t == 0 {
-                1
-            } else {
-                ((motion(t) / step_len).ceil() as usize).max(1)
+                return Ok(1);
             }
+            let (d, mover) = motion(t);
+            let checks = (d / step_len).ceil();
+            // Over the cap, infinite or NaN (0 / 0 of an arm of radius 0 that moves nothing
+            // is one check, as before).
+            if checks > MAX_CHECKS_PER_STEP as f64 || (checks.is_nan() && d != 0.0) {
+                return Err(ValidateError::StepTooLong {
+                    step: t,
+                    what: mover.describe(scene),
+                    distance: if matches!(mover, Mover::Point(..)) {
+                        d / 1.1
+                    } else {
+                        d
+                    },
+                    checks,
+                    step_len,
+                });
+            }
+            Ok((checks as usize).max(1))
         })
-        .collect();
-    (step_len, subs)
+        .collect::<Result<_, _>>()?;
+    Ok((step_len, subs))
+}
+
+/// What moves most in a motion: joint point `k` (0 the base) of manipulator `m`, or the
+/// work-piece.
+enum Mover {
+    Nothing,
+    Point(usize, usize),
+    Workpiece,
+}
+
+impl Mover {
+    fn describe(&self, scene: &crate::scene::Scene) -> String {
+        match *self {
+            Mover::Point(m, k) => {
+                let man = &scene.manipulators[m]; // an index of the scene's manipulators
+                match k.checked_sub(1).and_then(|a| man.arms.get(a)) {
+                    Some(arm) => format!(
+                        "the end of arm {k} (body '{}') of manipulator '{}'",
+                        arm.body, man.name
+                    ),
+                    None => format!("the base of manipulator '{}'", man.name),
+                }
+            }
+            Mover::Workpiece => match &scene.workpiece {
+                Some(wp) => format!("the work-piece '{}'", wp.body),
+                None => "the work-piece".to_string(),
+            },
+            Mover::Nothing => "nothing".to_string(),
+        }
+    }
 }
 
 /// The joint positions (base first, tip last) of every manipulator at every plan step.
@@ -191,11 +244,20 @@ impl Replay<'_> {
 
 /// The baseline for the harness's overhead: the same configurations as
 /// [`validate`](super::validate) checks (same substeps), through a bare loop of
-/// `mj_kinematics` + `mj_collision` on one thread, nothing else. Returns (checks, seconds).
+/// `mj_kinematics` + `mj_collision` on one thread, nothing else. Returns (checks, seconds):
+/// (0, 0.0) for a plan that [`validate`](super::validate) rejects (nothing is replayed).
 pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -> (usize, f64) {
     let scene = &model.scene;
-    let (_, subs) = substeps(model, plan, &joint_points(model, plan), opts);
-    let mut configs = vec![plan.steps[0].qpos.clone()];
+    let Some(first) = plan.steps.first() else {
+        return (0, 0.0);
+    };
+    if check_plan_fits(model, plan).is_err() {
+        return (0, 0.0);
+    }
+    let Ok((_, subs)) = substeps(model, plan, &joint_points(model, plan), opts) else {
+        return (0, 0.0);
+    };
+    let mut configs = vec![first.qpos.clone()];
     for (w, &n) in plan.steps.windows(2).zip(&subs[1..]) {
         for s in 1..=n {
             let f = s as f64 / n as f64;
