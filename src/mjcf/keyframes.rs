@@ -1,12 +1,15 @@
-//! Keyframes: `start` and `goal` must exist and be finite; at each, the planar chains stay
-//! in their plane, the work-piece stays level (planar models) and every holding tip sits on
-//! its grasp point. Also [`keyframe_qpos`] for the command line.
+//! Keyframes: `start` and `goal` must exist, give all `nq` numbers of qpos, be finite and
+//! have unit quaternions (ball and free joints, within [`QUAT_TOL`]); at each, the planar
+//! chains stay in their plane, the work-piece stays level (planar models) and every holding
+//! tip sits on its grasp point. Also [`keyframe_qpos`] for the command line.
 
 use mujoco_rs::prelude::*;
-use mujoco_rs::wrappers::mj_model::MjtObjBase;
+use mujoco_rs::wrappers::mj_model::{MjtJoint, MjtObjBase};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::{Extractor, GRASP_TOL, LoadedModel, ModelError, quat, v3};
+use super::{
+    Extractor, GRASP_TOL, KeyQuaternion, LoadedModel, ModelError, QUAT_TOL, norm, quat, v3,
+};
 use crate::scene::{Dim, Grasp, Manipulator};
 
 /// The keyframes of a scene: their ids and the work-piece's poses at them.
@@ -41,6 +44,7 @@ impl Extractor<'_> {
         };
         let (ks, kg) = (key("start")?, key("goal")?);
         for (k, label) in [(ks, "start"), (kg, "goal")] {
+            self.key_as_written(label)?;
             let qpos = key_slice(m, k);
             if let Some(i) = qpos.iter().position(|v| !v.is_finite()) {
                 return Err(self.err(
@@ -86,6 +90,56 @@ impl Extractor<'_> {
             goal: kg,
             wp_poses,
         })
+    }
+
+    /// Keyframe `label`'s qpos as written: all `nq` numbers (MuJoCo fills missing ones from
+    /// qpos0, and rejects too many itself), finite, with every ball and free joint's
+    /// quaternion of unit norm within [`QUAT_TOL`] (MuJoCo's compiler normalises them, a zero
+    /// one to the identity: neither is taken silently).
+    fn key_as_written(&self, label: &str) -> Result<(), ModelError> {
+        let m = self.m;
+        let nq = m.ffi().nq as usize;
+        let Some((_, qpos)) = self.key_qpos.iter().find(|(n, _)| n == label) else {
+            return Ok(()); // (not in the spec: nothing more to check than the compiled qpos)
+        };
+        if qpos.len() != nq {
+            return Err(ModelError::KeyframeLength {
+                path: self.path.to_path_buf(),
+                key: label.to_string(),
+                given: qpos.len(),
+                nq,
+            });
+        }
+        if let Some(i) = qpos.iter().position(|v| !v.is_finite()) {
+            return Err(self.err(
+                format!("keyframe '{label}'"),
+                format!("qpos[{i}] is {}, not a finite number", qpos[i]),
+            ));
+        }
+        for j in 0..m.ffi().njnt as usize {
+            let adr = m.jnt_qposadr()[j] as usize;
+            let (kind, first) = match m.jnt_type()[j] {
+                MjtJoint::mjJNT_BALL => ("ball", adr),
+                MjtJoint::mjJNT_FREE => ("free", adr + 3),
+                _ => continue,
+            };
+            let q = &qpos[first..first + 4];
+            // (Written so that a NaN norm fails too.)
+            let unit = (norm(q) - 1.0).abs() <= QUAT_TOL;
+            if !unit {
+                return Err(ModelError::KeyframeQuaternion {
+                    path: self.path.to_path_buf(),
+                    quaternion: Box::new(KeyQuaternion {
+                        key: label.to_string(),
+                        kind,
+                        joint: self.joint_name(j),
+                        first,
+                        quat: q.to_vec(),
+                    }),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The pose of work-piece `wb` at keyframe `label` (kinematics in `data`), checked

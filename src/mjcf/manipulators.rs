@@ -60,6 +60,17 @@ impl Extractor<'_> {
                             ),
                         ));
                     }
+                    if m.id_to_name(MjtObjBase::mjOBJ_BODY, b)
+                        .is_none_or(str::is_empty)
+                    {
+                        return Err(self.err(
+                            format!("body#{b}"),
+                            format!(
+                                "the work-piece (the body of free joint '{}') has no name; bfa refers to it by name (in plans, reports and contacts): add name=\"...\"",
+                                self.joint_name(j)
+                            ),
+                        ));
+                    }
                     if let Some(&other) = free_bodies.first() {
                         return Err(self.err(
                             format!("body '{}'", self.body_name(b)),
@@ -390,7 +401,9 @@ impl Extractor<'_> {
                 "has no capsule geom; every arm carries a capsule from its joint to the next joint",
             )
         })?;
-        let gname = self.geom_name(g);
+        let gname = self.named_geom(g, || {
+            format!("the capsule of arm body '{}'", self.body_name(b))
+        })?;
         let size = m.geom_size()[g];
         let radius = size[0];
         if !radius.is_finite() || radius <= 0.0 {

@@ -9,9 +9,14 @@
 //! - A manipulator is a chain of bodies under the world (directly or under fixed bodies
 //!   without joints). Each chain body has exactly one joint at its origin, all hinges about
 //!   world z (planar) or all ball joints (spatial), and one capsule geom from its origin to the
-//!   next body's origin. The last body carries a site: the tip.
+//!   next body's origin. The last body carries a site: the tip. Arm bodies, their capsules
+//!   and the tip sites are named (plans and reports refer to them by name).
 //! - Obstacles: every other collidable geom that does not move (world or fixed bodies).
-//! - Keyframes `start` and `goal`.
+//! - A work-piece (optional): a named body of the world with a free joint and named geoms.
+//! - Keyframes `start` and `goal`, each with all `nq` numbers of `qpos` (MuJoCo would fill
+//!   missing ones from `qpos0`), and unit quaternions for ball and free joints (within
+//!   [`QUAT_TOL`]; bfa does not normalise them).
+//! - Every number finite (MuJoCo reads `nan` and `inf` in XML as numbers).
 //! - `<custom>`: `<numeric name="bfa_cell" data="0.05"/>` and
 //!   `<numeric name="bfa_bounds" data="xmin ymin xmax ymax"/>` (planar) or
 //!   `data="xmin ymin zmin xmax ymax zmax"` (spatial).
@@ -24,7 +29,12 @@
 //! - `custom`: the `<custom>` section: settings (`bfa_cell`, `bfa_bounds`) and the text
 //!   entries of constraints.
 //! - `grasps`: the `<connect>` grasps and the [`crate::scene::Workpiece`].
-//! - `keyframes`: the `start` and `goal` keyframes, checked; [`keyframe_qpos`].
+//! - `numbers`: every number taken from the compiled model (positions, orientations, sizes,
+//!   joint axes and ranges, equality data, and the world poses at the reference
+//!   configuration) checked finite, the first step, before any conversion that could hang on
+//!   a NaN (nalgebra's rotation-from-matrix iterates until it converges).
+//! - `keyframes`: the `start` and `goal` keyframes, checked (all `nq` numbers given, finite,
+//!   unit quaternions); [`keyframe_qpos`].
 //! - `constraints`: the `bfa_constraint_*` parser, a pure function over the text entries
 //!   (no MuJoCo), with its [`ConstraintError`].
 
@@ -33,6 +43,7 @@ mod custom;
 mod grasps;
 mod keyframes;
 mod manipulators;
+mod numbers;
 mod obstacles;
 
 use std::path::{Path, PathBuf};
@@ -81,7 +92,86 @@ pub enum ModelError {
         "{path}: keyframe '{name}' is missing (add <key name=\"{name}\" qpos=\"...\"/> to <keyframe>)"
     )]
     MissingKeyframe { path: PathBuf, name: String },
+    /// A number the loader takes from the compiled model is NaN or infinite.
+    #[error("{path}: {number}")]
+    NotFinite {
+        path: PathBuf,
+        /// (Boxed, as the quaternion below: every loader result carries this enum.)
+        number: Box<NotFinite>,
+    },
+    /// A required keyframe's `qpos` does not have `nq` numbers (too long is MuJoCo's
+    /// [`ModelError::Compile`] error; too short MuJoCo pads from `qpos0`).
+    #[error(
+        "{path}: keyframe '{key}': qpos has {given} number{}, the model has nq = {nq} (MuJoCo \
+         would fill the rest from the reference configuration qpos0; give all {nq})",
+        if *.given == 1 { "" } else { "s" }
+    )]
+    KeyframeLength {
+        path: PathBuf,
+        key: String,
+        given: usize,
+        nq: usize,
+    },
+    /// A ball or free joint's quaternion in a required keyframe is not of unit norm (within
+    /// [`QUAT_TOL`]).
+    #[error("{path}: {quaternion}")]
+    KeyframeQuaternion {
+        path: PathBuf,
+        quaternion: Box<KeyQuaternion>,
+    },
 }
+
+/// A non-finite number of the compiled model: the element, the field and its values (the
+/// detail of [`ModelError::NotFinite`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{element}: {field} is {values:?}, not finite (MuJoCo compiles it from {source_attrs})")]
+pub struct NotFinite {
+    /// The element, named as in [`ModelError::Convention`] (`geom 'post'`, `body 'body#3'`).
+    pub element: String,
+    /// The compiled field (`pos`, `quat`, `size`, `axis`, ...).
+    pub field: &'static str,
+    /// Its values.
+    pub values: Vec<f64>,
+    /// The XML attributes MuJoCo computes the field from.
+    pub source_attrs: &'static str,
+}
+
+/// A keyframe quaternion that is not of unit norm (the detail of
+/// [`ModelError::KeyframeQuaternion`]).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "keyframe '{key}': qpos[{first}..{}], the quaternion of {kind} joint '{joint}', is \
+     {quat:?} of norm {:?}; give a unit quaternion (w x y z, |norm - 1| <= {tol:e}): bfa does \
+     not normalise it",
+    .first + 4,
+    norm(.quat),
+    tol = QUAT_TOL
+)]
+pub struct KeyQuaternion {
+    /// The keyframe.
+    pub key: String,
+    /// `ball` or `free`.
+    pub kind: &'static str,
+    /// The joint.
+    pub joint: String,
+    /// Index of the quaternion's first number (w) in qpos.
+    pub first: usize,
+    /// The quaternion, w x y z.
+    pub quat: Vec<f64>,
+}
+
+/// The Euclidean norm of `v`, without overflow (a sum of squares overflows from about
+/// 1e154: `hypot` does not).
+pub(crate) fn norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a, &x| a.hypot(x))
+}
+
+/// How far a keyframe quaternion's norm may be from 1. Wide enough for quaternions written
+/// with 4 decimals (rounding each of w x y z by at most 5e-5 moves the norm by at most
+/// 5e-5 * (|w| + |x| + |y| + |z|) <= 1e-4 to first order), narrow enough to catch a typo or a
+/// scaled quaternion. Scaling does not turn a quaternion, so MuJoCo's own normalisation of one
+/// within this tolerance changes nothing that matters; a zero quaternion is never accepted.
+pub const QUAT_TOL: f64 = 1e-4;
 
 /// A loaded model: the plain-geometry scene for the planner and the compiled MuJoCo model
 /// for the harness.
@@ -119,9 +209,19 @@ fn quat(a: &[f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(a[0], a[1], a[2], a[3]))
 }
 
-fn mat_quat(a: &[f64; 9]) -> UnitQuaternion<f64> {
+/// The rotation of MuJoCo's row-major 3x3 matrix `a`, or `None` when `a` is not a finite
+/// rotation matrix (nalgebra's conversion iterates until it converges: forever on a NaN, and
+/// it can stall on a matrix far from a rotation, so neither reaches it).
+fn mat_quat(a: &[f64; 9]) -> Option<UnitQuaternion<f64>> {
+    if a.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
     let m = nalgebra::Matrix3::new(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8]);
-    UnitQuaternion::from_matrix(&m)
+    let orthonormal = (m.transpose() * m - nalgebra::Matrix3::identity()).norm() < 1e-6;
+    if !orthonormal || m.determinant() <= 0.0 {
+        return None;
+    }
+    Some(UnitQuaternion::from_matrix(&m))
 }
 
 /// Load and check a model. See the module docs for the convention.
@@ -131,14 +231,29 @@ pub fn load(path: &Path) -> Result<LoadedModel, ModelError> {
         error,
     })?;
     let sha = hex(&Sha256::digest(&bytes));
-    let mj = MjModel::from_xml(path).map_err(|e| ModelError::Compile {
+    let compile_error = |message: String| ModelError::Compile {
         path: path.to_path_buf(),
-        message: match e {
-            mujoco_rs::error::MjModelError::LoadFailed(msg) => msg,
-            other => other.to_string(),
-        },
-    })?;
-    let scene = Extractor { path, m: &mj }.scene(sha)?;
+        message,
+    };
+    let editing_error = |e: MjEditError| match e {
+        MjEditError::ParseFailed(msg) | MjEditError::CompileFailed(msg) => compile_error(msg),
+        other => compile_error(other.to_string()),
+    };
+    // Parsed to a spec, then compiled: what MuJoCo's mj_loadXML does, with the keyframes'
+    // qpos as written kept from the spec (MuJoCo's compiler pads a short one from qpos0 and
+    // normalises quaternions, a zero one to the identity).
+    let mut spec = MjSpec::from_xml(path).map_err(editing_error)?;
+    let key_qpos = spec
+        .key_iter()
+        .map(|k| (k.name().to_string(), k.qpos().to_vec()))
+        .collect();
+    let mj = spec.compile().map_err(editing_error)?;
+    let scene = Extractor {
+        path,
+        m: &mj,
+        key_qpos,
+    }
+    .scene(sha)?;
     Ok(LoadedModel {
         path: path.to_path_buf(),
         scene,
@@ -155,6 +270,8 @@ pub fn hex(bytes: &[u8]) -> String {
 struct Extractor<'a> {
     path: &'a Path,
     m: &'a MjModel,
+    /// (name, `qpos` as written) of every keyframe of the spec, in its order.
+    key_qpos: Vec<(String, Vec<f64>)>,
 }
 
 const LEN_TOL: f64 = 1e-6;
@@ -186,9 +303,11 @@ impl Extractor<'_> {
     /// The scene, step by step; the first departure from the convention is the error.
     fn scene(&self, sha: String) -> Result<Scene, ModelError> {
         let m = self.m;
+        self.numbers()?;
         // Reference configuration (qpos0) kinematics: rest orientations and joint axes.
         let mut data = MjData::new(m);
         data.kinematics();
+        self.world_numbers(&data)?;
 
         let bodies = self.bodies()?;
         let (mut manipulators, arm_bodies) = self.manipulators(&bodies, &data)?;

@@ -3,7 +3,7 @@
 //! (posed in its body); geoms of other moving bodies must belong to arms.
 
 use mujoco_rs::prelude::*;
-use mujoco_rs::wrappers::mj_model::MjtGeomBase;
+use mujoco_rs::wrappers::mj_model::{MjtGeomBase, MjtObjBase};
 use nalgebra::{Isometry3, Translation3};
 
 use super::{Bodies, Extractor, ModelError, mat_quat, quat, v3};
@@ -30,7 +30,9 @@ impl Extractor<'_> {
                 if m.geom_contype()[g] == 0 && m.geom_conaffinity()[g] == 0 {
                     continue;
                 }
-                let name = self.geom_name(g);
+                let name = self.named_geom(g, || {
+                    format!("a collidable geom of work-piece '{}'", self.body_name(b))
+                })?;
                 let shape = self.shape_of(g)?;
                 let local = Isometry3::from_parts(
                     Translation3::from(v3(&m.geom_pos()[g])),
@@ -56,13 +58,37 @@ impl Extractor<'_> {
             }
             let name = self.geom_name(g);
             let shape = self.shape_of(g)?;
-            let pose = Isometry3::from_parts(
-                Translation3::from(v3(&data.geom_xpos()[g])),
-                mat_quat(&data.geom_xmat()[g]),
-            );
+            let xmat = &data.geom_xmat()[g];
+            let rotation = mat_quat(xmat).ok_or_else(|| {
+                self.err(
+                    format!("geom '{name}'"),
+                    format!("has a world orientation {xmat:?} that is not a rotation matrix"),
+                )
+            })?;
+            let pose =
+                Isometry3::from_parts(Translation3::from(v3(&data.geom_xpos()[g])), rotation);
             obstacles.push(Obstacle { name, shape, pose });
         }
         Ok((obstacles, wp_geoms))
+    }
+
+    /// The name of geom `g` (`what` it is, for the message): plans, reports and the harness
+    /// find arm and work-piece geoms by name, so they must have one.
+    pub(super) fn named_geom(
+        &self,
+        g: usize,
+        what: impl FnOnce() -> String,
+    ) -> Result<String, ModelError> {
+        match self.m.id_to_name(MjtObjBase::mjOBJ_GEOM, g) {
+            Some(n) if !n.is_empty() => Ok(n.to_string()),
+            _ => Err(self.err(
+                format!("geom#{g}"),
+                format!(
+                    "{} has no name; bfa refers to arm and work-piece geoms by name (in plans, reports and contacts): add name=\"...\"",
+                    what()
+                ),
+            )),
+        }
     }
 
     /// The shape of geom `g`, checked (finite, non-negative sizes; a supported type).
