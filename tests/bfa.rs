@@ -1,6 +1,7 @@
 //! The one integration-test binary (ripgrep style): each module of tests/ is one concern.
 
 mod bad_input;
+mod bad_model;
 mod check;
 mod common;
 mod coop_oracle;
