@@ -2,6 +2,7 @@
 
 mod arm_contacts;
 mod bad_input;
+mod bad_model;
 mod bad_plan;
 mod check;
 mod common;
