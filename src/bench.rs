@@ -15,7 +15,7 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use crate::plan::{PlanError, PlanOptions, plan};
 use crate::planfile::VerdictInfo;
 use crate::scene::{
-    Arm, Bounds, Dim, Grasp, JointKind, Manipulator, ModelSettings, Scene, Workpiece,
+    Arm, ArmContacts, Bounds, Dim, Grasp, JointKind, Manipulator, ModelSettings, Scene, Workpiece,
 };
 
 /// Why a bench part could not run. Errors of the library pass through as they are.
@@ -329,6 +329,7 @@ pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), B
         margin: Some(0.0),
         max_memory: Some(u64::MAX),
         allow_arm_contacts: false,
+        arm_margin: None,
     };
     let mut times = Vec::new();
     let mut steps = 0;
@@ -415,7 +416,9 @@ pub fn coop_scene(m: usize, n: usize) -> Scene {
     }
     joint_names.push("point_free".to_string());
     let pose = |p: Vector3<f64>| Isometry3::translation(p.x, p.y, p.z);
+    let arm_contacts = ArmContacts::defaults(&manipulators);
     Scene {
+        arm_contacts,
         model_name: format!("coop_scaling_{m}x{n}"),
         model_sha256: String::new(),
         dim: Dim::Planar { z: 0.0 },

@@ -11,6 +11,7 @@
 //! - [`coop::solve`]: cooperative BFA (several manipulators holding one work-piece) on
 //!   tip-rooted towers ([`tower::TipTower`]) and the product graph over work-piece poses.
 //! - [`plan::plan`]: the whole planning run on a scene -> [`plan::PlanFile`] (versioned JSON).
+//! - [`apart`]: the geometry that keeps the arms of a manipulator apart (DESIGN §9).
 //! - [`harness::Probe`]: MuJoCo kinematics + collision at a configuration.
 //!
 //! - [`record::record`]: a plan and its report as a Rerun recording.
@@ -19,6 +20,7 @@
 //! Only [`mjcf`] and [`harness`] touch mujoco-rs types and only [`record`] touches rerun
 //! types; the planner core sees [`scene`] only.
 
+pub mod apart;
 pub mod bench;
 pub mod check;
 pub mod clearance;

@@ -27,10 +27,11 @@ const EXIT_NO_ARM_CLEAR_PATH: u8 = 4;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms of different\n     manipulators apart (plan; --allow-arm-contacts gives the obstacle-only plan)\n\n\
-Contacts between arms: independent manipulators move one at a time with the others parked (exit 4 when no order \
-works; --allow-arm-contacts: side by side, as the paper). Not implemented yet: contacts within one manipulator and \
-within a group holding a work-piece (BFA ignores them, like the paper; validate reports them)."
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms apart (plan;\n     --allow-arm-contacts gives the obstacle-only plan)\n\n\
+Contacts between arms: each manipulator planned on its own keeps its arms apart (the pairs MuJoCo lets collide, \
+at least --arm-margin apart in the continuous plan); independent manipulators move one at a time with the others \
+parked (exit 4 when no arm-clear path is found; --allow-arm-contacts: as the paper, arms may meet). Not implemented \
+yet: contacts within a group holding a work-piece (BFA ignores them, like the paper; validate reports them)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -71,11 +72,17 @@ enum Command {
         /// No progress bars or summary on stderr (errors and no-path reasons still print).
         #[arg(long)]
         quiet: bool,
-        /// Ignore contacts between arms of different manipulators, as the paper's BFA does:
-        /// independent manipulators move side by side. Default: they move one at a time with
-        /// the others parked, so their arms stay apart (exit 4 when no order works).
+        /// Ignore contacts between arms, as the paper's BFA does: the arms of a manipulator
+        /// may cross each other and independent manipulators move side by side. Default: each
+        /// manipulator's following keeps its arms apart and independent manipulators move one
+        /// at a time with the others parked (exit 4 when no arm-clear path is found).
         #[arg(long)]
         allow_arm_contacts: bool,
+        /// Gap kept between the capsules of any two arms MuJoCo lets collide, in metres
+        /// (default: half the thinnest arm radius, which covers the motion between two of
+        /// the harness's checks).
+        #[arg(long, value_name = "METRES", value_parser = parse_arm_margin, conflicts_with = "allow_arm_contacts")]
+        arm_margin: Option<f64>,
     },
     /// Replay a plan kinematically in MuJoCo (substeps between steps), classify every
     /// contact (arm-obstacle, self, inter-manipulator, work-piece), cross-check arm-obstacle
@@ -168,6 +175,16 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
 /// The one rule of `--threads` (every subcommand) and `--jobs` (check): a whole number of at
 /// least 1. 0 is bad input (exit 2) everywhere; leave the flag out for all cores. A count above
 /// the machine's cores is capped ([`cap_threads`]).
+/// `--arm-margin`: a finite number of metres, zero or more.
+fn parse_arm_margin(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!(
+            "'{s}' is not a gap in metres (a finite number, 0 or more)"
+        )),
+    }
+}
+
 fn parse_threads(s: &str) -> Result<usize, String> {
     let n: usize = s
         .trim()
@@ -248,6 +265,7 @@ fn main() -> ExitCode {
             max_memory,
             quiet,
             allow_arm_contacts,
+            arm_margin,
         } => {
             use_threads(threads);
             let opts = bfa::plan::PlanOptions {
@@ -255,6 +273,7 @@ fn main() -> ExitCode {
                 margin,
                 max_memory,
                 allow_arm_contacts,
+                arm_margin,
             };
             plan_cmd(&model, &opts, out.as_deref(), quiet)
         }

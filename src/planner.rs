@@ -4,7 +4,8 @@
 //! the scene-level driver that builds those from a model and writes a plan.
 //!
 //! Entry points: [`solve`] / [`solve_within`] (build the tower, then [`decide`]), [`decide`]
-//! (the verdict for a goal on a built tower), [`check_walk`] (a path's validity, for tests;
+//! (the verdict for a goal on a built tower), [`solve_following`] / [`decide_following`] (the
+//! same with the real-time part given, e.g. the arm-apart following), [`check_walk`] (a path's validity, for tests;
 //! its error is [`WalkError`]).
 
 use std::time::Instant;
@@ -75,6 +76,28 @@ pub fn solve_within(
     budget_bytes: u64,
     progress: impl FnMut(usize),
 ) -> Result<(Verdict, Figures), BuildError> {
+    let follow =
+        |t: &Tower, s: &[u32], g: &[u32]| Ok::<_, std::convert::Infallible>(t.follow(s, g));
+    let (verdict, figures) =
+        solve_following(grid, arms, start, goal, budget_bytes, progress, follow)?;
+    let Ok(verdict) = verdict;
+    Ok((verdict, figures))
+}
+
+/// [`solve_within`] with the real-time part given: `follow(tower, start, goal)` walks a
+/// feasible verdict (start and goal node chains with one base node, as
+/// [`Tower::follow`] does) or says why it found no walk it accepts (`E`, for example
+/// [`crate::tower::StuckArm`] when the arms cannot be kept apart). Its error is then the
+/// inner `Err`: the obstacles allow a path, but the walk was refused.
+pub fn solve_following<E>(
+    grid: &Grid,
+    arms: Vec<ArmSpace<'_>>,
+    start: &[Point],
+    goal: &[Point],
+    budget_bytes: u64,
+    progress: impl FnMut(usize),
+    follow: impl FnOnce(&Tower, &[u32], &[u32]) -> Result<Vec<Vec<u32>>, E>,
+) -> Result<(Result<Verdict, E>, Figures), BuildError> {
     let t0 = Instant::now();
     let tower = match Tower::build(grid, arms, start, budget_bytes, progress) {
         Ok(t) => t,
@@ -84,12 +107,12 @@ pub fn solve_within(
                 offline_seconds: t0.elapsed().as_secs_f64(),
                 ..Figures::default()
             };
-            return Ok((Verdict::NoPath(NoPath::StartInvalid(e)), f));
+            return Ok((Ok(Verdict::NoPath(NoPath::StartInvalid(e))), f));
         }
     };
     let offline = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let verdict = decide(&tower, goal);
+    let verdict = decide_following(&tower, goal, follow);
     let figures = Figures {
         offline_seconds: offline,
         realtime_seconds: t1.elapsed().as_secs_f64(),
@@ -102,6 +125,18 @@ pub fn solve_within(
 
 /// Verdict for `goal` on a tower built from the start and, when a path exists, the walk.
 pub fn decide(tower: &Tower, goal: &[Point]) -> Verdict {
+    let follow =
+        |t: &Tower, s: &[u32], g: &[u32]| Ok::<_, std::convert::Infallible>(t.follow(s, g));
+    let Ok(verdict) = decide_following(tower, goal, follow);
+    verdict
+}
+
+/// [`decide`] with the real-time part given (see [`solve_following`]).
+pub fn decide_following<E>(
+    tower: &Tower,
+    goal: &[Point],
+    follow: impl FnOnce(&Tower, &[u32], &[u32]) -> Result<Vec<Vec<u32>>, E>,
+) -> Result<Verdict, E> {
     let s = &tower.start_nodes;
     let g = match tower.map_config(goal) {
         Ok(g) => g,
@@ -116,24 +151,24 @@ pub fn decide(tower: &Tower, goal: &[Point]) -> Verdict {
                     v
                 })
                 .collect();
-            return Verdict::NoPath(NoPath::Disconnected {
+            return Ok(Verdict::NoPath(NoPath::Disconnected {
                 level,
                 start_point: tower.point_of(level, s[level]),
                 goal_point: goal[level],
                 reachable: tower.levels[level].len(),
                 reachable_points,
-            });
+            }));
         }
-        Err(e) => return Verdict::NoPath(NoPath::GoalInvalid(e)),
+        Err(e) => return Ok(Verdict::NoPath(NoPath::GoalInvalid(e))),
     };
     debug_assert_eq!(s[0], g[0], "level 0 holds one reachable node");
-    let steps = tower.follow(s, &g);
+    let steps = follow(tower, s, &g)?;
     let n = tower.arms();
     let path = steps
         .iter()
         .map(|st| (0..=n).map(|k| tower.point_of(k, st[k])).collect())
         .collect();
-    Verdict::Path(path)
+    Ok(Verdict::Path(path))
 }
 
 /// The first way a path breaks the rules of a walk ([`check_walk`]). Steps count from 0;

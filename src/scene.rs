@@ -175,12 +175,60 @@ pub struct Scene {
     pub workpiece: Option<Workpiece>,
     /// Locus and attitude constraints (`<custom>` text entries `bfa_constraint_*`).
     pub constraints: Vec<Constraint>,
+    /// Which pairs of arms MuJoCo lets collide.
+    pub arm_contacts: ArmContacts,
 }
 
 impl Scene {
     /// Total number of arms over all manipulators.
     pub fn total_arms(&self) -> usize {
         self.manipulators.iter().map(|m| m.arms.len()).sum()
+    }
+
+    /// The index of arm `k` (0-based) of manipulator `mi` among all arms, manipulators in
+    /// scene order (the index [`ArmContacts`] uses).
+    pub fn arm_index(&self, mi: usize, k: usize) -> usize {
+        self.manipulators[..mi]
+            .iter()
+            .map(|m| m.arms.len())
+            .sum::<usize>()
+            + k
+    }
+}
+
+/// The pairs of arm geoms that MuJoCo's contact filter lets collide: `contype`/`conaffinity`
+/// bits, `<contact><exclude>` body pairs and the parent-child filter (which drops the two
+/// arms that meet at a joint). Arms are numbered over all manipulators in scene order
+/// ([`Scene::arm_index`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ArmContacts {
+    /// The pairs `(a, b)`, `a < b`, sorted.
+    pub pairs: Vec<(usize, usize)>,
+}
+
+impl ArmContacts {
+    /// Every pair MuJoCo's defaults let collide (all bits set, no exclusions): any two arms
+    /// except the two that meet at a joint.
+    pub fn defaults(manipulators: &[Manipulator]) -> ArmContacts {
+        let mut owner = Vec::new();
+        for (mi, m) in manipulators.iter().enumerate() {
+            owner.extend((0..m.arms.len()).map(|k| (mi, k)));
+        }
+        let mut pairs = Vec::new();
+        for a in 0..owner.len() {
+            for b in a + 1..owner.len() {
+                let ((ma, ka), (mb, kb)) = (owner[a], owner[b]);
+                if ma != mb || kb > ka + 1 {
+                    pairs.push((a, b));
+                }
+            }
+        }
+        ArmContacts { pairs }
+    }
+
+    /// Whether arms `a` and `b` (either order) may collide.
+    pub fn may_touch(&self, a: usize, b: usize) -> bool {
+        self.pairs.binary_search(&(a.min(b), a.max(b))).is_ok()
     }
 }
 

@@ -253,6 +253,7 @@ fn observe(case: &Case, path: &Path) -> Result<(crate::mjcf::LoadedModel, Observ
         margin: case.file.plan.margin,
         max_memory: None,
         allow_arm_contacts: false,
+        arm_margin: None,
     };
     let plan = plan(&model.scene, &opts, |_| {}).map_err(|error| CheckError::Plan {
         case: path.to_path_buf(),

@@ -39,6 +39,7 @@
 //!   (no MuJoCo), with its [`ConstraintError`].
 
 mod constraints;
+mod contacts;
 mod custom;
 mod grasps;
 mod keyframes;
@@ -339,7 +340,9 @@ impl Extractor<'_> {
             .take_while(|&&c| c != 0)
             .map(|&c| c as u8 as char)
             .collect();
+        let arm_contacts = contacts::arm_contacts(m, &manipulators);
         Ok(Scene {
+            arm_contacts,
             model_name,
             model_sha256: sha,
             dim,

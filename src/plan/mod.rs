@@ -8,6 +8,7 @@
 //! | tables | `tables` | clearance tables, each only where its arms can be |
 //! | per manipulator | `single` | BFA ([`crate::planner`]) for every manipulator on its own |
 //! | cooperative | `cooperative` | the work-piece's poses and cooperative BFA ([`crate::coop`]) |
+//! | arms apart | `apart` | the arm-apart following of one manipulator, its continuous check |
 //! | arms apart | `sequence` | independent manipulators one at a time, the others parked |
 //! | continuous | `configs` | exact link lengths and qpos for every step |
 //! | verdict text | `reasons` | the words of a no-path verdict |
@@ -20,6 +21,7 @@
 //! arms are the harness's to report, as in the paper); their walks run side by side, a
 //! finished manipulator holding its goal.
 
+mod apart;
 mod configs;
 mod cooperative;
 mod error;
@@ -55,6 +57,22 @@ pub struct PlanOptions {
     /// (`--allow-arm-contacts`). Default: independent manipulators move one at a time so
     /// their arms stay apart ([`sequence`]).
     pub allow_arm_contacts: bool,
+    /// The gap kept between the capsules of any two arms MuJoCo lets collide, in the
+    /// continuous plan at the harness's checks (metres, `--arm-margin`); default: half the
+    /// thinnest arm radius ([`default_arm_margin`]), which covers the motion between two of
+    /// the harness's checks.
+    pub arm_margin: Option<f64>,
+}
+
+/// The default arm-arm margin: half the thinnest arm radius. The harness checks a motion
+/// where no arm point has moved more than a quarter of that radius since the last check, so
+/// two arms approach by at most half of it between checks.
+pub fn default_arm_margin(scene: &Scene) -> f64 {
+    0.5 * scene
+        .manipulators
+        .iter()
+        .flat_map(|m| m.arms.iter().map(|a| a.radius))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Progress events of a planning run.
@@ -96,6 +114,8 @@ pub fn plan(
         },
         &mut progress,
     );
+    let arm_margin = (!opts.allow_arm_contacts)
+        .then(|| opts.arm_margin.unwrap_or_else(|| default_arm_margin(scene)));
     let mut walks = single::plan_each(
         &single::SingleInputs {
             scene,
@@ -105,6 +125,7 @@ pub fn plan(
             margin: s.margin,
             held: &held,
             limit: memory.limit,
+            arm_margin,
         },
         &mut progress,
     )?;
@@ -117,6 +138,7 @@ pub fn plan(
                 margin: s.margin,
                 held: &held,
                 limit: memory.limit,
+                arm_margin,
             },
             &mut walks,
         )?;

@@ -38,6 +38,8 @@ pub(super) struct ParkedInputs<'a> {
     pub(super) held: &'a [usize],
     /// Memory limit (bytes).
     pub(super) limit: u64,
+    /// The gap kept between the arms of the moving manipulator (`None`: they may touch).
+    pub(super) arm_margin: Option<f64>,
 }
 
 /// The arms of `m` with joints at `pts` as obstacles (capsules along their segments).
@@ -70,6 +72,12 @@ fn capsule(name: String, lo: Vector3<f64>, hi: Vector3<f64>, radius: f64) -> Obs
 fn phase_scene(scene: &Scene, mi: usize, parked: Vec<Obstacle>) -> Scene {
     let mut s = scene.clone();
     s.manipulators = vec![scene.manipulators[mi].clone()];
+    let first = scene.arm_index(mi, 0);
+    let n = scene.manipulators[mi].arms.len();
+    s.arm_contacts.pairs = (scene.arm_contacts.pairs.iter())
+        .filter(|&&(a, b)| (first..first + n).contains(&a) && (first..first + n).contains(&b))
+        .map(|&(a, b)| (a - first, b - first))
+        .collect();
     s.obstacles.extend(parked);
     s.workpiece = None;
     s.constraints = scene
@@ -123,6 +131,7 @@ fn phase(inp: &ParkedInputs, mi: usize, parked: Vec<Obstacle>) -> Result<Phase, 
             margin: inp.margin,
             held: &[],
             limit: inp.limit,
+            arm_margin: inp.arm_margin,
         },
         &mut |_: Progress| {},
     )?;

@@ -2,13 +2,14 @@
 //! hold the work-piece, each on its own (collisions between arms are the harness's to
 //! report, as in the paper).
 
+use super::apart::{self, SelfInputs};
 use super::keyframes::snap;
 use super::reasons::no_path_info;
 use super::tables::Tables;
 use super::{PlanError, Progress};
 use crate::grid::{Grid, Point, Shell};
 use crate::planfile::{ManipulatorFigures, VerdictInfo};
-use crate::planner::{Verdict, solve_within};
+use crate::planner::{Verdict, solve_following};
 use crate::scene::Scene;
 
 /// What the planning stages found, per manipulator (in scene order) and in total.
@@ -43,6 +44,9 @@ pub(super) struct SingleInputs<'a> {
     pub(super) held: &'a [usize],
     /// Memory limit (bytes); the towers get what the tables leave.
     pub(super) limit: u64,
+    /// The gap kept between the arms of each manipulator (metres), or `None` to let them
+    /// touch (`--allow-arm-contacts`).
+    pub(super) arm_margin: Option<f64>,
 }
 
 /// Plan every manipulator that does not hold the work-piece. Progress counts tower levels
@@ -77,13 +81,25 @@ pub(super) fn plan_each(
         let arms = tables.arms(&inp.shells[mi], mi);
         let base_done = levels_done;
         let budget = inp.limit.saturating_sub(tables.bytes as u64);
-        let (verdict, f) = solve_within(grid, arms, &start, &goal, budget, |l| {
+        let self_inputs = inp.arm_margin.map(|arm_margin| SelfInputs {
+            scene,
+            mi,
+            grid,
+            margin: inp.margin,
+            arm_margin,
+        });
+        let follow = |t: &crate::tower::Tower, s: &[u32], g: &[u32]| match &self_inputs {
+            Some(si) => apart::follow(si, t, s, g),
+            None => Ok(t.follow(s, g)),
+        };
+        let progress = |l| {
             progress(Progress::Tower {
                 done: base_done + l,
                 total: total_arms,
             })
-        })
-        .map_err(|e| PlanError::tower(m.name.clone(), e))?;
+        };
+        let (verdict, f) = solve_following(grid, arms, &start, &goal, budget, progress, follow)
+            .map_err(|e| PlanError::tower(m.name.clone(), e))?;
         levels_done += m.arms.len();
         out.offline += f.offline_seconds;
         out.realtime += f.realtime_seconds;
@@ -95,6 +111,20 @@ pub(super) fn plan_each(
             edges_per_level: f.edges_per_level,
             offline_seconds: f.offline_seconds,
             realtime_seconds: f.realtime_seconds,
+        };
+        let verdict = match verdict {
+            Ok(v) => v,
+            Err(why) => {
+                let si = self_inputs
+                    .as_ref()
+                    .expect("only the arm-apart following refuses");
+                if out.no_path.is_none() {
+                    out.no_path = Some(apart::refused_info(si, &why));
+                }
+                out.walks.push(Vec::new());
+                out.figs.push(mf);
+                continue;
+            }
         };
         match verdict {
             Verdict::Path(p) => {

@@ -3,10 +3,20 @@
 //! ([`Tower::map_config`]), and the walk of every level from a feasible verdict
 //! ([`Tower::follow`]).
 
+use super::apart::{Placed, Stuck, expand_apart};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::stack::{BuildError, Stacking, stack};
 use crate::grid::{Grid, Point};
+
+/// Where an arm-apart following ([`Tower::follow_apart`]) stopped: arm `arm` (1-based) found
+/// no way with joints `0..arm` at `joints` (grid points, the step where it got furthest).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StuckArm {
+    pub arm: usize,
+    pub joints: Vec<Point>,
+    pub stuck: Stuck,
+}
 
 /// The tower of one manipulator: `levels[k]` for `k = 0..=N`.
 pub struct Tower<'a> {
@@ -95,6 +105,54 @@ impl<'a> Tower<'a> {
             );
         }
         steps
+    }
+
+    /// [`Tower::follow`] keeping the arms apart (DESIGN §9): arm `k` is placed after arms
+    /// `1..k`, and `apart(k, joints, p)` says whether it may have its end at grid point `p`
+    /// while joints `0..k` stand at `joints`, `progress` (0 to 1) of the way along the walk
+    /// below (`Ok(cost)`: apart, `cost` up to
+    /// [`super::apart::STEP`] for a tight pass; `Err(arm)`: the arm in its way). Each
+    /// level is searched exhaustively for the given walk below it (at most `budget` states),
+    /// so a level fails only when the walk below leaves it no way. Returns the walk as
+    /// [`Tower::follow`] does, or the arm that could not be placed, why, and the joints below
+    /// it at the step where it stopped.
+    pub fn follow_apart(
+        &self,
+        start: &[u32],
+        goal: &[u32],
+        apart: &dyn Fn(usize, &[Point], Point, f64) -> Result<usize, usize>,
+        budget: usize,
+    ) -> Result<Vec<Vec<u32>>, StuckArm> {
+        assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
+        let mut placed = Placed {
+            nodes: vec![vec![start[0]]],
+            points: vec![vec![self.point_of(0, start[0])]],
+        };
+        for k in 1..=self.arms() {
+            let next = expand_apart(
+                self.grid,
+                &self.levels[k - 1],
+                &self.levels[k],
+                &placed,
+                (start[k], goal[k]),
+                &|t, p| {
+                    let progress = t as f64 / (placed.nodes.len() - 1).max(1) as f64;
+                    apart(k, &placed.points[t], p, progress)
+                },
+                budget,
+            );
+            placed = match next {
+                Ok(p) => p,
+                Err(stuck) => {
+                    return Err(StuckArm {
+                        arm: k,
+                        joints: placed.points[stuck.step].clone(),
+                        stuck,
+                    });
+                }
+            };
+        }
+        Ok(placed.nodes)
     }
 
     /// Grid point of node `node` of level `k`.

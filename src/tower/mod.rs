@@ -26,9 +26,11 @@
 //! | `components` | steps 1-3 at one point: members, local components (union-find, patterns) |
 //! | `pairs` | step 4: edges between the components of adjacent points, and a level's edge blocks |
 //! | `follow` | the real-time part: the walk of one level from the walk of the level below |
+//! | `apart` | the same, keeping the new arm apart from the arms already placed (DESIGN §9) |
 //! | `base` | the base-rooted [`Tower`] |
 //! | `tip` | the tip-rooted [`TipTower`] (DESIGN §4) |
 
+mod apart;
 mod base;
 mod bulk;
 mod components;
@@ -41,7 +43,8 @@ mod testkit;
 mod tip;
 mod within;
 
-pub use base::Tower;
+pub use apart::{STEP, Stuck};
+pub use base::{StuckArm, Tower};
 pub use level::{ArmSpace, Level, MapError};
 pub use stack::BuildError;
 pub use tip::TipTower;

@@ -1,0 +1,265 @@
+//! The arms of one manipulator apart (DESIGN §9): the arm-apart following of a manipulator
+//! planned on its own, and the check of its continuous motion.
+//!
+//! The following ([`crate::tower::Tower::follow_apart`]) keeps, on the grid, a gap between
+//! every pair of arms that MuJoCo lets collide (never the two arms at one joint, which its
+//! parent-child filter drops). The continuous plan differs from the grid walk (exact lengths,
+//! joint angles interpolated between steps), so each walk is then checked as the harness will
+//! replay it: the same projection and qpos as the continuous stage, the configurations at the
+//! harness's checks (no arm point moving more than a quarter of the thinnest radius between
+//! two), every pair at least the arm-arm margin apart. Between two checks two arms approach
+//! by at most half the thinnest radius, which the default margin covers, so the harness finds
+//! no contact. A walk that falls short is followed again with a wider grid gap (the rungs of
+//! [`GRID_GAPS`]); when no rung gives a walk that passes, the outcome is "no arm-clear path
+//! found", never a colliding plan.
+
+use nalgebra::Vector3;
+
+use crate::apart::{SelfApart, axis_distance};
+use crate::continuous::{QposTracker, forward, interpolate_qpos, project};
+use crate::grid::{Grid, Point};
+use crate::planfile::VerdictInfo;
+use crate::scene::Scene;
+use crate::tower::{STEP, StuckArm, Tower};
+
+/// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
+/// far one arm of the continuous plan strays from its grid attitude): wide first, so a walk
+/// that passes the continuous check is found early where there is room, then narrower where
+/// the room is tight.
+pub(super) const GRID_GAPS: [f64; 3] = [1.0, 0.5, 0.0];
+
+/// The room the following prefers beyond a rung's gap, as a multiple of the clearance margin.
+const ROOM: f64 = 2.0;
+
+/// States one level of the arm-apart following may expand.
+const STATE_BUDGET: usize = 4_000_000;
+
+/// Where a continuous walk brings two arms too close.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Contact {
+    /// The step of the walk (the motion into it when `fraction < 1`).
+    pub(super) step: usize,
+    /// Fraction of the motion into `step`.
+    pub(super) fraction: f64,
+    /// The two arms (1-based, lower first).
+    pub(super) arms: (usize, usize),
+    /// The gap between their capsules (metres; negative: they overlap).
+    pub(super) gap: f64,
+}
+
+/// Why a manipulator got no arm-apart walk.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum Refused {
+    /// The following found no walk on the grid (at the narrowest gap).
+    Stuck(StuckArm),
+    /// Every walk found fell short of the margin in the continuous plan (the last one's
+    /// closest approach).
+    Continuous(Contact),
+}
+
+/// What the arm-apart following of manipulator `mi` needs.
+pub(super) struct SelfInputs<'a> {
+    pub(super) scene: &'a Scene,
+    pub(super) mi: usize,
+    pub(super) grid: &'a Grid,
+    /// The clearance margin of the obstacle test (metres).
+    pub(super) margin: f64,
+    /// The gap the continuous plan keeps between arm capsules (metres).
+    pub(super) arm_margin: f64,
+}
+
+/// Whether arms `j` and `k` (0-based) of manipulator `mi` may collide.
+fn may_touch(scene: &Scene, mi: usize, j: usize, k: usize) -> bool {
+    scene
+        .arm_contacts
+        .may_touch(scene.arm_index(mi, j), scene.arm_index(mi, k))
+}
+
+/// Follow a feasible verdict keeping the arms apart: the grid gaps of [`GRID_GAPS`] in turn,
+/// each walk checked in its continuous form. Start and goal keep whatever gap they have: a
+/// pair closer than the gap there asks only for its keyframe gap.
+pub(super) fn follow(
+    inp: &SelfInputs,
+    tower: &Tower,
+    start: &[u32],
+    goal: &[u32],
+) -> Result<Vec<Vec<u32>>, Refused> {
+    let m = &inp.scene.manipulators[inp.mi];
+    let radii: Vec<f64> = m.arms.iter().map(|a| a.radius).collect();
+    let touch = |j: usize, k: usize| may_touch(inp.scene, inp.mi, j, k);
+    if SelfApart::new(&radii, touch, 0.0).is_empty() {
+        return Ok(tower.follow(start, goal));
+    }
+    let ends = [chain(tower, start), chain(tower, goal)];
+    let mut last = None;
+    for scale in GRID_GAPS {
+        let gap = inp.arm_margin + scale * inp.margin;
+        let keep = SelfApart::new(&radii, touch, gap)
+            .within(inp.grid, &ends)
+            .with_room(ROOM * inp.margin)
+            .with_bends(inp.grid, &ends[0], &ends[1]);
+        let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
+            keep.below(inp.grid, k, joints, p, progress, STEP)
+        };
+        let nodes = match tower.follow_apart(start, goal, &test, STATE_BUDGET) {
+            Ok(n) => n,
+            Err(stuck) => {
+                if std::env::var_os("BFA_DEBUG_APART").is_some() {
+                    eprintln!("rung {scale}: {stuck:?}\nstart {:?}", ends[0]);
+                }
+                // A narrower gap leaves the grid more room.
+                last = Some(Refused::Stuck(stuck));
+                continue;
+            }
+        };
+        let walk: Vec<Vec<Point>> = nodes.iter().map(|st| chain(tower, st)).collect();
+        match first_contact(inp, &walk) {
+            None => return Ok(nodes),
+            Some(c) => last = Some(Refused::Continuous(c)),
+        }
+    }
+    Err(last.expect("at least one rung"))
+}
+
+/// The grid points of a node chain.
+fn chain(tower: &Tower, nodes: &[u32]) -> Vec<Point> {
+    nodes
+        .iter()
+        .enumerate()
+        .map(|(k, &n)| tower.point_of(k, n))
+        .collect()
+}
+
+/// The first place where the continuous form of `walk` (manipulator `mi` on its own, as the
+/// continuous stage writes it and the harness replays it) brings two arms that may collide
+/// closer than the arm-arm margin (or than their keyframe gap, where that is smaller).
+pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Contact> {
+    let (scene, grid) = (inp.scene, inp.grid);
+    let m = &scene.manipulators[inp.mi];
+    let n = m.arms.len();
+    let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
+    let pairs: Vec<(usize, usize, f64)> = (0..n)
+        .flat_map(|k| (0..k.saturating_sub(1)).map(move |j| (j, k)))
+        .filter(|&(j, k)| may_touch(scene, inp.mi, j, k))
+        .map(|(j, k)| {
+            let gap = |p: &[Vector3<f64>]| {
+                axis_distance(&p[j], &p[j + 1], &p[k], &p[k + 1])
+                    - m.arms[j].radius
+                    - m.arms[k].radius
+            };
+            (j, k, inp.arm_margin.min(gap(&m.start)).min(gap(&m.goal)))
+        })
+        .collect();
+    let step_len = 0.25
+        * scene
+            .manipulators
+            .iter()
+            .flat_map(|m| m.arms.iter().map(|a| a.radius))
+            .fold(f64::INFINITY, f64::min);
+    let last = walk.len() - 1;
+    let exact = |t: usize| -> Vec<Vector3<f64>> {
+        match t {
+            0 => m.start.clone(),
+            t if t == last => m.goal.clone(),
+            t => {
+                let world: Vec<Vector3<f64>> = walk[t].iter().map(|p| grid.world(*p)).collect();
+                project(&world, m.base, &lengths, grid.ndim() == 2, 0.5 * grid.cell)
+            }
+        }
+    };
+    let closest = |pts: &[Vector3<f64>]| {
+        pairs
+            .iter()
+            .map(|&(j, k, need)| {
+                let d = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]);
+                (
+                    d - m.arms[j].radius - m.arms[k].radius,
+                    need,
+                    (j + 1, k + 1),
+                )
+            })
+            .find(|&(gap, need, _)| gap < need)
+    };
+    let mut tracker = QposTracker::new(m, &scene.start_qpos);
+    let mans = std::slice::from_ref(m);
+    let (mut prev_pts, mut prev_q) = (m.start.clone(), scene.start_qpos.clone());
+    for t in 1..=last {
+        let pts = exact(t);
+        let mut q = scene.start_qpos.clone();
+        tracker.write(&pts, &mut q);
+        let motion = prev_pts
+            .iter()
+            .zip(&pts)
+            .map(|(a, b)| 1.1 * (a - b).norm())
+            .fold(0.0, f64::max);
+        let checks = ((motion / step_len).ceil() as usize).clamp(1, 10_000);
+        for s in 1..=checks {
+            let f = s as f64 / checks as f64;
+            let qs = interpolate_qpos(mans, None, &prev_q, &q, f);
+            if let Some((gap, _, arms)) = closest(&forward(m, &qs).0) {
+                return Some(Contact {
+                    step: t,
+                    fraction: f,
+                    arms,
+                    gap,
+                });
+            }
+        }
+        (prev_pts, prev_q) = (pts, q);
+    }
+    None
+}
+
+/// The verdict when manipulator `mi` got no arm-apart walk (exit 4): what stopped it, where.
+pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
+    let m = &inp.scene.manipulators[inp.mi];
+    let list = |v: &[usize]| {
+        v.iter()
+            .map(|a| format!("arm {a}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let (what, point) = match why {
+        Refused::Stuck(s) => {
+            let at = inp.grid.world(s.joints[s.arm - 1]);
+            let what = format!(
+                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){}",
+                s.arm,
+                if s.stuck.blocked_by.is_empty() {
+                    "the arms below it".to_string()
+                } else {
+                    list(&s.stuck.blocked_by)
+                },
+                s.stuck.step,
+                s.arm - 1,
+                at.x,
+                at.y,
+                at.z,
+                if s.stuck.budget {
+                    format!(" (search stopped after {STATE_BUDGET} states)")
+                } else {
+                    String::new()
+                }
+            );
+            (what, Some(s.joints[s.arm - 1]))
+        }
+        Refused::Continuous(c) => (
+            format!(
+                "every walk found brings arms {} and {} within {:.4} m of each other (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",
+                c.arms.0, c.arms.1, c.gap, inp.arm_margin, c.step
+            ),
+            None,
+        ),
+    };
+    VerdictInfo::NoPath {
+        reason: format!(
+            "no arm-clear path found: the obstacles alone allow a path for manipulator '{}', but {what}; `bfa plan --allow-arm-contacts` gives the plan that ignores contacts between arms",
+            m.name
+        ),
+        manipulator: m.name.clone(),
+        level: None,
+        point,
+        reachable: Vec::new(),
+        arm_contact: true,
+    }
+}
