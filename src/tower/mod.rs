@@ -36,6 +36,8 @@ mod bulk;
 mod components;
 mod follow;
 mod level;
+#[cfg(test)]
+mod oracle_apart;
 mod pairs;
 mod stack;
 #[cfg(test)]

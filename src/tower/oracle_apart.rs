@@ -1,0 +1,405 @@
+//! Oracle for the arm-apart following (DESIGN §9, issue 16 "Must show 1"): on random small
+//! instances, [`Tower::follow_apart`] is compared with an exhaustive breadth-first search over
+//! the discrete configuration graph of DESIGN §2, written without towers, that applies the
+//! same arm-apart test ([`SelfApart::below`]) to every configuration.
+//!
+//! A configuration is valid when every joint lies in the grid, every attitude is in its shell
+//! and clear (as [`check_walk`] asks), and every arm `k` passes `keep.below(grid, k, &c[..k],
+//! c[k], 0.0, STEP)`; a move changes every joint by at most one cell (Chebyshev), the base
+//! fixed, both ends valid. The search answers whether an arm-apart path exists; the planner's
+//! side is the tower's verdict and then the arm-apart following.
+//!
+//! Asserted on every instance: a returned walk is valid at every step and a valid walk from
+//! start to goal; no walk is returned where the search finds none; no obstacle-only "no path"
+//! where the search finds an arm-apart path. Counted: the instances where the search finds an
+//! arm-apart path and the following is stuck (misses); the share found is printed, with the
+//! misses, and only a floor below the measured share is asserted.
+
+use std::collections::{BTreeMap, HashSet};
+
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use super::testkit::Instance;
+use super::{STEP, StuckArm, Tower};
+use crate::apart::SelfApart;
+use crate::grid::{Point, add, sub};
+use crate::planner::check_walk;
+
+/// One instance of the oracle: an instance of the testkit, a start and a goal that both pass
+/// the arm-apart test, and the test as the planner sets it up.
+struct Case {
+    inst: Instance,
+    start: Vec<Point>,
+    goal: Vec<Point>,
+    keep: SelfApart,
+    /// The test's radii, gap and the pairs `(j, k)` (0-based) it lets touch.
+    radii: Vec<f64>,
+    gap: f64,
+    dropped: Vec<(usize, usize)>,
+}
+
+/// What the planner side said.
+enum Outcome {
+    /// Start and goal on different base nodes (or the goal not reached by the start's tower).
+    NoPath,
+    /// The arm-apart walk, grid points of every joint per step.
+    Walk(Vec<Vec<Point>>),
+    /// The arm-apart following found no way.
+    Stuck(StuckArm),
+}
+
+/// Whether arm `k` (1-based) from `prefix[k - 1]` to `p` is in the grid, in its shell, clear,
+/// and apart from the arms below (`prefix` holds joints `0..k`).
+fn arm_ok(case: &Case, k: usize, prefix: &[Point], p: Point) -> bool {
+    let inst = &case.inst;
+    if !inst.grid.contains(p) {
+        return false;
+    }
+    let x = prefix[k - 1];
+    let Some(di) = inst.shells[k - 1].find(sub(p, x)) else {
+        return false;
+    };
+    inst.tables[k - 1].clear(inst.grid.index(x), di)
+        && case
+            .keep
+            .below(&inst.grid, k, &prefix[..k], p, 0.0, STEP)
+            .is_ok()
+}
+
+/// Whether configuration `c` (joints base first) is valid for `keep`.
+fn valid(case: &Case, c: &[Point]) -> bool {
+    c[0] == case.inst.base && (1..c.len()).all(|k| arm_ok(case, k, &c[..k], c[k]))
+}
+
+/// Calls `f` with every valid configuration one move from `cur`, joint by joint: `new` holds
+/// the joints placed so far.
+fn moves(
+    case: &Case,
+    steps: &[Point],
+    cur: &[Point],
+    new: &mut Vec<Point>,
+    f: &mut dyn FnMut(&[Point]),
+) {
+    let k = new.len();
+    if k == cur.len() {
+        f(new);
+        return;
+    }
+    for e in steps {
+        let p = add(cur[k], *e);
+        if arm_ok(case, k, new, p) {
+            new.push(p);
+            moves(case, steps, cur, new, f);
+            new.pop();
+        }
+    }
+}
+
+/// A configuration's key: the grid index of every joint above the base, a byte each.
+fn key(case: &Case, c: &[Point]) -> u64 {
+    c[1..]
+        .iter()
+        .fold(0u64, |a, p| (a << 8) | case.inst.grid.index(*p) as u64)
+}
+
+/// Exhaustive breadth-first search from the start: a shortest arm-apart walk to the goal if
+/// there is one, and how many configurations were visited.
+fn exhaustive(case: &Case) -> (Option<Vec<Vec<Point>>>, usize) {
+    let mut steps = case.inst.grid.neighbour_offsets();
+    steps.push([0, 0, 0]);
+    let goal = key(case, &case.goal);
+    // Every configuration seen, with the index of the one it was reached from.
+    let mut nodes: Vec<(Vec<Point>, usize)> = vec![(case.start.clone(), usize::MAX)];
+    let mut seen = HashSet::from([key(case, &case.start)]);
+    let mut new = Vec::with_capacity(case.start.len());
+    let mut next = 0;
+    while next < nodes.len() {
+        let c = nodes[next].0.clone();
+        let mut found = None;
+        new.clear();
+        new.push(c[0]);
+        moves(case, &steps, &c, &mut new, &mut |n| {
+            let kn = key(case, n);
+            if seen.insert(kn) {
+                if kn == goal {
+                    found = Some(nodes.len());
+                }
+                nodes.push((n.to_vec(), next));
+            }
+        });
+        if let Some(mut i) = found {
+            let mut walk = Vec::new();
+            while i != usize::MAX {
+                walk.push(nodes[i].0.clone());
+                i = nodes[i].1;
+            }
+            walk.reverse();
+            return (Some(walk), seen.len());
+        }
+        next += 1;
+    }
+    (None, seen.len())
+}
+
+/// The arm-apart test of a round: radii 0.05 to 0.15 cells, a gap of 0.05 to 0.3 cells, every
+/// non-adjacent pair kept apart except, in one round of eight, a few dropped at random.
+fn draw_apart(rng: &mut StdRng, n: usize, round: usize) -> (Vec<f64>, f64, Vec<(usize, usize)>) {
+    let radii: Vec<f64> = (0..n).map(|_| rng.random_range(0.05..0.15)).collect();
+    let gap = rng.random_range(0.05..0.3);
+    let dropped: Vec<(usize, usize)> = if round % 8 == 7 {
+        (0..n)
+            .flat_map(|k| (0..k.saturating_sub(1)).map(move |j| (j, k)))
+            .filter(|_| rng.random_bool(0.4))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    (radii, gap, dropped)
+}
+
+/// The instance of round `round`: planar 7x6 (two rounds in five), 8x7, 6x5 or spatial 4x4x3
+/// (3 arms at most there), 2 to 4 arms, up to 4 boxes; a start and a goal that pass the test
+/// before it is relaxed to them ([`SelfApart::within`], which then changes nothing).
+fn draw_case(rng: &mut StdRng, round: usize) -> Case {
+    let (dims, arms) = match round % 5 {
+        0 | 1 => ([7, 6, 1], 2..=4),
+        2 => ([8, 7, 1], 2..=4),
+        3 => ([6, 5, 1], 2..=4),
+        // 4 arms on 4x4x3 take seconds each to search exhaustively.
+        _ => ([4, 4, 3], 2..=3),
+    };
+    loop {
+        let inst = Instance::random(rng, dims, arms.clone(), 4);
+        let (radii, gap, dropped) = draw_apart(rng, inst.shells.len(), round);
+        let raw = SelfApart::new(&radii, |j, k| !dropped.contains(&(j, k)), gap);
+        let mut case = Case {
+            inst,
+            start: Vec::new(),
+            goal: Vec::new(),
+            keep: raw.clone(),
+            radii,
+            gap,
+            dropped,
+        };
+        let mut draw = |case: &Case| {
+            (0..40)
+                .filter_map(|_| case.inst.random_config(rng))
+                .find(|c| valid(case, c))
+        };
+        let Some(start) = draw(&case) else { continue };
+        let Some(goal) = draw(&case) else { continue };
+        if start == goal {
+            continue;
+        }
+        case.keep = raw.within(&case.inst.grid, &[start.clone(), goal.clone()]);
+        (case.start, case.goal) = (start, goal);
+        return case;
+    }
+}
+
+/// The planner's side: the tower's verdict, then the arm-apart following with the same test.
+fn plan(case: &Case) -> Outcome {
+    let grid = &case.inst.grid;
+    let tower = Tower::build(grid, case.inst.arms(), &case.start, u64::MAX, |_| {})
+        .expect("the start is clear");
+    let s = tower.map_config(&case.start).expect("the start maps");
+    let Ok(g) = tower.map_config(&case.goal) else {
+        return Outcome::NoPath;
+    };
+    if s[0] != g[0] {
+        return Outcome::NoPath;
+    }
+    let apart = |k: usize, joints: &[Point], p: Point, progress: f64| {
+        case.keep.below(grid, k, joints, p, progress, STEP)
+    };
+    match tower.follow_apart(&s, &g, &apart, 4_000_000) {
+        Ok(steps) => Outcome::Walk(
+            steps
+                .iter()
+                .map(|s| {
+                    s.iter()
+                        .enumerate()
+                        .map(|(k, &u)| tower.point_of(k, u))
+                        .collect()
+                })
+                .collect(),
+        ),
+        Err(stuck) => Outcome::Stuck(stuck),
+    }
+}
+
+/// Tallies over the rounds.
+#[derive(Default)]
+struct Tally {
+    instances: usize,
+    /// The exhaustive search finds an arm-apart path.
+    feasible: usize,
+    /// ... and the following returns a walk.
+    found: usize,
+    /// Obstacle-only "path exists" but no arm-apart path: the following must refuse.
+    refused: usize,
+    /// Obstacle-only "no path".
+    no_path: usize,
+    /// Feasible and found, by kind of instance ("planar, 3 arms").
+    by_kind: BTreeMap<String, (usize, usize)>,
+    /// The misses: arms, length of the search's walk, what to print, the search's walk.
+    misses: Vec<(usize, usize, String, Vec<Vec<Point>>)>,
+}
+
+/// Distance between segments `p0`-`p1` and `q0`-`q1` (closest points by clamped parameters,
+/// written here apart from [`crate::apart::axis_distance`] so that the check is independent).
+fn segment_distance(p0: Point, p1: Point, q0: Point, q1: Point) -> f64 {
+    let v = |p: Point| [p[0] as f64, p[1] as f64, p[2] as f64];
+    let (a, b, c, d) = (v(p0), v(p1), v(q0), v(q1));
+    let dot = |x: [f64; 3], y: [f64; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+    let minus = |x: [f64; 3], y: [f64; 3]| [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
+    let at = |o: [f64; 3], e: [f64; 3], t: f64| [o[0] + t * e[0], o[1] + t * e[1], o[2] + t * e[2]];
+    let (u, w, r) = (minus(b, a), minus(d, c), minus(a, c));
+    let (uu, ww, uw, ur, wr) = (dot(u, u), dot(w, w), dot(u, w), dot(u, r), dot(w, r));
+    // The closest point of segment 2 to a point, and of segment 1 to one.
+    let on2 = |x: [f64; 3]| {
+        if ww > 0.0 {
+            (dot(minus(x, c), w) / ww).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    };
+    let on1 = |x: [f64; 3]| {
+        if uu > 0.0 {
+            (dot(minus(x, a), u) / uu).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    };
+    let den = uu * ww - uw * uw;
+    let s = if den > 1e-12 {
+        ((uw * wr - ww * ur) / den).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let t = on2(at(a, u, s));
+    let s = on1(at(c, w, t));
+    let t = on2(at(a, u, s));
+    let gap = minus(at(a, u, s), at(c, w, t));
+    dot(gap, gap).sqrt()
+}
+
+/// The first pair of non-adjacent arms `(j, k)` (1-based) that may not touch and whose axes
+/// in configuration `c` are closer than their radii and the gap, with their distance.
+fn too_close(case: &Case, c: &[Point]) -> Option<(usize, usize, f64)> {
+    let n = c.len() - 1;
+    (0..n)
+        .flat_map(|k| (0..k.saturating_sub(1)).map(move |j| (j, k)))
+        .filter(|jk| !case.dropped.contains(jk))
+        .map(|(j, k)| (j, k, segment_distance(c[j], c[j + 1], c[k], c[k + 1])))
+        .find(|&(j, k, d)| d < case.radii[j] + case.radii[k] + case.gap - 1e-9)
+        .map(|(j, k, d)| (j + 1, k + 1, d))
+}
+
+/// One round: the planner against the search, asserting what must hold.
+fn round(tally: &mut Tally, seed: u64, r: usize) {
+    let mut rng = StdRng::seed_from_u64(seed ^ (r as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let case = draw_case(&mut rng, r);
+    let (path, visited) = exhaustive(&case);
+    let reach = path.is_some();
+    let outcome = plan(&case);
+    let n = case.inst.shells.len();
+    let tag = format!(
+        "seed {seed} round {r}: grid {:?}, {n} arms, radii {:.2?}, gap {:.2}, dropped {:?}, \
+         start {:?}, goal {:?}",
+        case.inst.grid.dims, case.radii, case.gap, case.dropped, case.start, case.goal
+    );
+    tally.instances += 1;
+    tally.feasible += reach as usize;
+    let space = if case.inst.grid.ndim() == 2 {
+        "planar"
+    } else {
+        "spatial"
+    };
+    let kind = tally
+        .by_kind
+        .entry(format!("{space}, {n} arms"))
+        .or_default();
+    kind.0 += reach as usize;
+    kind.1 += matches!(outcome, Outcome::Walk(_)) as usize;
+    match outcome {
+        Outcome::NoPath => {
+            assert!(
+                !reach,
+                "{tag}: obstacle-only no path, but the search finds an arm-apart path"
+            );
+            tally.no_path += 1;
+        }
+        Outcome::Walk(walk) => {
+            assert!(reach, "{tag}: a walk where the search finds none");
+            let arms = case.inst.arms();
+            let checked = check_walk(&case.inst.grid, &arms, &case.start, &case.goal, &walk);
+            assert_eq!(checked, Ok(()), "{tag}: not a valid walk");
+            for (t, c) in walk.iter().enumerate() {
+                assert!(valid(&case, c), "{tag}: step {t} {c:?} not arm-apart");
+                if let Some((j, k, d)) = too_close(&case, c) {
+                    panic!("{tag}: step {t} {c:?}: arms {j} and {k} {d:.3} apart");
+                }
+            }
+            tally.found += 1;
+        }
+        Outcome::Stuck(stuck) => {
+            let Some(path) = path else {
+                tally.refused += 1;
+                return;
+            };
+            let shells: Vec<usize> = case.inst.shells.iter().map(|s| s.len()).collect();
+            let text = format!(
+                "{tag}: shell sizes {shells:?}, visited {visited}, search's walk {} steps, \
+                 stuck {stuck:?}",
+                path.len() - 1
+            );
+            tally.misses.push((n, path.len(), text, path));
+        }
+    }
+}
+
+/// At least 500 random small instances: the arm-apart following never returns an invalid
+/// walk, never a walk where the search finds none, never an obstacle-only "no path" where the
+/// search finds an arm-apart path; the share of feasible instances it finds is printed with
+/// the misses. Measured: see the floor below.
+#[test]
+fn follow_apart_agrees_with_exhaustive_search() {
+    let mut tally = Tally::default();
+    let seed = 16;
+    for r in 0..1000 {
+        round(&mut tally, seed, r);
+    }
+    let share = tally.found as f64 / tally.feasible.max(1) as f64;
+    println!(
+        "instances {}, obstacle-only no path {}, arm-apart feasible {}, found {} ({:.1}%), \
+         refused rightly {}, misses {}",
+        tally.instances,
+        tally.no_path,
+        tally.feasible,
+        tally.found,
+        100.0 * share,
+        tally.refused,
+        tally.misses.len()
+    );
+    for (kind, (feasible, found)) in &tally.by_kind {
+        println!("{kind}: found {found} of {feasible}");
+    }
+    for (_, _, text, _) in &tally.misses {
+        println!("miss: {text}");
+    }
+    if let Some((_, _, text, path)) = tally.misses.iter().min_by_key(|m| (m.0, m.1)) {
+        println!("smallest miss: {text}\nthe search's walk:");
+        for c in path {
+            println!("  {c:?}");
+        }
+    }
+    assert!(tally.instances >= 500);
+    assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
+    // Measured (seed 16, 1000 rounds, 10 s): 935 feasible, 853 found (91.2%); planar 2 arms
+    // 256 of 256, 3 arms 194 of 213, 4 arms 205 of 267; spatial 2 arms 104 of 104, 3 arms 94
+    // of 95. The issue's
+    // target is 99%; this floor only guards against a regression below what is reached.
+    assert!(share >= 0.85, "found {:.1}%", 100.0 * share);
+}
