@@ -139,6 +139,19 @@ impl SelfApart {
         self
     }
 
+    /// Ask `extra` metres more of the pair of arms `j < k` (0-based), a pair the continuous
+    /// plan brought too close; `j = k - 2` also widens the far-end test of arm `k - 1`.
+    pub fn widen(&mut self, j: usize, k: usize, extra: f64) {
+        if let Some(pair) = self.below[k].iter_mut().find(|(i, _)| *i == j) {
+            pair.1 += extra;
+        }
+        if j + 2 == k
+            && let Some(need) = &mut self.ahead[k - 1]
+        {
+            *need += extra;
+        }
+    }
+
     /// Whether no pair is kept apart (then the following need not look).
     pub fn is_empty(&self) -> bool {
         self.below.iter().all(Vec::is_empty)

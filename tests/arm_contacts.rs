@@ -1,7 +1,8 @@
-//! Contacts between the arms of different manipulators (issue 16, DESIGN §9): independent
-//! manipulators move one at a time with the others parked, so a plan from `bfa plan` has no
-//! inter-manipulator contact in MuJoCo; when no order works the outcome is exit 4 with a
-//! reason, never a colliding plan; `--allow-arm-contacts` gives the obstacle-only plan.
+//! Contacts between arms (issue 16, DESIGN §9): the following keeps the arms of a manipulator
+//! apart (the pairs MuJoCo lets collide), and independent manipulators move one at a time
+//! with the others parked, so a plan from `bfa plan` has no self or inter-manipulator contact
+//! in MuJoCo; when no arm-clear path is found the outcome is exit 4 with a reason, never a
+//! colliding plan; `--allow-arm-contacts` gives the obstacle-only plan.
 
 use crate::common::{bfa_text as bfa, root};
 
@@ -39,6 +40,26 @@ const SWAP: &str = r#"<mujoco model="swap">
     <key name="goal" qpos="-0.835392 0.743490 2.306200 0.743490"/>
   </keyframe>
 </mujoco>"#;
+
+/// A 4-arm planar chain in open space, curled one way at the start and the other way at the
+/// goal: the obstacle-only following passes its first and last arms through each other.
+const CURLED: &str = r#"<mujoco model="curl"><compiler angle="radian"/><custom><numeric name="bfa_cell" data="0.05"/><numeric name="bfa_bounds" data="-2 -2 2 2"/></custom>
+<worldbody><body name="arm" pos="0 0 0"><joint name="arm_j1" type="hinge" axis="0 0 1"/><geom name="arm_arm1" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+<body name="arm_b2" pos="0.4 0 0"><joint name="arm_j2" type="hinge" axis="0 0 1"/><geom name="arm_arm2" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+<body name="arm_b3" pos="0.4 0 0"><joint name="arm_j3" type="hinge" axis="0 0 1"/><geom name="arm_arm3" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+<body name="arm_b4" pos="0.4 0 0"><joint name="arm_j4" type="hinge" axis="0 0 1"/><geom name="arm_arm4" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+<site name="arm_tip" pos="0.4 0 0"/></body></body></body></body></worldbody>
+<keyframe><key name="start" qpos="0 1.3962634015954636 1.3962634015954636 1.3962634015954636"/><key name="goal" qpos="0 -1.3962634015954636 -1.3962634015954636 -1.3962634015954636"/></keyframe></mujoco>"#;
+
+/// Three arms whose third arm crosses the first at the goal keyframe; the third arm is in
+/// another collision group (`contype`/`conaffinity` 2 against the first arm's 1), so MuJoCo
+/// never collides the two.
+const SWEEP_FILTERED: &str = r#"<mujoco model="sweep_filtered"><compiler angle="radian"/><custom><numeric name="bfa_cell" data="0.05"/><numeric name="bfa_bounds" data="-2 -2 2 2"/></custom>
+<worldbody><body name="arm" pos="0 0 0"><joint name="arm_j1" type="hinge" axis="0 0 1"/><geom name="arm_arm1" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+<body name="arm_b2" pos="0.4 0 0"><joint name="arm_j2" type="hinge" axis="0 0 1"/><geom name="arm_arm2" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+<body name="arm_b3" pos="0.4 0 0"><joint name="arm_j3" type="hinge" axis="0 0 1"/><geom name="arm_arm3" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02" contype="2" conaffinity="2"/>
+<site name="arm_tip" pos="0.4 0 0"/></body></body></body></worldbody>
+<keyframe><key name="start" qpos="0 2.6179938779914944 -1.5707963267948968"/><key name="goal" qpos="0 2.6179938779914944 -3.6651914291880923"/></keyframe></mujoco>"#;
 
 fn events(report: &str, class: &str) -> u64 {
     let r: serde_json::Value = serde_json::from_str(report).unwrap();
@@ -110,4 +131,77 @@ fn swapping_tips_get_exit_4_with_the_blocking_manipulator_named() {
         "--allow-arm-contacts",
     ]);
     assert_eq!(code, 0, "{err}");
+}
+
+/// Plan and validate the model text `xml` (extra plan flags `extra`): the plan's exit code and
+/// stderr, and the report's self events with validate's exit code (none without a plan).
+fn plan_and_validate(xml: &str, extra: &[&str]) -> (i32, String, Option<(i32, u64)>) {
+    let dir = tempfile::tempdir().unwrap();
+    let m = dir.path().join("m.xml");
+    std::fs::write(&m, xml).unwrap();
+    let m = m.display().to_string();
+    let plan = dir.path().join("p.json").display().to_string();
+    let report = dir.path().join("r.json").display().to_string();
+    let mut args = vec!["plan", &m, "--out", &plan, "--quiet"];
+    args.extend(extra);
+    let (code, _, err) = bfa(&args);
+    if code != 0 {
+        return (code, err, None);
+    }
+    let (vcode, _, _) = bfa(&["validate", &m, &plan, "--report", &report]);
+    let text = std::fs::read_to_string(&report).unwrap();
+    (code, err, Some((vcode, events(&text, "self"))))
+}
+
+/// The curled chain: the default plan keeps its arms apart (validate clear, no self event);
+/// the obstacle-only plan (`--allow-arm-contacts`) passes them through each other.
+#[test]
+fn a_chain_curled_both_ways_plans_without_self_contact() {
+    let (code, err, v) = plan_and_validate(CURLED, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v, Some((0, 0)), "default: clear, no self event");
+    let (code, err, v) = plan_and_validate(CURLED, &["--allow-arm-contacts"]);
+    assert_eq!(code, 0, "{err}");
+    let (vcode, self_events) = v.unwrap();
+    assert!(vcode == 1 && self_events > 0, "obstacle-only: {v:?}");
+}
+
+/// Which pairs are kept apart comes from the model as MuJoCo decides it: arms in different
+/// collision groups, or an excluded body pair, may cross (the plan is made and validates
+/// clear); in the same group the goal keyframe itself has the crossing, so there is no
+/// arm-clear path (exit 4, naming the arms and the keyframe).
+#[test]
+fn arms_that_mujoco_does_not_collide_may_pass_each_other() {
+    let (code, err, v) = plan_and_validate(SWEEP_FILTERED, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v, Some((0, 0)));
+    let excluded = SWEEP_FILTERED
+        .replace(r#" contype="2" conaffinity="2""#, "")
+        .replace(
+            "</worldbody>",
+            r#"</worldbody><contact><exclude body1="arm" body2="arm_b3"/></contact>"#,
+        );
+    let (code, err, v) = plan_and_validate(&excluded, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v, Some((0, 0)));
+    let same_group = SWEEP_FILTERED.replace(r#" contype="2" conaffinity="2""#, "");
+    let (code, err, _) = plan_and_validate(&same_group, &[]);
+    assert_eq!(code, 4, "{err}");
+    assert!(
+        err.contains("its arms 1 and 3 overlap") && err.contains("goal keyframe"),
+        "{err}"
+    );
+}
+
+/// `--arm-margin` takes a gap in metres; a negative or non-numeric one is bad input (exit 2),
+/// and it cannot go with `--allow-arm-contacts`.
+#[test]
+fn arm_margin_flag_is_checked() {
+    let m = crate::common::model_arg("fig2_2arms.xml");
+    for bad in ["-0.01", "x", "inf"] {
+        let (code, _, err) = bfa(&["plan", &m, "--arm-margin", bad, "--quiet"]);
+        assert_eq!(code, 2, "{bad}: {err}");
+    }
+    let (code, _, _) = bfa(&["plan", &m, "--arm-margin", "0.01", "--allow-arm-contacts"]);
+    assert_eq!(code, 2);
 }

@@ -12,8 +12,14 @@ use bfa::planfile::{PlanFile, Step, VerdictInfo};
 
 use crate::common::model;
 
+/// The obstacle-only plan (`--allow-arm-contacts`): the harness tests replay plans with their
+/// known arm-arm contacts (the default plans of some models are exit 4, no plan at all).
 fn planned(m: &LoadedModel) -> PlanFile {
-    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    let opts = PlanOptions {
+        allow_arm_contacts: true,
+        ..PlanOptions::default()
+    };
+    let p = plan(&m.scene, &opts, |_| {}).unwrap();
     assert_eq!(p.verdict, VerdictInfo::Path);
     p
 }

@@ -33,7 +33,11 @@ fn decode(rrd: &Path) -> BTreeMap<String, BTreeSet<i64>> {
 fn a_recording_holds_the_scene_the_steps_and_the_reports_contacts() {
     let path = model_path("fig5_corridor_8arms.xml");
     let m = load(&path).unwrap();
-    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    let obstacle_only = PlanOptions {
+        allow_arm_contacts: true,
+        ..PlanOptions::default()
+    };
+    let p = plan(&m.scene, &obstacle_only, |_| {}).unwrap();
     let r = validate(&m, &p, &ValidateOptions::default()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("fig5.rrd");

@@ -154,8 +154,19 @@ fn every_scene_plans_and_every_plan_is_continuously_valid() {
     for path in models().into_iter().filter(|p| !is_nopath(p)) {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let scene = load(&path);
-        let p =
+        let mut p =
             plan(&scene, &PlanOptions::default(), |_| {}).unwrap_or_else(|e| panic!("{name}: {e}"));
+        if let VerdictInfo::NoPath {
+            arm_contact: true, ..
+        } = p.verdict
+        {
+            // No arm-clear path found (exit 4): the obstacle-only plan must still be valid.
+            let opts = PlanOptions {
+                allow_arm_contacts: true,
+                ..PlanOptions::default()
+            };
+            p = plan(&scene, &opts, |_| {}).unwrap();
+        }
         assert_eq!(p.verdict, VerdictInfo::Path, "{name}: expected a path");
         assert!(p.steps.len() >= 2, "{name}: a path has steps");
         assert_eq!(

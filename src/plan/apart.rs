@@ -26,10 +26,21 @@ use crate::tower::{STEP, StuckArm, Tower};
 /// far one arm of the continuous plan strays from its grid attitude): wide first, so a walk
 /// that passes the continuous check is found early where there is room, then narrower where
 /// the room is tight.
-pub(super) const GRID_GAPS: [f64; 3] = [1.0, 0.5, 0.0];
+pub(super) const GRID_GAPS: [f64; 4] = [1.0, 0.5, 0.25, 0.0];
 
 /// The room the following prefers beyond a rung's gap, as a multiple of the clearance margin.
 const ROOM: f64 = 2.0;
+
+/// How many times a rung widens the grid gap of a pair that came too close in the continuous
+/// plan.
+const WIDENINGS: usize = 6;
+
+/// With `BFA_DEBUG_APART` set, print what each rung of the arm-apart following found.
+fn debug(text: impl FnOnce() -> String) {
+    if std::env::var_os("BFA_DEBUG_APART").is_some() {
+        eprintln!("arm-apart following: {}", text());
+    }
+}
 
 /// States one level of the arm-apart following may expand.
 const STATE_BUDGET: usize = 4_000_000;
@@ -55,6 +66,13 @@ pub(super) enum Refused {
     /// Every walk found fell short of the margin in the continuous plan (the last one's
     /// closest approach).
     Continuous(Contact),
+    /// The start or goal keyframe (`goal`) itself has two arms in contact (`arms`, 1-based;
+    /// `gap` negative).
+    Keyframe {
+        goal: bool,
+        arms: (usize, usize),
+        gap: f64,
+    },
 }
 
 /// What the arm-apart following of manipulator `mi` needs.
@@ -90,35 +108,68 @@ pub(super) fn follow(
     if SelfApart::new(&radii, touch, 0.0).is_empty() {
         return Ok(tower.follow(start, goal));
     }
+    if let Some(why) = keyframe_contact(inp) {
+        return Err(why);
+    }
     let ends = [chain(tower, start), chain(tower, goal)];
     let mut last = None;
     for scale in GRID_GAPS {
         let gap = inp.arm_margin + scale * inp.margin;
-        let keep = SelfApart::new(&radii, touch, gap)
+        let mut keep = SelfApart::new(&radii, touch, gap)
             .within(inp.grid, &ends)
             .with_room(ROOM * inp.margin)
             .with_bends(inp.grid, &ends[0], &ends[1]);
-        let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
-            keep.below(inp.grid, k, joints, p, progress, STEP)
-        };
-        let nodes = match tower.follow_apart(start, goal, &test, STATE_BUDGET) {
-            Ok(n) => n,
-            Err(stuck) => {
-                if std::env::var_os("BFA_DEBUG_APART").is_some() {
-                    eprintln!("rung {scale}: {stuck:?}\nstart {:?}", ends[0]);
+        // A walk whose continuous form brings a pair too close is followed again with that
+        // pair's grid gap widened, a few times, before the next rung.
+        for _ in 0..=WIDENINGS {
+            let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
+                keep.below(inp.grid, k, joints, p, progress, STEP)
+            };
+            let nodes = match tower.follow_apart(start, goal, &test, STATE_BUDGET) {
+                Ok(n) => n,
+                Err(stuck) => {
+                    debug(|| format!("rung {scale}: {stuck:?}"));
+                    last = Some(Refused::Stuck(stuck));
+                    break;
                 }
-                // A narrower gap leaves the grid more room.
-                last = Some(Refused::Stuck(stuck));
-                continue;
-            }
-        };
-        let walk: Vec<Vec<Point>> = nodes.iter().map(|st| chain(tower, st)).collect();
-        match first_contact(inp, &walk) {
-            None => return Ok(nodes),
-            Some(c) => last = Some(Refused::Continuous(c)),
+            };
+            let walk: Vec<Vec<Point>> = nodes.iter().map(|st| chain(tower, st)).collect();
+            let Some(c) = first_contact(inp, &walk) else {
+                return Ok(nodes);
+            };
+            debug(|| format!("rung {scale}: {} steps, {c:?}", walk.len()));
+            keep.widen(
+                c.arms.0 - 1,
+                c.arms.1 - 1,
+                inp.arm_margin - c.gap + 0.5 * inp.margin,
+            );
+            last = Some(Refused::Continuous(c));
         }
     }
     Err(last.expect("at least one rung"))
+}
+
+/// Two arms in contact at the start or goal keyframe (no walk from or to it keeps them apart).
+fn keyframe_contact(inp: &SelfInputs) -> Option<Refused> {
+    let m = &inp.scene.manipulators[inp.mi];
+    let n = m.arms.len();
+    for (goal, pts) in [(false, &m.start), (true, &m.goal)] {
+        for k in 0..n {
+            for j in 0..k.saturating_sub(1) {
+                let gap = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1])
+                    - m.arms[j].radius
+                    - m.arms[k].radius;
+                if gap < 0.0 && may_touch(inp.scene, inp.mi, j, k) {
+                    return Some(Refused::Keyframe {
+                        goal,
+                        arms: (j + 1, k + 1),
+                        gap,
+                    });
+                }
+            }
+        }
+    }
+    None
 }
 
 /// The grid points of a node chain.
@@ -223,7 +274,7 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
         Refused::Stuck(s) => {
             let at = inp.grid.world(s.joints[s.arm - 1]);
             let what = format!(
-                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){}",
+                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){} (the following places the arms from the base up and does not revisit the walk of the arms below: this is not a proof that no arm-clear path exists)",
                 s.arm,
                 if s.stuck.blocked_by.is_empty() {
                     "the arms below it".to_string()
@@ -247,6 +298,16 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
             format!(
                 "every walk found brings arms {} and {} within {:.4} m of each other (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",
                 c.arms.0, c.arms.1, c.gap, inp.arm_margin, c.step
+            ),
+            None,
+        ),
+        Refused::Keyframe { goal, arms, gap } => (
+            format!(
+                "its arms {} and {} overlap by {:.4} m at the {} keyframe",
+                arms.0,
+                arms.1,
+                -gap,
+                if *goal { "goal" } else { "start" }
             ),
             None,
         ),

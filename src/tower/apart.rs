@@ -24,6 +24,11 @@ use crate::grid::{Grid, Point, cheb};
 /// The cost of one step of the walk; a state's extra cost for being tight is at most this.
 pub const STEP: usize = 8;
 
+/// The test of an arm-apart following ([`Tower::follow_apart`](super::Tower::follow_apart)):
+/// arm `k`, the joints below it, its end's grid point, the progress of the walk below;
+/// `Ok(cost)` or `Err(arm in the way)`.
+pub type ApartTest<'a> = dyn Fn(usize, &[Point], Point, f64) -> Result<usize, usize> + 'a;
+
 /// The walk of the levels placed so far: per step, each level's node and joint's grid point.
 #[derive(Debug, Clone, Default)]
 pub struct Placed {
@@ -95,7 +100,7 @@ pub(crate) fn expand_apart(
             continue;
         }
         if t == last && u == goal_member {
-            return Ok(extend(placed, &seen, key(t, u), |u| point(u)));
+            return Ok(extend(placed, &seen, key(t, u), point));
         }
         expanded += 1;
         if expanded > budget {
@@ -180,4 +185,120 @@ fn stuck(step: usize, blocked: HashMap<(usize, usize), usize>, budget: bool) -> 
         blocked_by: by.into_iter().map(|(arm, _)| arm).collect(),
         budget,
     }
+}
+
+/// Two levels of an arm-apart following at once, when the walk of the lower one left the upper
+/// one no way ([`expand_apart`] failed for it): `placed` is the walk below both, and a state
+/// is `(t, a, b)`, `a` a member of the node of step `t` (arm `k - 1`'s end, a node of
+/// `a_lvl`) and `b` a member of `a` (arm `k`'s end, a node of `b_lvl`); both move at once,
+/// each by an equal or joined node, inside the step or with the walk. `apart` is the test of
+/// [`expand_apart`] for arm `k - 1` (`lower = true`) and arm `k`. The search is exhaustive for
+/// the walk below both, so it finds the walks of arm `k - 1` that leave arm `k` a way.
+pub(crate) fn expand_apart2(
+    grid: &Grid,
+    levels: (&Level, &Level, &Level),
+    placed: &Placed,
+    goals: ((u32, u32), (u32, u32)),
+    apart: &dyn Fn(bool, usize, &[Point], Point) -> Result<usize, usize>,
+    budget: usize,
+) -> Result<Placed, Stuck> {
+    let (walk_lvl, a_lvl, b_lvl) = levels;
+    let ((a0, b0), (ga, gb)) = goals;
+    let last = placed.nodes.len() - 1;
+    let node = |t: usize| *placed.nodes[t].last().expect("non-empty step");
+    let pa = |u: u32| grid.point(a_lvl.node_pos[u as usize] as usize);
+    let pb = |u: u32| grid.point(b_lvl.node_pos[u as usize] as usize);
+    let h = |t: usize, a: u32, b: u32| {
+        let c = cheb(pa(a), pa(ga)).max(cheb(pb(b), pb(gb))) as usize;
+        STEP * (last - t).max(c)
+    };
+    type Key = (u32, u32, u32);
+    let mut seen: HashMap<Key, (usize, Key)> = HashMap::new();
+    let root: Key = (u32::MAX, 0, 0);
+    let mut heap = BinaryHeap::new();
+    let mut blocked: HashMap<(usize, usize), usize> = HashMap::new();
+    let mut furthest = 0;
+    // The cost of a state, or the arm in its way.
+    let cost = |t: usize, a: u32, b: u32| -> Result<usize, usize> {
+        let c1 = apart(true, t, &[], pa(a))?;
+        let c2 = apart(false, t, &[pa(a)], pb(b))?;
+        Ok(c1.max(c2).min(STEP))
+    };
+    if cost(0, a0, b0).is_err() {
+        return Err(stuck(0, blocked, false));
+    }
+    seen.insert((0, a0, b0), (0, root));
+    heap.push((Reverse(h(0, a0, b0)), 0usize, Reverse((a0, b0)), 0usize));
+    let mut expanded = 0;
+    while let Some((_, t, Reverse((a, b)), g)) = heap.pop() {
+        let here: Key = (t as u32, a, b);
+        if seen[&here].0 < g {
+            continue;
+        }
+        if t == last && a == ga && b == gb {
+            return Ok(extend2(placed, &seen, here, root, (pa, pb)));
+        }
+        expanded += 1;
+        if expanded > budget {
+            return Err(stuck(furthest, blocked, true));
+        }
+        furthest = furthest.max(t);
+        let steps = [t, t + 1];
+        for &t2 in &steps[..if t < last { 2 } else { 1 }] {
+            let a_members = walk_lvl.members(node(t2));
+            let a_next = std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied());
+            for a2 in a_next.filter(|x| a_members.binary_search(x).is_ok()) {
+                let b_members = a_lvl.members(a2);
+                let b_next = std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied());
+                for b2 in b_next.filter(|x| b_members.binary_search(x).is_ok()) {
+                    let key: Key = (t2 as u32, a2, b2);
+                    if key == here || seen.get(&key).is_some_and(|&(best, _)| best <= g + STEP) {
+                        continue;
+                    }
+                    let g2 = match cost(t2, a2, b2) {
+                        Ok(c) => g + STEP + c,
+                        Err(arm) => {
+                            *blocked.entry((t2, arm)).or_default() += 1;
+                            continue;
+                        }
+                    };
+                    if seen.get(&key).is_some_and(|&(best, _)| best <= g2) {
+                        continue;
+                    }
+                    seen.insert(key, (g2, here));
+                    heap.push((Reverse(g2 + h(t2, a2, b2)), t2, Reverse((a2, b2)), g2));
+                }
+            }
+        }
+    }
+    Err(stuck(furthest, blocked, false))
+}
+
+/// The walk `placed` with the two new levels' states on the way to `goal`.
+fn extend2<K: Copy + Eq + std::hash::Hash + Into<(u32, u32, u32)>>(
+    placed: &Placed,
+    seen: &HashMap<K, (usize, K)>,
+    goal: K,
+    root: K,
+    (pa, pb): (impl Fn(u32) -> Point, impl Fn(u32) -> Point),
+) -> Placed {
+    let mut states = vec![goal];
+    while let Some(&(_, parent)) = seen.get(states.last().expect("non-empty")) {
+        if parent == root {
+            break;
+        }
+        states.push(parent);
+    }
+    states.reverse();
+    let mut out = Placed::default();
+    for s in states {
+        let (t, a, b) = s.into();
+        let mut nodes = placed.nodes[t as usize].clone();
+        nodes.extend([a, b]);
+        let mut points = placed.points[t as usize].clone();
+        points.extend([pa(a), pb(b)]);
+        out.nodes.push(nodes);
+        out.points.push(points);
+    }
+    out
 }

@@ -3,7 +3,7 @@
 //! ([`Tower::map_config`]), and the walk of every level from a feasible verdict
 //! ([`Tower::follow`]).
 
-use super::apart::{Placed, Stuck, expand_apart};
+use super::apart::{ApartTest, Placed, Stuck, expand_apart, expand_apart2};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::stack::{BuildError, Stacking, stack};
@@ -113,14 +113,15 @@ impl<'a> Tower<'a> {
     /// below (`Ok(cost)`: apart, `cost` up to
     /// [`super::apart::STEP`] for a tight pass; `Err(arm)`: the arm in its way). Each
     /// level is searched exhaustively for the given walk below it (at most `budget` states),
-    /// so a level fails only when the walk below leaves it no way. Returns the walk as
+    /// so a level fails only when the walk below leaves it no way; then the level below walks
+    /// again together with it (both searched at once), before the following gives up. Returns the walk as
     /// [`Tower::follow`] does, or the arm that could not be placed, why, and the joints below
     /// it at the step where it stopped.
     pub fn follow_apart(
         &self,
         start: &[u32],
         goal: &[u32],
-        apart: &dyn Fn(usize, &[Point], Point, f64) -> Result<usize, usize>,
+        apart: &ApartTest,
         budget: usize,
     ) -> Result<Vec<Vec<u32>>, StuckArm> {
         assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
@@ -128,29 +129,55 @@ impl<'a> Tower<'a> {
             nodes: vec![vec![start[0]]],
             points: vec![vec![self.point_of(0, start[0])]],
         };
+        let mut below = placed.clone();
         for k in 1..=self.arms() {
+            let progress = |p: &Placed, t: usize| t as f64 / (p.nodes.len() - 1).max(1) as f64;
             let next = expand_apart(
                 self.grid,
                 &self.levels[k - 1],
                 &self.levels[k],
                 &placed,
                 (start[k], goal[k]),
-                &|t, p| {
-                    let progress = t as f64 / (placed.nodes.len() - 1).max(1) as f64;
-                    apart(k, &placed.points[t], p, progress)
-                },
+                &|t, p| apart(k, &placed.points[t], p, progress(&placed, t)),
                 budget,
             );
-            placed = match next {
-                Ok(p) => p,
-                Err(stuck) => {
+            let next = match next {
+                Err(stuck) if k >= 2 => {
+                    // Let arm k - 1 walk again, together with arm k.
+                    let both = expand_apart2(
+                        self.grid,
+                        (&self.levels[k - 2], &self.levels[k - 1], &self.levels[k]),
+                        &below,
+                        ((start[k - 1], start[k]), (goal[k - 1], goal[k])),
+                        &|lower, t, extra, p| {
+                            let mut joints = below.points[t].clone();
+                            joints.extend_from_slice(extra);
+                            let arm = if lower { k - 1 } else { k };
+                            apart(arm, &joints, p, progress(&below, t))
+                        },
+                        budget / 8,
+                    );
+                    both.map_err(|_| (stuck, placed.points.clone()))
+                }
+                other => other.map_err(|stuck| (stuck, placed.points.clone())),
+            };
+            match next {
+                Ok(p) => {
+                    placed = p;
+                    // The walk below the level just placed (for the next level's fallback).
+                    below = Placed {
+                        nodes: placed.nodes.iter().map(|n| n[..k].to_vec()).collect(),
+                        points: placed.points.iter().map(|n| n[..k].to_vec()).collect(),
+                    };
+                }
+                Err((stuck, points)) => {
                     return Err(StuckArm {
                         arm: k,
-                        joints: placed.points[stuck.step].clone(),
+                        joints: points[stuck.step].clone(),
                         stuck,
                     });
                 }
-            };
+            }
         }
         Ok(placed.nodes)
     }

@@ -397,9 +397,9 @@ fn follow_apart_agrees_with_exhaustive_search() {
     }
     assert!(tally.instances >= 500);
     assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
-    // Measured (seed 16, 1000 rounds, 10 s): 935 feasible, 853 found (91.2%); planar 2 arms
-    // 256 of 256, 3 arms 194 of 213, 4 arms 205 of 267; spatial 2 arms 104 of 104, 3 arms 94
-    // of 95. The issue's
-    // target is 99%; this floor only guards against a regression below what is reached.
-    assert!(share >= 0.85, "found {:.1}%", 100.0 * share);
+    // Measured (seed 16, 1000 rounds, 9 s): 935 feasible, 913 found (97.6%); planar 2 arms
+    // 256 of 256, 3 arms 211 of 213, 4 arms 247 of 267; spatial 2 arms 104 of 104, 3 arms 95
+    // of 95 (91.2% before the two-level fallback of `follow_apart`). The target is
+    // 99%; this floor only guards against a regression below what is reached.
+    assert!(share >= 0.95, "found {:.1}%", 100.0 * share);
 }
