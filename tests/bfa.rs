@@ -7,6 +7,7 @@ mod bad_plan;
 mod check;
 mod common;
 mod coop_oracle;
+mod fuzz;
 mod harness;
 mod mujoco_contacts;
 mod oracle;
