@@ -23,7 +23,7 @@
 //! | obstacle `zaxis="0 inf 1"` | 2 | `geom 'post': quat is [NaN, ...], not finite` |
 //! | obstacle `pos="inf 0.8 0"` (was dropped: exit 0) | 2 | `geom 'post': pos is [inf, 0.8, 0.0], not finite (MuJoCo compiles it from its pos or fromto)` |
 //! | obstacle capsule `fromto="0 0.8 0 nan 0.8 0"` | 2 | MuJoCo's `nan size in geom` naming 'post' |
-//! | obstacle in a body at `pos="1e308 0 0"` with `pos="1e308 ..."` | 2 | `geom 'post': world position is [inf, 0.8, 0.0], not finite (... whose sum is too large for a number)` |
+//! | obstacle in a body at `pos="1e308 0 0"` with `pos="1e308 ..."` (was `world position is [inf, ...]`) | 2 | `body 'far': pos is [1e308, 0.0, 0.0], beyond 1e6 m in magnitude (MuJoCo compiles it from its pos); ...` |
 //! | unnamed obstacle `pos="nan 0.8 0"` | 2 | `geom 'geom#0': pos is [NaN, 0.8, 0.0], not finite` |
 //! | static body `euler="0 0 nan"` around the obstacle | 2 | `body 'holder': quat is [NaN, ...], not finite (MuJoCo compiles it from its quat, euler, axisangle, xyaxes or zaxis)` |
 //! | arm body `pos="0.4 inf 0"` | 2 | `body 'b2': pos is [0.4, inf, 0.0], not finite (MuJoCo compiles it from its pos)` |
@@ -57,6 +57,15 @@
 //! | `bfa_bounds` with `nan` or `inf` | 2 | `custom numeric 'bfa_bounds': must be 4 finite numbers (xmin ymin xmax ymax) for planar models or 6 (...) for spatial ones, got [NaN, -1.0, 1.0, 1.0]` |
 //! | `bfa_bounds` with 5 numbers (planar) or 4 (spatial) | 2 | the same |
 //! | `bfa_bounds` with a maximum below its minimum | 2 | `custom numeric 'bfa_bounds': has a maximum below its minimum: [1.0, -1.0, -1.0, 1.0]` |
+//! | connect `anchor=""` (was SIGABRT: MuJoCo's XML reader threw `std::bad_optional_access`) | 2 | `line 52: connect 'grasp2': anchor="" holds no number; give 3 numbers, the grasp point in body1's frame (MuJoCo's XML reader aborts the process on an empty one)` |
+//! | connect `anchor=" "` (white space only; was SIGABRT) | 2 | the same, `anchor=" "` |
+//! | connect with an empty anchor in an `<include>`d file (was SIGABRT) | 2 | `in included file .../grasps.xml, line 4: connect 'grasp2': anchor="" holds no number; ...` |
+//! | connect `anchor="abc"`, `"1 2"`, `"1 2 3 4"` | 2 | MuJoCo's `XML Error: bad format in attribute 'anchor'` (`does not have enough data`, `has too much data`), naming `Element 'connect', line 52` |
+//! | work-piece geom `size="2e98 0.02 0.02"` (`validate` blamed the plan: "moves the work-piece by up to 3.9e97 m") | 2 | `geom 'bar_box': size is [2e98, 0.02, 0.02], beyond 1e6 m in magnitude (MuJoCo compiles it from its size or fromto); bfa takes positions and sizes up to 1e6 m, past which contact checks lose their precision` |
+//! | obstacle `size="0.1 2e98 0.1"`, `pos="1e7 0.8 0"` | 2 | `geom 'post': size is [0.1, 2e98, 0.1], beyond 1e6 m ...`, `geom 'post': pos is [10000000.0, 0.8, 0.0], beyond 1e6 m ...` |
+//! | obstacle in a body at `pos="9e5 0 0"` with `pos="9e5 0.8 0"` | 2 | `geom 'post': world position is [1800000.0, 0.8, 0.0], beyond 1e6 m in magnitude (MuJoCo compiles it from the positions and orientations of it and its parent bodies at the reference configuration qpos0); ...` |
+//! | arm body `pos="2e98 0 0"`, tip site `pos="1e300 0 0"` | 2 | `body 'b2': pos is [2e98, 0.0, 0.0], beyond 1e6 m ...`, `site 'tip': pos is [1e300, 0.0, 0.0], beyond 1e6 m ...` |
+//! | obstacle at `pos="1e6 0.8 0"` (the bound itself) | 0 | loads |
 //!
 //! Out of range sizes (zero, negative, NaN) and zero quaternions, axes or orientations written
 //! in the XML are MuJoCo's own compile errors (exit 2 with MuJoCo's message).
@@ -324,8 +333,9 @@ fn an_obstacle_whose_world_position_overflows_is_rejected() {
     rejects(
         &with_post(post),
         &[
-            "geom 'post': world position is [inf, 0.8, 0.0], not finite",
-            "too large",
+            // Each position is beyond the bound before their sum overflows.
+            "body 'far': pos is [1e308, 0.0, 0.0], beyond 1e6 m in magnitude",
+            "(MuJoCo compiles it from its pos)",
         ],
     );
 }
@@ -738,6 +748,196 @@ fn bounds_with_a_maximum_below_the_minimum_are_rejected() {
         &with_numeric(SPATIAL, "bfa_bounds", "-1 -1 1 1 1 -1"),
         &["has a maximum below its minimum"],
     );
+}
+
+// ---- 6. Attributes MuJoCo's XML reader aborts on (before it reads the file).
+
+/// The bar model with its body-form grasp's anchor written as `anchor`, and the line of it.
+fn bar_anchor(anchor: &str) -> (String, usize) {
+    let from = r#"body2="m2_b3" anchor="-0.25 0.0 0.0""#;
+    let text = edit(&bar(), from, &format!(r#"body2="m2_b3" anchor="{anchor}""#));
+    let line = 1 + text.lines().position(|l| l.contains("anchor=")).unwrap();
+    (text, line)
+}
+
+#[test]
+fn a_connect_with_an_empty_anchor_exits_2_instead_of_aborting() {
+    for anchor in ["", " ", "\t "] {
+        let dir = tempfile::tempdir().unwrap();
+        let (text, line) = bar_anchor(anchor);
+        let bad = write(&dir, "bad.xml", &text).display().to_string();
+        let want = format!(
+            "bad.xml: line {line}: connect 'grasp2': anchor=\"{anchor}\" holds no number; give 3 \
+             numbers, the grasp point in body1's frame"
+        );
+        for args in [vec!["inspect", &bad], vec!["plan", &bad, "--quiet"]] {
+            let (code, err) = bfa_within(&args, 60);
+            assert_eq!(code, 2, "{args:?}: {err}");
+            assert!(err.contains(&want), "{args:?}: {err}");
+        }
+    }
+}
+
+#[test]
+fn a_connect_with_a_white_space_anchor_written_as_a_character_reference_is_rejected() {
+    rejects(
+        &bar_anchor("&#32;&#x9;").0,
+        &["connect 'grasp2': anchor=\" \t\" holds no number"],
+    );
+}
+
+#[test]
+fn a_connect_with_an_empty_anchor_in_an_included_file_is_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let (text, _) = bar_anchor("");
+    let (a, b) = (
+        text.find("<equality>").unwrap(),
+        text.find("</equality>").unwrap(),
+    );
+    let eq = &text[a..b + "</equality>".len()];
+    write(
+        &dir,
+        "grasps.xml",
+        &format!("<mujoco>\n  {eq}\n</mujoco>\n"),
+    );
+    let main = text.replace(eq, r#"<include file="grasps.xml"/>"#);
+    let p = write(&dir, "main.xml", &main);
+    let s = load(&p).expect_err("rejected").to_string();
+    assert!(s.starts_with(&p.display().to_string()), "{s}");
+    let line = 2 + eq.lines().position(|l| l.contains("anchor=")).unwrap();
+    let want = format!("grasps.xml, line {line}: connect 'grasp2': anchor=\"\" holds no number");
+    assert!(s.contains(&want), "{s}");
+    // The same file with the anchor given loads: the include is followed, not refused.
+    let (good, _) = bar_anchor("-0.25 0.0 0.0");
+    let (a, b) = (
+        good.find("<equality>").unwrap(),
+        good.find("</equality>").unwrap(),
+    );
+    let eq = &good[a..b + "</equality>".len()];
+    write(
+        &dir,
+        "grasps.xml",
+        &format!("<mujoco>\n  {eq}\n</mujoco>\n"),
+    );
+    load(&p).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn a_connect_anchor_that_is_a_word_or_the_wrong_count_is_mujocos_error() {
+    for (anchor, want) in [
+        ("abc", "bad format in attribute 'anchor'"),
+        ("1 2", "attribute 'anchor' does not have enough data"),
+        ("1 2 3 4", "attribute 'anchor' has too much data"),
+    ] {
+        let (text, line) = bar_anchor(anchor);
+        rejects(
+            &text,
+            &[
+                "MuJoCo could not compile",
+                want,
+                &format!("Element 'connect', line {line}"),
+            ],
+        );
+    }
+}
+
+#[test]
+fn an_empty_anchor_in_a_comment_is_not_an_attribute() {
+    let text = edit(
+        &bar(),
+        "<equality>",
+        r#"<equality><!-- <connect anchor=""/> -->"#,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    load(&write(&dir, "ok.xml", &text)).unwrap_or_else(|e| panic!("{e}"));
+}
+
+// ---- 7. Positions and sizes beyond bfa::mjcf::MAX_LENGTH (1e6 m).
+
+#[test]
+fn a_work_piece_geom_of_size_2e98_is_rejected_by_every_subcommand() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = write(&dir, "good.xml", &bar());
+    let plan = dir.path().join("good.json");
+    let (g, p) = (good.display().to_string(), plan.display().to_string());
+    let (code, err) = bfa_within(&["plan", &g, "--quiet", "--out", &p], 120);
+    assert_eq!(code, 0, "{err}");
+    let text = edit(
+        &bar(),
+        r#"size="0.3 0.02 0.02""#,
+        r#"size="2e98 0.02 0.02""#,
+    );
+    let bad = write(&dir, "bad.xml", &text).display().to_string();
+    // The plan re-stamped for the bad file, so validate gets past "made for another model".
+    let sha = {
+        use sha2::Digest;
+        bfa::mjcf::hex(&sha2::Sha256::digest(text.as_bytes()))
+    };
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    json["model"]["sha256"] = sha.into();
+    std::fs::write(&plan, serde_json::to_string(&json).unwrap()).unwrap();
+    let want = "geom 'bar_box': size is [2e98, 0.02, 0.02], beyond 1e6 m in magnitude (MuJoCo \
+                compiles it from its size or fromto)";
+    for args in [
+        vec!["inspect", &bad],
+        vec!["plan", &bad, "--quiet"],
+        vec!["validate", &bad, &p],
+    ] {
+        let (code, err) = bfa_within(&args, 60);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("bad.xml") && err.contains(want),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn an_obstacle_of_a_huge_size_or_at_a_huge_position_is_rejected() {
+    let beyond = "beyond 1e6 m in magnitude";
+    rejects(
+        &with_post(r#"<geom name="post" type="box" pos="0 0.8 0" size="0.1 2e98 0.1"/>"#),
+        &["geom 'post': size is [0.1, 2e98, 0.1], ", beyond],
+    );
+    rejects(
+        &box_post(r#"pos="1e7 0.8 0""#),
+        &[
+            "geom 'post': pos is [10000000.0, 0.8, 0.0], ",
+            beyond,
+            "its pos or fromto",
+        ],
+    );
+}
+
+#[test]
+fn an_obstacle_whose_world_position_is_beyond_the_bound_is_rejected() {
+    let post = r#"<body name="far" pos="9e5 0 0"><geom name="post" type="box" pos="9e5 0.8 0" size="0.1 0.1 0.1"/></body>"#;
+    rejects(
+        &with_post(post),
+        &[
+            "geom 'post': world position is [1800000.0, 0.8, 0.0], beyond 1e6 m in magnitude",
+            "parent bodies at the reference configuration qpos0)",
+        ],
+    );
+}
+
+#[test]
+fn an_arm_body_or_a_tip_site_at_a_huge_position_is_rejected() {
+    let text = planar(r#""b2" pos="0.4 0 0""#, r#""b2" pos="2e98 0 0""#);
+    rejects(&text, &["body 'b2': pos is [2e98, 0.0, 0.0], beyond 1e6 m"]);
+    let text = planar(r#""tip" pos="0.3 0 0""#, r#""tip" pos="1e300 0 0""#);
+    rejects(
+        &text,
+        &["site 'tip': pos is [1e300, 0.0, 0.0], beyond 1e6 m"],
+    );
+}
+
+#[test]
+fn an_obstacle_at_the_bound_itself_loads() {
+    assert_eq!(bfa::mjcf::MAX_LENGTH, 1e6);
+    let dir = tempfile::tempdir().unwrap();
+    load(&write(&dir, "ok.xml", &box_post(r#"pos="1e6 0.8 0""#))).unwrap_or_else(|e| panic!("{e}"));
 }
 
 // ---- The bundled models: none of them trips a check.

@@ -33,6 +33,8 @@
 //!   joint axes and ranges, equality data, and the world poses at the reference
 //!   configuration) checked finite, the first step, before any conversion that could hang on
 //!   a NaN (nalgebra's rotation-from-matrix iterates until it converges).
+//! - `prescan` (before MuJoCo reads the file): attributes its XML reader aborts the process
+//!   on (a `<connect>` anchor with no number), refused as [`ModelError::Attribute`].
 //! - `keyframes`: the `start` and `goal` keyframes, checked (all `nq` numbers given, finite,
 //!   unit quaternions); [`keyframe_qpos`].
 //! - `constraints`: the `bfa_constraint_*` parser, a pure function over the text entries
@@ -45,6 +47,7 @@ mod keyframes;
 mod manipulators;
 mod numbers;
 mod obstacles;
+mod prescan;
 
 use std::path::{Path, PathBuf};
 
@@ -57,6 +60,8 @@ use crate::scene::Scene;
 
 pub use constraints::ConstraintError;
 pub use keyframes::keyframe_qpos;
+pub use numbers::{MAX_LENGTH, TooLarge};
+pub use prescan::BadAttribute;
 
 /// Errors from loading a model. Every variant names the file; convention errors also name
 /// the element at fault.
@@ -111,6 +116,19 @@ pub enum ModelError {
         key: String,
         given: usize,
         nq: usize,
+    },
+    /// A position or size of the compiled model beyond [`MAX_LENGTH`].
+    #[error("{path}: {number}")]
+    TooLarge {
+        path: PathBuf,
+        number: Box<TooLarge>,
+    },
+    /// An attribute MuJoCo's XML reader would abort the process on, found before MuJoCo
+    /// reads the file.
+    #[error("{path}: {attribute}")]
+    Attribute {
+        path: PathBuf,
+        attribute: Box<BadAttribute>,
     },
     /// A ball or free joint's quaternion in a required keyframe is not of unit norm (within
     /// [`QUAT_TOL`]).
@@ -239,6 +257,8 @@ pub fn load(path: &Path) -> Result<LoadedModel, ModelError> {
         MjEditError::ParseFailed(msg) | MjEditError::CompileFailed(msg) => compile_error(msg),
         other => compile_error(other.to_string()),
     };
+    // Attributes MuJoCo's XML reader aborts the process on, first.
+    prescan::check(path, &bytes)?;
     // Parsed to a spec, then compiled: what MuJoCo's mj_loadXML does, with the keyframes'
     // qpos as written kept from the spec (MuJoCo's compiler pads a short one from qpos0 and
     // normalises quaternions, a zero one to the identity).
