@@ -2,9 +2,10 @@
 //! each mutated input run through the `bfa` binary with a time limit.
 //!
 //! A case mutates either a model (1-3 mutations of its MJCF text: a number times 10^±k,
-//! negated, 0, NaN or ±inf; an attribute deleted; an element duplicated or removed; a value
-//! of another type; a number array cut or grown; rarely the file cut) or a plan (the same on
-//! its JSON tree, plus a whole qpos column perturbed and a ball quaternion scaled). Then:
+//! negated, 0, NaN or ±inf; an attribute deleted or emptied; an element duplicated or
+//! removed; a value of another type; a number array cut or grown; rarely the file cut) or a
+//! plan (the same on its JSON tree, plus a whole qpos column perturbed and a ball quaternion
+//! scaled). Then:
 //! - a model: `inspect`, `plan` (its own plan), `validate` and `record --save` of the base
 //!   plan re-stamped with the mutated file's sha256 (without that every run would stop at
 //!   "the plan was made for another model"), and `validate` of its own plan when there is one;
@@ -13,11 +14,14 @@
 //!
 //! Invariants, every run: it ends within the limit (no hang) and under the memory limit,
 //! not by a signal, with an exit code the README documents for that command (never 101, a
-//! panic), no panic text, and exit 2 comes with a message. `validate` is never clear where
+//! panic): `inspect` 0, 1 or 2, `plan` 0, 2, 3 or 4 (4: the obstacles allow a path, but none
+//! was found that keeps the arms apart), `validate` 0, 1 or 2, `record` 0 or 2; no panic
+//! text, and exit 2 comes with a message. `validate` is never clear where
 //! the unmutated replay of the same geometry found a contact: the mutated plan holds a base
 //! configuration or motion (the same numbers; a quaternion may be scaled, the same rotation)
-//! that replayed with contacts. A model with a non-finite number in its geometry is never
-//! clear (`inspect`, `validate`). A `record` that fails leaves no .rrd behind.
+//! that replayed with contacts. A model with a non-finite number in its geometry, or a
+//! position or size beyond `bfa::mjcf::MAX_LENGTH`, is never clear (`inspect`, `validate`).
+//! A `record` that fails leaves no .rrd behind.
 //!
 //! Environment: `BFA_FUZZ_SEED` (default [`SEED`]), `BFA_FUZZ_CASES` (default [`CASES`]),
 //! `BFA_FUZZ_CASE` (replay that one case), `BFA_FUZZ_TIMEOUT` (seconds a run may take,
@@ -30,6 +34,7 @@ mod base;
 mod child;
 mod json;
 mod num;
+mod props;
 mod run;
 mod xml;
 

@@ -241,7 +241,8 @@ fn model_case(c: &mut Case, b: &Base, rng: &mut Rng) {
     std::fs::write(&plan_path, serde_json::to_string_pretty(&plan).unwrap()).unwrap();
     let never_clear = |c: &mut Case, r: Option<Run>, cmd: &str| {
         if let Some(r) = r.filter(|r| nonfinite && r.code == Some(0)) {
-            let why = "a non-finite number in the geometry, yet exit 0 (clear)";
+            let why = "a non-finite number (or a length beyond 1e6 m) in the geometry, yet \
+                       exit 0 (clear)";
             c.fail(format!("{cmd}: clear on a non-finite geometry"), &r, why);
         }
     };
@@ -252,7 +253,7 @@ fn model_case(c: &mut Case, b: &Base, rng: &mut Rng) {
     let mut args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
     args.extend(["--max-memory", "512M", "--quiet"].map(String::from));
     let planned = c
-        .exec("plan", args, &[0, 2, 3])
+        .exec("plan", args, &[0, 2, 3, 4])
         .is_some_and(|r| r.code == Some(0));
     let r = c.validate(&model, &plan_path);
     never_clear(c, r, "validate");
@@ -452,7 +453,8 @@ pub fn campaign(cfg: &Config) -> Outcome {
     });
     let (mut failures, seen) = done.into_inner().unwrap();
     failures.sort_by_key(|f| f.case);
-    let summary = summary(cfg, cases.len(), &seen, setup, t0.elapsed().as_secs_f64());
+    let mut summary = summary(cfg, cases.len(), &seen, setup, t0.elapsed().as_secs_f64());
+    summary += &tally(&failures);
     Outcome { failures, summary }
 }
 
@@ -485,6 +487,27 @@ fn summary(cfg: &Config, cases: usize, seen: &[Seen], setup: f64, total: f64) ->
     out
 }
 
+/// The broken invariants by kind: panics, hangs, signals, false clears, the rest.
+fn tally(failures: &[Failure]) -> String {
+    let count = |pred: &dyn Fn(&str) -> bool| failures.iter().filter(|f| pred(&f.class)).count();
+    let kinds: [(&str, &dyn Fn(&str) -> bool); 4] = [
+        ("panics", &|c| c.contains(": panic at")),
+        ("hangs", &|c| c.contains(": hang")),
+        ("signals", &|c| c.contains("ended by signal")),
+        ("false clears", &|c| {
+            c.contains("false clear") || c.contains("clear on")
+        }),
+    ];
+    let mut out = String::from("  broken invariants:");
+    let mut known = 0;
+    for (name, pred) in kinds {
+        let n = count(pred);
+        known += n;
+        out += &format!(" {n} {name},");
+    }
+    out + &format!(" {} other\n", failures.len() - known)
+}
+
 impl Outcome {
     /// The failure message: per class, how many cases and the first one in full; how to
     /// replay. Every failure in full goes to `failures.txt` beside the kept inputs.
@@ -514,7 +537,7 @@ impl Outcome {
         }
         let first = self.failures[0].case;
         out += &format!(
-            "\nreplay one case: BFA_FUZZ_SEED={} BFA_FUZZ_CASE={first} cargo test --release fuzz:: -- --nocapture\n",
+            "\nreplay one case: BFA_FUZZ_SEED={} BFA_FUZZ_CASE={first} cargo test --release fuzz::mutated -- --nocapture\n",
             cfg.seed
         );
         out

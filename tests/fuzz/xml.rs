@@ -136,8 +136,13 @@ const GEOMETRIC: [&str; 9] = [
     "axis",
 ];
 
-/// One applied mutation: what it did (for the failure message) and whether it wrote a
-/// non-finite number into geometry.
+/// Attributes whose numbers are lengths (positions and sizes), which the loader takes up to
+/// `bfa::mjcf::MAX_LENGTH` in magnitude.
+const LENGTHS: [&str; 3] = ["pos", "size", "fromto"];
+
+/// One applied mutation: what it did (for the failure message) and whether it wrote into
+/// geometry a number the loader must refuse: a non-finite one, or a length (position, size)
+/// beyond `bfa::mjcf::MAX_LENGTH`.
 pub struct Change {
     pub what: String,
     pub nonfinite_geometry: bool,
@@ -176,9 +181,23 @@ pub fn mutate(t: &mut String, rng: &mut Rng) -> Change {
         let (e, a) = *rng.pick(&numeric);
         return perturb(t, &elems, e, a, rng);
     }
-    if kind < 55 && !numeric.is_empty() {
+    if kind < 51 && !numeric.is_empty() {
         let (e, a) = *rng.pick(&numeric);
         return cut_array(t, &elems, e, a, rng);
+    }
+    if kind < 55 && !attrs.is_empty() {
+        // Emptied: MuJoCo's XML reader aborted on a `<connect>` anchor of "" or " ".
+        let (e, a) = *rng.pick(&attrs);
+        let (el, at) = (&elems[e], &elems[e].attrs[a]);
+        let new_value = *rng.pick(&["", " ", "\t", "  "]);
+        let what = format!(
+            "{} {}: \"{}\" -> {new_value:?} (emptied)",
+            label(t, el, e),
+            at.name,
+            &t[at.value.clone()]
+        );
+        splice(t, at.value.clone(), new_value);
+        return plain(what);
     }
     if kind < 68 && !attrs.is_empty() {
         let (e, a) = *rng.pick(&attrs);
@@ -240,9 +259,10 @@ fn perturb(t: &mut String, elems: &[Elem], e: usize, a: usize, rng: &mut Rng) ->
         && GEOMETRIC.contains(&at.name.as_str())
         && !(el.name == "site" && at.name == "size");
     splice(t, at.value.clone(), &new_value);
+    let too_long = LENGTHS.contains(&at.name.as_str()) && y.abs() > bfa::mjcf::MAX_LENGTH;
     Change {
         what,
-        nonfinite_geometry: geometric && !y.is_finite(),
+        nonfinite_geometry: geometric && (!y.is_finite() || too_long),
     }
 }
 
