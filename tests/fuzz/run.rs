@@ -226,12 +226,17 @@ fn how_many(rng: &mut Rng) -> usize {
 /// own plan.
 fn model_case(c: &mut Case, b: &Base, rng: &mut Rng) {
     let mut text = b.xml.clone();
-    let mut nonfinite = false;
+    let mut flagged = Vec::new();
     for _ in 0..how_many(rng) {
         let ch = xml::mutate(&mut text, rng);
-        nonfinite |= ch.nonfinite_geometry;
+        if ch.nonfinite_geometry {
+            flagged.push(ch.written);
+        }
         c.mutations.push(ch.what);
     }
+    // Only while the final text still holds it (a later mutation may have removed it: case
+    // 6013 of seed 20 sized an obstacle 5e153, then removed the obstacle).
+    let nonfinite = flagged.iter().any(|w| text.contains(w.as_str()));
     c.changed = xml::changed_lines(&b.xml, &text, 8);
     let model = c.dir.join(format!("{}.xml", b.name));
     std::fs::write(&model, &text).unwrap();
@@ -489,19 +494,23 @@ fn summary(cfg: &Config, cases: usize, seen: &[Seen], setup: f64, total: f64) ->
 
 /// The broken invariants by kind: panics, hangs, signals, false clears, the rest.
 fn tally(failures: &[Failure]) -> String {
-    let count = |pred: &dyn Fn(&str) -> bool| failures.iter().filter(|f| pred(&f.class)).count();
-    let kinds: [(&str, &dyn Fn(&str) -> bool); 4] = [
-        ("panics", &|c| c.contains(": panic at")),
-        ("hangs", &|c| c.contains(": hang")),
-        ("signals", &|c| c.contains("ended by signal")),
-        ("false clears", &|c| {
-            c.contains("false clear") || c.contains("clear on")
-        }),
+    // (kind, the class names that are of it)
+    let kinds: [(&str, &[&str]); 4] = [
+        ("panics", &[": panic at"]),
+        ("hangs", &[": hang"]),
+        ("signals", &["ended by signal"]),
+        ("false clears", &["false clear", "clear on"]),
     ];
+    let of = |marks: &[&str]| {
+        failures
+            .iter()
+            .filter(|f| marks.iter().any(|m| f.class.contains(m)))
+            .count()
+    };
     let mut out = String::from("  broken invariants:");
     let mut known = 0;
-    for (name, pred) in kinds {
-        let n = count(pred);
+    for (name, marks) in kinds {
+        let n = of(marks);
         known += n;
         out += &format!(" {n} {name},");
     }

@@ -146,6 +146,9 @@ const LENGTHS: [&str; 3] = ["pos", "size", "fromto"];
 pub struct Change {
     pub what: String,
     pub nonfinite_geometry: bool,
+    /// The mutated attribute as now written (`size="5e153 0.15 0.2"`): the flag above holds
+    /// only while the final text still has it (a later mutation may remove the element).
+    pub written: String,
 }
 
 /// `elem 'name'` or `elem #k`, for messages.
@@ -232,6 +235,7 @@ fn plain(what: String) -> Change {
     Change {
         what,
         nonfinite_geometry: false,
+        written: String::new(),
     }
 }
 
@@ -263,6 +267,7 @@ fn perturb(t: &mut String, elems: &[Elem], e: usize, a: usize, rng: &mut Rng) ->
     Change {
         what,
         nonfinite_geometry: geometric && (!y.is_finite() || too_long),
+        written: format!("{}=\"{new_value}\"", at.name),
     }
 }
 
