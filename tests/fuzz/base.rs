@@ -214,6 +214,9 @@ pub fn make(dir: &Path, name: &str) -> Base {
         "--threads".into(),
         "1".into(),
         "--quiet".into(),
+        // The obstacle-only plan: a base plan with its known arm-arm contacts (the default
+        // plan of some bases is exit 4, no plan to mutate).
+        "--allow-arm-contacts".into(),
     ];
     let r = setup_run(dir, &format!("{name}.plan"), &args);
     assert!(
