@@ -29,6 +29,10 @@ pub const STEP: usize = 8;
 /// `Ok(cost)` or `Err(arm in the way)`.
 pub type ApartTest<'a> = dyn Fn(usize, &[Point], Point, f64) -> Result<usize, usize> + 'a;
 
+/// The test of [`expand_apart2`]: arm `k - 1` (`true`) or arm `k`, the step, the joints
+/// placed between the walk below and it, its end's grid point; as [`ApartTest`].
+pub type PairTest<'a> = dyn Fn(bool, usize, &[Point], Point) -> Result<usize, usize> + 'a;
+
 /// The walk of the levels placed so far: per step, each level's node and joint's grid point.
 #[derive(Debug, Clone, Default)]
 pub struct Placed {
@@ -199,7 +203,7 @@ pub(crate) fn expand_apart2(
     levels: (&Level, &Level, &Level),
     placed: &Placed,
     goals: ((u32, u32), (u32, u32)),
-    apart: &dyn Fn(bool, usize, &[Point], Point) -> Result<usize, usize>,
+    apart: &PairTest,
     budget: usize,
 ) -> Result<Placed, Stuck> {
     let (walk_lvl, a_lvl, b_lvl) = levels;
