@@ -155,7 +155,9 @@ fn plans_and_junit_are_the_same_for_any_jobs_and_across_runs() {
         runs.push((files(&keep), without_times(&xml)));
     }
     let names: Vec<&String> = runs[0].0.keys().collect();
-    assert_eq!(names.len(), 11, "6 plans and 5 reports: {names:?}");
+    // planar_3arm_sweep has no arm-clear path (its goal keyframe crosses two arms) and
+    // fig2_2arms_nopath no path: no report for either.
+    assert_eq!(names.len(), 10, "6 plans and 4 reports: {names:?}");
     for (k, r) in runs.iter().enumerate().skip(1) {
         assert!(r.0 == runs[0].0, "run {k}: plan or report files differ");
         assert_eq!(r.1, runs[0].1, "run {k}: JUnit differs");

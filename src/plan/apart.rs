@@ -9,13 +9,16 @@
 //! harness's checks (no arm point moving more than a quarter of the thinnest radius between
 //! two), every pair at least the arm-arm margin apart. Between two checks two arms approach
 //! by at most half the thinnest radius, which the default margin covers, so the harness finds
-//! no contact. A walk that falls short is followed again with a wider grid gap (the rungs of
+//! no contact. The same configurations are checked against the obstacles (parry3d), since an
+//! arm-apart walk may swing an arm further from its grid attitude between steps than the
+//! clearance margin was made for. A walk that falls short is followed again with a wider grid gap (the rungs of
 //! [`GRID_GAPS`]); when no rung gives a walk that passes, the outcome is "no arm-clear path
 //! found", never a colliding plan.
 
 use nalgebra::Vector3;
 
 use crate::apart::{SelfApart, axis_distance};
+use crate::clearance::Obstacles;
 use crate::continuous::{QposTracker, forward, interpolate_qpos, project};
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
@@ -56,6 +59,9 @@ pub(super) struct Contact {
     pub(super) arms: (usize, usize),
     /// The gap between their capsules (metres; negative: they overlap).
     pub(super) gap: f64,
+    /// Set when it is arm `arms.0` that touches this obstacle instead (the walk's continuous
+    /// form strays further from the grid than the clearance margin covers).
+    pub(super) obstacle: Option<String>,
 }
 
 /// Why a manipulator got no arm-apart walk.
@@ -84,6 +90,8 @@ pub(super) struct SelfInputs<'a> {
     pub(super) margin: f64,
     /// The gap the continuous plan keeps between arm capsules (metres).
     pub(super) arm_margin: f64,
+    /// The obstacles (the continuous plan is checked against them too).
+    pub(super) obstacles: &'a Obstacles,
 }
 
 /// Whether arms `j` and `k` (0-based) of manipulator `mi` may collide.
@@ -138,6 +146,10 @@ pub(super) fn follow(
                 return Ok(nodes);
             };
             debug(|| format!("rung {scale}: {} steps, {c:?}", walk.len()));
+            if c.obstacle.is_some() {
+                last = Some(Refused::Continuous(c));
+                break;
+            }
             keep.widen(
                 c.arms.0 - 1,
                 c.arms.1 - 1,
@@ -247,13 +259,29 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
         for s in 1..=checks {
             let f = s as f64 / checks as f64;
             let qs = interpolate_qpos(mans, None, &prev_q, &q, f);
-            if let Some((gap, _, arms)) = closest(&forward(m, &qs).0) {
+            let pts = forward(m, &qs).0;
+            if let Some((gap, _, arms)) = closest(&pts) {
                 return Some(Contact {
                     step: t,
                     fraction: f,
                     arms,
                     gap,
+                    obstacle: None,
                 });
+            }
+            for (k, arm) in m.arms.iter().enumerate() {
+                if let Some(o) = inp
+                    .obstacles
+                    .capsule_blocker(&pts[k], &pts[k + 1], arm.radius)
+                {
+                    return Some(Contact {
+                        step: t,
+                        fraction: f,
+                        arms: (k + 1, k + 1),
+                        gap: 0.0,
+                        obstacle: Some(scene.obstacles[o].name.clone()),
+                    });
+                }
             }
         }
         (prev_pts, prev_q) = (pts, q);
@@ -294,6 +322,18 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
             );
             (what, Some(s.joints[s.arm - 1]))
         }
+        Refused::Continuous(Contact {
+            obstacle: Some(o),
+            arms,
+            step,
+            ..
+        }) => (
+            format!(
+                "in the continuous plan of the last walk found its arm {} touches '{o}' at step {step} (the walk strays further from the grid than the clearance margin covers; a finer --cell or a larger --margin may help)",
+                arms.0
+            ),
+            None,
+        ),
         Refused::Continuous(c) => (
             format!(
                 "every walk found brings arms {} and {} within {:.4} m of each other (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",

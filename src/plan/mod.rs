@@ -126,6 +126,7 @@ pub fn plan(
             held: &held,
             limit: memory.limit,
             arm_margin,
+            obstacles: &obstacles,
         },
         &mut progress,
     )?;

@@ -132,6 +132,7 @@ fn phase(inp: &ParkedInputs, mi: usize, parked: Vec<Obstacle>) -> Result<Phase, 
             held: &[],
             limit: inp.limit,
             arm_margin: inp.arm_margin,
+            obstacles: &obstacles,
         },
         &mut |_: Progress| {},
     )?;

@@ -7,6 +7,7 @@ use super::keyframes::snap;
 use super::reasons::no_path_info;
 use super::tables::Tables;
 use super::{PlanError, Progress};
+use crate::clearance::Obstacles;
 use crate::grid::{Grid, Point, Shell};
 use crate::planfile::{ManipulatorFigures, VerdictInfo};
 use crate::planner::{Verdict, solve_following};
@@ -47,6 +48,8 @@ pub(super) struct SingleInputs<'a> {
     /// The gap kept between the arms of each manipulator (metres), or `None` to let them
     /// touch (`--allow-arm-contacts`).
     pub(super) arm_margin: Option<f64>,
+    /// The obstacles of `scene` (the arm-apart following checks its continuous plans).
+    pub(super) obstacles: &'a Obstacles,
 }
 
 /// Plan every manipulator that does not hold the work-piece. Progress counts tower levels
@@ -87,6 +90,7 @@ pub(super) fn plan_each(
             grid,
             margin: inp.margin,
             arm_margin,
+            obstacles: inp.obstacles,
         });
         let follow = |t: &crate::tower::Tower, s: &[u32], g: &[u32]| match &self_inputs {
             Some(si) => apart::follow(si, t, s, g),
