@@ -79,6 +79,12 @@ pub struct Row {
     pub max_level_nodes: usize,
     /// Bytes of towers and tables.
     pub tower_bytes: u64,
+    /// Median seconds of the whole plan (off-line + real-time + continuous) with arm-arm
+    /// contacts allowed (`--allow-arm-contacts`, the paper's obstacle-only BFA), measured in
+    /// the same rounds: the cost of keeping the arms apart is the ratio to this.
+    pub obstacle_only: f64,
+    /// The obstacle-only plan's verdict ("path" or "no path").
+    pub obstacle_only_verdict: &'static str,
 }
 
 /// The models `bfa bench` runs by default: the paper's scenes and the benchmark chains.
@@ -132,6 +138,11 @@ pub fn run_all(
     let mut off = vec![Vec::new(); models.len()];
     let mut rt = vec![Vec::new(); models.len()];
     let mut cont = vec![Vec::new(); models.len()];
+    let mut obst = vec![Vec::new(); models.len()];
+    let obstacle_only = PlanOptions {
+        allow_arm_contacts: true,
+        ..PlanOptions::default()
+    };
     // The counts of each model, from its first run (they are the same in every run); the
     // plans themselves are not kept.
     let mut rows: Vec<Row> = Vec::with_capacity(models.len());
@@ -143,8 +154,13 @@ pub fn run_all(
             off[i].push(p.figures.offline_seconds);
             rt[i].push(p.figures.realtime_seconds);
             cont[i].push(p.figures.continuous_seconds);
+            let q = plan(&l.scene, &obstacle_only, |_| {})?;
+            let f = &q.figures;
+            obst[i].push(f.offline_seconds + f.realtime_seconds + f.continuous_seconds);
             if round == 0 {
-                rows.push(row_of(&models[i], &l.scene, &p));
+                let mut row = row_of(&models[i], &l.scene, &p);
+                row.obstacle_only_verdict = verdict_word(&q.verdict);
+                rows.push(row);
             }
         }
     }
@@ -152,8 +168,20 @@ pub fn run_all(
         r.offline = median(std::mem::take(&mut off[i]));
         r.realtime = median(std::mem::take(&mut rt[i]));
         r.continuous = median(std::mem::take(&mut cont[i]));
+        r.obstacle_only = median(std::mem::take(&mut obst[i]));
     }
     Ok(rows)
+}
+
+/// "path", "no path", or "no arm-clear path" (exit 4).
+fn verdict_word(v: &VerdictInfo) -> &'static str {
+    match v {
+        VerdictInfo::Path => "path",
+        VerdictInfo::NoPath {
+            arm_contact: true, ..
+        } => "no arm-clear",
+        VerdictInfo::NoPath { .. } => "no path",
+    }
 }
 
 /// The row of `model` from one of its plans, timings left at zero.
@@ -171,10 +199,7 @@ fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFi
             .unwrap_or_default(),
         arms: scene.total_arms(),
         grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
-        verdict: match p.verdict {
-            VerdictInfo::Path => "path",
-            VerdictInfo::NoPath { .. } => "no path",
-        },
+        verdict: verdict_word(&p.verdict),
         steps: p.steps.len(),
         offline: 0.0,
         realtime: 0.0,
@@ -182,6 +207,8 @@ fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFi
         nodes: levels().sum(),
         max_level_nodes: levels().max().unwrap_or(0),
         tower_bytes: p.figures.tower_bytes,
+        obstacle_only: 0.0,
+        obstacle_only_verdict: "",
     }
 }
 
@@ -189,7 +216,7 @@ fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFi
 pub fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "{:<28} {:>4} {:>7} {:>7} {:>5} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9}\n",
+        "{:<28} {:>4} {:>7} {:>12} {:>5} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9} {:>12} {:>9}\n",
         "model",
         "arms",
         "points",
@@ -200,11 +227,13 @@ pub fn table(rows: &[Row]) -> String {
         "contin_s",
         "nodes",
         "max_lvl",
-        "tower_MiB"
+        "tower_MiB",
+        "obst_only_s",
+        "apart_x"
     ));
     for r in rows {
         s.push_str(&format!(
-            "{:<28} {:>4} {:>7} {:>7} {:>5} {:>10.4} {:>10.5} {:>10.4} {:>9} {:>9} {:>9.1}\n",
+            "{:<28} {:>4} {:>7} {:>12} {:>5} {:>10.4} {:>10.5} {:>10.4} {:>9} {:>9} {:>9.1} {:>12.4} {:>9.2}\n",
             r.name,
             r.arms,
             r.grid_points,
@@ -215,9 +244,14 @@ pub fn table(rows: &[Row]) -> String {
             r.continuous,
             r.nodes,
             r.max_level_nodes,
-            r.tower_bytes as f64 / (1u64 << 20) as f64
+            r.tower_bytes as f64 / (1u64 << 20) as f64,
+            r.obstacle_only,
+            (r.offline + r.realtime + r.continuous) / r.obstacle_only
         ));
     }
+    s.push_str(
+        "obst_only_s: the same plan with --allow-arm-contacts (obstacle-only, as the paper), same rounds; apart_x: default plan time over it\n",
+    );
     let find = |n: &str| rows.iter().find(|r| r.name == n);
     let gaps: Vec<&Row> = rows
         .iter()

@@ -155,7 +155,8 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         list: bool,
     },
     /// Plan the paper's scenes (or the given models) several times and print a table of
-    /// off-line and real-time seconds, steps, tower nodes and memory (medians).
+    /// off-line and real-time seconds, steps, tower nodes and memory (medians), with the
+    /// same plan's time with --allow-arm-contacts beside it (the cost of keeping arms apart).
     Bench {
         /// Models to run (default: the paper's scenes and benchmark chains in models/).
         models: Vec<PathBuf>,

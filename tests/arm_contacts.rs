@@ -205,3 +205,23 @@ fn arm_margin_flag_is_checked() {
     let (code, _, _) = bfa(&["plan", &m, "--arm-margin", "0.01", "--allow-arm-contacts"]);
     assert_eq!(code, 2);
 }
+
+/// `bfa bench` puts the cost of keeping the arms apart beside the obstacle-only plan, measured
+/// in the same rounds: a positive time and ratio for every row.
+#[test]
+fn bench_shows_the_obstacle_only_time_beside_the_default() {
+    let m = crate::common::model_arg("fig2_4arms.xml");
+    let (code, out, err) = bfa(&["bench", &m, "--repeat", "1", "--only", "planner"]);
+    assert_eq!(code, 0, "{err}");
+    let header = out.lines().next().unwrap();
+    let cols: Vec<&str> = header.split_whitespace().collect();
+    assert_eq!(&cols[cols.len() - 2..], ["obst_only_s", "apart_x"], "{out}");
+    let row = out.lines().find(|l| l.starts_with("fig2_4arms")).unwrap();
+    let v: Vec<f64> = row
+        .split_whitespace()
+        .rev()
+        .take(2)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{row}");
+}
