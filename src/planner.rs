@@ -76,10 +76,15 @@ pub fn solve_within(
     budget_bytes: u64,
     progress: impl FnMut(usize),
 ) -> Result<(Verdict, Figures), BuildError> {
-    let follow =
-        |t: &Tower, s: &[u32], g: &[u32]| Ok::<_, std::convert::Infallible>(t.follow(s, g));
-    let (verdict, figures) =
-        solve_following(grid, arms, start, goal, budget_bytes, progress, follow)?;
+    let (verdict, figures) = solve_following(
+        grid,
+        arms,
+        start,
+        goal,
+        budget_bytes,
+        progress,
+        plain_follow,
+    )?;
     let Ok(verdict) = verdict;
     Ok((verdict, figures))
 }
@@ -125,10 +130,17 @@ pub fn solve_following<E>(
 
 /// Verdict for `goal` on a tower built from the start and, when a path exists, the walk.
 pub fn decide(tower: &Tower, goal: &[Point]) -> Verdict {
-    let follow =
-        |t: &Tower, s: &[u32], g: &[u32]| Ok::<_, std::convert::Infallible>(t.follow(s, g));
-    let Ok(verdict) = decide_following(tower, goal, follow);
+    let Ok(verdict) = decide_following(tower, goal, plain_follow);
     verdict
+}
+
+/// The paper's following ([`Tower::follow`]), which never refuses a walk.
+fn plain_follow(
+    tower: &Tower,
+    start: &[u32],
+    goal: &[u32],
+) -> Result<Vec<Vec<u32>>, std::convert::Infallible> {
+    Ok(tower.follow(start, goal))
 }
 
 /// [`decide`] with the real-time part given (see [`solve_following`]).

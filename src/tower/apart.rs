@@ -70,103 +70,126 @@ pub(crate) fn expand_apart(
     apart: &dyn Fn(usize, Point) -> Result<usize, usize>,
     budget: usize,
 ) -> Result<Placed, Stuck> {
-    let steps = placed.nodes.len();
-    let last = steps - 1;
+    let last = placed.nodes.len() - 1;
     let node = |t: usize| *placed.nodes[t].last().expect("non-empty step");
     let point = |u: u32| grid.point(member_lvl.node_pos[u as usize] as usize);
     let goal_point = point(goal_member);
-    let h = |t: usize, u: u32| STEP * (last - t).max(cheb(point(u), goal_point) as usize);
-    let key = |t: usize, u: u32| ((t as u64) << 32) | u as u64;
+    let is_member = |t: usize, u: u32| walk_lvl.members(node(t)).binary_search(&u).is_ok();
+    if !is_member(0, start_member) {
+        return Err(stuck(0, HashMap::new(), false));
+    }
+    let states = search(
+        Search {
+            last,
+            start: start_member,
+            goal: goal_member,
+            budget,
+        },
+        |t, u| STEP * (last - t).max(cheb(point(u), goal_point) as usize),
+        |t, u, out| {
+            // Inside the component at step t, then with the walk into step t + 1.
+            let inner = member_lvl.neighbours(u).iter().map(|&w| (t, w));
+            let onward = (t < last)
+                .then(|| std::iter::once(u).chain(member_lvl.neighbours(u).iter().copied()))
+                .into_iter()
+                .flatten()
+                .map(|w| (t + 1, w));
+            out.extend(inner.chain(onward).filter(|&(t2, w)| is_member(t2, w)));
+        },
+        |t, u| apart(t, point(u)).map(|c| c.min(STEP)),
+    )?;
+    Ok(extend(placed, &states, |u| vec![(u, point(u))]))
+}
+
+/// What [`search`] looks for: the last step of the walk below, the first and last state of
+/// the new levels, and how many states it may expand.
+struct Search<S> {
+    last: usize,
+    start: S,
+    goal: S,
+    budget: usize,
+}
+
+/// A* over the states `(t, s)`: step `t` of the walk below and the new levels' nodes `s`,
+/// from `(0, start)` to `(last, goal)`. `h` is a consistent bound of the cost left,
+/// `successors` lists the states one move away (members of their steps' nodes), `cost` a
+/// state's price on top of its [`STEP`] (at most `STEP`) or the arm in its way. States are
+/// expanded in a fixed order (f, then the later step, then the lower state), so the walk is
+/// the same on every run.
+fn search<S: Copy + Eq + Ord + std::hash::Hash>(
+    sp: Search<S>,
+    h: impl Fn(usize, S) -> usize,
+    successors: impl Fn(usize, S, &mut Vec<(usize, S)>),
+    cost: impl Fn(usize, S) -> Result<usize, usize>,
+) -> Result<Vec<(usize, S)>, Stuck> {
     // How often each fixed arm blocked a state, by the state's step.
     let mut blocked: HashMap<(usize, usize), usize> = HashMap::new();
-    let mut furthest = 0;
-    // Best cost so far and parent key of every state seen.
-    let mut seen: HashMap<u64, (usize, u64)> = HashMap::new();
-    let mut heap = BinaryHeap::new();
-    let is_member = |t: usize, u: u32| walk_lvl.members(node(t)).binary_search(&u).is_ok();
-    if !is_member(0, start_member) || apart(0, point(start_member)).is_err() {
-        return Err(Stuck {
-            step: 0,
-            blocked_by: apart(0, point(start_member)).err().into_iter().collect(),
-            budget: false,
-        });
+    if let Err(arm) = cost(0, sp.start) {
+        blocked.insert((0, arm), 1);
+        return Err(stuck(0, blocked, false));
     }
-    seen.insert(key(0, start_member), (0, u64::MAX));
-    heap.push((
-        Reverse(h(0, start_member)),
-        0usize,
-        Reverse(start_member),
-        0usize,
-    ));
-    let mut expanded = 0;
+    // Best cost so far and parent of every state seen.
+    let mut seen: HashMap<(usize, S), (usize, Option<(usize, S)>)> = HashMap::new();
+    seen.insert((0, sp.start), (0, None));
+    let mut heap = BinaryHeap::from([(Reverse(h(0, sp.start)), 0usize, Reverse(sp.start), 0)]);
+    let (mut expanded, mut furthest) = (0, 0);
+    let mut next = Vec::new();
     while let Some((_, t, Reverse(u), g)) = heap.pop() {
-        if seen[&key(t, u)].0 < g {
+        if seen[&(t, u)].0 < g {
             continue;
         }
-        if t == last && u == goal_member {
-            return Ok(extend(placed, &seen, key(t, u), point));
+        if t == sp.last && u == sp.goal {
+            let mut states = vec![(t, u)];
+            while let Some(parent) = seen[states.last().expect("non-empty")].1 {
+                states.push(parent);
+            }
+            states.reverse();
+            return Ok(states);
         }
         expanded += 1;
-        if expanded > budget {
+        if expanded > sp.budget {
             return Err(stuck(furthest, blocked, true));
         }
         furthest = furthest.max(t);
-        // Inside the component at step t, then with the walk into step t + 1.
-        let inner = member_lvl.neighbours(u).iter().map(|&w| (t, w));
-        let onward = (t < last)
-            .then(|| std::iter::once(u).chain(member_lvl.neighbours(u).iter().copied()))
-            .into_iter()
-            .flatten()
-            .map(|w| (t + 1, w));
-        for (t2, w) in inner.chain(onward) {
-            if !is_member(t2, w) {
+        next.clear();
+        successors(t, u, &mut next);
+        for &(t2, w) in &next {
+            let known = seen.get(&(t2, w)).map(|&(best, _)| best);
+            if (t2, w) == (t, u) || known.is_some_and(|best| best <= g + STEP) {
                 continue;
             }
-            if seen
-                .get(&key(t2, w))
-                .is_some_and(|&(best, _)| best <= g + STEP)
-            {
-                continue;
-            }
-            let g2 = match apart(t2, point(w)) {
-                Ok(cost) => g + STEP + cost.min(STEP),
+            let g2 = match cost(t2, w) {
+                Ok(c) => g + STEP + c,
                 Err(arm) => {
                     *blocked.entry((t2, arm)).or_default() += 1;
                     continue;
                 }
             };
-            if seen.get(&key(t2, w)).is_some_and(|&(best, _)| best <= g2) {
+            if known.is_some_and(|best| best <= g2) {
                 continue;
             }
-            seen.insert(key(t2, w), (g2, key(t, u)));
+            seen.insert((t2, w), (g2, Some((t, u))));
             heap.push((Reverse(g2 + h(t2, w)), t2, Reverse(w), g2));
         }
     }
     Err(stuck(furthest, blocked, false))
 }
 
-/// The walk `placed` with the new level's states on the way to `goal` (parents in `seen`).
-fn extend(
+/// The walk `placed` with the new levels of `states` (each state's nodes and joint points,
+/// lowest level first, from `levels`).
+fn extend<S: Copy>(
     placed: &Placed,
-    seen: &HashMap<u64, (usize, u64)>,
-    goal: u64,
-    point: impl Fn(u32) -> Point,
+    states: &[(usize, S)],
+    levels: impl Fn(S) -> Vec<(u32, Point)>,
 ) -> Placed {
-    let mut states = vec![goal];
-    while let Some(&(_, parent)) = seen.get(states.last().expect("non-empty")) {
-        if parent == u64::MAX {
-            break;
-        }
-        states.push(parent);
-    }
-    states.reverse();
     let mut out = Placed::default();
-    for s in states {
-        let (t, u) = ((s >> 32) as usize, s as u32);
+    for &(t, s) in states {
         let mut nodes = placed.nodes[t].clone();
-        nodes.push(u);
         let mut points = placed.points[t].clone();
-        points.push(point(u));
+        for (n, p) in levels(s) {
+            nodes.push(n);
+            points.push(p);
+        }
         out.nodes.push(nodes);
         out.points.push(points);
     }
@@ -212,97 +235,40 @@ pub(crate) fn expand_apart2(
     let node = |t: usize| *placed.nodes[t].last().expect("non-empty step");
     let pa = |u: u32| grid.point(a_lvl.node_pos[u as usize] as usize);
     let pb = |u: u32| grid.point(b_lvl.node_pos[u as usize] as usize);
-    let h = |t: usize, a: u32, b: u32| {
-        let c = cheb(pa(a), pa(ga)).max(cheb(pb(b), pb(gb))) as usize;
-        STEP * (last - t).max(c)
-    };
-    type Key = (u32, u32, u32);
-    let mut seen: HashMap<Key, (usize, Key)> = HashMap::new();
-    let root: Key = (u32::MAX, 0, 0);
-    let mut heap = BinaryHeap::new();
-    let mut blocked: HashMap<(usize, usize), usize> = HashMap::new();
-    let mut furthest = 0;
-    // The cost of a state, or the arm in its way.
-    let cost = |t: usize, a: u32, b: u32| -> Result<usize, usize> {
-        let c1 = apart(true, t, &[], pa(a))?;
-        let c2 = apart(false, t, &[pa(a)], pb(b))?;
-        Ok(c1.max(c2).min(STEP))
-    };
-    if cost(0, a0, b0).is_err() {
-        return Err(stuck(0, blocked, false));
-    }
-    seen.insert((0, a0, b0), (0, root));
-    heap.push((Reverse(h(0, a0, b0)), 0usize, Reverse((a0, b0)), 0usize));
-    let mut expanded = 0;
-    while let Some((_, t, Reverse((a, b)), g)) = heap.pop() {
-        let here: Key = (t as u32, a, b);
-        if seen[&here].0 < g {
-            continue;
-        }
-        if t == last && a == ga && b == gb {
-            return Ok(extend2(placed, &seen, here, root, (pa, pb)));
-        }
-        expanded += 1;
-        if expanded > budget {
-            return Err(stuck(furthest, blocked, true));
-        }
-        furthest = furthest.max(t);
-        let steps = [t, t + 1];
-        for &t2 in &steps[..if t < last { 2 } else { 1 }] {
-            let a_members = walk_lvl.members(node(t2));
-            let a_next = std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied());
-            for a2 in a_next.filter(|x| a_members.binary_search(x).is_ok()) {
-                let b_members = a_lvl.members(a2);
-                let b_next = std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied());
-                for b2 in b_next.filter(|x| b_members.binary_search(x).is_ok()) {
-                    let key: Key = (t2 as u32, a2, b2);
-                    if key == here || seen.get(&key).is_some_and(|&(best, _)| best <= g + STEP) {
-                        continue;
-                    }
-                    let g2 = match cost(t2, a2, b2) {
-                        Ok(c) => g + STEP + c,
-                        Err(arm) => {
-                            *blocked.entry((t2, arm)).or_default() += 1;
-                            continue;
-                        }
-                    };
-                    if seen.get(&key).is_some_and(|&(best, _)| best <= g2) {
-                        continue;
-                    }
-                    seen.insert(key, (g2, here));
-                    heap.push((Reverse(g2 + h(t2, a2, b2)), t2, Reverse((a2, b2)), g2));
+    let states = search(
+        Search {
+            last,
+            start: (a0, b0),
+            goal: (ga, gb),
+            budget,
+        },
+        |t, (a, b)| {
+            let c = cheb(pa(a), pa(ga)).max(cheb(pb(b), pb(gb))) as usize;
+            STEP * (last - t).max(c)
+        },
+        |t, (a, b), out| {
+            let steps = [t, t + 1];
+            for &t2 in &steps[..if t < last { 2 } else { 1 }] {
+                let a_members = walk_lvl.members(node(t2));
+                let a_next = std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied());
+                for a2 in a_next.filter(|x| a_members.binary_search(x).is_ok()) {
+                    let b_members = a_lvl.members(a2);
+                    let b_next = std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied());
+                    out.extend(
+                        b_next
+                            .filter(|x| b_members.binary_search(x).is_ok())
+                            .map(|b2| (t2, (a2, b2))),
+                    );
                 }
             }
-        }
-    }
-    Err(stuck(furthest, blocked, false))
-}
-
-/// The walk `placed` with the two new levels' states on the way to `goal`.
-fn extend2<K: Copy + Eq + std::hash::Hash + Into<(u32, u32, u32)>>(
-    placed: &Placed,
-    seen: &HashMap<K, (usize, K)>,
-    goal: K,
-    root: K,
-    (pa, pb): (impl Fn(u32) -> Point, impl Fn(u32) -> Point),
-) -> Placed {
-    let mut states = vec![goal];
-    while let Some(&(_, parent)) = seen.get(states.last().expect("non-empty")) {
-        if parent == root {
-            break;
-        }
-        states.push(parent);
-    }
-    states.reverse();
-    let mut out = Placed::default();
-    for s in states {
-        let (t, a, b) = s.into();
-        let mut nodes = placed.nodes[t as usize].clone();
-        nodes.extend([a, b]);
-        let mut points = placed.points[t as usize].clone();
-        points.extend([pa(a), pb(b)]);
-        out.nodes.push(nodes);
-        out.points.push(points);
-    }
-    out
+        },
+        |t, (a, b)| {
+            let c1 = apart(true, t, &[], pa(a))?;
+            let c2 = apart(false, t, &[pa(a)], pb(b))?;
+            Ok(c1.max(c2).min(STEP))
+        },
+    )?;
+    Ok(extend(placed, &states, |(a, b)| {
+        vec![(a, pa(a)), (b, pb(b))]
+    }))
 }
