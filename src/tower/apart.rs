@@ -104,6 +104,9 @@ pub(crate) fn expand_apart(
 /// A state of [`search`]: step of the walk below, the new levels' nodes.
 type State<S> = (usize, S);
 
+/// Best cost so far and parent of every state [`search`] has seen.
+type Seen<S> = HashMap<State<S>, (usize, Option<State<S>>)>;
+
 /// What [`search`] looks for: the last step of the walk below, the first and last state of
 /// the new levels, and how many states it may expand.
 struct Search<S> {
@@ -131,8 +134,7 @@ fn search<S: Copy + Eq + Ord + std::hash::Hash>(
         blocked.insert((0, arm), 1);
         return Err(stuck(0, blocked, false));
     }
-    // Best cost so far and parent of every state seen.
-    let mut seen: HashMap<(usize, S), (usize, Option<State<S>>)> = HashMap::new();
+    let mut seen: Seen<S> = HashMap::new();
     seen.insert((0, sp.start), (0, None));
     let mut heap = BinaryHeap::from([(Reverse(h(0, sp.start)), 0usize, Reverse(sp.start), 0)]);
     let (mut expanded, mut furthest) = (0, 0);
