@@ -204,6 +204,9 @@ impl Scene {
 pub struct ArmContacts {
     /// The pairs `(a, b)`, `a < b`, sorted.
     pub pairs: Vec<(usize, usize)>,
+    /// The pairs `(arm, geom)` of an arm and a work-piece geom (index in
+    /// [`Workpiece::geoms`]) that may collide, sorted.
+    pub workpiece: Vec<(usize, usize)>,
 }
 
 impl ArmContacts {
@@ -223,12 +226,20 @@ impl ArmContacts {
                 }
             }
         }
-        ArmContacts { pairs }
+        ArmContacts {
+            pairs,
+            workpiece: Vec::new(),
+        }
     }
 
     /// Whether arms `a` and `b` (either order) may collide.
     pub fn may_touch(&self, a: usize, b: usize) -> bool {
         self.pairs.binary_search(&(a.min(b), a.max(b))).is_ok()
+    }
+
+    /// Whether arm `a` and work-piece geom `g` may collide.
+    pub fn may_touch_workpiece(&self, a: usize, g: usize) -> bool {
+        self.workpiece.binary_search(&(a, g)).is_ok()
     }
 }
 
@@ -241,6 +252,25 @@ pub struct WorkpieceGeom {
     pub shape: Shape,
     /// Pose of the shape's frame in the work-piece body's frame.
     pub local: Isometry3<f64>,
+}
+
+impl Shape {
+    /// The radius of its bounding sphere about its frame's origin (0 for a half-space).
+    pub fn extent(&self) -> f64 {
+        match *self {
+            Shape::Box { half } => half.norm(),
+            Shape::Sphere { radius } => radius,
+            Shape::Capsule {
+                radius,
+                half_length,
+            } => radius + half_length,
+            Shape::Cylinder {
+                radius,
+                half_length,
+            } => (radius * radius + half_length * half_length).sqrt(),
+            Shape::HalfSpace => 0.0,
+        }
+    }
 }
 
 /// One grasp: a `connect` equality between a manipulator's tip and the work-piece.
@@ -272,6 +302,16 @@ pub struct Workpiece {
     pub start: Isometry3<f64>,
     /// World pose of the body at the `goal` keyframe.
     pub goal: Isometry3<f64>,
+}
+
+impl Workpiece {
+    /// Farthest point of its geoms from the body's origin (bounding spheres).
+    pub fn extent(&self) -> f64 {
+        self.geoms
+            .iter()
+            .map(|g| g.local.translation.vector.norm() + g.shape.extent())
+            .fold(0.0, f64::max)
+    }
 }
 
 /// An axis-aligned region (planar regions span the plane's height).

@@ -142,7 +142,7 @@ impl<'s> PoseSet<'s> {
         let cell = grid.cell;
         let orientations = orientation_count(scene, workpiece, cell);
         let step = std::f64::consts::TAU / orientations as f64;
-        let extent = extent(workpiece);
+        let extent = workpiece.extent();
         let margin = if orientations > 1 {
             arm_margin + 0.5 * extent * 2.0 * (step / 2.0).sin()
         } else {
@@ -300,30 +300,6 @@ fn orientation_count(scene: &Scene, workpiece: &Workpiece, cell: f64) -> usize {
         let need = std::f64::consts::PI / (1.0 / (2.0 * rho)).min(1.0).asin();
         (((need - 1e-9) / 4.0).ceil() as usize * 4).max(4)
     }
-}
-
-/// Farthest point of the work-piece's geoms from its origin (bounding spheres).
-fn extent(workpiece: &Workpiece) -> f64 {
-    workpiece
-        .geoms
-        .iter()
-        .map(|g| {
-            let r = match g.shape {
-                crate::scene::Shape::Box { half } => half.norm(),
-                crate::scene::Shape::Sphere { radius } => radius,
-                crate::scene::Shape::Capsule {
-                    radius,
-                    half_length,
-                } => radius + half_length,
-                crate::scene::Shape::Cylinder {
-                    radius,
-                    half_length,
-                } => (radius * radius + half_length * half_length).sqrt(),
-                crate::scene::Shape::HalfSpace => 0.0,
-            };
-            g.local.translation.vector.norm() + r
-        })
-        .fold(0.0, f64::max)
 }
 
 /// `grasp[o][g]`: grid offset (rounded, in cells) of grasp `g` from the origin at orientation

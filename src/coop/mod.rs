@@ -22,7 +22,11 @@
 //! **Following.** The product walk gives each manipulator a walk of top-level nodes; each
 //! follows it down to its base ([`TipTower::follow`]). At every product step the
 //! manipulators' inner moves (tips held) run side by side, the shorter ones holding still,
-//! then all step to the next pose together.
+//! then all step to the next pose together. Keeping the arms apart, the caller follows
+//! instead through a [`Follower`] ([`solve_following`]): the manipulators one after another,
+//! each from its tip down ([`TipTower::follow_apart`]) under the caller's [`CoopTest`], in an
+//! order the caller picks, and the product walk may be searched again avoiding poses
+//! ([`Follower::reroute`]).
 //!
 //! Entry points: [`solve`] (the planner) and [`check_walk`] (a path's validity, for tests).
 //! Works on the discrete model only. Rooms: this file holds the problem, its answer and the
@@ -40,7 +44,7 @@ pub use crate::workpiece::{Pose, PoseSpace};
 
 mod product;
 
-use product::{Product, Relax};
+use product::{Avoid, Product, Relax};
 
 /// One manipulator of a cooperative problem: its arms and its start and goal configurations
 /// (grid points of joints 0..=N, base first, tip last). Precondition: the tips sit on the
@@ -120,6 +124,91 @@ pub struct CoopFigures {
     pub product_nodes: usize,
 }
 
+/// One manipulator's walk as an arm-apart following placed it: joint grid points per step
+/// (base first), and the product step each step belongs to (non-decreasing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Followed {
+    /// `points[t]`: the joints' grid points at step `t`, base first.
+    pub points: Vec<Vec<Point>>,
+    /// `origin[t]`: the product step of step `t`.
+    pub origin: Vec<usize>,
+}
+
+/// The test of a cooperative arm-apart following: manipulator `m` (index among the members),
+/// its `i`-th arm placed from the tip (arm `N + 1 - i`, 1-based), the joints above it (grid
+/// points, tip first), the grid point `p` of its lower end, the product step, and the walks of
+/// every manipulator by index: the walk of one already followed, else its start configuration
+/// at the first product step and its goal at the last (`None`: nothing to keep from). `Ok(cost)` (up to [`crate::tower::STEP`]) or
+/// `Err(code)`, the caller's code of what is in the way.
+pub type CoopTest<'a> =
+    dyn Fn(usize, usize, &[Point], Point, usize, &[Option<Followed>]) -> Result<usize, usize> + 'a;
+
+/// Where a cooperative arm-apart following stopped: member `member`, and its level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoopStuck {
+    /// The manipulator (index among the members).
+    pub member: usize,
+    /// Its level that found no way (counted from the tip: `i = 1` is the top arm).
+    pub level: crate::tower::StuckLevel,
+}
+
+/// What the following of a cooperative walk may do (given to the caller of
+/// [`solve_following`]): the plain following, or arm-apart followings as often as it likes.
+pub struct Follower<'f, 'p, 'a> {
+    product: &'f Product<'p, 'a>,
+    walk: Vec<Vec<u32>>,
+    goal_chains: Vec<Vec<u32>>,
+    /// The product walk's ends.
+    ends: (product::State, product::State),
+    /// Poses the walk now avoids ([`Follower::reroute`]).
+    avoid: Avoid,
+}
+
+impl Follower<'_, '_, '_> {
+    /// Search the product graph again for a walk that avoids, besides the poses avoided
+    /// already, the poses near step `step` of the current walk (same orientation, reference
+    /// point within one cell; never the start or goal pose), expanding at most `cap` nodes.
+    /// `false` (and the walk unchanged) when there is none. The exact verdict does not
+    /// change: this only picks another of the walks the first search proved exist.
+    pub fn reroute(&mut self, step: usize, cap: usize) -> bool {
+        let (start, goal) = self.ends;
+        let ends = [self.walk[0][0], self.walk[self.walk.len() - 1][0]];
+        let mut avoid = self.avoid.clone();
+        avoid.extend(
+            (self.product.around(self.walk[step][0]).into_iter()).filter(|k| !ends.contains(k)),
+        );
+        let (parent, found, _) = self.product.search(start, goal, (Relax::None, &avoid), cap);
+        if !found {
+            return false;
+        }
+        self.walk = self.product.walk(&parent, start, goal);
+        self.avoid = avoid;
+        true
+    }
+
+    /// The plain following ([`TipTower::follow`] for every manipulator, merged).
+    pub fn plain(&self) -> Vec<CoopStep> {
+        self.product.follow(&self.walk, &self.goal_chains)
+    }
+
+    /// The arm-apart following with `test`, the manipulators in `order` (at most `budget`
+    /// states per level search).
+    pub fn apart(
+        &self,
+        test: &CoopTest,
+        order: &[usize],
+        budget: usize,
+    ) -> Result<Vec<CoopStep>, CoopStuck> {
+        self.product
+            .follow_apart((&self.walk, &self.goal_chains), test, order, budget)
+    }
+
+    /// The work-piece's pose at every product step.
+    pub fn poses(&self) -> Vec<Pose> {
+        self.product.poses_of(&self.walk)
+    }
+}
+
 /// Run cooperative BFA: build every manipulator's tip-rooted tower (in parallel), search the
 /// product graph from the start pose to the goal pose, and follow. `budget_bytes` bounds the
 /// towers' memory (shared evenly). `progress` is called once the towers are built.
@@ -134,6 +223,23 @@ pub fn solve(
     budget_bytes: u64,
     progress: impl FnOnce(),
 ) -> Result<(CoopVerdict, CoopFigures), BuildError> {
+    let (verdict, figures) = solve_following(grid, members, poses, budget_bytes, progress, |f| {
+        Ok::<_, std::convert::Infallible>(f.plain())
+    })?;
+    Ok((verdict.unwrap_or_else(|never| match never {}), figures))
+}
+
+/// [`solve`] with the following left to `follow`, which gets the product walk as a
+/// [`Follower`] and returns the steps or its own refusal `E` (the arm-apart following of the
+/// plan stage, which checks each candidate in its continuous form).
+pub fn solve_following<E>(
+    grid: &Grid,
+    members: Vec<Member<'_>>,
+    poses: &PoseSpace<'_>,
+    budget_bytes: u64,
+    progress: impl FnOnce(),
+    follow: impl FnOnce(&mut Follower) -> Result<Vec<CoopStep>, E>,
+) -> Result<(Result<CoopVerdict, E>, CoopFigures), BuildError> {
     let m_count = members.len();
     assert!(m_count >= 1, "at least one manipulator");
     assert_tips_on_grasps(&members, poses);
@@ -141,11 +247,11 @@ pub fn solve(
     let goals: Vec<Vec<Point>> = members.iter().map(|m| m.goal.clone()).collect();
     let towers = match build_towers(grid, members, budget_bytes, &mut figures, progress)? {
         Ok(towers) => towers,
-        Err(why) => return Ok((CoopVerdict::NoPath(why), figures)),
+        Err(why) => return Ok((Ok(CoopVerdict::NoPath(why)), figures)),
     };
     let goal_chains = match map_goals(&towers, &goals, poses) {
         Ok(chains) => chains,
-        Err(why) => return Ok((CoopVerdict::NoPath(why), figures)),
+        Err(why) => return Ok((Ok(CoopVerdict::NoPath(why)), figures)),
     };
 
     let t1 = Instant::now();
@@ -160,20 +266,27 @@ pub fn solve(
         .collect();
     let start = product.state(poses.start, &start_nodes);
     let goal = product.state(poses.goal, &goal_nodes);
-    let (parent, found, _) = product.search(start, goal, Relax::None, usize::MAX);
+    let (parent, found, _) = product.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
     figures.product_nodes = parent.len();
     if !found {
         let why = product.who_blocks(start, goal, &parent);
         figures.product_seconds = t1.elapsed().as_secs_f64();
-        return Ok((CoopVerdict::NoPath(why), figures));
+        return Ok((Ok(CoopVerdict::NoPath(why)), figures));
     }
     let walk = product.walk(&parent, start, goal);
     figures.product_seconds = t1.elapsed().as_secs_f64();
 
     let t2 = Instant::now();
-    let steps = product.follow(&walk, &goal_chains);
+    let mut follower = Follower {
+        product: &product,
+        walk,
+        goal_chains,
+        ends: (start, goal),
+        avoid: Avoid::new(),
+    };
+    let steps = follow(&mut follower);
     figures.follow_seconds = t2.elapsed().as_secs_f64();
-    Ok((CoopVerdict::Path(steps), figures))
+    Ok((steps.map(CoopVerdict::Path), figures))
 }
 
 /// The precondition of [`solve`]: every member's start and goal tips sit on its grasp points

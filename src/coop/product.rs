@@ -8,9 +8,9 @@
 
 use rayon::prelude::*;
 
-use super::{Blocker, CoopNoPath, CoopStep};
+use super::{Blocker, CoopNoPath, CoopStep, CoopStuck, CoopTest, Followed};
 use crate::grid::{Grid, Point, add, cheb};
-use crate::tower::{BuildError, TipTower};
+use crate::tower::{BuildError, Placed, TipTower};
 use crate::workpiece::{Pose, PoseSpace};
 
 /// A product node packed into 128 bits: the pose key, then every manipulator's tip node.
@@ -61,6 +61,9 @@ pub(super) enum Relax {
     Manipulator(usize),
     Workpiece,
 }
+
+/// Pose keys a search must not enter (a re-routed walk's, [`super::Follower::reroute`]).
+pub(super) type Avoid = ahash::AHashSet<u32>;
 
 /// Marks a relaxed manipulator's field.
 const RELAXED: u32 = 0;
@@ -114,7 +117,13 @@ impl Product<'_, '_> {
     }
 
     /// Successors of `s`, in a fixed order.
-    fn successors(&self, s: State, relax: Relax, out: &mut Vec<State>, opts: &mut [Vec<u32>]) {
+    fn successors(
+        &self,
+        s: State,
+        (relax, avoid): (Relax, &Avoid),
+        out: &mut Vec<State>,
+        opts: &mut [Vec<u32>],
+    ) {
         let w = self.pose(self.codec.get(s, 0));
         let m_count = self.towers.len();
         for o2 in self.poses.orientation_moves(w.orientation) {
@@ -126,7 +135,7 @@ impl Product<'_, '_> {
                     point: add(w.point, *d),
                     orientation: o2,
                 };
-                if !self.grid.contains(w2.point) {
+                if !self.grid.contains(w2.point) || avoid.contains(&self.key(w2)) {
                     continue;
                 }
                 for (m, tower) in self.towers.iter().enumerate() {
@@ -193,14 +202,15 @@ impl Product<'_, '_> {
     }
 
     /// Weighted A* (f = g + 2h; ties by insertion order, so deterministic) from `start` to
-    /// `goal`, expanding at most `cap` nodes. Returns the parent map, whether the goal was
-    /// reached, and whether the cap cut the search short. Which nodes are reachable does not
-    /// depend on the order, so a search that ends without the goal proves there is no path.
+    /// `goal`, expanding at most `cap` nodes and never entering a pose of `avoid`. Returns the
+    /// parent map, whether the goal was reached, and whether the cap cut the search short.
+    /// Which nodes are reachable does not depend on the order, so a search that ends without
+    /// the goal (and avoids nothing) proves there is no path.
     pub(super) fn search(
         &self,
         start: State,
         goal: State,
-        relax: Relax,
+        (relax, avoid): (Relax, &Avoid),
         cap: usize,
     ) -> (ahash::AHashMap<State, State>, bool, bool) {
         use std::cmp::Reverse;
@@ -233,7 +243,7 @@ impl Product<'_, '_> {
                 return (parent, false, true);
             }
             buf.clear();
-            self.successors(s, relax, &mut buf, &mut opts);
+            self.successors(s, (relax, avoid), &mut buf, &mut opts);
             for &t in &buf {
                 let gt = gs + 1;
                 if cost.get(&t).is_some_and(|&c| c <= gt) {
@@ -264,11 +274,17 @@ impl Product<'_, '_> {
         let cap = 4 * parent.len() + 1000;
         let mut blockers = Vec::new();
         for m in 0..self.towers.len() {
-            if self.search(start, goal, Relax::Manipulator(m), cap).1 {
+            if self
+                .search(start, goal, (Relax::Manipulator(m), &Avoid::new()), cap)
+                .1
+            {
                 blockers.push(Blocker::Manipulator(m));
             }
         }
-        if self.search(start, goal, Relax::Workpiece, cap).1 {
+        if self
+            .search(start, goal, (Relax::Workpiece, &Avoid::new()), cap)
+            .1
+        {
             blockers.push(Blocker::Workpiece);
         }
         let mut reached_points: Vec<Point> = parent
@@ -321,6 +337,83 @@ impl Product<'_, '_> {
             })
             .collect();
         self.merge(walk, &followed)
+    }
+
+    /// [`Product::follow`] keeping the arms apart (DESIGN §9): the manipulators follow one
+    /// after another in `order`, each from its tip down ([`TipTower::follow_apart`]); `test`
+    /// is asked for manipulator `m`'s `i`-th arm placed with the walks of the manipulators
+    /// already followed (see [`CoopTest`]).
+    pub(super) fn follow_apart(
+        &self,
+        (walk, goal_chains): (&[Vec<u32>], &[Vec<u32>]),
+        test: &CoopTest,
+        order: &[usize],
+        budget: usize,
+    ) -> Result<Vec<CoopStep>, CoopStuck> {
+        let mut followed = vec![(Vec::new(), Vec::new()); self.towers.len()];
+        // Before a manipulator follows, what is fixed of it: its start at the first product
+        // step and its goal at the last.
+        let last = walk.len() - 1;
+        let mut done: Vec<Option<Followed>> = (self.towers.iter().zip(goal_chains))
+            .map(|(t, goal)| {
+                let chain = |c: &[u32]| -> Vec<Point> {
+                    c.iter()
+                        .enumerate()
+                        .map(|(k, &n)| t.point_of(k, n))
+                        .collect()
+                };
+                Some(Followed {
+                    points: vec![chain(&t.start_nodes), chain(goal)],
+                    origin: vec![0, last],
+                })
+            })
+            .collect();
+        for &m in order {
+            let t = &self.towers[m];
+            let top: Vec<u32> = walk.iter().map(|s| s[m + 1]).collect();
+            let level_test = |i: usize, joints: &[Point], p: Point, below: &Placed, at: usize| {
+                test(m, i, joints, p, below.origin[at], &done)
+            };
+            let (steps, origin) = t
+                .follow_apart(&top, (&t.start_nodes, &goal_chains[m]), &level_test, budget)
+                .map_err(|level| CoopStuck { member: m, level })?;
+            done[m] = Some(Followed {
+                points: steps
+                    .iter()
+                    .map(|st| {
+                        st.iter()
+                            .enumerate()
+                            .map(|(k, &n)| t.point_of(k, n))
+                            .collect()
+                    })
+                    .collect(),
+                origin: origin.clone(),
+            });
+            followed[m] = (steps, origin);
+        }
+        Ok(self.merge(walk, &followed))
+    }
+
+    /// The pose of every step of a product walk.
+    pub(super) fn poses_of(&self, walk: &[Vec<u32>]) -> Vec<Pose> {
+        walk.iter().map(|s| self.pose(s[0])).collect()
+    }
+
+    /// The keys of the poses with the orientation of pose key `key` and a reference point
+    /// within one cell of its (inside the grid).
+    pub(super) fn around(&self, key: u32) -> Vec<u32> {
+        let w = self.pose(key);
+        self.moves
+            .iter()
+            .map(|&d| add(w.point, d))
+            .filter(|&p| self.grid.contains(p))
+            .map(|point| {
+                self.key(Pose {
+                    point,
+                    orientation: w.orientation,
+                })
+            })
+            .collect()
     }
 
     /// Merge the manipulators' followed walks step by step: at every product step their inner

@@ -46,11 +46,7 @@ pub(super) fn substeps(
             return 0.0;
         };
         let i = wp.qpos_adr; // its 7 coordinates are inside qpos (the loader's address)
-        let extent = wp
-            .geoms
-            .iter()
-            .map(|g| g.local.translation.vector.norm() + shape_extent(&g.shape))
-            .fold(0.0, f64::max);
+        let extent = wp.extent();
         let quat = |v: &[f64]| {
             nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
                 v[i + 3],
@@ -152,24 +148,6 @@ pub(super) fn joint_points(model: &LoadedModel, plan: &PlanFile) -> Vec<Vec<Vec<
                 .collect()
         })
         .collect()
-}
-
-/// Radius of a shape's bounding sphere about its own origin.
-fn shape_extent(shape: &crate::scene::Shape) -> f64 {
-    use crate::scene::Shape;
-    match *shape {
-        Shape::Box { half } => half.norm(),
-        Shape::Sphere { radius } => radius,
-        Shape::Capsule {
-            radius,
-            half_length,
-        } => radius + half_length,
-        Shape::Cylinder {
-            radius,
-            half_length,
-        } => (radius * radius + half_length * half_length).sqrt(),
-        Shape::HalfSpace => 0.0,
-    }
 }
 
 /// A plan to replay: its steps, the joint points at every step ([`joint_points`]) and the

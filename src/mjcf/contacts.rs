@@ -6,13 +6,18 @@
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
-use crate::scene::{ArmContacts, Manipulator};
+use crate::scene::{ArmContacts, Manipulator, Workpiece};
 
 /// MuJoCo's `mjDSBL_FILTERPARENT` bit of `opt.disableflags`.
 const DISABLE_FILTERPARENT: i32 = 1 << 10;
 
-/// The arm pairs of `manipulators` (arm geoms named by the loader) that MuJoCo lets collide.
-pub(super) fn arm_contacts(m: &MjModel, manipulators: &[Manipulator]) -> ArmContacts {
+/// The arm pairs of `manipulators` (arm geoms named by the loader) that MuJoCo lets collide,
+/// and the pairs of an arm and a geom of `workpiece`.
+pub(super) fn arm_contacts(
+    m: &MjModel,
+    manipulators: &[Manipulator],
+    workpiece: Option<&Workpiece>,
+) -> ArmContacts {
     let geoms: Vec<Option<usize>> = manipulators
         .iter()
         .flat_map(|man| man.arms.iter())
@@ -53,5 +58,21 @@ pub(super) fn arm_contacts(m: &MjModel, manipulators: &[Manipulator]) -> ArmCont
             }
         }
     }
-    ArmContacts { pairs }
+    let wp_geoms: Vec<Option<usize>> = workpiece
+        .map(|w| w.geoms.iter())
+        .into_iter()
+        .flatten()
+        .map(|g| m.name_to_id(MjtObjBase::mjOBJ_GEOM, &g.name))
+        .collect();
+    let mut workpiece = Vec::new();
+    for (a, g1) in geoms.iter().enumerate() {
+        for (g, g2) in wp_geoms.iter().enumerate() {
+            if let (Some(g1), Some(g2)) = (g1, g2)
+                && collide(*g1, *g2)
+            {
+                workpiece.push((a, g));
+            }
+        }
+    }
+    ArmContacts { pairs, workpiece }
 }

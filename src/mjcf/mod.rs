@@ -360,7 +360,7 @@ impl Extractor<'_> {
             .take_while(|&&c| c != 0)
             .map(|&c| c as u8 as char)
             .collect();
-        let arm_contacts = contacts::arm_contacts(m, &manipulators);
+        let arm_contacts = contacts::arm_contacts(m, &manipulators, workpiece.as_ref());
         Ok(Scene {
             arm_contacts,
             model_name,

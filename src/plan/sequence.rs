@@ -80,6 +80,7 @@ fn phase_scene(scene: &Scene, mi: usize, parked: Vec<Obstacle>) -> Scene {
         .collect();
     s.obstacles.extend(parked);
     s.workpiece = None;
+    s.arm_contacts.workpiece = Vec::new();
     s.constraints = scene
         .constraints
         .iter()

@@ -33,13 +33,110 @@ pub type ApartTest<'a> = dyn Fn(usize, &[Point], Point, f64) -> Result<usize, us
 /// placed between the walk below and it, its end's grid point; as [`ApartTest`].
 pub type PairTest<'a> = dyn Fn(bool, usize, &[Point], Point) -> Result<usize, usize> + 'a;
 
-/// The walk of the levels placed so far: per step, each level's node and joint's grid point.
+/// The walk of the levels placed so far: per step, each level's node and joint's grid point
+/// (in the order the following places them), and the step of the first walk it came from.
 #[derive(Debug, Clone, Default)]
 pub struct Placed {
-    /// `nodes[t][k]`: the node of level `k` at step `t`.
+    /// `nodes[t][i]`: the node of the `i`-th level placed, at step `t`.
     pub nodes: Vec<Vec<u32>>,
-    /// `points[t][k]`: the grid point of joint `k` at step `t`.
+    /// `points[t][i]`: the grid point of that level's joint at step `t`.
     pub points: Vec<Vec<Point>>,
+    /// `origin[t]`: the step of the walk the following started from that step `t` belongs to
+    /// (the cooperative product walk's step, for a tip-rooted following).
+    pub origin: Vec<usize>,
+}
+
+impl Placed {
+    /// The walk of the first `i` levels placed.
+    fn first(&self, i: usize) -> Placed {
+        Placed {
+            nodes: self.nodes.iter().map(|n| n[..i].to_vec()).collect(),
+            points: self.points.iter().map(|n| n[..i].to_vec()).collect(),
+            origin: self.origin.clone(),
+        }
+    }
+}
+
+/// The test of [`follow_levels`]: the `i`-th level placed (1-based), the joints placed before
+/// it, its joint's grid point, the walk below and the step of it; as [`ApartTest`].
+pub type LevelTest<'a> =
+    dyn Fn(usize, &[Point], Point, &Placed, usize) -> Result<usize, usize> + 'a;
+
+/// Where [`follow_levels`] stopped: the `i`-th level placed (1-based) found no way, with the
+/// joints placed before it at `joints` (the step where it got furthest).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StuckLevel {
+    /// The level (1-based, in the order placed).
+    pub i: usize,
+    /// The joints placed before it, at the step where it got furthest.
+    pub joints: Vec<Point>,
+    /// Why.
+    pub stuck: Stuck,
+    /// The step of the first walk (`Placed::origin`) that step `stuck.step` belongs to.
+    pub origin: usize,
+}
+
+/// An arm-apart following over the levels `levels` in the order they are placed
+/// (`levels[0]` is the level of `placed`, the walk already fixed; `start[i]`, `goal[i]` are
+/// level `levels[i]`'s start and goal nodes): each level by [`expand_apart`] against the walk
+/// below, and where it finds no way, the level below walks again together with it
+/// ([`expand_apart2`], a budget of `budget / 8`), before the following gives up.
+pub(crate) fn follow_levels(
+    grid: &Grid,
+    levels: &[&Level],
+    (start, goal): (&[u32], &[u32]),
+    mut placed: Placed,
+    apart: &LevelTest,
+    budget: usize,
+) -> Result<Placed, StuckLevel> {
+    let mut below = placed.clone();
+    for i in 1..levels.len() {
+        let next = expand_apart(
+            grid,
+            levels[i - 1],
+            levels[i],
+            &placed,
+            (start[i], goal[i]),
+            &|t, p| apart(i, &placed.points[t], p, &placed, t),
+            budget,
+        );
+        let next = match next {
+            Err(stuck) if i >= 2 => {
+                // Let level i - 1 walk again, together with level i.
+                let both = expand_apart2(
+                    grid,
+                    (levels[i - 2], levels[i - 1], levels[i]),
+                    &below,
+                    ((start[i - 1], start[i]), (goal[i - 1], goal[i])),
+                    &|lower, t, extra, p| {
+                        let mut joints = below.points[t].clone();
+                        joints.extend_from_slice(extra);
+                        apart(if lower { i - 1 } else { i }, &joints, p, &below, t)
+                    },
+                    budget / 8,
+                );
+                both.map_err(|_| (stuck, placed.points.clone()))
+            }
+            other => other.map_err(|stuck| (stuck, placed.points.clone())),
+        };
+        let origin_of = |t: usize| placed.origin[t];
+        match next {
+            Ok(p) => {
+                placed = p;
+                // The walk below the level just placed (for the next level's fallback).
+                below = placed.first(i);
+            }
+            Err((stuck, points)) => {
+                return Err(StuckLevel {
+                    i,
+                    joints: points[stuck.step].clone(),
+                    origin: origin_of(stuck.step),
+                    stuck,
+                });
+            }
+        }
+    }
+    Ok(placed)
 }
 
 /// Why the following could not keep the new arm apart.
@@ -197,6 +294,7 @@ fn extend<S: Copy>(
         }
         out.nodes.push(nodes);
         out.points.push(points);
+        out.origin.push(placed.origin[t]);
     }
     out
 }

@@ -3,7 +3,7 @@
 //! ([`Tower::map_config`]), and the walk of every level from a feasible verdict
 //! ([`Tower::follow`]).
 
-use super::apart::{ApartTest, Placed, Stuck, expand_apart, expand_apart2};
+use super::apart::{ApartTest, Placed, Stuck, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::stack::{BuildError, Stacking, stack};
@@ -125,61 +125,27 @@ impl<'a> Tower<'a> {
         budget: usize,
     ) -> Result<Vec<Vec<u32>>, StuckArm> {
         assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
-        let mut placed = Placed {
+        let placed = Placed {
             nodes: vec![vec![start[0]]],
             points: vec![vec![self.point_of(0, start[0])]],
+            origin: vec![0],
         };
-        let mut below = placed.clone();
-        for k in 1..=self.arms() {
-            let progress = |p: &Placed, t: usize| t as f64 / (p.nodes.len() - 1).max(1) as f64;
-            let next = expand_apart(
-                self.grid,
-                &self.levels[k - 1],
-                &self.levels[k],
-                &placed,
-                (start[k], goal[k]),
-                &|t, p| apart(k, &placed.points[t], p, progress(&placed, t)),
-                budget,
-            );
-            let next = match next {
-                Err(stuck) if k >= 2 => {
-                    // Let arm k - 1 walk again, together with arm k.
-                    let both = expand_apart2(
-                        self.grid,
-                        (&self.levels[k - 2], &self.levels[k - 1], &self.levels[k]),
-                        &below,
-                        ((start[k - 1], start[k]), (goal[k - 1], goal[k])),
-                        &|lower, t, extra, p| {
-                            let mut joints = below.points[t].clone();
-                            joints.extend_from_slice(extra);
-                            let arm = if lower { k - 1 } else { k };
-                            apart(arm, &joints, p, progress(&below, t))
-                        },
-                        budget / 8,
-                    );
-                    both.map_err(|_| (stuck, placed.points.clone()))
-                }
-                other => other.map_err(|stuck| (stuck, placed.points.clone())),
-            };
-            match next {
-                Ok(p) => {
-                    placed = p;
-                    // The walk below the level just placed (for the next level's fallback).
-                    below = Placed {
-                        nodes: placed.nodes.iter().map(|n| n[..k].to_vec()).collect(),
-                        points: placed.points.iter().map(|n| n[..k].to_vec()).collect(),
-                    };
-                }
-                Err((stuck, points)) => {
-                    return Err(StuckArm {
-                        arm: k,
-                        joints: points[stuck.step].clone(),
-                        stuck,
-                    });
-                }
-            }
-        }
-        Ok(placed.nodes)
+        let levels: Vec<&Level> = self.levels.iter().collect();
+        let test = |k: usize, joints: &[Point], p: Point, below: &Placed, t: usize| {
+            apart(
+                k,
+                joints,
+                p,
+                t as f64 / (below.nodes.len() - 1).max(1) as f64,
+            )
+        };
+        follow_levels(self.grid, &levels, (start, goal), placed, &test, budget)
+            .map(|p| p.nodes)
+            .map_err(|s| StuckArm {
+                arm: s.i,
+                joints: s.joints,
+                stuck: s.stuck,
+            })
     }
 
     /// Grid point of node `node` of level `k`.

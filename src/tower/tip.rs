@@ -3,6 +3,7 @@
 //! and the walk of every level from a walk of tip nodes ([`TipTower::follow`]). The
 //! cooperative planner builds one per manipulator.
 
+use super::apart::{LevelTest, Placed, StuckLevel, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::stack::{BuildError, Stacking, stack};
@@ -117,6 +118,35 @@ impl<'a> TipTower<'a> {
         (steps, origin)
     }
 
+    /// [`TipTower::follow`] keeping the arms apart (DESIGN §9): the levels are placed from the
+    /// tip down ([`follow_levels`](super::apart::follow_levels)), so arm `k` is placed after
+    /// arms `k + 1..=N`. `apart(i, joints, p, below, t)` says whether the `i`-th arm placed
+    /// (arm `N + 1 - i`) may have its lower end at grid point `p` while the joints above stand
+    /// at `joints` (tip first), at step `t` of the walk `below` (whose `origin[t]` is the step
+    /// of `walk`). Returns the walk as [`TipTower::follow`] does, or where it stopped.
+    pub fn follow_apart(
+        &self,
+        walk: &[u32],
+        (start, goal): (&[u32], &[u32]),
+        apart: &LevelTest,
+        budget: usize,
+    ) -> Result<(Vec<Vec<u32>>, Vec<usize>), StuckLevel> {
+        let n = self.arms();
+        assert_eq!(walk.first(), Some(&start[n]), "walk starts at the start");
+        assert_eq!(walk.last(), Some(&goal[n]), "walk ends at the goal");
+        let placed = Placed {
+            nodes: walk.iter().map(|&u| vec![u]).collect(),
+            points: walk.iter().map(|&u| vec![self.point_of(n, u)]).collect(),
+            origin: (0..walk.len()).collect(),
+        };
+        let levels: Vec<&Level> = self.levels.iter().rev().collect();
+        let rev = |c: &[u32]| c.iter().rev().copied().collect::<Vec<u32>>();
+        let (s, g) = (rev(start), rev(goal));
+        let placed = follow_levels(self.grid, &levels, (&s, &g), placed, apart, budget)?;
+        let steps = placed.nodes.into_iter().map(|c| rev(&c)).collect();
+        Ok((steps, placed.origin))
+    }
+
     /// Grid point of node `node` of level `k`.
     pub fn point_of(&self, k: usize, node: u32) -> Point {
         self.grid
@@ -182,5 +212,76 @@ mod tests {
             tower.map_config(&left),
             Err(MapError::Unreachable { level: 1 })
         );
+    }
+
+    /// The arm-apart following of a tip-rooted tower keeps the test at every step: two arms
+    /// of two cells from the base (4, 4), the elbow kept at y >= 5 while the tip walks from
+    /// (6, 6) to (2, 6); the walk starts and ends at the keyframes, moves every joint by at
+    /// most a cell per step and repeats the tip walk in order. A test that refuses every
+    /// elbow stops it at the top arm.
+    #[test]
+    fn the_arm_apart_following_keeps_its_test_from_the_tip_down() {
+        let grid = free_space([9, 9, 1]);
+        let (shells, tables) = free_arms(&grid, &[2.0, 2.0]);
+        let start = [[4, 4, 0], [4, 6, 0], [6, 6, 0]];
+        let tower = TipTower::build(&grid, spaces(&shells, &tables), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        let goal = tower
+            .map_config(&[[4, 4, 0], [4, 6, 0], [2, 6, 0]])
+            .expect("reachable");
+        // A shortest walk of top-level nodes (breadth-first).
+        let top = tower.top();
+        let mut parent = std::collections::HashMap::from([(tower.start_nodes[2], u32::MAX)]);
+        let mut queue = std::collections::VecDeque::from([tower.start_nodes[2]]);
+        while let Some(u) = queue.pop_front() {
+            for &v in top.neighbours(u) {
+                if let std::collections::hash_map::Entry::Vacant(e) = parent.entry(v) {
+                    e.insert(u);
+                    queue.push_back(v);
+                }
+            }
+        }
+        let mut walk = vec![goal[2]];
+        while parent[walk.last().unwrap()] != u32::MAX {
+            walk.push(parent[walk.last().unwrap()]);
+        }
+        walk.reverse();
+        // The elbow is the lower end of the first arm placed (the top arm); the base, the
+        // lower end of the second, stays where it is.
+        let up = |i: usize, _: &[Point], p: Point, _: &Placed, _: usize| {
+            if i != 1 || p[1] >= 5 { Ok(0) } else { Err(7) }
+        };
+        let (steps, origin) = tower
+            .follow_apart(&walk, (&tower.start_nodes, &goal), &up, 1_000_000)
+            .expect("the elbow can stay up");
+        let chain = |st: &Vec<u32>| -> Vec<Point> {
+            st.iter()
+                .enumerate()
+                .map(|(k, &n)| tower.point_of(k, n))
+                .collect()
+        };
+        assert_eq!(steps.first(), Some(&tower.start_nodes));
+        assert_eq!(steps.last(), Some(&goal));
+        for (t, st) in steps.iter().enumerate() {
+            let c = chain(st);
+            assert!(c[1][1] >= 5, "step {t}: elbow at {:?}", c[1]);
+            assert_eq!(st[2], walk[origin[t]], "step {t}: the tip follows the walk");
+            if t > 0 {
+                let prev = chain(&steps[t - 1]);
+                assert!(
+                    c.iter()
+                        .zip(&prev)
+                        .all(|(a, b)| crate::grid::cheb(*a, *b) <= 1)
+                );
+                assert!(origin[t] == origin[t - 1] || origin[t] == origin[t - 1] + 1);
+            }
+        }
+        assert_eq!(*origin.last().unwrap(), walk.len() - 1);
+        let never = |_: usize, _: &[Point], _: Point, _: &Placed, _: usize| Err(7);
+        let stuck = tower
+            .follow_apart(&walk, (&tower.start_nodes, &goal), &never, 1_000_000)
+            .expect_err("no elbow is allowed");
+        assert_eq!((stuck.i, stuck.stuck.step, stuck.origin), (1, 0, 0));
+        assert_eq!(stuck.stuck.blocked_by, [7]);
     }
 }
