@@ -354,7 +354,9 @@ pub fn thread_scaling(model: &Path, repeat: usize) -> Result<(f64, f64), BenchEr
 /// ([`coop_scene`]) planned by [`plan`] like any model. Returns the median seconds of
 /// `repeat` runs of the cooperative part (towers + product search + following, the held
 /// manipulators' figures of the plan; not the clearance tables or the continuous
-/// configurations) and the number of steps.
+/// configurations) and the number of steps. Planned obstacle-only (`--allow-arm-contacts`):
+/// this measures how cooperative BFA scales with the arms; what keeping the arms apart costs
+/// is the `apart_x` column of the models' table.
 pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), BenchError> {
     let scene = coop_scene(m, n);
     // Free space needs no margin: the tables are those of capsules of radius 0.02 m.
@@ -362,7 +364,7 @@ pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), B
         cell: None,
         margin: Some(0.0),
         max_memory: Some(u64::MAX),
-        allow_arm_contacts: false,
+        allow_arm_contacts: true,
         arm_margin: None,
     };
     let mut times = Vec::new();

@@ -734,7 +734,7 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Re
     }
     if part("coop") {
         println!(
-            "\ncooperative planning against the number of arms (M manipulators x N arms of 0.3 m holding one point, free space, 81 x 81 grid; target: linear)"
+            "\ncooperative planning against the number of arms (M manipulators x N arms of 0.3 m holding one point, free space, 81 x 81 grid, obstacle-only; target: linear)"
         );
     }
     for m in (2..=4).filter(|_| part("coop")) {

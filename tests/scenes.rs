@@ -223,7 +223,7 @@ fn every_nopath_variant_is_proved_infeasible_with_a_reason() {
 
 #[test]
 fn the_plan_is_byte_identical_apart_from_timings() {
-    for name in ["fig6_corridor_18arms_gap20", "fig11_plate"] {
+    for name in ["fig6_corridor_18arms_gap20", "fig10_bar_gap"] {
         byte_identical(name);
     }
 }
@@ -249,57 +249,96 @@ fn byte_identical(name: &str) {
     );
 }
 
-/// The cooperative scenes: every plan validates in MuJoCo with zero arm-obstacle and zero
-/// work-piece-obstacle events and a closure residual of at most 1e-6 m at every step; the
-/// work-piece's free joint moves along the plan; inter-manipulator, self and work-piece-arm
-/// events are reported (not avoided yet) and printed.
+/// The cooperative scenes, planned obstacle-only (`--allow-arm-contacts`): every plan
+/// validates in MuJoCo with zero arm-obstacle and zero work-piece-obstacle events and a
+/// closure residual of at most 1e-6 m at every step; the work-piece's free joint moves along
+/// the plan; the arm contacts it does not avoid are printed. Planned by default, a scene
+/// either gets a plan MuJoCo finds nothing wrong with (every class zero, closure held) or
+/// "no arm-clear path found" (exit 4), never a colliding plan; Fig. 8 and Fig. 10 plan
+/// arm-clear.
 #[test]
 fn cooperative_plans_validate_with_closed_grasps_and_no_obstacle_contact() {
     let mut seen = 0;
+    let mut clear = Vec::new();
     for path in models().into_iter().filter(|p| !is_nopath(p)) {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let model = bfa::mjcf::load(&path).unwrap();
         let Some(wp) = model.scene.workpiece.clone() else {
             continue;
         };
-        let p = plan(&model.scene, &PlanOptions::default(), |_| {}).unwrap();
-        assert_eq!(p.verdict, VerdictInfo::Path, "{name}");
-        let info = p.workpiece.as_ref().expect("plan describes the work-piece");
-        assert_eq!(info.body, wp.body);
-        // The work-piece moves, and every step carries its grid pose.
-        let a = wp.qpos_adr;
-        assert_ne!(
-            p.steps[0].qpos[a..a + 3],
-            p.steps.last().unwrap().qpos[a..a + 3],
-            "{name}: the work-piece is carried"
-        );
-        assert!(p.steps.iter().all(|s| s.pose.is_some()), "{name}: poses");
-        assert_eq!(
-            p.steps.last().unwrap().qpos[a..a + 7],
-            model.scene.goal_qpos[a..a + 7],
-            "{name}: ends at the goal keyframe's work-piece pose"
-        );
-        let report =
-            bfa::harness::validate(&model, &p, &bfa::harness::ValidateOptions::default()).unwrap();
-        let count = |c: &str| report.classes[c].count;
-        assert_eq!(count("arm-obstacle"), 0, "{name}: arm-obstacle events");
-        assert_eq!(
-            count("workpiece-obstacle"),
-            0,
-            "{name}: work-piece-obstacle events"
-        );
-        let residual = report.closure_residual.expect("closure residual reported");
-        assert!(residual <= 1e-6, "{name}: closure residual {residual}");
-        eprintln!(
-            "{name}: {} steps, closure {residual:.1e} m, events: self {}, inter-manipulator {}, workpiece-arm {}",
-            p.steps.len(),
-            count("self"),
-            count("inter-manipulator"),
-            count("workpiece-arm")
-        );
+        let obstacle_only = PlanOptions {
+            allow_arm_contacts: true,
+            ..PlanOptions::default()
+        };
+        for opts in [obstacle_only, PlanOptions::default()] {
+            let p = plan(&model.scene, &opts, |_| {}).unwrap();
+            if !opts.allow_arm_contacts
+                && let VerdictInfo::NoPath { arm_contact, .. } = &p.verdict
+            {
+                assert!(arm_contact, "{name}: the default plan's refusal is exit 4");
+                eprintln!("{name}: no arm-clear path found");
+                continue;
+            }
+            assert_eq!(p.verdict, VerdictInfo::Path, "{name}");
+            let info = p.workpiece.as_ref().expect("plan describes the work-piece");
+            assert_eq!(info.body, wp.body);
+            // The work-piece moves, and every step carries its grid pose.
+            let a = wp.qpos_adr;
+            assert_ne!(
+                p.steps[0].qpos[a..a + 3],
+                p.steps.last().unwrap().qpos[a..a + 3],
+                "{name}: the work-piece is carried"
+            );
+            assert!(p.steps.iter().all(|s| s.pose.is_some()), "{name}: poses");
+            assert_eq!(
+                p.steps.last().unwrap().qpos[a..a + 7],
+                model.scene.goal_qpos[a..a + 7],
+                "{name}: ends at the goal keyframe's work-piece pose"
+            );
+            let report =
+                bfa::harness::validate(&model, &p, &bfa::harness::ValidateOptions::default())
+                    .unwrap();
+            let count = |c: &str| report.classes[c].count;
+            assert_eq!(count("arm-obstacle"), 0, "{name}: arm-obstacle events");
+            assert_eq!(
+                count("workpiece-obstacle"),
+                0,
+                "{name}: work-piece-obstacle events"
+            );
+            let residual = report.closure_residual.expect("closure residual reported");
+            assert!(residual <= 1e-6, "{name}: closure residual {residual}");
+            let arms = [
+                count("self"),
+                count("inter-manipulator"),
+                count("workpiece-arm"),
+            ];
+            eprintln!(
+                "{name} ({}): {} steps, closure {residual:.1e} m, events: self {}, inter-manipulator {}, workpiece-arm {}",
+                if opts.allow_arm_contacts {
+                    "obstacle-only"
+                } else {
+                    "default"
+                },
+                p.steps.len(),
+                arms[0],
+                arms[1],
+                arms[2]
+            );
+            if !opts.allow_arm_contacts {
+                assert_eq!(
+                    arms,
+                    [0, 0, 0],
+                    "{name}: the default plan keeps the arms apart"
+                );
+                clear.push(name.clone());
+            }
+        }
         seen += 1;
     }
     assert!(seen >= 4, "fig8, fig10, fig11, spatial box");
+    for name in ["fig8_three_point", "fig10_bar_gap"] {
+        assert!(clear.contains(&name.to_string()), "{name} plans arm-clear");
+    }
 }
 
 /// Constraint scenes: every constraint holds at every step of the plan (checked on the

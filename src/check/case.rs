@@ -53,6 +53,9 @@ pub struct PlanSettings {
     /// Safety margin in metres.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub margin: Option<f64>,
+    /// Plan looking at the obstacles only, as `bfa plan --allow-arm-contacts`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub allow_arm_contacts: bool,
 }
 
 impl PlanSettings {

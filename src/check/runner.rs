@@ -252,7 +252,7 @@ fn observe(case: &Case, path: &Path) -> Result<(crate::mjcf::LoadedModel, Observ
         cell: case.file.plan.cell,
         margin: case.file.plan.margin,
         max_memory: None,
-        allow_arm_contacts: false,
+        allow_arm_contacts: case.file.plan.allow_arm_contacts,
         arm_margin: None,
     };
     let plan = plan(&model.scene, &opts, |_| {}).map_err(|error| CheckError::Plan {

@@ -32,21 +32,21 @@ use crate::tower::{STEP, StuckArm, Tower};
 pub(super) const GRID_GAPS: [f64; 4] = [1.0, 0.5, 0.25, 0.0];
 
 /// The room the following prefers beyond a rung's gap, as a multiple of the clearance margin.
-const ROOM: f64 = 2.0;
+pub(super) const ROOM: f64 = 2.0;
 
 /// How many times a rung widens the grid gap of a pair that came too close in the continuous
 /// plan.
-const WIDENINGS: usize = 6;
+pub(super) const WIDENINGS: usize = 6;
 
 /// With `BFA_DEBUG_APART` set, print what each rung of the arm-apart following found.
-fn debug(text: impl FnOnce() -> String) {
+pub(super) fn debug(text: impl FnOnce() -> String) {
     if std::env::var_os("BFA_DEBUG_APART").is_some() {
         eprintln!("arm-apart following: {}", text());
     }
 }
 
 /// States one level of the arm-apart following may expand.
-const STATE_BUDGET: usize = 4_000_000;
+pub(super) const STATE_BUDGET: usize = 4_000_000;
 
 /// Where a continuous walk brings two arms too close.
 #[derive(Debug, Clone, PartialEq)]

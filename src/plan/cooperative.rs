@@ -1,14 +1,19 @@
 //! The cooperative stage: the work-piece's pose set (orientations, grasp offsets, keyframe
 //! poses on the grid) and cooperative BFA ([`crate::coop`]) for the manipulators holding it.
 
+use super::configs::{self, ConfigInputs};
+use super::held_apart::{self, GroupInputs};
 use super::keyframes::{AttitudeClear, ClosedKeyframe, snap_keyframe_pose};
 use super::reasons::coop_no_path_info;
 use super::single::Walks;
 use super::tables::Tables;
 use super::{PlanError, Progress};
 use crate::clearance::{AttitudeTable, Obstacles};
-use crate::coop::{CoopVerdict, Member, Pose, PoseSpace, solve as coop_solve};
+use crate::coop::{
+    CoopStep, CoopVerdict, Member, Pose, PoseSpace, solve_following as coop_solve_following,
+};
 use crate::grid::{Grid, Point, Shell, add};
+use crate::planfile::Step;
 use crate::scene::{Scene, Workpiece};
 use crate::workpiece::{PoseSet, PoseSetError, snap_closed};
 
@@ -32,6 +37,8 @@ pub(super) struct CoopInputs<'a> {
     pub(super) held: &'a [usize],
     /// Memory limit (bytes); the towers get what the tables leave.
     pub(super) limit: u64,
+    /// The arm-arm margin, or `None` with `--allow-arm-contacts` (the plain following).
+    pub(super) arm_margin: Option<f64>,
 }
 
 /// The work-piece's pose set with its keyframe poses snapped to the grid, and, when no
@@ -81,6 +88,35 @@ pub(super) fn plan_held<'a>(
     let members = members(inp, wp, &ps, &attitude_clear)?;
     let run = solve(inp, wp, &ps, members, walks, progress)?;
     Ok((Some(ps), Some(run)))
+}
+
+/// The plan's steps (the continuous stage's) of a candidate cooperative walk `steps`, the
+/// other manipulators on the walks they have.
+fn continuous_steps(
+    inp: &CoopInputs,
+    ps: &PoseSet,
+    walks: &Walks,
+    steps: &[CoopStep],
+) -> Vec<Step> {
+    let mut local = walks.walks.clone();
+    for (gi, &mi) in inp.held.iter().enumerate() {
+        local[mi] = steps.iter().map(|st| st.joints[gi].clone()).collect();
+    }
+    let run = CoopRun {
+        poses: steps.iter().map(|st| st.pose).collect(),
+        product_nodes: 0,
+    };
+    let ci = ConfigInputs {
+        scene: inp.scene,
+        grid: inp.grid,
+        obstacles: inp.obstacles,
+        walks: &local,
+        offsets: &walks.offsets,
+        held: inp.held,
+        coop: Some(&run),
+        pose_set: Some(ps),
+    };
+    configs::build(&ci, true).steps
 }
 
 /// The work-piece's start and goal poses on the grid, chosen so the closed chains snap.
@@ -177,13 +213,50 @@ fn solve(
         goal: ps.goal,
     };
     let budget = inp.limit.saturating_sub(inp.tables.bytes as u64);
-    let (verdict, f) = coop_solve(inp.grid, members, &space, budget, || {
+    let towers_done = || {
         progress(Progress::Tower {
             done: total_arms,
             total: total_arms,
         })
-    })
+    };
+    let group = inp.arm_margin.map(|arm_margin| GroupInputs {
+        scene: inp.scene,
+        grid: inp.grid,
+        margin: inp.margin,
+        arm_margin,
+        obstacles: inp.obstacles,
+        held: inp.held,
+        ps,
+        ends: (members.iter())
+            .map(|m| [m.start.clone(), m.goal.clone()])
+            .collect(),
+    });
+    let continuous = |steps: &[CoopStep]| continuous_steps(inp, ps, walks, steps);
+    let (verdict, f) = coop_solve_following(
+        inp.grid,
+        members,
+        &space,
+        budget,
+        towers_done,
+        |fol| match &group {
+            Some(g) => held_apart::follow(g, fol, &continuous),
+            None => Ok(fol.plain()),
+        },
+    )
     .map_err(|e| PlanError::tower(format!("{} (cooperative)", wp.body), e))?;
+    let verdict = match verdict {
+        Ok(v) => v,
+        Err(refused) => {
+            let g = group
+                .as_ref()
+                .expect("only the arm-apart following refuses");
+            walks.no_path = Some(held_apart::refused_info(g, &refused));
+            return Ok(CoopRun {
+                poses: Vec::new(),
+                product_nodes: f.product_nodes,
+            });
+        }
+    };
     walks.offline += f.tower_seconds;
     walks.realtime += f.product_seconds + f.follow_seconds;
     walks.tower_bytes = walks.tower_bytes.max(f.tower_bytes);

@@ -9,6 +9,7 @@
 //! | per manipulator | `single` | BFA ([`crate::planner`]) for every manipulator on its own |
 //! | cooperative | `cooperative` | the work-piece's poses and cooperative BFA ([`crate::coop`]) |
 //! | arms apart | `apart` | the arm-apart following of one manipulator, its continuous check |
+//! | arms apart | `held_apart` | the arm-apart following of the group holding the work-piece |
 //! | arms apart | `sequence` | independent manipulators one at a time, the others parked |
 //! | continuous | `configs` | exact link lengths and qpos for every step |
 //! | verdict text | `reasons` | the words of a no-path verdict |
@@ -25,6 +26,7 @@ mod apart;
 mod configs;
 mod cooperative;
 mod error;
+mod held_apart;
 mod keyframes;
 mod reasons;
 mod sequence;
@@ -154,6 +156,7 @@ pub fn plan(
             margin: s.margin,
             held: &held,
             limit: memory.limit,
+            arm_margin,
         },
         &mut walks,
         &mut progress,

@@ -1,0 +1,724 @@
+//! The arms of the group that holds the work-piece apart (DESIGN §9): the cooperative
+//! arm-apart following and the check of its continuous motion.
+//!
+//! The manipulators follow the product walk one after another, each from its tip down
+//! ([`crate::coop::Follower::apart`]). The arm being placed keeps, on the grid, a gap from
+//! - the arms of its own manipulator already placed (those nearer the tip; [`SelfApart`] over
+//!   the chain read from the tip),
+//! - the arms of the manipulators followed before it, at every one of their steps in the same
+//!   product step (the merge runs the inner moves of one product step side by side, so any
+//!   pairing of them may occur),
+//! - the work-piece at that product step's pose (every arm but the holding top arm),
+//!
+//! each pair only where MuJoCo lets it collide (`scene::ArmContacts`). Each walk is then checked
+//! as the harness replays it: the continuous stage's configurations, the harness's substeps,
+//! every such pair at least the arm-arm margin apart and every arm clear of the obstacles. As
+//! for one manipulator ([`super::apart`]), grid gaps are tried wide first and a pair that
+//! comes too close gets its grid gap widened; when nothing passes the outcome is "no
+//! arm-clear path found" (exit 4), never a colliding plan.
+
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::query;
+use parry3d_f64::shape::{Segment, SharedShape};
+
+use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS, debug};
+use crate::apart::{SelfApart, axis_distance};
+use crate::clearance::{Obstacles, to_parry};
+use crate::continuous::{forward, interpolate_qpos};
+use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
+use crate::grid::{Grid, Point};
+use crate::planfile::{Step, VerdictInfo};
+use crate::scene::Scene;
+use crate::tower::STEP;
+use crate::workpiece::PoseSet;
+
+/// What the held group's arm-apart following reads.
+pub(super) struct GroupInputs<'a> {
+    pub(super) scene: &'a Scene,
+    pub(super) grid: &'a Grid,
+    /// The clearance margin of the obstacle test (metres).
+    pub(super) margin: f64,
+    /// The gap the continuous plan keeps between arm capsules (metres).
+    pub(super) arm_margin: f64,
+    pub(super) obstacles: &'a Obstacles,
+    /// The holding manipulators, in grasp order.
+    pub(super) held: &'a [usize],
+    pub(super) ps: &'a PoseSet<'a>,
+    /// Every member's start and goal grid chains (base first), in grasp order.
+    pub(super) ends: Vec<[Vec<Point>; 2]>,
+}
+
+/// An arm of the group: member (grasp order) and arm (0-based).
+type Arm = (usize, usize);
+
+/// What a walk's continuous form brings too close.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum Near {
+    /// Two arms (the later member's first).
+    Arms(Arm, Arm),
+    /// An arm and the work-piece.
+    Workpiece(Arm),
+    /// An arm and an obstacle (by name).
+    Obstacle(Arm, String),
+}
+
+/// Where the continuous form of a walk falls short.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct GroupContact {
+    pub(super) step: usize,
+    pub(super) near: Near,
+    /// The gap (metres; negative: overlap).
+    pub(super) gap: f64,
+}
+
+/// Why the group got no arm-apart walk.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum GroupRefused {
+    /// The following found no walk on the grid (at the narrowest gap); blockers are codes
+    /// ([`Group::code`]).
+    Stuck(CoopStuck),
+    /// Every walk found fell short in the continuous plan (the last one's closest approach).
+    Continuous(GroupContact),
+}
+
+/// The group's geometry: arms, pairs that may collide, the work-piece's shapes.
+struct Group<'a> {
+    inp: &'a GroupInputs<'a>,
+    /// Per member: arm radii.
+    radii: Vec<Vec<f64>>,
+    /// Work-piece geoms as parry shapes in the body's frame, with their index.
+    shapes: Vec<(usize, SharedShape, Isometry3<f64>)>,
+}
+
+/// The grid gaps asked of one rung: per member its own pairs, per arm the earlier members'
+/// arms and the work-piece.
+struct Needs {
+    own: Vec<SelfApart>,
+    /// `cross[m][k]`: `(member, arm, axis distance needed)` of the other members.
+    cross: Vec<Vec<Vec<(usize, usize, f64)>>>,
+    /// `wp[m][k]`: the work-piece geoms arm `k` of member `m` keeps from, and how far.
+    wp: Vec<Vec<Option<WpNeed>>>,
+}
+
+/// The work-piece geoms an arm keeps from, and the distance from their surface its axis needs.
+type WpNeed = (Vec<usize>, f64);
+
+/// The pairs the continuous check looks at, each with the gap it needs: arm pairs, and arms
+/// with the work-piece geoms they may touch.
+type ContinuousPairs = (Vec<(Arm, Arm, f64)>, Vec<(Arm, Vec<usize>, f64)>);
+
+impl<'a> Group<'a> {
+    fn new(inp: &'a GroupInputs<'a>) -> Group<'a> {
+        let radii = (inp.held.iter())
+            .map(|&mi| {
+                inp.scene.manipulators[mi]
+                    .arms
+                    .iter()
+                    .map(|a| a.radius)
+                    .collect()
+            })
+            .collect();
+        let shapes = (inp.ps.workpiece.geoms.iter().enumerate())
+            .map(|(g, geom)| {
+                let (s, iso) = to_parry(&geom.shape, &geom.local);
+                (g, s, iso)
+            })
+            .collect();
+        Group { inp, radii, shapes }
+    }
+
+    /// The scene-wide index of an arm.
+    fn global(&self, (m, k): Arm) -> usize {
+        self.inp.scene.arm_index(self.inp.held[m], k)
+    }
+
+    /// The code of an arm in a [`CoopStuck`]'s blockers; the work-piece is
+    /// [`Scene::total_arms`].
+    fn code(&self, a: Arm) -> usize {
+        self.global(a)
+    }
+
+    fn touch(&self, a: Arm, b: Arm) -> bool {
+        self.inp
+            .scene
+            .arm_contacts
+            .may_touch(self.global(a), self.global(b))
+    }
+
+    /// The work-piece geoms arm `a` may collide with (never for a holding top arm).
+    fn wp_geoms(&self, (m, k): Arm) -> Vec<usize> {
+        if k + 1 == self.radii[m].len() {
+            return Vec::new();
+        }
+        let contacts = &self.inp.scene.arm_contacts;
+        (self.shapes.iter())
+            .map(|s| s.0)
+            .filter(|&g| contacts.may_touch_workpiece(self.global((m, k)), g))
+            .collect()
+    }
+
+    /// Distance from the axis `a`-`b` to the work-piece geoms `geoms` at pose `iso`.
+    fn wp_distance(
+        &self,
+        iso: &Isometry3<f64>,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        geoms: &[usize],
+    ) -> f64 {
+        let seg = Segment::new(Point3::from(*a), Point3::from(*b));
+        geoms
+            .iter()
+            .map(|&g| {
+                let (_, shape, local) = &self.shapes[g];
+                query::distance(&Isometry3::identity(), &seg, &(iso * local), &**shape)
+                    .unwrap_or(0.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Distance from point `p` to the work-piece geoms `geoms` at pose `iso`.
+    fn wp_point_distance(&self, iso: &Isometry3<f64>, p: &Vector3<f64>, geoms: &[usize]) -> f64 {
+        geoms
+            .iter()
+            .map(|&g| {
+                let (_, shape, local) = &self.shapes[g];
+                shape.distance_to_point(&(iso * local), &Point3::from(*p), true)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The grid gaps of a rung with gap `gap`, each pair asking no more than it has at the
+    /// start and goal grid configurations.
+    fn needs(&self, gap: f64) -> Needs {
+        let (inp, grid) = (self.inp, self.inp.grid);
+        let w = |c: &[Point], i: usize| grid.world(c[i]);
+        let own = (0..inp.held.len())
+            .map(|m| {
+                let n = self.radii[m].len();
+                let rev: Vec<f64> = self.radii[m].iter().rev().copied().collect();
+                let ends: Vec<Vec<Point>> = (inp.ends[m].iter())
+                    .map(|c| c.iter().rev().copied().collect())
+                    .collect();
+                SelfApart::new(&rev, |j, k| self.touch((m, n - 1 - j), (m, n - 1 - k)), gap)
+                    .within(grid, &ends)
+                    .with_room(ROOM * inp.margin)
+                    .with_bends(grid, &ends[0], &ends[1])
+            })
+            .collect();
+        let cross = (0..inp.held.len())
+            .map(|m| {
+                (0..self.radii[m].len())
+                    .map(|k| {
+                        let mut v = Vec::new();
+                        for j in (0..inp.held.len()).filter(|&j| j != m) {
+                            for kj in 0..self.radii[j].len() {
+                                if !self.touch((m, k), (j, kj)) {
+                                    continue;
+                                }
+                                let mut need = self.radii[m][k] + self.radii[j][kj] + gap;
+                                for e in 0..2 {
+                                    let (a, b) = (&inp.ends[m][e], &inp.ends[j][e]);
+                                    let d = axis_distance(
+                                        &w(a, k),
+                                        &w(a, k + 1),
+                                        &w(b, kj),
+                                        &w(b, kj + 1),
+                                    );
+                                    need = need.min(d);
+                                }
+                                v.push((j, kj, need));
+                            }
+                        }
+                        v
+                    })
+                    .collect()
+            })
+            .collect();
+        let poses = [inp.ps.iso(inp.ps.start), inp.ps.iso(inp.ps.goal)];
+        let wp = (0..inp.held.len())
+            .map(|m| {
+                (0..self.radii[m].len())
+                    .map(|k| {
+                        let geoms = self.wp_geoms((m, k));
+                        if geoms.is_empty() {
+                            return None;
+                        }
+                        let mut need = self.radii[m][k] + gap;
+                        for (e, iso) in poses.iter().enumerate() {
+                            let c = &inp.ends[m][e];
+                            need = need.min(self.wp_distance(iso, &w(c, k), &w(c, k + 1), &geoms));
+                        }
+                        Some((geoms, need))
+                    })
+                    .collect()
+            })
+            .collect();
+        Needs { own, cross, wp }
+    }
+
+    /// The grid test of member `m`'s `i`-th arm placed from the tip, lower end at `p`, the
+    /// joints above at `joints` (tip first), at product step `step` (pose `isos[step]`).
+    #[allow(clippy::too_many_arguments)]
+    fn test(
+        &self,
+        needs: &Needs,
+        isos: &[Isometry3<f64>],
+        (m, i): (usize, usize),
+        joints: &[Point],
+        p: Point,
+        step: usize,
+        done: &[Option<Followed>],
+    ) -> Result<usize, usize> {
+        let grid = self.inp.grid;
+        let n = self.radii[m].len();
+        let k = n - i;
+        let progress = step as f64 / (isos.len() - 1).max(1) as f64;
+        let cost = needs.own[m]
+            .below(grid, i, joints, p, progress, STEP)
+            .map_err(|j| self.code((m, n - j)))?;
+        let (a, b) = (grid.world(joints[i - 1]), grid.world(p));
+        if let Some((geoms, need)) = &needs.wp[m][k]
+            && self.wp_distance(&isos[step], &a, &b, geoms) < *need
+        {
+            return Err(self.inp.scene.total_arms());
+        }
+        // The next arm placed starts at `b` and must keep apart too: a necessary condition,
+        // checked now so that this arm does not end where the next one has no way.
+        let next = k.checked_sub(1);
+        if let Some((geoms, need)) = next.and_then(|k1| needs.wp[m][k1].as_ref())
+            && self.wp_point_distance(&isos[step], &b, geoms) < *need
+        {
+            return Err(self.inp.scene.total_arms());
+        }
+        let ahead = next.map_or(&[][..], |k1| &needs.cross[m][k1][..]);
+        let pairs =
+            (needs.cross[m][k].iter().map(|&e| (e, a))).chain(ahead.iter().map(|&e| (e, b)));
+        for ((j, kj, need), from) in pairs {
+            let Some(f) = &done[j] else { continue };
+            let lo = f.origin.partition_point(|&o| o < step);
+            let hi = f.origin.partition_point(|&o| o <= step);
+            for q in &f.points[lo..hi] {
+                let d = axis_distance(&from, &b, &grid.world(q[kj]), &grid.world(q[kj + 1]));
+                if d < need {
+                    return Err(self.code((j, kj)));
+                }
+            }
+        }
+        Ok(cost)
+    }
+}
+
+impl Needs {
+    /// Ask `extra` metres more of the pair the continuous plan brought too close.
+    fn widen(&mut self, near: &Near, radii: &[Vec<f64>], extra: f64) {
+        match *near {
+            Near::Arms((m, k), (j, kj)) if m == j => {
+                let n = radii[m].len();
+                let (lo, hi) = (n - 1 - k.max(kj), n - 1 - k.min(kj));
+                self.own[m].widen(lo, hi, extra);
+            }
+            Near::Arms((m, k), (j, kj)) => {
+                for (m, k, j, kj) in [(m, k, j, kj), (j, kj, m, k)] {
+                    if let Some(e) = self.cross[m][k].iter_mut().find(|e| (e.0, e.1) == (j, kj)) {
+                        e.2 += extra;
+                    }
+                }
+            }
+            Near::Workpiece((m, k)) => {
+                if let Some((_, need)) = &mut self.wp[m][k] {
+                    *need += extra;
+                }
+            }
+            Near::Obstacle(..) => {}
+        }
+    }
+}
+
+/// How many times the following asks the product graph for another walk.
+const REROUTES: usize = 16;
+
+/// How many product nodes a search for another walk may expand.
+const REROUTE_CAP: usize = 2_000_000;
+
+/// The orders in which the members follow: every order of up to three, else the grasp order
+/// and its reverse.
+fn orders(members: usize) -> Vec<Vec<usize>> {
+    let id: Vec<usize> = (0..members).collect();
+    if members > 3 {
+        let rev = id.iter().rev().copied().collect();
+        return vec![id, rev];
+    }
+    let mut all = vec![id];
+    while let Some(next) = next_order(all.last().expect("one")) {
+        all.push(next);
+    }
+    all
+}
+
+/// The next permutation in lexicographic order.
+fn next_order(v: &[usize]) -> Option<Vec<usize>> {
+    let mut v = v.to_vec();
+    let i = (1..v.len()).rev().find(|&i| v[i - 1] < v[i])?;
+    let j = (i..v.len()).rev().find(|&j| v[j] > v[i - 1])?;
+    v.swap(i - 1, j);
+    v[i..].reverse();
+    Some(v)
+}
+
+/// Follow the product walk keeping the group's arms apart: the grid gaps of [`GRID_GAPS`] in
+/// turn, each walk checked in its continuous form by `continuous` (the plan's steps of a
+/// candidate walk). Where no grid gap gives a walk, the product graph is asked for another
+/// walk that avoids the poses where this one got stuck ([`Follower::reroute`]), up to
+/// [`REROUTES`] times; the first refusal is the one reported.
+pub(super) fn follow(
+    inp: &GroupInputs,
+    follower: &mut Follower,
+    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+) -> Result<Vec<CoopStep>, GroupRefused> {
+    let group = Group::new(inp);
+    let orders = orders(inp.held.len());
+    let mut first = None;
+    for attempt in 0..=REROUTES {
+        match ladder(&group, follower, &orders, continuous) {
+            Ok(steps) => return Ok(steps),
+            Err((why, step)) => {
+                debug(|| format!("held group, walk {attempt}: stuck at product step {step}"));
+                first.get_or_insert(why);
+                if attempt == REROUTES || !follower.reroute(step, REROUTE_CAP) {
+                    break;
+                }
+            }
+        }
+    }
+    Err(first.expect("at least one walk"))
+}
+
+/// The product step of plan step `t` of `steps` (every product step moves the pose).
+fn product_step(steps: &[CoopStep], t: usize) -> usize {
+    steps[..=t]
+        .windows(2)
+        .filter(|w| w[0].pose != w[1].pose)
+        .count()
+}
+
+/// The rungs of grid gaps for the follower's current walk, the narrowest first on the grid
+/// alone (when even it leaves no way, no wider gap does, and the walk is given up at once).
+/// The refusal comes with the product step where it happened.
+fn ladder(
+    group: &Group,
+    follower: &Follower,
+    orders: &[Vec<usize>],
+    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+) -> Result<Vec<CoopStep>, (GroupRefused, usize)> {
+    let inp = group.inp;
+    let isos: Vec<Isometry3<f64>> = (follower.poses().iter())
+        .map(|&w: &Pose| inp.ps.iso(w))
+        .collect();
+    let grid_walk = |needs: &Needs| -> Result<Vec<CoopStep>, CoopStuck> {
+        let test = |m: usize,
+                    i: usize,
+                    joints: &[Point],
+                    p: Point,
+                    step: usize,
+                    done: &[Option<Followed>]| {
+            group.test(needs, &isos, (m, i), joints, p, step, done)
+        };
+        let mut first = None;
+        for order in orders {
+            match follower.apart(&test, order, STATE_BUDGET) {
+                Ok(steps) => return Ok(steps),
+                Err(stuck) => {
+                    first.get_or_insert(stuck);
+                }
+            }
+        }
+        Err(first.expect("one order"))
+    };
+    let narrowest = GRID_GAPS[GRID_GAPS.len() - 1];
+    if let Err(stuck) = grid_walk(&group.needs(inp.arm_margin + narrowest * inp.margin)) {
+        debug(|| format!("held group, narrowest rung: {stuck:?}"));
+        let step = stuck.level.origin;
+        return Err((GroupRefused::Stuck(stuck), step));
+    }
+    let mut last = None;
+    for scale in GRID_GAPS {
+        let mut needs = group.needs(inp.arm_margin + scale * inp.margin);
+        for _ in 0..=WIDENINGS {
+            let steps = match grid_walk(&needs) {
+                Ok(s) => s,
+                Err(stuck) => {
+                    debug(|| format!("held group, rung {scale}: {stuck:?}"));
+                    let step = stuck.level.origin;
+                    last = Some((GroupRefused::Stuck(stuck), step));
+                    break;
+                }
+            };
+            let Some(c) = first_contact(group, &continuous(&steps)) else {
+                return Ok(steps);
+            };
+            debug(|| format!("held group, rung {scale}: {} steps, {c:?}", steps.len()));
+            let step = product_step(&steps, c.step);
+            let obstacle = matches!(c.near, Near::Obstacle(..));
+            if !obstacle {
+                needs.widen(
+                    &c.near,
+                    &group.radii,
+                    inp.arm_margin - c.gap + 0.5 * inp.margin,
+                );
+            }
+            last = Some((GroupRefused::Continuous(c), step));
+            if obstacle {
+                break;
+            }
+        }
+    }
+    Err(last.expect("at least one rung"))
+}
+
+/// The work-piece's pose in a qpos.
+fn wp_iso(q: &[f64], adr: usize) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(q[adr], q[adr + 1], q[adr + 2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            q[adr + 3],
+            q[adr + 4],
+            q[adr + 5],
+            q[adr + 6],
+        )),
+    )
+}
+
+/// Every pair the continuous check looks at, with the gap it needs (the arm-arm margin, or
+/// the keyframes' own gap where that is smaller).
+fn continuous_pairs(group: &Group) -> ContinuousPairs {
+    let inp = group.inp;
+    let scene = inp.scene;
+    let arms: Vec<Arm> = (0..inp.held.len())
+        .flat_map(|m| (0..group.radii[m].len()).map(move |k| (m, k)))
+        .collect();
+    let at = |q: &[f64]| -> Vec<Vec<Vector3<f64>>> {
+        inp.held
+            .iter()
+            .map(|&mi| forward(&scene.manipulators[mi], q).0)
+            .collect()
+    };
+    let keys = [at(&scene.start_qpos), at(&scene.goal_qpos)];
+    let wp = scene
+        .workpiece
+        .as_ref()
+        .expect("a held group has a work-piece");
+    let key_isos = [
+        wp_iso(&scene.start_qpos, wp.qpos_adr),
+        wp_iso(&scene.goal_qpos, wp.qpos_adr),
+    ];
+    let gap = |x: Arm, y: Arm, pts: &[Vec<Vector3<f64>>]| {
+        let (a, b) = (&pts[x.0], &pts[y.0]);
+        axis_distance(&a[x.1], &a[x.1 + 1], &b[y.1], &b[y.1 + 1])
+            - group.radii[x.0][x.1]
+            - group.radii[y.0][y.1]
+    };
+    let mut pairs = Vec::new();
+    for (ia, &x) in arms.iter().enumerate() {
+        for &y in &arms[..ia] {
+            let adjacent = x.0 == y.0 && x.1 == y.1 + 1;
+            if !adjacent && group.touch(x, y) {
+                let need = keys
+                    .iter()
+                    .fold(inp.arm_margin, |n, pts| n.min(gap(x, y, pts)));
+                pairs.push((x, y, need));
+            }
+        }
+    }
+    let mut wps = Vec::new();
+    for &x in &arms {
+        let geoms = group.wp_geoms(x);
+        if !geoms.is_empty() {
+            let need = (0..2).fold(inp.arm_margin, |n, e| {
+                let p = &keys[e][x.0];
+                n.min(
+                    group.wp_distance(&key_isos[e], &p[x.1], &p[x.1 + 1], &geoms)
+                        - group.radii[x.0][x.1],
+                )
+            });
+            wps.push((x, geoms, need));
+        }
+    }
+    (pairs, wps)
+}
+
+/// The first place where the plan `steps` (the continuous stage's qpos) brings two of the
+/// group's arms, or an arm and the work-piece, closer than they must be, or an arm into an
+/// obstacle, at the harness's checks.
+fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
+    let inp = group.inp;
+    let scene = inp.scene;
+    let wp = scene
+        .workpiece
+        .as_ref()
+        .expect("a held group has a work-piece");
+    let (pairs, wps) = continuous_pairs(group);
+    let step_len = 0.25
+        * (scene.manipulators.iter())
+            .flat_map(|m| m.arms.iter().map(|a| a.radius))
+            .fold(f64::INFINITY, f64::min);
+    let extent = wp.extent();
+    let at = |q: &[f64]| -> Vec<Vec<Vector3<f64>>> {
+        inp.held
+            .iter()
+            .map(|&mi| forward(&scene.manipulators[mi], q).0)
+            .collect()
+    };
+    let check = |q: &[f64]| -> Option<(Near, f64)> {
+        let pts = at(q);
+        for &(x, y, need) in &pairs {
+            let (a, b) = (&pts[x.0], &pts[y.0]);
+            let g = axis_distance(&a[x.1], &a[x.1 + 1], &b[y.1], &b[y.1 + 1])
+                - group.radii[x.0][x.1]
+                - group.radii[y.0][y.1];
+            if g < need {
+                return Some((Near::Arms(x, y), g));
+            }
+        }
+        let iso = wp_iso(q, wp.qpos_adr);
+        for (x, geoms, need) in &wps {
+            let p = &pts[x.0];
+            let g = group.wp_distance(&iso, &p[x.1], &p[x.1 + 1], geoms) - group.radii[x.0][x.1];
+            if g < *need {
+                return Some((Near::Workpiece(*x), g));
+            }
+        }
+        for (m, p) in pts.iter().enumerate() {
+            for k in 0..p.len() - 1 {
+                if let Some(o) = inp
+                    .obstacles
+                    .capsule_blocker(&p[k], &p[k + 1], group.radii[m][k])
+                {
+                    return Some((Near::Obstacle((m, k), scene.obstacles[o].name.clone()), 0.0));
+                }
+            }
+        }
+        None
+    };
+    for t in 1..steps.len() {
+        let (qa, qb) = (&steps[t - 1].qpos, &steps[t].qpos);
+        let (pa, pb) = (at(qa), at(qb));
+        let arms_motion = (pa.iter().flatten())
+            .zip(pb.iter().flatten())
+            .map(|(u, v)| 1.1 * (u - v).norm())
+            .fold(0.0, f64::max);
+        let (ia, ib) = (wp_iso(qa, wp.qpos_adr), wp_iso(qb, wp.qpos_adr));
+        let wp_motion = (ib.translation.vector - ia.translation.vector).norm()
+            + extent * ia.rotation.angle_to(&ib.rotation);
+        let checks = ((arms_motion.max(wp_motion) / step_len).ceil() as usize).clamp(1, 10_000);
+        for s in 1..=checks {
+            let f = s as f64 / checks as f64;
+            let q = interpolate_qpos(&scene.manipulators, Some(wp), qa, qb, f);
+            if let Some((near, gap)) = check(&q) {
+                return Some(GroupContact { step: t, near, gap });
+            }
+        }
+    }
+    None
+}
+
+/// The verdict when the group got no arm-apart walk (exit 4): what stopped it, where.
+pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo {
+    let scene = inp.scene;
+    let name = |m: usize| scene.manipulators[inp.held[m]].name.clone();
+    let arm = |(m, k): Arm| format!("arm {} of '{}'", k + 1, name(m));
+    let decode = |code: usize| -> String {
+        if code == scene.total_arms() {
+            return "the work-piece".to_string();
+        }
+        (0..inp.held.len())
+            .flat_map(|m| (0..scene.manipulators[inp.held[m]].arms.len()).map(move |k| (m, k)))
+            .find(|&(m, k)| scene.arm_index(inp.held[m], k) == code)
+            .map_or_else(|| format!("arm #{code}"), arm)
+    };
+    let (member, what) = match why {
+        GroupRefused::Stuck(s) => {
+            let n = scene.manipulators[inp.held[s.member]].arms.len();
+            let blockers = if s.level.stuck.blocked_by.is_empty() {
+                "the arms placed before it".to_string()
+            } else {
+                s.level
+                    .stuck
+                    .blocked_by
+                    .iter()
+                    .map(|&c| decode(c))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            (
+                s.member,
+                format!(
+                    "{} finds no way that keeps apart from {blockers} at step {} of the walk above it (the following places the arms from the tips down, one manipulator after another, and does not revisit what it placed: this is not a proof that no arm-clear path exists)",
+                    arm((s.member, n - s.level.i)),
+                    s.level.stuck.step
+                ),
+            )
+        }
+        GroupRefused::Continuous(c) => match &c.near {
+            Near::Arms(x, y) => (
+                x.0,
+                format!(
+                    "every walk found brings {} and {} within {:.4} m of each other (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",
+                    arm(*x),
+                    arm(*y),
+                    c.gap,
+                    inp.arm_margin,
+                    c.step
+                ),
+            ),
+            Near::Workpiece(x) => (
+                x.0,
+                format!(
+                    "every walk found brings {} within {:.4} m of the work-piece (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",
+                    arm(*x),
+                    c.gap,
+                    inp.arm_margin,
+                    c.step
+                ),
+            ),
+            Near::Obstacle(x, o) => (
+                x.0,
+                format!(
+                    "in the continuous plan of the last walk found {} touches '{o}' at step {} (the walk strays further from the grid than the clearance margin covers; a finer --cell or a larger --margin may help)",
+                    arm(*x),
+                    c.step
+                ),
+            ),
+        },
+    };
+    VerdictInfo::NoPath {
+        reason: format!(
+            "no arm-clear path found: the obstacles alone allow the manipulators holding '{}' to carry it, but {what}; `bfa plan --allow-arm-contacts` gives the plan that ignores contacts between arms",
+            inp.ps.workpiece.body
+        ),
+        manipulator: name(member),
+        level: None,
+        point: None,
+        reachable: Vec::new(),
+        arm_contact: true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Up to three members every order is tried once; more get the grasp order and its
+    /// reverse.
+    #[test]
+    fn member_orders_are_every_permutation_up_to_three() {
+        assert_eq!(orders(1), [vec![0]]);
+        assert_eq!(orders(2), [vec![0, 1], vec![1, 0]]);
+        let three = orders(3);
+        assert_eq!(three.len(), 6);
+        let mut sorted = three.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted, three, "distinct, in lexicographic order");
+        assert_eq!(orders(4), [vec![0, 1, 2, 3], vec![3, 2, 1, 0]]);
+    }
+}
