@@ -27,11 +27,12 @@ const EXIT_NO_ARM_CLEAR_PATH: u8 = 4;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision, a cell larger than\n     an arm, a grid over the memory limit, a plan made for another model, a broken case file\n     (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms apart (plan;\n     --allow-arm-contacts gives the obstacle-only plan)\n\n\
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision or outside a joint's\n     range, a cell larger than an arm, a grid over the memory limit, a plan made for another\n     model, a broken case file (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms apart (plan;\n     --allow-arm-contacts gives the obstacle-only plan)\n\n\
 Contacts between arms: each manipulator planned on its own keeps its arms apart (the pairs MuJoCo lets collide, \
 at least --arm-margin apart in the continuous plan); independent manipulators move one at a time with the others \
-parked (exit 4 when no arm-clear path is found; --allow-arm-contacts: as the paper, arms may meet). Not implemented \
-yet: contacts within a group holding a work-piece (BFA ignores them, like the paper; validate reports them)."
+parked; the group holding a work-piece keeps its arms apart from each other and from the work-piece (exit 4 when \
+no arm-clear path is found; --allow-arm-contacts: as the paper, arms may meet). Joint ranges: a keyframe outside one \
+is bad input; the planner does not plan inside the ranges yet (validate reports violations)."
 )]
 struct Cli {
     #[command(subcommand)]

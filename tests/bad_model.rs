@@ -57,6 +57,8 @@
 //! | `bfa_bounds` with `nan` or `inf` | 2 | `custom numeric 'bfa_bounds': must be 4 finite numbers (xmin ymin xmax ymax) for planar models or 6 (...) for spatial ones, got [NaN, -1.0, 1.0, 1.0]` |
 //! | `bfa_bounds` with 5 numbers (planar) or 4 (spatial) | 2 | the same |
 //! | `bfa_bounds` with a maximum below its minimum | 2 | `custom numeric 'bfa_bounds': has a maximum below its minimum: [1.0, -1.0, -1.0, 1.0]` |
+//! | limited hinge `range="-90 90"` (degrees), keyframe value 3.14159 rad (issue 17) | 2 | `keyframe 'goal': joint 'j1' has value 3.141590, outside its range [-1.570796, 1.570796] (radians for hinge and ball joints, as compiled)` |
+//! | limited ball `range="0 30"`, keyframe turned 90 degrees | 2 | `keyframe 'goal': joint 'j1' has rotation angle 1.570796, outside its range [0.000000, 0.523599] (...)` |
 //! | connect `anchor=""` (was SIGABRT: MuJoCo's XML reader threw `std::bad_optional_access`) | 2 | `line 52: connect 'grasp2': anchor="" holds no number; give 3 numbers, the grasp point in body1's frame (MuJoCo's XML reader aborts the process on an empty one)` |
 //! | connect `anchor=" "` (white space only; was SIGABRT) | 2 | the same, `anchor=" "` |
 //! | connect with an empty anchor in an `<include>`d file (was SIGABRT) | 2 | `in included file .../grasps.xml, line 4: connect 'grasp2': anchor="" holds no number; ...` |
@@ -956,4 +958,42 @@ fn every_bundled_and_suite_model_still_loads() {
     for p in paths {
         load(Path::new(&p)).unwrap_or_else(|e| panic!("{e}"));
     }
+}
+
+#[test]
+fn a_keyframe_outside_a_joint_range_is_rejected_naming_the_joint_value_and_range() {
+    let limited = planar(
+        r#"<joint name="j1" type="hinge" axis="0 0 1"/>"#,
+        r#"<joint name="j1" type="hinge" axis="0 0 1" range="-90 90"/>"#,
+    );
+    rejects(
+        &limited,
+        &[
+            "keyframe 'goal': joint 'j1' has value 3.141590",
+            "outside its range [-1.570796, 1.570796]",
+        ],
+    );
+    // Inside the range it loads.
+    let inside = edit(&limited, r#"qpos="3.14159 0""#, r#"qpos="1.5 0""#);
+    let dir = tempfile::tempdir().unwrap();
+    load(&write(&dir, "ok.xml", &inside)).unwrap_or_else(|e| panic!("{e}"));
+    let p = write(&dir, "bad.xml", &limited).display().to_string();
+    let (code, err) = bfa_within(&["plan", &p, "--quiet"], 60);
+    assert_eq!(code, 2, "{err}");
+    let ball = edit(
+        &edit(
+            SPATIAL,
+            r#"<joint name="j1" type="ball"/>"#,
+            r#"<joint name="j1" type="ball" range="0 30"/>"#,
+        ),
+        r#"<key name="goal" qpos="1 0 0 0 1 0 0 0"/>"#,
+        r#"<key name="goal" qpos="0.7071068 0 0 0.7071068 1 0 0 0"/>"#,
+    );
+    rejects(
+        &ball,
+        &[
+            "keyframe 'goal': joint 'j1' has rotation angle 1.570796",
+            "[0.000000, 0.523599]",
+        ],
+    );
 }

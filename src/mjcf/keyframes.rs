@@ -8,7 +8,8 @@ use mujoco_rs::wrappers::mj_model::{MjtJoint, MjtObjBase};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use super::{
-    Extractor, GRASP_TOL, KeyQuaternion, LoadedModel, ModelError, QUAT_TOL, norm, quat, v3,
+    Extractor, GRASP_TOL, KeyQuaternion, KeyRange, LoadedModel, ModelError, QUAT_TOL, RANGE_TOL,
+    norm, quat, v3,
 };
 use crate::scene::{Dim, Grasp, Manipulator};
 
@@ -135,6 +136,42 @@ impl Extractor<'_> {
                         joint: self.joint_name(j),
                         first,
                         quat: q.to_vec(),
+                    }),
+                });
+            }
+        }
+        self.key_in_ranges(label, qpos)
+    }
+
+    /// Every limited hinge or slide joint's value at keyframe `label` inside its range, and
+    /// every limited ball joint's rotation angle (as MuJoCo measures it: the angle of the
+    /// joint's quaternion) at most its range's upper value; within [`RANGE_TOL`].
+    fn key_in_ranges(&self, label: &str, qpos: &[f64]) -> Result<(), ModelError> {
+        let m = self.m;
+        for j in (0..m.ffi().njnt as usize).filter(|&j| m.jnt_limited()[j]) {
+            let adr = m.jnt_qposadr()[j] as usize;
+            let [lo, hi] = m.jnt_range()[j];
+            let (kind, value, inside) = match m.jnt_type()[j] {
+                MjtJoint::mjJNT_HINGE | MjtJoint::mjJNT_SLIDE => {
+                    let v = qpos[adr];
+                    ("value", v, v >= lo - RANGE_TOL && v <= hi + RANGE_TOL)
+                }
+                MjtJoint::mjJNT_BALL => {
+                    let q = &qpos[adr..adr + 4];
+                    let angle = 2.0 * norm(&q[1..]).atan2(q[0].abs());
+                    ("rotation angle", angle, angle <= hi + RANGE_TOL)
+                }
+                _ => continue,
+            };
+            if !inside {
+                return Err(ModelError::KeyframeRange {
+                    path: self.path.to_path_buf(),
+                    range: Box::new(KeyRange {
+                        key: label.to_string(),
+                        joint: self.joint_name(j),
+                        kind,
+                        value,
+                        range: [lo, hi],
                     }),
                 });
             }

@@ -138,6 +138,30 @@ pub enum ModelError {
         path: PathBuf,
         quaternion: Box<KeyQuaternion>,
     },
+    /// A required keyframe puts a limited joint outside its range (MuJoCo would start the
+    /// motion in violation of the limit).
+    #[error("{path}: {range}")]
+    KeyframeRange { path: PathBuf, range: Box<KeyRange> },
+}
+
+/// A limited joint outside its range at a keyframe (the detail of
+/// [`ModelError::KeyframeRange`]).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "keyframe '{key}': joint '{joint}' has {kind} {value:.6}, outside its range [{:.6}, {:.6}] (radians for hinge and ball joints, as compiled)",
+    .range[0], .range[1]
+)]
+pub struct KeyRange {
+    /// The keyframe.
+    pub key: String,
+    /// The joint.
+    pub joint: String,
+    /// What is compared: the joint's `value`, or a ball joint's `rotation angle`.
+    pub kind: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// The joint's range.
+    pub range: [f64; 2],
 }
 
 /// A non-finite number of the compiled model: the element, the field and its values (the
@@ -191,6 +215,10 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
 /// scaled quaternion. Scaling does not turn a quaternion, so MuJoCo's own normalisation of one
 /// within this tolerance changes nothing that matters; a zero quaternion is never accepted.
 pub const QUAT_TOL: f64 = 1e-4;
+
+/// How far past its range a limited joint may be at a keyframe (radians or metres): rounding
+/// of numbers written with a few digits, nothing a limit would notice.
+pub const RANGE_TOL: f64 = 1e-6;
 
 /// A loaded model: the plain-geometry scene for the planner and the compiled MuJoCo model
 /// for the harness.
