@@ -27,8 +27,10 @@ def box(name, x0, y0, x1, y1, z0=-0.1, z1=0.1, rgba=GREY):
     return f'    <geom name="{name}" type="box" pos="{fmt(c)}" size="{fmt(h)}" rgba="{rgba}"/>\n'
 
 
-def planar_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1"):
-    """A planar hinge chain along +x at qpos = 0."""
+def planar_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1", limit=None):
+    """A planar hinge chain along +x at qpos = 0; every joint limited to +-limit radians when
+    limit is given."""
+    rng = f' range="{-limit:.7g} {limit:.7g}"' if limit is not None else ""
     out = []
     ind = "    "
     out.append(f'{ind}<body name="{prefix}" pos="{fmt(base)}">\n')
@@ -36,7 +38,7 @@ def planar_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1"):
         ind2 = ind + "  " * (k + 1)
         if k > 0:
             out.append(f'{ind + "  " * k}<body name="{prefix}_b{k + 1}" pos="{lengths[k - 1]:.6g} 0 0">\n')
-        out.append(f'{ind2}<joint name="{prefix}_j{k + 1}" type="hinge" axis="0 0 1"/>\n')
+        out.append(f'{ind2}<joint name="{prefix}_j{k + 1}" type="hinge" axis="0 0 1"{rng}/>\n')
         out.append(
             f'{ind2}<geom name="{prefix}_arm{k + 1}" type="capsule" fromto="0 0 0 {L:.6g} 0 0" '
             f'size="{radius:.6g}" rgba="{rgba}"/>\n'
@@ -204,7 +206,7 @@ def fig2(narms, closed=False):
 # through the corridor. The no-path variant narrows the corridor to 10 cm: the goal is still
 # clear of the walls (arms of 1 cm radius), but no arm fits at this resolution and margin
 # (2 x (radius + margin) = 12 cm), so no motion exists at this resolution.
-def corridor(name, comment, narms, length, x0, x1, gap, base_x, turn_deg, closed=False):
+def corridor(name, comment, narms, length, x0, x1, gap, base_x, turn_deg, closed=False, limit=None):
     r = 0.01
     lengths = [length] * narms
     body = ""
@@ -212,7 +214,7 @@ def corridor(name, comment, narms, length, x0, x1, gap, base_x, turn_deg, closed
         gap = 0.10
     body += box("wall_top", x0, gap / 2, x1, 2.0)
     body += box("wall_bottom", x0, -2.0, x1, -gap / 2)
-    body += planar_chain("arm", (base_x, 0, 0), lengths, r)
+    body += planar_chain("arm", (base_x, 0, 0), lengths, r, limit=limit)
     # Start: coiled, first arm up, each next arm turning by -turn_deg.
     a0 = math.pi / 2
     start_abs = [a0 - math.radians(turn_deg) * k for k in range(narms)]
@@ -237,11 +239,13 @@ def fig5(closed=False):
     )
 
 
-def fig6(gap_cm, closed=False):
+def fig6(gap_cm, closed=False, limit_deg=None):
+    suffix = f"_limited{limit_deg}" if limit_deg else ""
     corridor(
-        "fig6_corridor_18arms_nopath" if closed else f"fig6_corridor_18arms_gap{gap_cm}",
+        ("fig6_corridor_18arms_nopath" if closed else f"fig6_corridor_18arms_gap{gap_cm}") + suffix,
         "Paper Fig. 6, a long narrow corridor: 18 arms of 0.2 m, corridor "
-        + ("10 cm wide (no-path variant: no arm fits at this resolution)." if closed else f"{gap_cm} cm wide and 1.2 m long."),
+        + ("10 cm wide (no-path variant: no arm fits at this resolution)." if closed else f"{gap_cm} cm wide and 1.2 m long.")
+        + (f" Every joint limited to +-{limit_deg} degrees." if limit_deg else ""),
         18,
         0.2,
         -0.5,
@@ -250,6 +254,7 @@ def fig6(gap_cm, closed=False):
         -1.9,
         18.0,
         closed,
+        math.radians(limit_deg) if limit_deg else None,
     )
 
 
@@ -890,6 +895,8 @@ if __name__ == "__main__":
     for g in (60, 40, 25, 20, 15):
         fig6(g)
     fig6(15, closed=True)
+    for g in (60, 25):
+        fig6(g, limit_deg=150)
     spatial()
     spatial(closed=True)
     fig8()

@@ -15,7 +15,8 @@ const EXIT_COLLISION: u8 = 1;
 const EXIT_BAD_INPUT: u8 = 2;
 /// Exit code: no path exists at this resolution.
 const EXIT_NO_PATH: u8 = 3;
-/// Exit code: the obstacles allow a path, but none was found that keeps the arms apart.
+/// Exit code: the obstacles allow a path, but none was found that keeps the arms apart and the
+/// joints inside their ranges.
 const EXIT_NO_ARM_CLEAR_PATH: u8 = 4;
 
 #[derive(Parser, Debug)]
@@ -27,12 +28,13 @@ const EXIT_NO_ARM_CLEAR_PATH: u8 = 4;
 Backtrack Free path planning Algorithm (BFA), proves when no motion exists at a grid resolution, \
 replays plans in MuJoCo 3.17.0 to classify every contact, and records them for Rerun.\n\n\
 Models are MJCF files following the convention in models/README.md.",
-    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision or outside a joint's\n     range, a cell larger than an arm, a grid over the memory limit, a plan made for another\n     model, a broken case file (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms apart (plan;\n     --allow-arm-contacts gives the obstacle-only plan)\n\n\
+    after_help = "Exit codes:\n  0  success (plan: a path was found; validate: clear)\n  1  collisions found (inspect, validate); a case differs from its expectation (check)\n  2  bad input: unreadable or invalid model or plan, a keyframe in collision or outside a joint's\n     range, a cell larger than an arm, a grid over the memory limit, a plan made for another\n     model, a broken case file (check), bad flags\n  3  no path exists at this resolution (plan)\n  4  the obstacles allow a path, but none was found that keeps the arms apart and the joints\n     inside their ranges (plan; --allow-arm-contacts gives the obstacle-only plan)\n\n\
 Contacts between arms: each manipulator planned on its own keeps its arms apart (the pairs MuJoCo lets collide, \
 at least --arm-margin apart in the continuous plan); independent manipulators move one at a time with the others \
 parked; the group holding a work-piece keeps its arms apart from each other and from the work-piece (exit 4 when \
 no arm-clear path is found; --allow-arm-contacts: as the paper, arms may meet). Joint ranges: a keyframe outside one \
-is bad input; the planner does not plan inside the ranges yet (validate reports violations)."
+is bad input; a manipulator planned on its own keeps its limited hinges inside their ranges, and any other plan that \
+leaves a range is refused (exit 4; the verdict with ranges is not exact yet)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -73,10 +75,11 @@ enum Command {
         /// No progress bars or summary on stderr (errors and no-path reasons still print).
         #[arg(long)]
         quiet: bool,
-        /// Ignore contacts between arms, as the paper's BFA does: the arms of a manipulator
-        /// may cross each other and independent manipulators move side by side. Default: each
-        /// manipulator's following keeps its arms apart and independent manipulators move one
-        /// at a time with the others parked (exit 4 when no arm-clear path is found).
+        /// Look at the obstacles only, as the paper's BFA does: arms may cross each other and
+        /// the work-piece, independent manipulators move side by side, joint ranges are not
+        /// kept. Default: the following keeps the arms apart (within a manipulator, between
+        /// manipulators, from the work-piece) and hinges inside their ranges, independent
+        /// manipulators move one at a time with the others parked (exit 4 when none is found).
         #[arg(long)]
         allow_arm_contacts: bool,
         /// Gap kept between the capsules of any two arms MuJoCo lets collide, in metres

@@ -54,8 +54,9 @@ pub enum VerdictInfo {
         /// Per level, the grid points reachable from the start (the n-reachable sets).
         reachable: Vec<Vec<[i32; 3]>>,
         /// The obstacles alone allow a path, but none was found that keeps the arms apart
-        /// (exit 4); `bfa plan --allow-arm-contacts` gives the obstacle-only plan. Absent
-        /// (false) for a proof of no path at this resolution.
+        /// and the joints inside their ranges (exit 4); `bfa plan --allow-arm-contacts`
+        /// gives the obstacle-only plan. Absent (false) for a proof of no path at this
+        /// resolution.
         #[serde(default, skip_serializing_if = "std::ops::Not::not")]
         arm_contact: bool,
     },

@@ -9,6 +9,7 @@ mod common;
 mod coop_oracle;
 mod fuzz;
 mod harness;
+mod joint_ranges;
 mod mujoco_contacts;
 mod oracle;
 mod record;

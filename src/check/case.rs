@@ -156,6 +156,9 @@ pub struct Expect {
     /// The largest closure residual (metres); not applicable while the report has none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_closure_residual: Option<f64>,
+    /// Steps at which a limited joint is outside its range (exactly; absent = none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_range_violations: Option<usize>,
 }
 
 /// A case file that was read and checked.

@@ -94,6 +94,13 @@ pub fn compare(expect: &Expect, obs: &Observed) -> Vec<String> {
             _ => {}
         }
     }
+    let violations = obs.range_violations();
+    let allowed = expect.joint_range_violations.unwrap_or(0);
+    if violations != allowed {
+        out.push(format!(
+            "joint ranges: {allowed} violations expected, now {violations}"
+        ));
+    }
     if let Some(m) = expect.max_steps
         && obs.plan.steps.len() > m
     {
@@ -207,6 +214,7 @@ pub fn blessed(old: Option<&Expect>, obs: &Observed) -> Expect {
             (max_steps, min_clearance, closure)
         }
     };
+    let violations = obs.range_violations();
     Expect {
         verdict,
         no_path,
@@ -214,6 +222,7 @@ pub fn blessed(old: Option<&Expect>, obs: &Observed) -> Expect {
         max_steps,
         min_clearance,
         max_closure_residual,
+        joint_range_violations: (violations > 0).then_some(violations),
     }
 }
 
@@ -231,6 +240,9 @@ fn flatten(e: Option<&Expect>) -> Vec<(String, String)> {
     }
     if let Some(s) = e.max_steps {
         m.push(("max_steps".into(), s.to_string()));
+    }
+    if let Some(v) = e.joint_range_violations {
+        m.push(("joint_range_violations".into(), v.to_string()));
     }
     for (k, v) in &e.min_clearance {
         m.push((format!("min_clearance.{k}"), v.to_string()));

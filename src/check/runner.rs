@@ -76,6 +76,13 @@ impl Observed {
         }
     }
 
+    /// Joint-range violations of the report (0 without one).
+    pub(super) fn range_violations(&self) -> usize {
+        self.report
+            .as_ref()
+            .map_or(0, |r| r.joint_range_violations.len())
+    }
+
     /// Events per class with at least one event.
     pub(super) fn counts(&self) -> BTreeMap<String, u64> {
         let mut m = BTreeMap::new();

@@ -30,4 +30,4 @@ mod qpos;
 
 pub use held::{HeldChain, HeldFit, PoseFreedom, project_held};
 pub use projection::{close_chain, project, project_closed};
-pub use qpos::{QposTracker, forward, interpolate_qpos};
+pub use qpos::{HingeRanges, QposTracker, forward, interpolate_qpos};

@@ -21,14 +21,7 @@ impl<'a> QposTracker<'a> {
     /// that keyframe.
     pub fn new(man: &'a Manipulator, start_qpos: &[f64]) -> Self {
         let n = man.arms.len();
-        // Rest world orientation of each arm body (all joints at qpos0).
-        let mut w = man.base_parent_quat;
-        let mut rest_angles = Vec::with_capacity(n);
-        for a in &man.arms {
-            w *= a.body_quat;
-            let d = w * a.local_vector;
-            rest_angles.push(d.y.atan2(d.x));
-        }
+        let rest_angles = rest_angles(man);
         let prev_angles = man.arms.iter().map(|a| start_qpos[a.qpos_adr]).collect();
         let prev_dirs = (0..n)
             .map(|k| (man.start[k + 1] - man.start[k]).normalize())
@@ -49,11 +42,14 @@ impl<'a> QposTracker<'a> {
             JointKind::Hinge { sign } => {
                 let mut prev_rel = 0.0;
                 for (k, a) in man.arms.iter().enumerate() {
-                    let d = pts[k + 1] - pts[k];
-                    let rel = d.y.atan2(d.x) - self.rest_angles[k];
-                    let dq = sign * (rel - prev_rel);
+                    let (q, rel) = hinge_value(
+                        a.qpos0[0],
+                        sign,
+                        self.rest_angles[k],
+                        prev_rel,
+                        &(pts[k + 1] - pts[k]),
+                    );
                     prev_rel = rel;
-                    let q = a.qpos0[0] + dq;
                     // Unwrap to the representative nearest the previous step.
                     let p = self.prev_angles[k];
                     let two_pi = std::f64::consts::TAU;
@@ -97,6 +93,83 @@ impl<'a> QposTracker<'a> {
                 }
             }
         }
+    }
+}
+
+/// The world direction angle (about z) of every arm at the reference configuration (all
+/// joints at qpos0) of a planar hinged manipulator.
+fn rest_angles(man: &Manipulator) -> Vec<f64> {
+    let mut w = man.base_parent_quat;
+    man.arms
+        .iter()
+        .map(|a| {
+            w *= a.body_quat;
+            let d = w * a.local_vector;
+            d.y.atan2(d.x)
+        })
+        .collect()
+}
+
+/// A planar hinge's value (up to a whole turn) for an arm along `d`, with its reference
+/// value `qpos0`, axis sign `sign`, rest direction angle `rest` and the arm below turned by
+/// `prev_rel` from its rest; and this arm's turn from its rest.
+fn hinge_value(qpos0: f64, sign: f64, rest: f64, prev_rel: f64, d: &Vector3<f64>) -> (f64, f64) {
+    let rel = d.y.atan2(d.x) - rest;
+    (qpos0 + sign * (rel - prev_rel), rel)
+}
+
+/// The ranges of a planar hinged manipulator's limited joints, tested on joint positions (the
+/// planner's grid configurations): whether an arm's hinge can take a value inside its range,
+/// up to whole turns (the continuous plan unwraps hinge values step to step from the start
+/// keyframe, so a walk whose every step is inside keeps its values inside).
+#[derive(Debug, Clone)]
+pub struct HingeRanges {
+    rest: Vec<f64>,
+    qpos0: Vec<f64>,
+    sign: f64,
+    ranges: Vec<Option<[f64; 2]>>,
+}
+
+impl HingeRanges {
+    /// `None` unless `man` is a planar hinged manipulator with a limited joint.
+    pub fn new(man: &Manipulator) -> Option<HingeRanges> {
+        let JointKind::Hinge { sign } = man.kind else {
+            return None;
+        };
+        let ranges: Vec<Option<[f64; 2]>> = man.arms.iter().map(|a| a.range).collect();
+        ranges.iter().any(Option::is_some).then(|| HingeRanges {
+            rest: rest_angles(man),
+            qpos0: man.arms.iter().map(|a| a.qpos0[0]).collect(),
+            sign,
+            ranges,
+        })
+    }
+
+    /// Whether arm `k`'s (0-based) hinge is limited.
+    pub fn limited(&self, k: usize) -> bool {
+        self.ranges[k].is_some()
+    }
+
+    /// Whether arm `k` (0-based) along `d`, the arm below it along `below` (`None` for the
+    /// first arm), has a hinge value inside its range shrunk by `shrink` radians at both ends
+    /// (up to whole turns). Always true for an unlimited joint.
+    pub fn allows(
+        &self,
+        k: usize,
+        below: Option<&Vector3<f64>>,
+        d: &Vector3<f64>,
+        shrink: f64,
+    ) -> bool {
+        let Some([lo, hi]) = self.ranges[k] else {
+            return true;
+        };
+        let prev_rel = below.map_or(0.0, |b| b.y.atan2(b.x) - self.rest[k - 1]);
+        let (q, _) = hinge_value(self.qpos0[k], self.sign, self.rest[k], prev_rel, d);
+        let (lo, hi) = (lo + shrink, hi - shrink);
+        let two_pi = std::f64::consts::TAU;
+        // The representative of q at or above lo.
+        let q = q + two_pi * ((lo - q) / two_pi).ceil();
+        q <= hi
     }
 }
 

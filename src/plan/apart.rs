@@ -19,10 +19,10 @@ use nalgebra::Vector3;
 
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::Obstacles;
-use crate::continuous::{QposTracker, forward, interpolate_qpos, project};
+use crate::continuous::{HingeRanges, QposTracker, forward, interpolate_qpos, project};
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
-use crate::scene::Scene;
+use crate::scene::{JointKind, Manipulator, Scene};
 use crate::tower::{STEP, StuckArm, Tower};
 
 /// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
@@ -62,6 +62,9 @@ pub(super) struct Contact {
     /// Set when it is arm `arms.0` that touches this obstacle instead (the walk's continuous
     /// form strays further from the grid than the clearance margin covers).
     pub(super) obstacle: Option<String>,
+    /// Set when it is arm `arms.0`'s joint that leaves its range instead: the joint, its
+    /// value and the range.
+    pub(super) range: Option<(String, f64, [f64; 2])>,
 }
 
 /// Why a manipulator got no arm-apart walk.
@@ -113,7 +116,8 @@ pub(super) fn follow(
     let m = &inp.scene.manipulators[inp.mi];
     let radii: Vec<f64> = m.arms.iter().map(|a| a.radius).collect();
     let touch = |j: usize, k: usize| may_touch(inp.scene, inp.mi, j, k);
-    if SelfApart::new(&radii, touch, 0.0).is_empty() {
+    let ranges = HingeRanges::new(m);
+    if SelfApart::new(&radii, touch, 0.0).is_empty() && ranges.is_none() {
         return Ok(tower.follow(start, goal));
     }
     if let Some(why) = keyframe_contact(inp) {
@@ -131,6 +135,21 @@ pub(super) fn follow(
         // pair's grid gap widened, a few times, before the next rung.
         for _ in 0..=WIDENINGS {
             let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
+                if let Some(r) = &ranges {
+                    let w = |i: usize| inp.grid.world(joints[i]);
+                    let below = (k >= 2).then(|| w(k - 1) - w(k - 2));
+                    // The projection turns an arm by up to about two clearance margins over
+                    // its length: the range is asked with that much room on the wide rungs.
+                    let shrink = scale * 2.0 * inp.margin / m.arms[k - 1].length;
+                    if !r.allows(
+                        k - 1,
+                        below.as_ref(),
+                        &(inp.grid.world(p) - w(k - 1)),
+                        shrink,
+                    ) {
+                        return Err(RANGE);
+                    }
+                }
                 keep.below(inp.grid, k, joints, p, progress, STEP)
             };
             let nodes = match tower.follow_apart(start, goal, &test, STATE_BUDGET) {
@@ -146,7 +165,7 @@ pub(super) fn follow(
                 return Ok(nodes);
             };
             debug(|| format!("rung {scale}: {} steps, {c:?}", walk.len()));
-            if c.obstacle.is_some() {
+            if c.obstacle.is_some() || c.range.is_some() {
                 last = Some(Refused::Continuous(c));
                 break;
             }
@@ -250,6 +269,9 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
         let pts = exact(t);
         let mut q = scene.start_qpos.clone();
         tracker.write(&pts, &mut q);
+        if let Some(c) = range_contact(m, &q, t) {
+            return Some(c);
+        }
         let motion = prev_pts
             .iter()
             .zip(&pts)
@@ -267,6 +289,7 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
                     arms,
                     gap,
                     obstacle: None,
+                    range: None,
                 });
             }
             for (k, arm) in m.arms.iter().enumerate() {
@@ -280,6 +303,7 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
                         arms: (k + 1, k + 1),
                         gap: 0.0,
                         obstacle: Some(scene.obstacles[o].name.clone()),
+                        range: None,
                     });
                 }
             }
@@ -289,12 +313,39 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
     None
 }
 
+/// The code of a state refused for its joint range in the following's blocker list (arms
+/// are 1-based).
+const RANGE: usize = 0;
+
+/// A limited hinge of `m` outside its range in qpos `q` (the plan's step `t`). Hinge values
+/// interpolate linearly between steps, so the steps bound them.
+fn range_contact(m: &Manipulator, q: &[f64], t: usize) -> Option<Contact> {
+    if !matches!(m.kind, JointKind::Hinge { .. }) {
+        return None;
+    }
+    m.arms.iter().enumerate().find_map(|(k, a)| {
+        let [lo, hi] = a.range?;
+        let v = q[a.qpos_adr];
+        (v < lo - 1e-9 || v > hi + 1e-9).then(|| Contact {
+            step: t,
+            fraction: 1.0,
+            arms: (k + 1, k + 1),
+            gap: 0.0,
+            obstacle: None,
+            range: Some((a.joint.clone(), v, [lo, hi])),
+        })
+    })
+}
+
 /// The verdict when manipulator `mi` got no arm-apart walk (exit 4): what stopped it, where.
 pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
     let m = &inp.scene.manipulators[inp.mi];
     let list = |v: &[usize]| {
         v.iter()
-            .map(|a| format!("arm {a}"))
+            .map(|&a| match a {
+                RANGE => "its joint's range".to_string(),
+                a => format!("arm {a}"),
+            })
             .collect::<Vec<_>>()
             .join(", ")
     };
@@ -331,6 +382,16 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
             format!(
                 "in the continuous plan of the last walk found its arm {} touches '{o}' at step {step} (the walk strays further from the grid than the clearance margin covers; a finer --cell or a larger --margin may help)",
                 arms.0
+            ),
+            None,
+        ),
+        Refused::Continuous(Contact {
+            range: Some((joint, v, [lo, hi])),
+            step,
+            ..
+        }) => (
+            format!(
+                "in the continuous plan of the last walk found joint '{joint}' takes {v:.4} rad at step {step}, outside its range [{lo:.4}, {hi:.4}]"
             ),
             None,
         ),

@@ -12,6 +12,7 @@
 //! | arms apart | `held_apart` | the arm-apart following of the group holding the work-piece |
 //! | arms apart | `sequence` | independent manipulators one at a time, the others parked |
 //! | continuous | `configs` | exact link lengths and qpos for every step |
+//! | joint ranges | `ranges` | a plan leaving a joint's range is refused (exit 4) |
 //! | verdict text | `reasons` | the words of a no-path verdict |
 //!
 //! The result is a [`PlanFile`] (the file format lives in [`crate::planfile`]); bad input is
@@ -28,6 +29,7 @@ mod cooperative;
 mod error;
 mod held_apart;
 mod keyframes;
+mod ranges;
 mod reasons;
 mod sequence;
 mod setup;
@@ -100,11 +102,7 @@ pub fn plan(
     setup::early_memory_guard(scene, grid, opts)?;
     let shells = setup::Shells::new(scene, grid);
     let memory = setup::memory_guard(grid, &shells, opts)?;
-    let held: Vec<usize> = scene
-        .workpiece
-        .as_ref()
-        .map(|w| w.grasps.iter().map(|g| g.manipulator).collect())
-        .unwrap_or_default();
+    let held = held_manipulators(scene);
     let tables = tables::build(
         &tables::TableInputs {
             scene,
@@ -161,7 +159,7 @@ pub fn plan(
         &mut walks,
         &mut progress,
     )?;
-    let configs = configs::build(
+    let mut configs = configs::build(
         &configs::ConfigInputs {
             scene,
             grid,
@@ -174,6 +172,9 @@ pub fn plan(
         },
         walks.no_path.is_none(),
     );
+    if !opts.allow_arm_contacts {
+        ranges::refuse(scene, &mut walks.no_path, &mut configs.steps);
+    }
 
     Ok(PlanFile {
         format: FORMAT.to_string(),
@@ -205,6 +206,13 @@ pub fn plan(
             max_closure_residual: configs.max_closure,
         },
     })
+}
+
+/// The manipulators holding the work-piece, in grasp order (none without one).
+fn held_manipulators(scene: &Scene) -> Vec<usize> {
+    (scene.workpiece.iter())
+        .flat_map(|w| w.grasps.iter().map(|g| g.manipulator))
+        .collect()
 }
 
 /// The identity of the model a plan is for.

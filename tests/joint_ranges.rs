@@ -1,0 +1,66 @@
+//! Joint ranges (issue 17, in part): a manipulator planned on its own keeps its limited hinges
+//! inside their ranges, at every step of the continuous plan; the obstacle-only plan
+//! (`--allow-arm-contacts`) does not. The issue's own example: a 4-arm planar chain with
+//! joints 2-4 limited to +-1.75 rad, curled one way at the start and the other at the goal.
+
+use crate::common::bfa_text as bfa;
+
+const LIMITED: &str = r#"<mujoco model="limited_chain">
+  <compiler angle="radian"/>
+  <option gravity="0 0 0"/>
+  <custom>
+    <numeric name="bfa_cell" data="0.05"/>
+    <numeric name="bfa_bounds" data="-1.8 -1.8 1.8 1.8"/>
+  </custom>
+  <worldbody>
+    <geom name="post" type="box" pos="0.9 0.9 0" size="0.15 0.15 0.1"/>
+    <body name="arm" pos="0 0 0">
+      <joint name="j1" type="hinge" axis="0 0 1"/>
+      <geom name="a1" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+      <body name="b2" pos="0.4 0 0">
+        <joint name="j2" type="hinge" axis="0 0 1" range="-1.75 1.75"/>
+        <geom name="a2" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+        <body name="b3" pos="0.4 0 0">
+          <joint name="j3" type="hinge" axis="0 0 1" range="-1.75 1.75"/>
+          <geom name="a3" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+          <body name="b4" pos="0.4 0 0">
+            <joint name="j4" type="hinge" axis="0 0 1" range="-1.75 1.75"/>
+            <geom name="a4" type="capsule" fromto="0 0 0 0.4 0 0" size="0.02"/>
+            <site name="tip" pos="0.4 0 0"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <keyframe>
+    <key name="start" qpos="0 1.2 1.2 1.2"/>
+    <key name="goal" qpos="3.14159 -1.2 -1.2 -1.2"/>
+  </keyframe>
+</mujoco>"#;
+
+/// Plan (extra flags `extra`) and validate: validate's exit code and the report's joint-range
+/// violations.
+fn violations(extra: &[&str]) -> (i32, usize) {
+    let dir = tempfile::tempdir().unwrap();
+    let m = dir.path().join("m.xml");
+    std::fs::write(&m, LIMITED).unwrap();
+    let m = m.display().to_string();
+    let plan = dir.path().join("p.json").display().to_string();
+    let report = dir.path().join("r.json").display().to_string();
+    let mut args = vec!["plan", &m, "--out", &plan, "--quiet"];
+    args.extend(extra);
+    let (code, _, err) = bfa(&args);
+    assert_eq!(code, 0, "{extra:?}: {err}");
+    let (code, _, _) = bfa(&["validate", &m, &plan, "--report", &report]);
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    (code, r["joint_range_violations"].as_array().unwrap().len())
+}
+
+#[test]
+fn a_limited_chain_plans_inside_its_ranges() {
+    assert_eq!(violations(&[]), (0, 0), "the default plan validates clear");
+    let (code, n) = violations(&["--allow-arm-contacts"]);
+    assert_eq!(code, 1, "the obstacle-only plan does not validate");
+    assert!(n > 0, "the obstacle-only plan leaves the ranges");
+}
