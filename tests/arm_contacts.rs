@@ -136,21 +136,9 @@ fn swapping_tips_get_exit_4_with_the_blocking_manipulator_named() {
 /// Plan and validate the model text `xml` (extra plan flags `extra`): the plan's exit code and
 /// stderr, and the report's self events with validate's exit code (none without a plan).
 fn plan_and_validate(xml: &str, extra: &[&str]) -> (i32, String, Option<(i32, u64)>) {
-    let dir = tempfile::tempdir().unwrap();
-    let m = dir.path().join("m.xml");
-    std::fs::write(&m, xml).unwrap();
-    let m = m.display().to_string();
-    let plan = dir.path().join("p.json").display().to_string();
-    let report = dir.path().join("r.json").display().to_string();
-    let mut args = vec!["plan", &m, "--out", &plan, "--quiet"];
-    args.extend(extra);
-    let (code, _, err) = bfa(&args);
-    if code != 0 {
-        return (code, err, None);
-    }
-    let (vcode, _, _) = bfa(&["validate", &m, &plan, "--report", &report]);
-    let text = std::fs::read_to_string(&report).unwrap();
-    (code, err, Some((vcode, events(&text, "self"))))
+    let (code, err, v) = crate::common::plan_and_validate(xml, extra);
+    let self_events = |r: &serde_json::Value| r["classes"]["self"]["count"].as_u64().unwrap();
+    (code, err, v.map(|(vcode, r)| (vcode, self_events(&r))))
 }
 
 /// The curled chain: the default plan keeps its arms apart (validate clear, no self event);

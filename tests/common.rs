@@ -54,3 +54,31 @@ pub fn bundled_models() -> Vec<PathBuf> {
     v.sort();
     v
 }
+
+/// Write the model text `xml`, `bfa plan` it (extra flags `extra`) and, when that plans, `bfa
+/// validate` the plan: the plan's exit code and stderr, and validate's exit code with the
+/// report (JSON) when there is a plan.
+pub fn plan_and_validate(
+    xml: &str,
+    extra: &[&str],
+) -> (i32, String, Option<(i32, serde_json::Value)>) {
+    let dir = tempfile::tempdir().unwrap();
+    let m = dir.path().join("m.xml");
+    std::fs::write(&m, xml).unwrap();
+    let m = m.display().to_string();
+    let plan = dir.path().join("p.json").display().to_string();
+    let report = dir.path().join("r.json").display().to_string();
+    let mut args = vec!["plan", &m, "--out", &plan, "--quiet"];
+    args.extend(extra);
+    let (code, _, err) = bfa_text(&args);
+    if code != 0 {
+        return (code, err, None);
+    }
+    let (vcode, _, _) = bfa_text(&["validate", &m, &plan, "--report", &report]);
+    let text = std::fs::read_to_string(&report).unwrap();
+    (
+        code,
+        err,
+        Some((vcode, serde_json::from_str(&text).unwrap())),
+    )
+}

@@ -3,7 +3,7 @@
 //! (`--allow-arm-contacts`) does not. The issue's own example: a 4-arm planar chain with
 //! joints 2-4 limited to +-1.75 rad, curled one way at the start and the other at the goal.
 
-use crate::common::bfa_text as bfa;
+use crate::common::plan_and_validate;
 
 const LIMITED: &str = r#"<mujoco model="limited_chain">
   <compiler angle="radian"/>
@@ -41,20 +41,10 @@ const LIMITED: &str = r#"<mujoco model="limited_chain">
 /// Plan (extra flags `extra`) and validate: validate's exit code and the report's joint-range
 /// violations.
 fn violations(extra: &[&str]) -> (i32, usize) {
-    let dir = tempfile::tempdir().unwrap();
-    let m = dir.path().join("m.xml");
-    std::fs::write(&m, LIMITED).unwrap();
-    let m = m.display().to_string();
-    let plan = dir.path().join("p.json").display().to_string();
-    let report = dir.path().join("r.json").display().to_string();
-    let mut args = vec!["plan", &m, "--out", &plan, "--quiet"];
-    args.extend(extra);
-    let (code, _, err) = bfa(&args);
+    let (code, err, v) = plan_and_validate(LIMITED, extra);
     assert_eq!(code, 0, "{extra:?}: {err}");
-    let (code, _, _) = bfa(&["validate", &m, &plan, "--report", &report]);
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    (code, r["joint_range_violations"].as_array().unwrap().len())
+    let (vcode, r) = v.expect("a plan");
+    (vcode, r["joint_range_violations"].as_array().unwrap().len())
 }
 
 #[test]
