@@ -596,13 +596,14 @@ def crossing_x(pts, y):
 
 
 def planar_coop(mans, wp_name, wp_geoms, wp_sites, grasps, poses, guesses, wall, bounds,
-                wall_y=(-0.05, 0.05)):
+                wall_y=(-0.05, 0.05), limit=None):
     """Shared builder of the planar cooperative scenes.
 
     mans: [(prefix, base, lengths)]; grasps: [(prefix, site name, form)] with form "site" or
     "body"; poses: {"start": (pos, theta), "goal": ...} of the work-piece; guesses:
     {"start": [joint guesses per manipulator], ...}; wall: (x0, x1, gap) with gap an
-    x-interval, or None. Returns (body, start, goal, equality, contact, crossings)."""
+    x-interval, or None; limit: every joint limited to +-limit radians (keyframe angles then
+    taken in (-pi, pi]). Returns (body, start, goal, equality, contact, crossings)."""
     qpos, crossings = {}, []
     for key in ("start", "goal"):
         pos, th = poses[key]
@@ -611,7 +612,11 @@ def planar_coop(mans, wp_name, wp_geoms, wp_sites, grasps, poses, guesses, wall,
             site = next(s for p, s, _ in grasps if p == prefix)
             target = planar_pose_point(pos, th, wp_sites[site])
             ang = planar_ik(base, lengths, target, g)
-            q += rel_angles(ang)
+            rel = rel_angles(ang)
+            if limit is not None:
+                rel = [math.atan2(math.sin(a), math.cos(a)) for a in rel]
+                assert all(abs(a) <= limit for a in rel), (key, prefix, rel)
+            q += rel
             if wall is not None:
                 cx = crossing_x(planar_points(base, lengths, ang), (wall_y[0] + wall_y[1]) / 2)
                 if cx is not None:
@@ -629,7 +634,7 @@ def planar_coop(mans, wp_name, wp_geoms, wp_sites, grasps, poses, guesses, wall,
             wp_pos = (tip[0] - g[0], tip[1] - g[1], tip[2] - g[2])
     body = ""
     for i, (prefix, base, lengths) in enumerate(mans):
-        body += planar_chain(prefix, base, lengths, 0.02, rgba=COLOURS[i % 3])
+        body += planar_chain(prefix, base, lengths, 0.02, rgba=COLOURS[i % 3], limit=limit)
     body += wp_body(wp_name, wp_pos, wp_quat, wp_geoms, wp_sites)
     equality, contact = "", ""
     for i, (prefix, site, form) in enumerate(grasps):
@@ -701,7 +706,7 @@ def fig8(closed=False):
 # level below the wall, m1 reaching down through the gap; goal: the bar level above the wall,
 # m2 reaching up through it. The bar turns so that m1's end goes up first, rises through the
 # gap on end, and turns back. No-path: the gap narrowed to two 12 cm slots.
-def fig10(closed=False, noturn=False):
+def fig10(closed=False, noturn=False, limit_deg=None):
     mans = [("m1", (-0.4, 1.2, 0.0), [0.7, 0.7, 0.6]),
             ("m2", (0.4, -1.2, 0.0), [0.7, 0.7, 0.6])]
     sites = {"bar_g1": (0.25, 0.0, 0.0), "bar_g2": (-0.25, 0.0, 0.0)}
@@ -716,7 +721,8 @@ def fig10(closed=False, noturn=False):
     }
     gap = (-0.225, 0.225)
     body, start, goal, eq, contact, cross = planar_coop(
-        mans, "bar", geoms, sites, grasps, poses, guesses, True, None)
+        mans, "bar", geoms, sites, grasps, poses, guesses, True, None,
+        limit=math.radians(limit_deg) if limit_deg else None)
     openings = slots(cross, gap) if closed else [gap]
     walls = wall_with_openings("wall_", -0.05, 0.05, -1.5, 1.5, openings)
     if noturn:
@@ -731,10 +737,11 @@ def fig10(closed=False, noturn=False):
             texts=[("noturn", "workpiece when=-1.5,-0.4,1.5,0.4 orientation=fixed")])
         return
     write_coop(
-        "fig10_bar_gap" + ("_nopath" if closed else ""),
+        "fig10_bar_gap" + ("_nopath" if closed else "") + (f"_limited{limit_deg}" if limit_deg else ""),
         "Paper Fig. 10: two planar manipulators of 3 arms (0.7, 0.7, 0.6 m) carrying a 0.6 m bar "
         + ("(no-path variant: the 45 cm gap narrowed to 12 cm slots where the keyframe arms cross)."
-           if closed else "through a 45 cm gap it can pass only turned on end."),
+           if closed else "through a 45 cm gap it can pass only turned on end.")
+        + (f" Every joint limited to +-{limit_deg} degrees." if limit_deg else ""),
         walls + body, start, goal, 0.05, (-1.5, -1.5, 1.5, 1.5), eq, contact)
 
 
@@ -904,6 +911,7 @@ if __name__ == "__main__":
     fig10()
     fig10(closed=True)
     fig10(noturn=True)
+    fig10(limit_deg=150)
     fig11()
     fig11(closed=True)
     spatial_box()

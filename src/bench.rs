@@ -101,6 +101,9 @@ pub fn default_models(dir: &Path) -> Vec<PathBuf> {
         "fig6_corridor_18arms_gap25",
         "fig6_corridor_18arms_gap20",
         "fig6_corridor_18arms_gap15",
+        // Every joint limited to +-150 degrees, beside the unlimited rows above (issue 17).
+        "fig6_corridor_18arms_gap60_limited150",
+        "fig6_corridor_18arms_gap25_limited150",
         "spatial_6arms",
         "bench_chain_6arms",
         "bench_chain_24arms",

@@ -24,7 +24,7 @@ use parry3d_f64::shape::{Segment, SharedShape};
 use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS, debug};
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::{Obstacles, to_parry};
-use crate::continuous::{forward, interpolate_qpos};
+use crate::continuous::{HingeRanges, forward, interpolate_qpos};
 use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
 use crate::planfile::{Step, VerdictInfo};
@@ -88,11 +88,15 @@ struct Group<'a> {
     radii: Vec<Vec<f64>>,
     /// Work-piece geoms as parry shapes in the body's frame, with their index.
     shapes: Vec<(usize, SharedShape, Isometry3<f64>)>,
+    /// Per member: its limited hinges, if any.
+    ranges: Vec<Option<HingeRanges>>,
 }
 
 /// The grid gaps asked of one rung: per member its own pairs, per arm the earlier members'
 /// arms and the work-piece.
 struct Needs {
+    /// The rung's scale of the clearance margin (the room asked of joint ranges).
+    scale: f64,
     own: Vec<SelfApart>,
     /// `cross[m][k]`: `(member, arm, axis distance needed)` of the other members.
     cross: Vec<Vec<Vec<(usize, usize, f64)>>>,
@@ -124,7 +128,15 @@ impl<'a> Group<'a> {
                 (g, s, iso)
             })
             .collect();
-        Group { inp, radii, shapes }
+        let ranges = (inp.held.iter())
+            .map(|&mi| HingeRanges::new(&inp.scene.manipulators[mi]))
+            .collect();
+        Group {
+            inp,
+            radii,
+            shapes,
+            ranges,
+        }
     }
 
     /// The scene-wide index of an arm.
@@ -189,7 +201,8 @@ impl<'a> Group<'a> {
 
     /// The grid gaps of a rung with gap `gap`, each pair asking no more than it has at the
     /// start and goal grid configurations.
-    fn needs(&self, gap: f64) -> Needs {
+    fn needs(&self, scale: f64) -> Needs {
+        let gap = self.inp.arm_margin + scale * self.inp.margin;
         let (inp, grid) = (self.inp, self.inp.grid);
         let w = |c: &[Point], i: usize| grid.world(c[i]);
         let own = (0..inp.held.len())
@@ -253,7 +266,41 @@ impl<'a> Group<'a> {
                     .collect()
             })
             .collect();
-        Needs { own, cross, wp }
+        Needs {
+            scale,
+            own,
+            cross,
+            wp,
+        }
+    }
+
+    /// Whether arm `k` of member `m`, along `d` (joint `k` to joint `k + 1`), leaves the hinges
+    /// it settles inside their ranges: joint `k + 2`'s against the arm above (grid points of
+    /// the joints above in `joints`, tip first), and joint 1's when it is the first arm. The
+    /// ranges are shrunk by `scale` times two clearance margins over the arm's length (the
+    /// projection to exact lengths turns an arm by about that much).
+    fn in_ranges(
+        &self,
+        scale: f64,
+        m: usize,
+        k: usize,
+        joints: &[Point],
+        d: &Vector3<f64>,
+    ) -> bool {
+        let Some(r) = &self.ranges[m] else {
+            return true;
+        };
+        let grid = self.inp.grid;
+        let man = &self.inp.scene.manipulators[self.inp.held[m]];
+        let shrink = |k: usize| scale * 2.0 * self.inp.margin / man.arms[k].length;
+        let i = joints.len();
+        if i >= 2 && r.limited(k + 1) {
+            let up = grid.world(joints[i - 2]) - grid.world(joints[i - 1]);
+            if !r.allows(k + 1, Some(d), &up, shrink(k + 1)) {
+                return false;
+            }
+        }
+        k > 0 || r.allows(0, None, d, shrink(0))
     }
 
     /// The grid test of member `m`'s `i`-th arm placed from the tip, lower end at `p`, the
@@ -277,6 +324,9 @@ impl<'a> Group<'a> {
             .below(grid, i, joints, p, progress, STEP)
             .map_err(|j| self.code((m, n - j)))?;
         let (a, b) = (grid.world(joints[i - 1]), grid.world(p));
+        if !self.in_ranges(needs.scale, m, k, joints, &(a - b)) {
+            return Err(self.inp.scene.total_arms() + 1);
+        }
         if let Some((geoms, need)) = &needs.wp[m][k]
             && self.wp_distance(&isos[step], &a, &b, geoms) < *need
         {
@@ -435,14 +485,14 @@ fn ladder(
         Err(first.expect("one order"))
     };
     let narrowest = GRID_GAPS[GRID_GAPS.len() - 1];
-    if let Err(stuck) = grid_walk(&group.needs(inp.arm_margin + narrowest * inp.margin)) {
+    if let Err(stuck) = grid_walk(&group.needs(narrowest)) {
         debug(|| format!("held group, narrowest rung: {stuck:?}"));
         let step = stuck.level.origin;
         return Err((GroupRefused::Stuck(stuck), step));
     }
     let mut last = None;
     for scale in GRID_GAPS {
-        let mut needs = group.needs(inp.arm_margin + scale * inp.margin);
+        let mut needs = group.needs(scale);
         for _ in 0..=WIDENINGS {
             let steps = match grid_walk(&needs) {
                 Ok(s) => s,
@@ -629,6 +679,9 @@ pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo
     let decode = |code: usize| -> String {
         if code == scene.total_arms() {
             return "the work-piece".to_string();
+        }
+        if code == scene.total_arms() + 1 {
+            return "the range of a joint".to_string();
         }
         (0..inp.held.len())
             .flat_map(|m| (0..scene.manipulators[inp.held[m]].arms.len()).map(move |k| (m, k)))

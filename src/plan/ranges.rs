@@ -1,8 +1,8 @@
 //! The last word on joint ranges (issue 17, not yet exact): a plan whose continuous form takes
-//! a limited joint outside its range is not returned. The arm-apart following of a manipulator
-//! planned on its own keeps its hinges inside their ranges ([`super::apart`]); the group
-//! holding a work-piece and ball joints are not planned inside their ranges yet, so their
-//! plans are checked here, at every step: hinge values interpolate linearly between steps and
+//! a limited joint outside its range is not returned. The arm-apart followings keep hinges
+//! inside their ranges on the grid ([`super::apart`], [`super::held_apart`]); the projection to
+//! exact lengths may still push one out, and ball joints are not planned inside their ranges
+//! yet, so every plan is checked here, at every step: hinge values interpolate linearly between steps and
 //! ball-joint quaternions by slerp, whose rotation angle stays at most the larger of its ends'
 //! (a ball of rotations about the identity is geodesically convex), so the steps bound the
 //! motion between them.
@@ -45,7 +45,7 @@ fn refusal(scene: &Scene, steps: &[Step]) -> Option<VerdictInfo> {
                 if !inside {
                     return Some(VerdictInfo::NoPath {
                         reason: format!(
-                            "no in-range path found: the obstacles alone allow a path, but the plan found takes joint '{}' of manipulator '{}' to {what} {v:.4} rad at step {t}, outside its range [{lo:.4}, {hi:.4}] (the planner keeps hinge ranges for manipulators planned on their own; it does not plan inside the ranges of ball joints or of a group holding a work-piece yet: this is not a proof that no in-range path exists); `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
+                            "no in-range path found: the obstacles alone allow a path, but the plan found takes joint '{}' of manipulator '{}' to {what} {v:.4} rad at step {t}, outside its range [{lo:.4}, {hi:.4}] (the planner keeps hinge ranges on the grid; it does not plan inside the ranges of ball joints yet, and the continuous plan may differ from the grid: this is not a proof that no in-range path exists); `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
                             a.joint, m.name
                         ),
                         manipulator: m.name.clone(),
