@@ -14,6 +14,10 @@
 //! where the search finds an arm-apart path. Counted: the instances where the search finds an
 //! arm-apart path and the following is stuck (misses); the share found is printed, with the
 //! misses, and only a floor below the measured share is asserted.
+//!
+//! A second run adds joint ranges (issue 17): every joint but the base one may be limited (the
+//! angle between an arm and the arm below at most 30 to 150 degrees, or unlimited), the same
+//! bend test on both sides (the search's validity and the following's test).
 
 use std::collections::{BTreeMap, HashSet};
 
@@ -37,6 +41,9 @@ struct Case {
     radii: Vec<f64>,
     gap: f64,
     dropped: Vec<(usize, usize)>,
+    /// Per arm (0-based): the largest angle its direction may make with the arm below's (a
+    /// joint range about the straight chain, radians); `None`: unlimited (always the first).
+    limits: Vec<Option<f64>>,
 }
 
 /// What the planner side said.
@@ -61,10 +68,27 @@ fn arm_ok(case: &Case, k: usize, prefix: &[Point], p: Point) -> bool {
         return false;
     };
     inst.tables[k - 1].clear(inst.grid.index(x), di)
+        && bend_ok(case, k, prefix, p)
         && case
             .keep
             .below(&inst.grid, k, &prefix[..k], p, 0.0, STEP)
             .is_ok()
+}
+
+/// Whether arm `k` (1-based) from `prefix[k - 1]` to `p` bends against the arm below within
+/// its limit.
+fn bend_ok(case: &Case, k: usize, prefix: &[Point], p: Point) -> bool {
+    let Some(limit) = case.limits.get(k - 1).copied().flatten() else {
+        return true;
+    };
+    let v = |a: Point, b: Point| {
+        nalgebra::Vector3::new(
+            (b[0] - a[0]) as f64,
+            (b[1] - a[1]) as f64,
+            (b[2] - a[2]) as f64,
+        )
+    };
+    v(prefix[k - 2], prefix[k - 1]).angle(&v(prefix[k - 1], p)) <= limit + 1e-9
 }
 
 /// Whether configuration `c` (joints base first) is valid for `keep`.
@@ -161,7 +185,7 @@ fn draw_apart(rng: &mut StdRng, n: usize, round: usize) -> (Vec<f64>, f64, Vec<(
 /// The instance of round `round`: planar 7x6 (two rounds in five), 8x7, 6x5 or spatial 4x4x3
 /// (3 arms at most there), 2 to 4 arms, up to 4 boxes; a start and a goal that pass the test
 /// before it is relaxed to them ([`SelfApart::within`], which then changes nothing).
-fn draw_case(rng: &mut StdRng, round: usize) -> Case {
+fn draw_case(rng: &mut StdRng, round: usize, ranges: bool) -> Case {
     let (dims, arms) = match round % 5 {
         0 | 1 => ([7, 6, 1], 2..=4),
         2 => ([8, 7, 1], 2..=4),
@@ -181,7 +205,17 @@ fn draw_case(rng: &mut StdRng, round: usize) -> Case {
             radii,
             gap,
             dropped,
+            limits: Vec::new(),
         };
+        if ranges {
+            // From +-30 degrees to unlimited, joint by joint (the base joint unlimited).
+            case.limits = (0..case.inst.shells.len())
+                .map(|k| {
+                    let d = [30.0, 60.0, 90.0, 120.0, 150.0, 180.0][rng.random_range(0..6)];
+                    (k > 0 && d < 180.0).then(|| f64::to_radians(d))
+                })
+                .collect();
+        }
         let mut draw = |case: &Case| {
             (0..40)
                 .filter_map(|_| case.inst.random_config(rng))
@@ -211,6 +245,9 @@ fn plan(case: &Case) -> Outcome {
         return Outcome::NoPath;
     }
     let apart = |k: usize, joints: &[Point], p: Point, progress: f64| {
+        if !bend_ok(case, k, joints, p) {
+            return Err(0);
+        }
         case.keep.below(grid, k, joints, p, progress, STEP)
     };
     match tower.follow_apart(&s, &g, &apart, 4_000_000) {
@@ -298,17 +335,17 @@ fn too_close(case: &Case, c: &[Point]) -> Option<(usize, usize, f64)> {
 }
 
 /// One round: the planner against the search, asserting what must hold.
-fn round(tally: &mut Tally, seed: u64, r: usize) {
+fn round(tally: &mut Tally, seed: u64, r: usize, ranges: bool) {
     let mut rng = StdRng::seed_from_u64(seed ^ (r as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-    let case = draw_case(&mut rng, r);
+    let case = draw_case(&mut rng, r, ranges);
     let (path, visited) = exhaustive(&case);
     let reach = path.is_some();
     let outcome = plan(&case);
     let n = case.inst.shells.len();
     let tag = format!(
         "seed {seed} round {r}: grid {:?}, {n} arms, radii {:.2?}, gap {:.2}, dropped {:?}, \
-         start {:?}, goal {:?}",
-        case.inst.grid.dims, case.radii, case.gap, case.dropped, case.start, case.goal
+         limits {:.2?}, start {:?}, goal {:?}",
+        case.inst.grid.dims, case.radii, case.gap, case.dropped, case.limits, case.start, case.goal
     );
     tally.instances += 1;
     tally.feasible += reach as usize;
@@ -369,8 +406,43 @@ fn follow_apart_agrees_with_exhaustive_search() {
     let mut tally = Tally::default();
     let seed = 16;
     for r in 0..1000 {
-        round(&mut tally, seed, r);
+        round(&mut tally, seed, r, false);
     }
+    let share = report(&tally);
+    assert!(tally.instances >= 500);
+    assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
+    // Measured (seed 16, 1000 rounds, 9 s): 935 feasible, 913 found (97.6%); planar 2 arms
+    // 256 of 256, 3 arms 211 of 213, 4 arms 247 of 267; spatial 2 arms 104 of 104, 3 arms 95
+    // of 95 (91.2% before the two-level fallback of `follow_apart`). The issue's target is
+    // 99%; this floor only guards against a regression below what is reached.
+    assert!(share >= 0.95, "found {:.1}%", 100.0 * share);
+}
+
+/// Joint ranges (issue 17, "Must show 1", in part): the same oracle with every joint but the
+/// base one limited, from +-30 degrees to unlimited, the same bend test on both sides. What
+/// must hold holds as above (ranges only remove configurations, so the tower's "no path" is
+/// still a proof); the share of in-range paths the following finds is printed. The tower
+/// ignores ranges, so this is the following's share, not an exact verdict.
+#[test]
+fn follow_apart_with_joint_ranges_agrees_with_exhaustive_search() {
+    let mut tally = Tally::default();
+    let seed = 17;
+    for r in 0..600 {
+        round(&mut tally, seed, r, true);
+    }
+    let share = report(&tally);
+    assert!(tally.instances >= 500);
+    assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
+    // Measured (seed 17, 600 rounds, 2 s): 506 with an in-range arm-apart path, 479 found
+    // (94.7%); planar 2 arms 152 of 152, 3 arms 122 of 126, 4 arms 97 of 117; spatial 2 arms
+    // 59 of 59, 3 arms 49 of 52; 72 where the obstacles allow a path and the ranges do not
+    // (the following refuses: exit 4, where an exact verdict would say exit 3). This floor
+    // only guards against a regression.
+    assert!(share >= 0.92, "found {:.1}%", 100.0 * share);
+}
+
+/// Print the tally (share, kinds, misses, the smallest miss's walk) and return the share.
+fn report(tally: &Tally) -> f64 {
     let share = tally.found as f64 / tally.feasible.max(1) as f64;
     println!(
         "instances {}, obstacle-only no path {}, arm-apart feasible {}, found {} ({:.1}%), \
@@ -395,11 +467,5 @@ fn follow_apart_agrees_with_exhaustive_search() {
             println!("  {c:?}");
         }
     }
-    assert!(tally.instances >= 500);
-    assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
-    // Measured (seed 16, 1000 rounds, 9 s): 935 feasible, 913 found (97.6%); planar 2 arms
-    // 256 of 256, 3 arms 211 of 213, 4 arms 247 of 267; spatial 2 arms 104 of 104, 3 arms 95
-    // of 95 (91.2% before the two-level fallback of `follow_apart`). The issue's target is
-    // 99%; this floor only guards against a regression below what is reached.
-    assert!(share >= 0.95, "found {:.1}%", 100.0 * share);
+    share
 }
