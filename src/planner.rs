@@ -106,7 +106,9 @@ pub fn solve_following<E>(
     let t0 = Instant::now();
     let tower = match Tower::build(grid, arms, start, budget_bytes, progress) {
         Ok(t) => t,
-        Err(e @ BuildError::TooLarge { .. }) => return Err(e),
+        Err(e @ (BuildError::TooLarge { .. } | BuildError::ProductTooLarge { .. })) => {
+            return Err(e);
+        }
         Err(BuildError::Start(e)) => {
             let f = Figures {
                 offline_seconds: t0.elapsed().as_secs_f64(),

@@ -209,13 +209,19 @@ impl Follower<'_, '_, '_> {
     }
 }
 
+/// Bytes one product node seen costs the search: its parent and cost entries (a 128-bit key
+/// with a 128-bit and a 32-bit value, hash-table overhead included) and its heap entry.
+const PRODUCT_NODE_BYTES: u64 = 112;
+
 /// Run cooperative BFA: build every manipulator's tip-rooted tower (in parallel), search the
 /// product graph from the start pose to the goal pose, and follow. `budget_bytes` bounds the
 /// towers' memory (shared evenly). `progress` is called once the towers are built.
 ///
-/// The error is always [`BuildError::TooLarge`]: a tower outgrew its share of the budget, or
-/// the product nodes do not fit in 128 bits (then `level` is `usize::MAX`, `nodes` the sum of
-/// the fields' sizes and `bytes` 0). A start or goal without a node is a [`CoopNoPath`].
+/// The error is [`BuildError::TooLarge`] (a tower outgrew its share of the budget, or the
+/// product nodes do not fit in 128 bits: then `level` is `usize::MAX`, `nodes` the sum of the
+/// fields' sizes and `bytes` 0) or [`BuildError::ProductTooLarge`] (the product search saw more
+/// nodes than what the towers left of the budget holds). A start or goal without a node is a
+/// [`CoopNoPath`].
 pub fn solve(
     grid: &Grid,
     members: Vec<Member<'_>>,
@@ -255,7 +261,10 @@ pub fn solve_following<E>(
     };
 
     let t1 = Instant::now();
-    let product = Product::new(grid, &towers, poses)?;
+    let mut product = Product::new(grid, &towers, poses)?;
+    // What the towers leave of the budget bounds the search's tables.
+    let left = budget_bytes.saturating_sub(figures.tower_bytes as u64);
+    product.max_seen = usize::try_from(left / PRODUCT_NODE_BYTES).unwrap_or(usize::MAX);
     let start_nodes: Vec<u32> = towers
         .iter()
         .map(|t| *t.start_nodes.last().expect("top"))
@@ -266,8 +275,15 @@ pub fn solve_following<E>(
         .collect();
     let start = product.state(poses.start, &start_nodes);
     let goal = product.state(poses.goal, &goal_nodes);
-    let (parent, found, _) = product.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
+    let (parent, found, capped) =
+        product.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
     figures.product_nodes = parent.len();
+    if capped {
+        return Err(BuildError::ProductTooLarge {
+            nodes: parent.len(),
+            bytes: left,
+        });
+    }
     if !found {
         let why = product.who_blocks(start, goal, &parent);
         figures.product_seconds = t1.elapsed().as_secs_f64();
@@ -330,7 +346,9 @@ fn build_towers<'a>(
     for (m, b) in built.into_iter().enumerate() {
         match b {
             Ok(t) => towers.push(t),
-            Err(e @ BuildError::TooLarge { .. }) => return Err(e),
+            Err(e @ (BuildError::TooLarge { .. } | BuildError::ProductTooLarge { .. })) => {
+                return Err(e);
+            }
             Err(BuildError::Start(error)) => {
                 return Ok(Err(CoopNoPath::StartInvalid {
                     manipulator: m,
@@ -583,6 +601,34 @@ mod tests {
             },
         };
         f(&grid, members, &poses)
+    }
+
+    /// A product search that may see fewer nodes than it needs says it was cut short (what
+    /// [`solve_following`] turns into [`BuildError::ProductTooLarge`]), never a plain "not
+    /// found"; with room, it finds the goal.
+    #[test]
+    fn a_product_search_over_its_node_limit_says_so() {
+        two_rings_with(false, |grid, members, poses| {
+            let mut figures = CoopFigures::default();
+            let goals: Vec<Vec<Point>> = members.iter().map(|m| m.goal.clone()).collect();
+            let towers = build_towers(grid, members, u64::MAX, &mut figures, || {})
+                .unwrap()
+                .unwrap();
+            let chains = map_goals(&towers, &goals, poses).unwrap();
+            let mut product = Product::new(grid, &towers, poses).unwrap();
+            let top = |c: &[u32]| *c.last().unwrap();
+            let start_nodes: Vec<u32> = towers.iter().map(|t| top(&t.start_nodes)).collect();
+            let goal_nodes: Vec<u32> = chains.iter().map(|c| top(c)).collect();
+            let start = product.state(poses.start, &start_nodes);
+            let goal = product.state(poses.goal, &goal_nodes);
+            let search =
+                |p: &Product| p.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
+            let (parent, found, capped) = search(&product);
+            assert!(found && !capped);
+            product.max_seen = parent.len() - 2;
+            let (_, found, capped) = search(&product);
+            assert!(!found && capped, "cut short, and says so");
+        });
     }
 
     #[test]

@@ -52,6 +52,8 @@ pub(super) struct Product<'p, 'a> {
     poses: &'p PoseSpace<'p>,
     codec: Codec,
     moves: Vec<Point>,
+    /// The most product nodes a search may see (the memory the towers leave).
+    pub(super) max_seen: usize,
 }
 
 /// Which part a search ignores (to find out who blocks).
@@ -93,6 +95,7 @@ impl<'p, 'a> Product<'p, 'a> {
             poses,
             codec,
             moves,
+            max_seen: usize::MAX,
         })
     }
 }
@@ -202,8 +205,9 @@ impl Product<'_, '_> {
     }
 
     /// Weighted A* (f = g + 2h; ties by insertion order, so deterministic) from `start` to
-    /// `goal`, expanding at most `cap` nodes and never entering a pose of `avoid`. Returns the
-    /// parent map, whether the goal was reached, and whether the cap cut the search short.
+    /// `goal`, expanding at most `cap` nodes, seeing at most [`Product::max_seen`] and never
+    /// entering a pose of `avoid`. Returns the parent map, whether the goal was reached, and
+    /// whether a cap cut the search short.
     /// Which nodes are reachable does not depend on the order, so a search that ends without
     /// the goal (and avoids nothing) proves there is no path.
     pub(super) fn search(
@@ -240,6 +244,9 @@ impl Product<'_, '_> {
             let gs = cost[&s];
             expanded += 1;
             if expanded > cap {
+                return (parent, false, true);
+            }
+            if parent.len() > self.max_seen {
                 return (parent, false, true);
             }
             buf.clear();

@@ -111,6 +111,15 @@ pub enum PlanError {
         nodes: usize,
         limit_mib: u64,
     },
+    /// The cooperative product search outgrew what the towers left of the memory limit.
+    #[error(
+        "the cooperative product graph of '{workpiece}' grew past the memory left by the towers ({limit_mib} MiB) with {nodes} product nodes seen: use a coarser --cell or raise --max-memory"
+    )]
+    ProductTooLarge {
+        workpiece: String,
+        nodes: usize,
+        limit_mib: u64,
+    },
 }
 
 impl PlanError {
@@ -126,6 +135,11 @@ impl PlanError {
             } => PlanError::TowerTooLarge {
                 manipulator,
                 level,
+                nodes,
+                limit_mib: bytes >> 20,
+            },
+            BuildError::ProductTooLarge { nodes, bytes } => PlanError::ProductTooLarge {
+                workpiece: manipulator,
                 nodes,
                 limit_mib: bytes >> 20,
             },

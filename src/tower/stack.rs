@@ -22,6 +22,12 @@ pub enum BuildError {
         nodes: usize,
         bytes: u64,
     },
+    /// The cooperative product search grew past what the towers left of the memory budget
+    /// (`bytes`) with `nodes` product nodes seen.
+    #[error(
+        "the cooperative product graph grew past the memory budget of {bytes} bytes ({nodes} product nodes so far)"
+    )]
+    ProductTooLarge { nodes: usize, bytes: u64 },
 }
 
 /// Which way a tower's levels are stacked.
