@@ -244,6 +244,17 @@ fn solve(
         },
     )
     .map_err(|e| PlanError::tower(format!("{} (cooperative)", wp.body), e))?;
+    // The figures, whatever the outcome (a refused following took its time too).
+    walks.offline += f.tower_seconds;
+    walks.realtime += f.product_seconds + f.follow_seconds;
+    walks.tower_bytes = walks.tower_bytes.max(f.tower_bytes);
+    for (gi, g) in wp.grasps.iter().enumerate() {
+        let mf = &mut walks.figs[g.manipulator];
+        mf.nodes_per_level = f.nodes_per_level.get(gi).cloned().unwrap_or_default();
+        mf.edges_per_level = f.edges_per_level.get(gi).cloned().unwrap_or_default();
+        mf.offline_seconds = f.tower_seconds;
+        mf.realtime_seconds = f.product_seconds + f.follow_seconds;
+    }
     let verdict = match verdict {
         Ok(v) => v,
         Err(refused) => {
@@ -257,16 +268,6 @@ fn solve(
             });
         }
     };
-    walks.offline += f.tower_seconds;
-    walks.realtime += f.product_seconds + f.follow_seconds;
-    walks.tower_bytes = walks.tower_bytes.max(f.tower_bytes);
-    for (gi, g) in wp.grasps.iter().enumerate() {
-        let mf = &mut walks.figs[g.manipulator];
-        mf.nodes_per_level = f.nodes_per_level.get(gi).cloned().unwrap_or_default();
-        mf.edges_per_level = f.edges_per_level.get(gi).cloned().unwrap_or_default();
-        mf.offline_seconds = f.tower_seconds;
-        mf.realtime_seconds = f.product_seconds + f.follow_seconds;
-    }
     Ok(match verdict {
         CoopVerdict::Path(steps) => {
             for (gi, g) in wp.grasps.iter().enumerate() {
