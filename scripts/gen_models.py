@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """Generate the paper's scenes as MJCF files in models/ (the files are committed; rerun this
-after changing a scene: `python3 scripts/gen_models.py`).
+after changing a scene: `python3 scripts/gen_models.py`; the cooperative scenes' inverse
+kinematics needs numpy, `pip install numpy`, which nothing else of the project needs). Rerunning
+it with another numpy can change the last digits of the cooperative keyframes: commit only the
+models you meant to change.
 
 Every scene follows the convention of models/README.md. Geometry is in metres; planar scenes
 live in the plane z = 0 with 5 cm cells on a 4 m x 4 m workspace unless noted. The safety

@@ -106,9 +106,6 @@ pub fn solve_following<E>(
     let t0 = Instant::now();
     let tower = match Tower::build(grid, arms, start, budget_bytes, progress) {
         Ok(t) => t,
-        Err(e @ (BuildError::TooLarge { .. } | BuildError::ProductTooLarge { .. })) => {
-            return Err(e);
-        }
         Err(BuildError::Start(e)) => {
             let f = Figures {
                 offline_seconds: t0.elapsed().as_secs_f64(),
@@ -116,6 +113,7 @@ pub fn solve_following<E>(
             };
             return Ok((Ok(Verdict::NoPath(NoPath::StartInvalid(e))), f));
         }
+        Err(e) => return Err(e),
     };
     let offline = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();

@@ -346,15 +346,13 @@ fn build_towers<'a>(
     for (m, b) in built.into_iter().enumerate() {
         match b {
             Ok(t) => towers.push(t),
-            Err(e @ (BuildError::TooLarge { .. } | BuildError::ProductTooLarge { .. })) => {
-                return Err(e);
-            }
             Err(BuildError::Start(error)) => {
                 return Ok(Err(CoopNoPath::StartInvalid {
                     manipulator: m,
                     error,
                 }));
             }
+            Err(e) => return Err(e),
         }
     }
     figures.nodes_per_level = towers

@@ -74,8 +74,9 @@ pub(super) struct GroupContact {
 /// Why the group got no arm-apart walk.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum GroupRefused {
-    /// The following found no walk on the grid (at the narrowest gap); blockers are codes
-    /// ([`Group::code`]).
+    /// The following found no walk on the grid (at the narrowest gap); blockers are codes:
+    /// an arm's scene-wide index, [`Scene::total_arms`] for the work-piece and one more for a
+    /// joint's range.
     Stuck(CoopStuck),
     /// Every walk found fell short in the continuous plan (the last one's closest approach).
     Continuous(GroupContact),
@@ -144,10 +145,11 @@ impl<'a> Group<'a> {
         self.inp.scene.arm_index(self.inp.held[m], k)
     }
 
-    /// The code of an arm in a [`CoopStuck`]'s blockers; the work-piece is
-    /// [`Scene::total_arms`].
-    fn code(&self, a: Arm) -> usize {
-        self.global(a)
+    /// Every member's joint positions (base first) in qpos `q`.
+    fn joints_at(&self, q: &[f64]) -> Vec<Vec<Vector3<f64>>> {
+        (self.inp.held.iter())
+            .map(|&mi| forward(&self.inp.scene.manipulators[mi], q).0)
+            .collect()
     }
 
     fn touch(&self, a: Arm, b: Arm) -> bool {
@@ -322,7 +324,7 @@ impl<'a> Group<'a> {
         let progress = step as f64 / (isos.len() - 1).max(1) as f64;
         let cost = needs.own[m]
             .below(grid, i, joints, p, progress, STEP)
-            .map_err(|j| self.code((m, n - j)))?;
+            .map_err(|j| self.global((m, n - j)))?;
         let (a, b) = (grid.world(joints[i - 1]), grid.world(p));
         if !self.in_ranges(needs.scale, m, k, joints, &(a - b)) {
             return Err(self.inp.scene.total_arms() + 1);
@@ -350,7 +352,7 @@ impl<'a> Group<'a> {
             for q in &f.points[lo..hi] {
                 let d = axis_distance(&from, &b, &grid.world(q[kj]), &grid.world(q[kj + 1]));
                 if d < need {
-                    return Err(self.code((j, kj)));
+                    return Err(self.global((j, kj)));
                 }
             }
         }
@@ -546,12 +548,7 @@ fn continuous_pairs(group: &Group) -> ContinuousPairs {
     let arms: Vec<Arm> = (0..inp.held.len())
         .flat_map(|m| (0..group.radii[m].len()).map(move |k| (m, k)))
         .collect();
-    let at = |q: &[f64]| -> Vec<Vec<Vector3<f64>>> {
-        inp.held
-            .iter()
-            .map(|&mi| forward(&scene.manipulators[mi], q).0)
-            .collect()
-    };
+    let at = |q: &[f64]| group.joints_at(q);
     let keys = [at(&scene.start_qpos), at(&scene.goal_qpos)];
     let wp = scene
         .workpiece
@@ -612,12 +609,7 @@ fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
             .flat_map(|m| m.arms.iter().map(|a| a.radius))
             .fold(f64::INFINITY, f64::min);
     let extent = wp.extent();
-    let at = |q: &[f64]| -> Vec<Vec<Vector3<f64>>> {
-        inp.held
-            .iter()
-            .map(|&mi| forward(&scene.manipulators[mi], q).0)
-            .collect()
-    };
+    let at = |q: &[f64]| group.joints_at(q);
     let check = |q: &[f64]| -> Option<(Near, f64)> {
         let pts = at(q);
         for &(x, y, need) in &pairs {
