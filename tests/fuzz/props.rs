@@ -3,7 +3,7 @@
 //! (`bfa::mjcf::load`): arbitrary numbers, NaN, infinities, subnormals and huge values among
 //! them, never panic; non-finite and non-unit values are refused with the error of the field
 //! (exit 2 on the command line); valid ones are accepted unchanged: bit for bit by the
-//! loader, within one unit in the last place by the plan reader (see [`READ_ULPS`]).
+//! loader and by the plan reader (serde_json with `float_roundtrip`).
 //!
 //! Reproducible: the generator is seeded from `BFA_FUZZ_SEED` (default the CI seed 20) and
 //! nothing is persisted; a failure prints the smallest input proptest shrank it to.
@@ -104,17 +104,10 @@ fn any_number() -> impl Strategy<Value = f64> {
     ]
 }
 
-/// How many representable numbers apart `a` and `b` are (finite, of one sign).
-fn ulps(a: f64, b: f64) -> u64 {
-    a.to_bits().abs_diff(b.to_bits())
+/// The same number, bit for bit (so `-0.0` is not `0.0`, and a NaN never equals).
+fn same_bits(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits()
 }
-
-/// How far a number read from a plan file may be from the one written: serde_json's default
-/// float parser (without its `float_roundtrip` feature, which the crate does not enable) is
-/// not correctly rounded and reads some numbers one unit in the last place off (found by
-/// these tests: -0.9837184373681029 reads as its neighbour). A known limit of the reader,
-/// far below any tolerance; the writer's shortest form is exact.
-const READ_ULPS: u64 = 1;
 
 /// Read `plan` back through its JSON file (as `validate` and `record` do).
 fn round_trip(plan: &PlanFile) -> Result<PlanFile, planfile::PlanFileError> {
@@ -127,7 +120,7 @@ fn round_trip(plan: &PlanFile) -> Result<PlanFile, planfile::PlanFileError> {
 proptest! {
     #![proptest_config(config(256))]
 
-    /// Any finite qpos value is read back unchanged (within [`READ_ULPS`]); any value at any step and index
+    /// Any finite qpos value is read back bit for bit; any value at any step and index
     /// passes `check_plan_fits` exactly when it is finite and, inside a quaternion, leaves
     /// it unit within QUAT_TOLERANCE; otherwise the error names that step and index.
     #[test]
@@ -144,7 +137,7 @@ proptest! {
         if x.is_finite() {
             let back = round_trip(&plan).unwrap();
             let got = back.steps[step].qpos[i];
-            prop_assert!(ulps(got, x) <= READ_ULPS, "{:e} read as {:e}", x, got);
+            prop_assert!(same_bits(got, x), "{:e} read as {:e}", x, got);
         }
         let quat = quats(m).into_iter().find(|&a| (a..a + 4).contains(&i));
         let got = check_plan_fits(m, &plan);
@@ -251,7 +244,7 @@ proptest! {
     }
 
     /// Any text where a plan's number was: the reader never panics; a finite number as Rust
-    /// writes it (plainly or with an exponent) reads back unchanged (within [`READ_ULPS`]); what the reader takes
+    /// writes it (plainly or with an exponent) reads back bit for bit; what the reader takes
     /// is always finite (NaN, Infinity, 1e999 are refused by the JSON reader, naming the
     /// file).
     #[test]
@@ -281,7 +274,7 @@ proptest! {
                 let got = read.steps[0].qpos[1];
                 prop_assert!(got.is_finite(), "{} read as {}", token, got);
                 let want: f64 = token.parse().unwrap();
-                prop_assert!(ulps(got, want) <= READ_ULPS, "{} read as {:e}", token, got);
+                prop_assert!(same_bits(got, want), "{} read as {:e}", token, got);
             }
             Err(e) => {
                 let s = e.to_string();
