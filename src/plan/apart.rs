@@ -23,7 +23,7 @@ use crate::continuous::{HingeRanges, QposTracker, forward, interpolate_qpos, pro
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
 use crate::scene::{JointKind, Manipulator, Scene};
-use crate::tower::{STEP, StuckArm, Tower};
+use crate::tower::{BACKTRACKS, STEP, StuckArm, Tower};
 
 /// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
 /// far one arm of the continuous plan strays from its grid attitude): wide first, so a walk
@@ -353,7 +353,7 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
         Refused::Stuck(s) => {
             let at = inp.grid.world(s.joints[s.arm - 1]);
             let what = format!(
-                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){} (the following places the arms from the base up and does not revisit the walk of the arms below: this is not a proof that no arm-clear path exists)",
+                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){} (the following places the arms from the base up and goes back down to the arms below at most {} times: this is not a proof that no arm-clear path exists)",
                 s.arm,
                 if s.stuck.blocked_by.is_empty() {
                     "the arms below it".to_string()
@@ -369,7 +369,8 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
                     format!(" (search stopped after {STATE_BUDGET} states)")
                 } else {
                     String::new()
-                }
+                },
+                BACKTRACKS
             );
             (what, Some(s.joints[s.arm - 1]))
         }

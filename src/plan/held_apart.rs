@@ -29,7 +29,7 @@ use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
 use crate::planfile::{Step, VerdictInfo};
 use crate::scene::Scene;
-use crate::tower::STEP;
+use crate::tower::{BACKTRACKS, STEP};
 use crate::workpiece::PoseSet;
 
 /// What the held group's arm-apart following reads.
@@ -697,9 +697,10 @@ pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo
             (
                 s.member,
                 format!(
-                    "{} finds no way that keeps apart from {blockers} at step {} of the walk above it (the following places the arms from the tips down, one manipulator after another, and does not revisit what it placed: this is not a proof that no arm-clear path exists)",
+                    "{} finds no way that keeps apart from {blockers} at step {} of the walk above it (the following places the arms from the tips down, one manipulator after another, goes back to the arms above in a manipulator at most {} times and never to a manipulator placed before: this is not a proof that no arm-clear path exists)",
                     arm((s.member, n - s.level.i)),
-                    s.level.stuck.step
+                    s.level.stuck.step,
+                    BACKTRACKS
                 ),
             )
         }

@@ -31,7 +31,7 @@ pub type ApartTest<'a> = dyn Fn(usize, &[Point], Point, f64) -> Result<usize, us
 
 /// The test of [`expand_apart2`]: arm `k - 1` (`true`) or arm `k`, the step, the joints
 /// placed between the walk below and it, its end's grid point; as [`ApartTest`].
-pub type PairTest<'a> = dyn Fn(bool, usize, &[Point], Point) -> Result<usize, usize> + 'a;
+pub type PairTest<'a> = dyn Fn(bool, usize, u32, &[Point], Point) -> Result<usize, usize> + 'a;
 
 /// The walk of the levels placed so far: per step, each level's node and joint's grid point
 /// (in the order the following places them), and the step of the first walk it came from.
@@ -44,6 +44,10 @@ pub struct Placed {
     /// `origin[t]`: the step of the walk the following started from that step `t` belongs to
     /// (the cooperative product walk's step, for a tip-rooted following).
     pub origin: Vec<usize>,
+    /// `below[t]`: the step of the walk of one level fewer that step `t` came from (the
+    /// following's backtracking names a step of a walk it keeps by it). Empty for the walk a
+    /// following starts from.
+    pub below: Vec<usize>,
 }
 
 impl Placed {
@@ -53,6 +57,7 @@ impl Placed {
             nodes: self.nodes.iter().map(|n| n[..i].to_vec()).collect(),
             points: self.points.iter().map(|n| n[..i].to_vec()).collect(),
             origin: self.origin.clone(),
+            below: self.below.clone(),
         }
     }
 }
@@ -76,67 +81,152 @@ pub struct StuckLevel {
     pub origin: usize,
 }
 
+/// How many times [`follow_levels`] may go back to a level below the one that found no way.
+pub const BACKTRACKS: usize = 24;
+
+/// The code a state forbidden by the backtracking's no-goods gets from the test (never shown:
+/// [`Stuck::blocked_by`] leaves it out).
+const NOGOOD: usize = usize::MAX;
+
+/// A no-good of [`follow_levels`]: the level must not be at node `node` while the walk below
+/// is within [`NOGOOD_STEPS`] steps of `step`.
+#[derive(Debug, Clone, Copy)]
+struct NoGood {
+    step: usize,
+    node: u32,
+}
+
+/// How many steps of the walk below a no-good reaches either way.
+const NOGOOD_STEPS: usize = 2;
+
 /// An arm-apart following over the levels `levels` in the order they are placed
 /// (`levels[0]` is the level of `placed`, the walk already fixed; `start[i]`, `goal[i]` are
 /// level `levels[i]`'s start and goal nodes): each level by [`expand_apart`] against the walk
 /// below, and where it finds no way, the level below walks again together with it
-/// ([`expand_apart2`], a budget of `budget / 8`), before the following gives up.
+/// ([`expand_apart2`], a budget of `budget / 8`). Where that finds none either, the following
+/// backtracks: the level below walks again, kept off the node it had where the level above
+/// got stuck (a no-good, for [`NOGOOD_STEPS`] steps of its own walk below either way; never
+/// its start or goal), and the levels above follow it again. A level that then finds no way
+/// sends the backtracking one level further down; a level that walks as before keeps the
+/// no-goods of the levels above. At most [`BACKTRACKS`] times, then the following gives up
+/// with the furthest level that got stuck. No-goods only remove walks, so what is returned
+/// passes `apart` at every step, as without them, and the walk is the same on every run.
 pub(crate) fn follow_levels(
     grid: &Grid,
     levels: &[&Level],
     (start, goal): (&[u32], &[u32]),
-    mut placed: Placed,
+    placed: Placed,
     apart: &LevelTest,
     budget: usize,
 ) -> Result<Placed, StuckLevel> {
-    let mut below = placed.clone();
-    for i in 1..levels.len() {
+    let n = levels.len();
+    // walks[i]: the walk of the first i + 1 levels placed.
+    let mut walks: Vec<Placed> = vec![placed];
+    let mut nogoods: Vec<Vec<NoGood>> = vec![Vec::new(); n];
+    // prev[i]: the walk level i had before the backtracking sent it to walk again.
+    let mut prev: Vec<Option<Vec<Vec<u32>>>> = vec![None; n];
+    let (mut backtracks, mut worst): (usize, Option<StuckLevel>) = (0, None);
+    let mut i = 1;
+    while i < n {
+        let placed = &walks[i - 1];
+        // A no-good never forbids the level's own start or goal (every walk has them).
+        let forbidden = |i: usize, t: usize, u: u32| {
+            let last = walks[i - 1].nodes.len() - 1;
+            let ends = (t == 0 && u == start[i]) || (t == last && u == goal[i]);
+            !ends
+                && nogoods[i]
+                    .iter()
+                    .any(|g| g.node == u && g.step.abs_diff(t) <= NOGOOD_STEPS)
+        };
         let next = expand_apart(
             grid,
             levels[i - 1],
             levels[i],
-            &placed,
+            placed,
             (start[i], goal[i]),
-            &|t, p| apart(i, &placed.points[t], p, &placed, t),
+            &|t, u, p| {
+                if forbidden(i, t, u) {
+                    return Err(NOGOOD);
+                }
+                apart(i, &placed.points[t], p, placed, t)
+            },
             budget,
         );
         let next = match next {
-            Err(stuck) if i >= 2 => {
-                // Let level i - 1 walk again, together with level i.
+            // Let level i - 1 walk again, together with level i (not when level i is walking
+            // again under no-goods: those name steps of the walk of level i - 1).
+            Err(stuck) if i >= 2 && nogoods[i].is_empty() => {
+                let below = &walks[i - 2];
                 let both = expand_apart2(
                     grid,
                     (levels[i - 2], levels[i - 1], levels[i]),
-                    &below,
+                    below,
                     ((start[i - 1], start[i]), (goal[i - 1], goal[i])),
-                    &|lower, t, extra, p| {
+                    &|lower, t, u, extra, p| {
+                        if lower && forbidden(i - 1, t, u) {
+                            return Err(NOGOOD);
+                        }
                         let mut joints = below.points[t].clone();
                         joints.extend_from_slice(extra);
-                        apart(if lower { i - 1 } else { i }, &joints, p, &below, t)
+                        apart(if lower { i - 1 } else { i }, &joints, p, below, t)
                     },
                     budget / 8,
                 );
-                both.map_err(|_| (stuck, placed.points.clone()))
+                both.map(|p| {
+                    // The new walk of level i - 1 is the lower part of it, step for step.
+                    let mut lower = p.first(i);
+                    lower.below = p.below.clone();
+                    let mut upper = p;
+                    upper.below = (0..upper.nodes.len()).collect();
+                    walks[i - 1] = lower;
+                    upper
+                })
+                .map_err(|_| stuck)
             }
-            other => other.map_err(|stuck| (stuck, placed.points.clone())),
+            other => other,
         };
-        let origin_of = |t: usize| placed.origin[t];
         match next {
             Ok(p) => {
-                placed = p;
-                // The walk below the level just placed (for the next level's fallback).
-                below = placed.first(i);
+                // The levels above keep their no-goods while this level walks as before
+                // (they name steps of this walk).
+                if prev[i].as_ref().is_some_and(|w| *w != p.nodes) {
+                    for g in &mut nogoods[i + 1..] {
+                        g.clear();
+                    }
+                }
+                prev[i] = None;
+                walks.truncate(i);
+                walks.push(p);
+                i += 1;
             }
-            Err((stuck, points)) => {
-                return Err(StuckLevel {
+            Err(stuck) => {
+                let placed = &walks[i - 1];
+                let here = StuckLevel {
                     i,
-                    joints: points[stuck.step].clone(),
-                    origin: origin_of(stuck.step),
+                    joints: placed.points[stuck.step].clone(),
+                    origin: placed.origin[stuck.step],
                     stuck,
+                };
+                let step = here.stuck.step;
+                if worst.as_ref().is_none_or(|w| here.i > w.i) {
+                    worst = Some(here);
+                }
+                if i < 2 || backtracks == BACKTRACKS {
+                    return Err(worst.expect("set above"));
+                }
+                // Level i - 1 walks again, away from where its joint was at that step.
+                backtracks += 1;
+                nogoods[i - 1].push(NoGood {
+                    step: placed.below[step],
+                    node: placed.nodes[step][i - 1],
                 });
+                i -= 1;
+                prev[i] = walks.pop().map(|w| w.nodes);
+                walks.truncate(i);
             }
         }
     }
-    Ok(placed)
+    Ok(walks.pop().expect("at least the walk it started from"))
 }
 
 /// Why the following could not keep the new arm apart.
@@ -164,7 +254,7 @@ pub(crate) fn expand_apart(
     member_lvl: &Level,
     placed: &Placed,
     (start_member, goal_member): (u32, u32),
-    apart: &dyn Fn(usize, Point) -> Result<usize, usize>,
+    apart: &dyn Fn(usize, u32, Point) -> Result<usize, usize>,
     budget: usize,
 ) -> Result<Placed, Stuck> {
     let last = placed.nodes.len() - 1;
@@ -193,7 +283,7 @@ pub(crate) fn expand_apart(
                 .map(|w| (t + 1, w));
             out.extend(inner.chain(onward).filter(|&(t2, w)| is_member(t2, w)));
         },
-        |t, u| apart(t, point(u)).map(|c| c.min(STEP)),
+        |t, u| apart(t, u, point(u)).map(|c| c.min(STEP)),
     )?;
     Ok(extend(placed, &states, |u| vec![(u, point(u))]))
 }
@@ -295,6 +385,7 @@ fn extend<S: Copy>(
         out.nodes.push(nodes);
         out.points.push(points);
         out.origin.push(placed.origin[t]);
+        out.below.push(t);
     }
     out
 }
@@ -304,7 +395,7 @@ fn extend<S: Copy>(
 fn stuck(step: usize, blocked: HashMap<(usize, usize), usize>, budget: bool) -> Stuck {
     let mut count: HashMap<usize, usize> = HashMap::new();
     for ((t, arm), n) in blocked {
-        if t >= step {
+        if t >= step && arm != NOGOOD {
             *count.entry(arm).or_default() += n;
         }
     }
@@ -366,8 +457,8 @@ pub(crate) fn expand_apart2(
             }
         },
         |t, (a, b)| {
-            let c1 = apart(true, t, &[], pa(a))?;
-            let c2 = apart(false, t, &[pa(a)], pb(b))?;
+            let c1 = apart(true, t, a, &[], pa(a))?;
+            let c2 = apart(false, t, b, &[pa(a)], pb(b))?;
             Ok(c1.max(c2).min(STEP))
         },
     )?;

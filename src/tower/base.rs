@@ -129,6 +129,7 @@ impl<'a> Tower<'a> {
             nodes: vec![vec![start[0]]],
             points: vec![vec![self.point_of(0, start[0])]],
             origin: vec![0],
+            below: Vec::new(),
         };
         let levels: Vec<&Level> = self.levels.iter().collect();
         let test = |k: usize, joints: &[Point], p: Point, below: &Placed, t: usize| {

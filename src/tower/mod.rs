@@ -45,7 +45,7 @@ mod testkit;
 mod tip;
 mod within;
 
-pub use apart::{ApartTest, LevelTest, Placed, STEP, Stuck, StuckLevel};
+pub use apart::{ApartTest, BACKTRACKS, LevelTest, Placed, STEP, Stuck, StuckLevel};
 pub use base::{StuckArm, Tower};
 pub use level::{ArmSpace, Level, MapError};
 pub use stack::BuildError;

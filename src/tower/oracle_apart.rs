@@ -411,9 +411,10 @@ fn follow_apart_agrees_with_exhaustive_search() {
     let share = report(&tally);
     assert!(tally.instances >= 500);
     assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
-    // Measured (seed 16, 1000 rounds, 9 s): 935 feasible, 913 found (97.6%); planar 2 arms
-    // 256 of 256, 3 arms 211 of 213, 4 arms 247 of 267; spatial 2 arms 104 of 104, 3 arms 95
-    // of 95 (91.2% before the two-level fallback of `follow_apart`). The target is
+    // Measured (seed 16, 1000 rounds, 5-9 s): 935 feasible, 914 found (97.8%); planar 2 arms
+    // 256 of 256, 3 arms 211 of 213, 4 arms 248 of 267; spatial 2 arms 104 of 104, 3 arms 95
+    // of 95 (91.2% before the two-level fallback of `follow_apart`, 97.6% before its
+    // backtracking). The target is
     // 99%; this floor only guards against a regression below what is reached.
     assert!(share >= 0.95, "found {:.1}%", 100.0 * share);
 }
@@ -433,8 +434,8 @@ fn follow_apart_with_joint_ranges_agrees_with_exhaustive_search() {
     let share = report(&tally);
     assert!(tally.instances >= 500);
     assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
-    // Measured (seed 17, 600 rounds, 2 s): 506 with an in-range arm-apart path, 479 found
-    // (94.7%); planar 2 arms 152 of 152, 3 arms 122 of 126, 4 arms 97 of 117; spatial 2 arms
+    // Measured (seed 17, 600 rounds, 2 s): 506 with an in-range arm-apart path, 480 found
+    // (94.9%); planar 2 arms 152 of 152, 3 arms 122 of 126, 4 arms 98 of 117; spatial 2 arms
     // 59 of 59, 3 arms 49 of 52; 72 where the obstacles allow a path and the ranges do not
     // (the following refuses: exit 4, where an exact verdict would say exit 3). This floor
     // only guards against a regression.

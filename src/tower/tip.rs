@@ -138,6 +138,7 @@ impl<'a> TipTower<'a> {
             nodes: walk.iter().map(|&u| vec![u]).collect(),
             points: walk.iter().map(|&u| vec![self.point_of(n, u)]).collect(),
             origin: (0..walk.len()).collect(),
+            below: Vec::new(),
         };
         let levels: Vec<&Level> = self.levels.iter().rev().collect();
         let rev = |c: &[u32]| c.iter().rev().copied().collect::<Vec<u32>>();
