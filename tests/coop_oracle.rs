@@ -9,12 +9,18 @@
 //! a move goes to an equal or adjacent clear pose, every joint of every manipulator to an
 //! equal or adjacent grid point, bases fixed, every attitude in its shell (checked here from
 //! the arm length, not through `Shell::find`) and clear, every tip on its grasp point.
+//!
+//! The same search with an arm-arm rule on every state (issue 16) measures the held group's
+//! arm-apart following (`coop::Follower`): `held_arm_apart_following_agrees_with_exhaustive_search`.
 
 use std::collections::{HashMap, VecDeque};
 use std::time::Instant;
 
 use bfa::clearance::{AttitudeTable, Obstacles, distance_field};
-use bfa::coop::{CoopNoPath, CoopStep, CoopVerdict, Member, Pose, PoseSpace, check_walk, solve};
+use bfa::coop::{
+    CoopNoPath, CoopStep, CoopVerdict, Followed, Follower, Member, Pose, PoseSpace, check_walk,
+    solve, solve_following,
+};
 use bfa::grid::{Grid, Point, Shell, add, sub};
 use bfa::scene::{Obstacle, Shape};
 use bfa::tower::ArmSpace;
@@ -32,6 +38,7 @@ const BUDGET: u64 = 1 << 30;
 
 struct Arm {
     length: f64,
+    radius: f64,
     shell: Shell,
     table: AttitudeTable,
 }
@@ -91,6 +98,16 @@ impl Instance {
 
     /// Run BFA on the instance.
     fn solve(&self) -> CoopVerdict {
+        self.with_poses(|poses| {
+            let members = self.members(&self.start, &self.goal);
+            solve(&self.grid, members, poses, BUDGET, || {})
+                .expect("small instance fits the budget")
+                .0
+        })
+    }
+
+    /// `f` of the instance's pose space.
+    fn with_poses<R>(&self, f: impl FnOnce(&PoseSpace) -> R) -> R {
         let clear = |w: Pose| self.clear(w);
         let poses = PoseSpace {
             orientations: self.orientations,
@@ -100,25 +117,15 @@ impl Instance {
             start: self.start_pose,
             goal: self.goal_pose,
         };
-        let members = self.members(&self.start, &self.goal);
-        solve(&self.grid, members, &poses, BUDGET, || {})
-            .expect("small instance fits the budget")
-            .0
+        f(&poses)
     }
 
     /// bfa's own walk check.
     fn bfa_check(&self, path: &[CoopStep]) -> Result<(), String> {
-        let clear = |w: Pose| self.clear(w);
-        let poses = PoseSpace {
-            orientations: self.orientations,
-            cyclic: self.cyclic,
-            grasp: self.grasp.clone(),
-            clear: &clear,
-            start: self.start_pose,
-            goal: self.goal_pose,
-        };
         let members = self.members(&self.start, &self.goal);
-        check_walk(&self.grid, &members, &poses, path).map_err(|e| e.to_string())
+        self.with_poses(|poses| {
+            check_walk(&self.grid, &members, poses, path).map_err(|e| e.to_string())
+        })
     }
 
     /// Whether arm `arm` of a manipulator can lie from `x` to `y`: both on the grid, length
@@ -314,6 +321,16 @@ fn enumerate_configs(inst: &Instance, m: usize) -> Configs {
 /// Exhaustive breadth-first search over (pose, configurations). `None` when the state space
 /// exceeds [`STATE_CAP`].
 fn exhaustive(inst: &Instance, cfgs: &[Configs]) -> Option<bool> {
+    exhaustive_where(inst, cfgs, &|_| true)
+}
+
+/// [`exhaustive`] over the states whose configurations pass `ok` (every manipulator's joints,
+/// base first).
+fn exhaustive_where(
+    inst: &Instance,
+    cfgs: &[Configs],
+    ok: &dyn Fn(&[&[Point]]) -> bool,
+) -> Option<bool> {
     let g = &inst.grid;
     let k = inst.orientations;
     let mm = cfgs.len();
@@ -380,6 +397,10 @@ fn exhaustive(inst: &Instance, cfgs: &[Configs]) -> Option<bool> {
     ) else {
         return Some(false);
     };
+    let starts_ok = |c: &[Vec<Point>]| ok(&c.iter().map(Vec::as_slice).collect::<Vec<_>>());
+    if !starts_ok(&inst.start) || !starts_ok(&inst.goal) {
+        return Some(false);
+    }
     if s == t {
         return Some(true);
     }
@@ -433,11 +454,15 @@ fn exhaustive(inst: &Instance, cfgs: &[Configs]) -> Option<bool> {
                 }
             }
             // Cartesian product of the candidates.
+            let ls2 = lists[key2].as_ref().expect("adjacent pose has states");
             let mut idx = vec![0usize; mm];
             loop {
                 let pos: Vec<u32> = (0..mm).map(|m| cands[m][idx[m]]).collect();
                 let id2 = encode(key2, &pos);
-                if !seen[id2] {
+                let configs: Vec<&[Point]> = (0..mm)
+                    .map(|m| cfgs[m].all[ls2[m][pos[m] as usize] as usize].as_slice())
+                    .collect();
+                if !seen[id2] && ok(&configs) {
                     if id2 == t {
                         return Some(true);
                     }
@@ -622,6 +647,7 @@ fn random_instance(rng: &mut StdRng, workpiece: bool) -> Option<(Instance, Vec<C
             let table = AttitudeTable::build(&grid, &shell, radius, &obs, &field);
             arms.push(Arm {
                 length,
+                radius,
                 shell,
                 table,
             });
@@ -921,6 +947,7 @@ fn window_case(open: bool) -> (Instance, Vec<Configs>) {
                 let table = AttitudeTable::build(&grid, &shell, 0.1, &obs, &field);
                 Arm {
                     length: 1.0,
+                    radius: 0.1,
                     shell,
                     table,
                 }
@@ -977,4 +1004,296 @@ fn two_manipulators_carry_a_point_through_a_window_and_not_through_a_wall() {
         CoopVerdict::NoPath(CoopNoPath::Disconnected { .. } | CoopNoPath::GoalInvalid { .. }) => {}
         v => panic!("window closed: {v:?}"),
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Arms kept apart (issue 16, "Must show 1" for groups that hold a work-piece).
+
+/// The gap the arm-apart oracle asks between arm capsules, besides their radii (cells).
+const GAPS: [f64; 3] = [0.0, 0.1, 0.25];
+
+/// What the held arm-apart oracle asks of every state: two arms at least their radii and a gap
+/// apart (axis distance, computed here), for every pair of non-adjacent arms of one
+/// manipulator and every pair of arms of two manipulators but their two top arms (they hold
+/// the work-piece, at one point or at grasp points a cell or two apart).
+struct ApartRule {
+    /// `(m1, k1, m2, k2, need)`: arm `k1` of manipulator `m1`, arm `k2` of `m2`, the axis
+    /// distance they need.
+    pairs: Vec<(usize, usize, usize, usize, f64)>,
+}
+
+impl ApartRule {
+    fn new(inst: &Instance, gap: f64) -> ApartRule {
+        let mut pairs = Vec::new();
+        let arms: Vec<(usize, usize)> = (0..inst.manips.len())
+            .flat_map(|m| (0..inst.manips[m].arms.len()).map(move |k| (m, k)))
+            .collect();
+        for (a, &(m1, k1)) in arms.iter().enumerate() {
+            for &(m2, k2) in &arms[a + 1..] {
+                let top = |m: usize, k: usize| k + 1 == inst.manips[m].arms.len();
+                if (m1 == m2 && k2 <= k1 + 1) || (m1 != m2 && top(m1, k1) && top(m2, k2)) {
+                    continue;
+                }
+                let r = inst.manips[m1].arms[k1].radius + inst.manips[m2].arms[k2].radius;
+                pairs.push((m1, k1, m2, k2, r + gap));
+            }
+        }
+        ApartRule { pairs }
+    }
+
+    /// The first pair closer than it needs in the configurations `c` (joints base first).
+    fn too_close(&self, c: &[&[Point]]) -> Option<(usize, usize, usize, usize, f64)> {
+        self.pairs
+            .iter()
+            .copied()
+            .find_map(|(m1, k1, m2, k2, need)| {
+                let d = segment_distance(c[m1][k1], c[m1][k1 + 1], c[m2][k2], c[m2][k2 + 1]);
+                (d < need - 1e-9).then_some((m1, k1, m2, k2, d))
+            })
+    }
+
+    /// The follower's test: member `m`'s `i`-th arm from the tip, lower end `p`, the joints
+    /// above it (tip first), against its own arms above and every step, at this product
+    /// step, of the other members' walks (their start and goal before they are followed).
+    fn test(
+        &self,
+        inst: &Instance,
+        (m, i): (usize, usize),
+        joints: &[Point],
+        p: Point,
+        step: usize,
+        done: &[Option<Followed>],
+    ) -> Result<usize, usize> {
+        let n = inst.manips[m].arms.len();
+        let k = n - i;
+        let (lo_end, hi_end) = (p, joints[i - 1]);
+        for &(m1, k1, m2, k2, need) in &self.pairs {
+            let (other, ko) = match (m1 == m, m2 == m) {
+                (true, false) if k1 == k => (m2, k2),
+                (false, true) if k2 == k => (m1, k1),
+                (true, true) if k1 == k || k2 == k => {
+                    // Own arm above (placed already), tip-first joints: arm `n - 1 - j` runs
+                    // from joints[j + 1] to joints[j].
+                    let kk = if k1 == k { k2 } else { k1 };
+                    if kk < k {
+                        continue;
+                    }
+                    let j = n - 1 - kk;
+                    let d = segment_distance(lo_end, hi_end, joints[j + 1], joints[j]);
+                    if d < need - 1e-9 {
+                        return Err(m * 10 + kk);
+                    }
+                    continue;
+                }
+                _ => continue,
+            };
+            let Some(f) = &done[other] else { continue };
+            let lo = f.origin.partition_point(|&o| o < step);
+            let hi = f.origin.partition_point(|&o| o <= step);
+            for q in &f.points[lo..hi] {
+                if segment_distance(lo_end, hi_end, q[ko], q[ko + 1]) < need - 1e-9 {
+                    return Err(other * 10 + ko);
+                }
+            }
+        }
+        Ok(0)
+    }
+}
+
+/// Distance between planar segments `p0`-`p1` and `q0`-`q1` in cells: 0 where they cross,
+/// else the least of the four end-to-segment distances (written here, apart from bfa's).
+fn segment_distance(p0: Point, p1: Point, q0: Point, q1: Point) -> f64 {
+    let v = |p: Point| [p[0] as f64, p[1] as f64, p[2] as f64];
+    let (a, b, c, d) = (v(p0), v(p1), v(q0), v(q1));
+    let point_seg = |x: [f64; 3], s: [f64; 3], e: [f64; 3]| {
+        let w = [e[0] - s[0], e[1] - s[1], e[2] - s[2]];
+        let ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+        let t = if ww > 0.0 {
+            (((x[0] - s[0]) * w[0] + (x[1] - s[1]) * w[1] + (x[2] - s[2]) * w[2]) / ww)
+                .clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let y = [s[0] + t * w[0], s[1] + t * w[1], s[2] + t * w[2]];
+        ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt()
+    };
+    // Segments that cross (planar here) are at distance 0.
+    let cross = |o: [f64; 3], x: [f64; 3], y: [f64; 3]| {
+        (x[0] - o[0]) * (y[1] - o[1]) - (x[1] - o[1]) * (y[0] - o[0])
+    };
+    let (d1, d2) = (cross(c, d, a), cross(c, d, b));
+    let (d3, d4) = (cross(a, b, c), cross(a, b, d));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return 0.0;
+    }
+    point_seg(a, c, d)
+        .min(point_seg(b, c, d))
+        .min(point_seg(c, a, b))
+        .min(point_seg(d, a, b))
+}
+
+/// How the held arm-apart following did on one instance.
+enum HeldOutcome {
+    /// Obstacle-only "no path".
+    NoPath,
+    /// A walk.
+    Walk(Vec<CoopStep>),
+    /// No arm-apart walk found: where the first walk's first order got stuck.
+    Refused(String),
+}
+
+impl Instance {
+    /// The held group's arm-apart following as the plan stage runs it: every order of the
+    /// members, and up to 16 other product walks avoiding where the last one got stuck.
+    fn solve_apart(&self, rule: &ApartRule) -> HeldOutcome {
+        let members = self.members(&self.start, &self.goal);
+        let mm = self.manips.len();
+        let mut orders = vec![(0..mm).collect::<Vec<_>>()];
+        if mm == 2 {
+            orders.push(vec![1, 0]);
+        } else {
+            orders.extend([[0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]].map(Vec::from));
+        }
+        let test =
+            |m: usize, i: usize, j: &[Point], p: Point, step: usize, done: &[Option<Followed>]| {
+                rule.test(self, (m, i), j, p, step, done)
+            };
+        let follow = |f: &mut Follower| {
+            let mut first = None;
+            for _ in 0..=16 {
+                let mut stuck = None;
+                for order in &orders {
+                    match f.apart(&test, order, 4_000_000) {
+                        Ok(steps) => return Ok(steps),
+                        Err(s) => {
+                            stuck.get_or_insert(s);
+                        }
+                    }
+                }
+                let stuck = stuck.expect("one order");
+                let step = stuck.level.origin;
+                first.get_or_insert(stuck);
+                if !f.reroute(step, 2_000_000) {
+                    break;
+                }
+            }
+            Err(first)
+        };
+        let (verdict, _) = self
+            .with_poses(|poses| solve_following(&self.grid, members, poses, BUDGET, || {}, follow))
+            .expect("small instance fits the budget");
+        match verdict {
+            Ok(CoopVerdict::Path(steps)) => HeldOutcome::Walk(steps),
+            Ok(CoopVerdict::NoPath(_)) => HeldOutcome::NoPath,
+            Err(first) => HeldOutcome::Refused(format!("{first:?}")),
+        }
+    }
+}
+
+/// Every manipulator's joints, base first.
+type Configuration = Vec<Vec<Point>>;
+
+/// Start and goal configurations at the instance's poses that keep every pair apart (`None`
+/// when 64 draws find none).
+fn apart_ends(
+    rng: &mut StdRng,
+    inst: &Instance,
+    cfgs: &[Configs],
+    rule: &ApartRule,
+) -> Option<[Configuration; 2]> {
+    let mut pick = |w: Pose| -> Option<Vec<Vec<Point>>> {
+        (0..64).find_map(|_| {
+            let c: Vec<Vec<Point>> = (0..cfgs.len())
+                .map(|m| {
+                    let list = &cfgs[m].by_tip[inst.grid.index(inst.grasp_point(w, m))];
+                    cfgs[m].all[list[rng.random_range(0..list.len())] as usize].clone()
+                })
+                .collect();
+            let refs: Vec<&[Point]> = c.iter().map(Vec::as_slice).collect();
+            rule.too_close(&refs).is_none().then_some(c)
+        })
+    };
+    Some([pick(inst.start_pose)?, pick(inst.goal_pose)?])
+}
+
+/// At least 500 random small instances of 2-3 planar manipulators of 1-3 arms that hold one
+/// point or a work-piece, arm-arm gaps of 0-0.25 cells besides the radii: the held group's
+/// arm-apart following (`coop::Follower::apart` and `reroute`, as `plan/held_apart` drives
+/// them) never returns a walk with two arms too close or a walk the exhaustive search (the
+/// same rule on every state, no towers) does not have, and never an obstacle-only "no path"
+/// where the search finds an arm-apart path. The share of arm-apart paths found is printed
+/// with the misses; the floor guards the measured share.
+#[test]
+fn held_arm_apart_following_agrees_with_exhaustive_search() {
+    let t = Instant::now();
+    let mut rng = StdRng::seed_from_u64(0xc00b_0016);
+    let (mut instances, mut feasible, mut found, mut refused_rightly) = (0, 0, 0, 0);
+    let mut misses = Vec::new();
+    let mut attempts = 0;
+    while instances < 500 {
+        attempts += 1;
+        assert!(attempts < 50_000, "generator too lopsided");
+        let workpiece = rng.random_bool(0.5);
+        let Some((mut inst, cfgs)) = random_instance(&mut rng, workpiece) else {
+            continue;
+        };
+        let rule = ApartRule::new(&inst, GAPS[rng.random_range(0..GAPS.len())]);
+        let Some([start, goal]) = apart_ends(&mut rng, &inst, &cfgs, &rule) else {
+            continue;
+        };
+        (inst.start, inst.goal) = (start, goal);
+        let ok = |c: &[&[Point]]| rule.too_close(c).is_none();
+        let Some(truth) = exhaustive_where(&inst, &cfgs, &ok) else {
+            continue;
+        };
+        instances += 1;
+        feasible += truth as usize;
+        let tag = format!(
+            "attempt {attempts} (workpiece {workpiece}, {} manipulators)",
+            inst.manips.len()
+        );
+        match inst.solve_apart(&rule) {
+            HeldOutcome::NoPath => {
+                assert!(
+                    !truth,
+                    "{tag}: obstacle-only no path, the search finds an arm-apart path"
+                );
+            }
+            HeldOutcome::Walk(steps) => {
+                assert!(
+                    truth,
+                    "{tag}: a walk where the search finds no arm-apart path"
+                );
+                inst.own_check(&steps)
+                    .unwrap_or_else(|e| panic!("{tag}: {e}"));
+                for (s, st) in steps.iter().enumerate() {
+                    let refs: Vec<&[Point]> = st.joints.iter().map(Vec::as_slice).collect();
+                    if let Some(c) = rule.too_close(&refs) {
+                        panic!("{tag}: step {s}: arms too close {c:?}");
+                    }
+                }
+                found += 1;
+            }
+            HeldOutcome::Refused(why) if truth => misses.push(format!("{tag}: {why}")),
+            HeldOutcome::Refused(_) => refused_rightly += 1,
+        }
+    }
+    let share = found as f64 / feasible.max(1) as f64;
+    eprintln!(
+        "held arm-apart oracle: {instances} instances, {feasible} with an arm-apart path, {found} \
+         found ({:.1}%), {refused_rightly} refused rightly, {} misses, {:.1} s",
+        100.0 * share,
+        misses.len(),
+        t.elapsed().as_secs_f64()
+    );
+    for m in &misses {
+        eprintln!("miss: {m}");
+    }
+    assert!(feasible >= 100, "feasible {feasible}");
+    // Measured (seed 0xc00b_0016, 500 instances, 5 s): 360 with an arm-apart path, 304 found
+    // (84.4%), 54 refused rightly, 56 misses. Most misses are stuck at the first product
+    // step: a member keeps apart from every step the members followed before it take within
+    // that product step (the merge may pair any of them), where the search lets them take
+    // turns. The issue's target is 99%; this floor only guards against a regression.
+    assert!(share >= 0.80, "found {:.1}%", 100.0 * share);
 }
