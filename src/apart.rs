@@ -202,8 +202,15 @@ impl SelfApart {
                 tight = 1.0 - (d - need) / self.room;
             }
         }
+        let (mid_a, half_a) = ((a0 + a1) * 0.5, (a1 - a0).norm() * 0.5);
         for &(j, need) in pairs {
             let (b0, b1) = (grid.world(joints[j]), grid.world(joints[j + 1]));
+            // The midpoints' distance less the half lengths bounds the axes' distance from
+            // below: a pair that far apart is roomy, with no need of the exact distance.
+            let far = (mid_a - (b0 + b1) * 0.5).norm() - half_a - (b1 - b0).norm() * 0.5;
+            if far > need + self.room + 1e-9 {
+                continue;
+            }
             let d = axis_distance(&a0, &a1, &b0, &b1);
             if d < need {
                 return Err(j + 1);

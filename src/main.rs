@@ -69,7 +69,10 @@ enum Command {
         /// The plan is the same for any count.
         #[arg(long, value_name = "N", value_parser = parse_threads)]
         threads: Option<usize>,
-        /// Memory limit for the tower, e.g. 512M or 4G (default: the available memory).
+        /// Memory limit for the planner's large tables, e.g. 512M or 4G (default: the
+        /// available memory): the clearance tables and towers are estimated and refused (exit
+        /// 2) before any is built, and the cooperative product search stops (exit 2) before
+        /// it outgrows what they leave.
         #[arg(long, value_parser = parse_bytes)]
         max_memory: Option<u64>,
         /// No progress bars or summary on stderr (errors and no-path reasons still print).
@@ -157,6 +160,10 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         /// Only list the cases (of the shard) and exit.
         #[arg(long)]
         list: bool,
+        /// Memory limit of the whole run, e.g. 2G (default: the available memory): each case
+        /// plans under its share (the limit divided by --jobs), as `bfa plan --max-memory`.
+        #[arg(long, value_parser = parse_bytes)]
+        max_memory: Option<u64>,
     },
     /// Plan the paper's scenes (or the given models) several times and print a table of
     /// off-line and real-time seconds, steps, tower nodes and memory (medians), with the
@@ -307,6 +314,7 @@ fn main() -> ExitCode {
             record_failures,
             keep_plans,
             list,
+            max_memory,
         } => check_cmd(CheckArgs {
             paths,
             junit,
@@ -316,6 +324,7 @@ fn main() -> ExitCode {
             record_failures,
             keep_plans,
             list,
+            max_memory,
         }),
         Command::Bench {
             models,
@@ -613,6 +622,7 @@ struct CheckArgs {
     record_failures: PathBuf,
     keep_plans: Option<PathBuf>,
     list: bool,
+    max_memory: Option<u64>,
 }
 
 fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
@@ -649,6 +659,7 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
         jobs: a.jobs.map_or(0, |n| cap_threads("--jobs", n)),
         record_failures: Some(a.record_failures),
         keep_plans: a.keep_plans,
+        max_memory: a.max_memory,
     };
     let results = check::run(&entries, &opts, say)?;
     let wall = t0.elapsed().as_secs_f64();

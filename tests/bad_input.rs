@@ -538,7 +538,7 @@ fn a_grid_too_large_to_index_is_named_with_its_cell_and_bounds() {
 fn the_memory_guard_refuses_a_fine_grid_before_building_anything() {
     for (cell, expect) in [
         ("0.001", "more than bfa can index"),
-        ("0.004", "over the limit of 256 MiB"),
+        ("0.004", "over the limit of 256.0 MiB"),
     ] {
         let t0 = std::time::Instant::now();
         let (code, _, err) = bfa(&[

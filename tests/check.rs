@@ -1,6 +1,7 @@
 //! `bfa check`: a moved obstacle makes the suite fail (naming the case and its recording) until
 //! it is blessed; plans and JUnit are the same for any --jobs and across runs; the shards
-//! cover every case exactly once; broken case files exit 2 naming the file.
+//! cover every case exactly once; broken case files exit 2 naming the file; --max-memory
+//! bounds each case.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -240,4 +241,22 @@ fn a_broken_case_file_exits_2_naming_the_file() {
         let xml = std::fs::read_to_string(&junit).unwrap();
         assert!(xml.contains("<error "), "{name}: {xml}");
     }
+}
+
+/// `bfa check --max-memory` bounds every case's planning: each case plans under its share
+/// (the limit over --jobs), so a limit below a case's tables is that case's refusal (broken,
+/// exit 2, naming the limit), and a limit above them changes nothing.
+#[test]
+fn check_honours_max_memory_per_case() {
+    let case = root().join("validation/fig2_2arms.json");
+    // One job: its share is the whole limit (with more jobs it depends on the cores).
+    let o = bfa(&["check", s(&case), "--jobs", "1", "--max-memory", "2M"]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{out}");
+    assert!(
+        out.contains("BROKEN") && out.contains("over the limit of 2.0 MiB"),
+        "{out}"
+    );
+    let o = bfa(&["check", s(&case), "--jobs", "1", "--max-memory", "1G"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 }

@@ -202,6 +202,9 @@ pub struct RunOptions {
     pub record_failures: Option<PathBuf>,
     /// Write every case's plan (timing figures zeroed) and report here.
     pub keep_plans: Option<PathBuf>,
+    /// Memory limit of the whole run (`--max-memory`; default: the available memory): each
+    /// case plans under its share, this divided by the cases run at once.
+    pub max_memory: Option<u64>,
 }
 
 /// The plan with every timing figure zeroed (and no peak memory), so that plans of two runs
@@ -250,7 +253,11 @@ fn write_outputs(dir: &Path, name: &str, obs: &Observed) -> Result<(), CheckErro
 }
 
 /// Plan and validate one case; errors name the case file `path`.
-fn observe(case: &Case, path: &Path) -> Result<(crate::mjcf::LoadedModel, Observed), CheckError> {
+fn observe(
+    case: &Case,
+    path: &Path,
+    max_memory: Option<u64>,
+) -> Result<(crate::mjcf::LoadedModel, Observed), CheckError> {
     let model = crate::mjcf::load(&case.model_path).map_err(|error| CheckError::Load {
         case: path.to_path_buf(),
         error,
@@ -258,7 +265,7 @@ fn observe(case: &Case, path: &Path) -> Result<(crate::mjcf::LoadedModel, Observ
     let opts = PlanOptions {
         cell: case.file.plan.cell,
         margin: case.file.plan.margin,
-        max_memory: None,
+        max_memory,
         allow_arm_contacts: case.file.plan.allow_arm_contacts,
         arm_margin: None,
     };
@@ -298,7 +305,7 @@ fn run_case(entry: &Entry, opts: &RunOptions) -> CaseResult {
             return result;
         }
     };
-    let (model, obs) = match observe(case, &entry.path) {
+    let (model, obs) = match observe(case, &entry.path, opts.max_memory) {
         Ok(x) => x,
         Err(m) => {
             result.outcome = Outcome::Broken(m.to_string());
@@ -355,6 +362,14 @@ pub fn run(
             jobs: opts.jobs,
             error,
         })?;
+    // Each case plans under its share of the memory limit (the default, the available
+    // memory, is read by each plan as it starts).
+    let opts = &RunOptions {
+        max_memory: opts
+            .max_memory
+            .map(|m| m / pool.current_num_threads().max(1) as u64),
+        ..opts.clone()
+    };
     // Lines are printed in case order: done results wait here for the ones before them.
     let pending: Mutex<(usize, BTreeMap<usize, String>)> = Mutex::new((0, BTreeMap::new()));
     let results = pool.install(|| {

@@ -91,19 +91,20 @@ pub enum PlanError {
         min: [f64; 3],
         max_corner: [f64; 3],
     },
-    /// The tower would not fit in memory.
+    /// The clearance tables and towers would not fit in memory (estimated before any is
+    /// built).
     #[error(
-        "the tower needs about {need_mib} MiB at cell {cell} m, over the limit of {limit_mib} MiB; use a coarser cell (about {suggest:.3} m fits) or raise --max-memory"
+        "the clearance tables and towers need about {need_mib:.1} MiB at cell {cell} m, over the limit of {limit_mib:.1} MiB; use a coarser cell (about {suggest:.3} m fits) or raise --max-memory"
     )]
     MemoryLimit {
-        need_mib: u64,
-        limit_mib: u64,
+        need_mib: f64,
+        limit_mib: f64,
         cell: f64,
         suggest: f64,
     },
     /// The tower outgrew the memory limit while it was being built.
     #[error(
-        "the tower of manipulator '{manipulator}' grew past the memory limit of {limit_mib} MiB at level {level} ({nodes} nodes so far). Long narrow passages do this: arms that fold back onto each other inside them (BFA ignores collisions between arms) make very many distinct components. Use a coarser --cell, a larger --margin, or raise --max-memory"
+        "the tower of manipulator '{manipulator}' grew past the memory limit of {limit_mib} MiB at level {level} ({nodes} nodes so far). Long narrow passages do this: arms that fold back onto each other inside them make very many distinct components (the tower counts every way the arms can lie past the obstacles; keeping them apart comes after it). Use a coarser --cell, a larger --margin, or raise --max-memory"
     )]
     TowerTooLarge {
         manipulator: String,

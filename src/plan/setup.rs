@@ -210,8 +210,8 @@ fn check_limit(grid: &Grid, estimated: u64, opts: &PlanOptions) -> Result<u64, P
     if estimated > limit {
         let factor = (estimated as f64 / limit as f64).powf(1.0 / (2.0 * ndim as f64 - 1.0));
         return Err(PlanError::MemoryLimit {
-            need_mib: estimated >> 20,
-            limit_mib: limit >> 20,
+            need_mib: estimated as f64 / (1u64 << 20) as f64,
+            limit_mib: limit as f64 / (1u64 << 20) as f64,
             cell: grid.cell,
             suggest: grid.cell * factor * 1.1,
         });

@@ -157,6 +157,7 @@ pub(crate) fn follow_levels(
             // again under no-goods: those name steps of the walk of level i - 1).
             Err(stuck) if i >= 2 && nogoods[i].is_empty() => {
                 let below = &walks[i - 2];
+                let buffer = std::cell::RefCell::new(Vec::new());
                 let both = expand_apart2(
                     grid,
                     (levels[i - 2], levels[i - 1], levels[i]),
@@ -166,7 +167,10 @@ pub(crate) fn follow_levels(
                         if lower && forbidden(i - 1, t, u) {
                             return Err(NOGOOD);
                         }
-                        let mut joints = below.points[t].clone();
+                        // One buffer for the joints, not an allocation per state.
+                        let mut joints = buffer.borrow_mut();
+                        joints.clear();
+                        joints.extend_from_slice(&below.points[t]);
                         joints.extend_from_slice(extra);
                         apart(if lower { i - 1 } else { i }, &joints, p, below, t)
                     },
@@ -208,13 +212,11 @@ pub(crate) fn follow_levels(
                     stuck,
                 };
                 let step = here.stuck.step;
-                if worst.as_ref().is_none_or(|w| here.i > w.i) {
-                    worst = Some(here);
-                }
+                worst = worst.filter(|w| w.i >= here.i).or(Some(here));
                 if i < 2 || backtracks == BACKTRACKS {
                     return Err(worst.expect("set above"));
                 }
-                // Level i - 1 walks again, away from where its joint was at that step.
+                // Level i - 1 walks again, off its node at that step.
                 backtracks += 1;
                 nogoods[i - 1].push(NoGood {
                     step: placed.below[step],
@@ -222,7 +224,6 @@ pub(crate) fn follow_levels(
                 });
                 i -= 1;
                 prev[i] = walks.pop().map(|w| w.nodes);
-                walks.truncate(i);
             }
         }
     }
@@ -292,7 +293,8 @@ pub(crate) fn expand_apart(
 type State<S> = (usize, S);
 
 /// Best cost so far and parent of every state [`search`] has seen.
-type Seen<S> = HashMap<State<S>, (usize, Option<State<S>>)>;
+/// (A fast hash: only looked up, never iterated, so its order cannot reach the walk.)
+type Seen<S> = ahash::AHashMap<State<S>, (usize, Option<State<S>>)>;
 
 /// What [`search`] looks for: the last step of the walk below, the first and last state of
 /// the new levels, and how many states it may expand.
@@ -321,7 +323,7 @@ fn search<S: Copy + Eq + Ord + std::hash::Hash>(
         blocked.insert((0, arm), 1);
         return Err(stuck(0, blocked, false));
     }
-    let mut seen: Seen<S> = HashMap::new();
+    let mut seen: Seen<S> = Seen::default();
     seen.insert((0, sp.start), (0, None));
     let mut heap = BinaryHeap::from([(Reverse(h(0, sp.start)), 0usize, Reverse(sp.start), 0)]);
     let (mut expanded, mut furthest) = (0, 0);
