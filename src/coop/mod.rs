@@ -42,8 +42,10 @@ use crate::grid::{Grid, Point, cheb};
 use crate::tower::{ArmSpace, BuildError, MapError, TipTower};
 pub use crate::workpiece::{Pose, PoseSpace};
 
+mod follower;
 mod product;
 
+pub use follower::Follower;
 use product::{Avoid, Product, Relax};
 
 /// One manipulator of a cooperative problem: its arms and its start and goal configurations
@@ -152,63 +154,6 @@ pub struct CoopStuck {
     pub level: crate::tower::StuckLevel,
 }
 
-/// What the following of a cooperative walk may do (given to the caller of
-/// [`solve_following`]): the plain following, or arm-apart followings as often as it likes.
-pub struct Follower<'f, 'p, 'a> {
-    product: &'f Product<'p, 'a>,
-    walk: Vec<Vec<u32>>,
-    goal_chains: Vec<Vec<u32>>,
-    /// The product walk's ends.
-    ends: (product::State, product::State),
-    /// Poses the walk now avoids ([`Follower::reroute`]).
-    avoid: Avoid,
-}
-
-impl Follower<'_, '_, '_> {
-    /// Search the product graph again for a walk that avoids, besides the poses avoided
-    /// already, the poses near step `step` of the current walk (same orientation, reference
-    /// point within one cell; never the start or goal pose), expanding at most `cap` nodes.
-    /// `false` (and the walk unchanged) when there is none. The exact verdict does not
-    /// change: this only picks another of the walks the first search proved exist.
-    pub fn reroute(&mut self, step: usize, cap: usize) -> bool {
-        let (start, goal) = self.ends;
-        let ends = [self.walk[0][0], self.walk[self.walk.len() - 1][0]];
-        let mut avoid = self.avoid.clone();
-        avoid.extend(
-            (self.product.around(self.walk[step][0]).into_iter()).filter(|k| !ends.contains(k)),
-        );
-        let (parent, found, _) = self.product.search(start, goal, (Relax::None, &avoid), cap);
-        if !found {
-            return false;
-        }
-        self.walk = self.product.walk(&parent, start, goal);
-        self.avoid = avoid;
-        true
-    }
-
-    /// The plain following ([`TipTower::follow`] for every manipulator, merged).
-    pub fn plain(&self) -> Vec<CoopStep> {
-        self.product.follow(&self.walk, &self.goal_chains)
-    }
-
-    /// The arm-apart following with `test`, the manipulators in `order` (at most `budget`
-    /// states per level search).
-    pub fn apart(
-        &self,
-        test: &CoopTest,
-        order: &[usize],
-        budget: usize,
-    ) -> Result<Vec<CoopStep>, CoopStuck> {
-        self.product
-            .follow_apart((&self.walk, &self.goal_chains), test, order, budget)
-    }
-
-    /// The work-piece's pose at every product step.
-    pub fn poses(&self) -> Vec<Pose> {
-        self.product.poses_of(&self.walk)
-    }
-}
-
 /// Bytes one product node seen costs the search: its parent and cost entries (a 128-bit key
 /// with a 128-bit and a 32-bit value, hash-table overhead included) and its heap entry.
 const PRODUCT_NODE_BYTES: u64 = 112;
@@ -293,13 +238,7 @@ pub fn solve_following<E>(
     figures.product_seconds = t1.elapsed().as_secs_f64();
 
     let t2 = Instant::now();
-    let mut follower = Follower {
-        product: &product,
-        walk,
-        goal_chains,
-        ends: (start, goal),
-        avoid: Avoid::new(),
-    };
+    let mut follower = Follower::new(&product, walk, goal_chains, (start, goal));
     let steps = follow(&mut follower);
     figures.follow_seconds = t2.elapsed().as_secs_f64();
     Ok((steps.map(CoopVerdict::Path), figures))

@@ -64,8 +64,19 @@ pub(super) enum Relax {
     Workpiece,
 }
 
-/// Pose keys a search must not enter (a re-routed walk's, [`super::Follower::reroute`]).
-pub(super) type Avoid = ahash::AHashSet<u32>;
+/// What a search must not enter (a re-routed walk's, [`super::Follower::reroute`]): pose
+/// keys, and single product states (a pose with those top nodes).
+#[derive(Debug, Clone, Default)]
+pub(super) struct Avoid {
+    pub(super) poses: ahash::AHashSet<u32>,
+    pub(super) states: ahash::AHashSet<State>,
+}
+
+impl Avoid {
+    pub(super) fn new() -> Avoid {
+        Avoid::default()
+    }
+}
 
 /// Marks a relaxed manipulator's field.
 const RELAXED: u32 = 0;
@@ -111,6 +122,11 @@ impl Product<'_, '_> {
             orientation: key as usize % k,
         }
     }
+    /// The product state of pose key `key` with these top nodes.
+    pub(super) fn state_of_key(&self, key: u32, nodes: &[u32]) -> State {
+        self.state(self.pose(key), nodes)
+    }
+
     pub(super) fn state(&self, w: Pose, nodes: &[u32]) -> State {
         let mut s = self.codec.set(0, 0, self.key(w));
         for (m, &n) in nodes.iter().enumerate() {
@@ -138,7 +154,7 @@ impl Product<'_, '_> {
                     point: add(w.point, *d),
                     orientation: o2,
                 };
-                if !self.grid.contains(w2.point) || avoid.contains(&self.key(w2)) {
+                if !self.grid.contains(w2.point) || avoid.poses.contains(&self.key(w2)) {
                     continue;
                 }
                 for (m, tower) in self.towers.iter().enumerate() {
@@ -252,6 +268,9 @@ impl Product<'_, '_> {
             buf.clear();
             self.successors(s, (relax, avoid), &mut buf, &mut opts);
             for &t in &buf {
+                if avoid.states.contains(&t) {
+                    continue;
+                }
                 let gt = gs + 1;
                 if cost.get(&t).is_some_and(|&c| c <= gt) {
                     continue;

@@ -421,7 +421,9 @@ fn next_order(v: &[usize]) -> Option<Vec<usize>> {
 /// turn, each walk checked in its continuous form by `continuous` (the plan's steps of a
 /// candidate walk). Where no grid gap gives a walk, the product graph is asked for another
 /// walk that avoids the poses where this one got stuck ([`Follower::reroute`]), up to
-/// [`REROUTES`] times; the first refusal is the one reported.
+/// [`REROUTES`] times; then, from the first walk again, for walks that avoid only the product
+/// states there ([`Follower::reroute_state`]: the same pose stays open with other top
+/// nodes), as often. The first refusal is the one reported.
 pub(super) fn follow(
     inp: &GroupInputs,
     follower: &mut Follower,
@@ -430,14 +432,25 @@ pub(super) fn follow(
     let group = Group::new(inp);
     let orders = orders(inp.held.len());
     let mut first = None;
-    for attempt in 0..=REROUTES {
-        match ladder(&group, follower, &orders, continuous) {
-            Ok(steps) => return Ok(steps),
-            Err((why, step)) => {
-                debug(|| format!("held group, walk {attempt}: stuck at product step {step}"));
-                first.get_or_insert(why);
-                if attempt == REROUTES || !follower.reroute(step, REROUTE_CAP) {
-                    break;
+    // Two rounds from the first walk: re-routes that avoid the poses where a walk got stuck,
+    // then re-routes that avoid only the product states there.
+    for states in [false, true] {
+        if states {
+            follower.restart();
+        }
+        for attempt in 0..=REROUTES {
+            match ladder(&group, follower, &orders, continuous) {
+                Ok(steps) => return Ok(steps),
+                Err((why, step)) => {
+                    debug(|| format!("held group, walk {attempt}: stuck at product step {step}"));
+                    first.get_or_insert(why);
+                    let again = match states {
+                        false => follower.reroute(step, REROUTE_CAP),
+                        true => follower.reroute_state(step, REROUTE_CAP),
+                    };
+                    if attempt == REROUTES || !again {
+                        break;
+                    }
                 }
             }
         }

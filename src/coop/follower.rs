@@ -1,0 +1,112 @@
+//! The following's side of a cooperative problem ([`Follower`]): the product walk the search
+//! found, the followings it allows, and the searches for another walk.
+
+use super::product::{self, Avoid, Product, Relax};
+use super::{CoopStep, CoopStuck, CoopTest, Pose};
+
+/// What the following of a cooperative walk may do (given to the caller of
+/// [`solve_following`]): the plain following, or arm-apart followings as often as it likes.
+pub struct Follower<'f, 'p, 'a> {
+    product: &'f Product<'p, 'a>,
+    walk: Vec<Vec<u32>>,
+    /// The walk of the first search (what [`Follower::restart`] returns to).
+    first: Vec<Vec<u32>>,
+    goal_chains: Vec<Vec<u32>>,
+    /// The product walk's ends.
+    ends: (product::State, product::State),
+    /// Poses the walk now avoids ([`Follower::reroute`]).
+    avoid: Avoid,
+}
+
+impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
+    /// The following of `walk` (from state `ends.0` to `ends.1` of `product`), avoiding
+    /// nothing yet.
+    pub(super) fn new(
+        product: &'f Product<'p, 'a>,
+        walk: Vec<Vec<u32>>,
+        goal_chains: Vec<Vec<u32>>,
+        ends: (product::State, product::State),
+    ) -> Self {
+        Follower {
+            product,
+            first: walk.clone(),
+            walk,
+            goal_chains,
+            ends,
+            avoid: Avoid::new(),
+        }
+    }
+
+    /// Search the product graph again for a walk that avoids, besides the poses avoided
+    /// already, the poses near step `step` of the current walk (same orientation, reference
+    /// point within one cell; never the start or goal pose), expanding at most `cap` nodes.
+    /// `false` (and the walk unchanged) when there is none. The exact verdict does not
+    /// change: this only picks another of the walks the first search proved exist.
+    pub fn reroute(&mut self, step: usize, cap: usize) -> bool {
+        let ends = [self.walk[0][0], self.walk[self.walk.len() - 1][0]];
+        let mut avoid = self.avoid.clone();
+        avoid.poses.extend(
+            (self.product.around(self.walk[step][0]).into_iter()).filter(|k| !ends.contains(k)),
+        );
+        self.search_avoiding(avoid, cap)
+    }
+
+    /// The finer [`Follower::reroute`]: a walk that avoids, besides what is avoided already,
+    /// the product state at step `step` of the current walk (its pose with these top nodes;
+    /// the pose itself stays open with other nodes), or the state after it where `step` is
+    /// the start. `false` (and the walk unchanged) when there is none.
+    pub fn reroute_state(&mut self, step: usize, cap: usize) -> bool {
+        let last = self.walk.len() - 1;
+        let step = step.clamp(1, last.saturating_sub(1).max(1));
+        if step >= last {
+            return false;
+        }
+        let s = &self.walk[step];
+        let state = self.product.state_of_key(s[0], &s[1..]);
+        let mut avoid = self.avoid.clone();
+        avoid.states.insert(state);
+        self.search_avoiding(avoid, cap)
+    }
+
+    /// Back to the first search's walk, avoiding nothing (another round of re-routes then
+    /// starts from it).
+    pub fn restart(&mut self) {
+        self.walk = self.first.clone();
+        self.avoid = Avoid::new();
+    }
+
+    /// Search the product graph again with `avoid`; on success the new walk and `avoid` are
+    /// kept.
+    fn search_avoiding(&mut self, avoid: Avoid, cap: usize) -> bool {
+        let (start, goal) = self.ends;
+        let (parent, found, _) = self.product.search(start, goal, (Relax::None, &avoid), cap);
+        if !found {
+            return false;
+        }
+        self.walk = self.product.walk(&parent, start, goal);
+        self.avoid = avoid;
+        true
+    }
+
+    /// The plain following ([`TipTower::follow`] for every manipulator, merged).
+    pub fn plain(&self) -> Vec<CoopStep> {
+        self.product.follow(&self.walk, &self.goal_chains)
+    }
+
+    /// The arm-apart following with `test`, the manipulators in `order` (at most `budget`
+    /// states per level search).
+    pub fn apart(
+        &self,
+        test: &CoopTest,
+        order: &[usize],
+        budget: usize,
+    ) -> Result<Vec<CoopStep>, CoopStuck> {
+        self.product
+            .follow_apart((&self.walk, &self.goal_chains), test, order, budget)
+    }
+
+    /// The work-piece's pose at every product step.
+    pub fn poses(&self) -> Vec<Pose> {
+        self.product.poses_of(&self.walk)
+    }
+}
