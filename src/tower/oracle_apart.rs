@@ -470,3 +470,35 @@ fn report(tally: &Tally) -> f64 {
     }
     share
 }
+
+/// The backtracking of `follow_levels` (a regression guard): seed 16, round 910 is an
+/// instance where the walk of the arms below leaves arm 4 no way, with arms 3 and 4 walking
+/// again together too, until the arms below walk again off the nodes where it got stuck.
+/// Without the backtracking the following refuses it (exit 4; checked with `BACKTRACKS` set
+/// to 0); with it, it returns a walk, valid and arm-apart at every step.
+#[test]
+fn backtracking_finds_the_walk_where_the_arm_below_must_walk_again() {
+    let (seed, r) = (16u64, 910usize);
+    let mut rng = StdRng::seed_from_u64(seed ^ (r as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    let case = draw_case(&mut rng, r, false);
+    assert_eq!(
+        case.inst.shells.len(),
+        4,
+        "the instance drawn is the 4-arm one"
+    );
+    assert!(
+        exhaustive(&case).0.is_some(),
+        "the search finds an arm-apart path"
+    );
+    let Outcome::Walk(walk) = plan(&case) else {
+        panic!("no walk found");
+    };
+    let arms = case.inst.arms();
+    assert_eq!(
+        check_walk(&case.inst.grid, &arms, &case.start, &case.goal, &walk),
+        Ok(())
+    );
+    for c in &walk {
+        assert!(valid(&case, c) && too_close(&case, c).is_none(), "{c:?}");
+    }
+}
