@@ -130,7 +130,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// it is loaded, then each round.
 pub fn run_all(
     models: &[PathBuf],
-    repeat: usize,
+    (repeat, max_memory): (usize, Option<u64>),
     mut progress: impl FnMut(&str),
 ) -> Result<Vec<Row>, BenchError> {
     let mut loaded = Vec::with_capacity(models.len());
@@ -142,9 +142,10 @@ pub fn run_all(
     let mut rt = vec![Vec::new(); models.len()];
     let mut cont = vec![Vec::new(); models.len()];
     let mut obst = vec![Vec::new(); models.len()];
+    let default = limited(max_memory);
     let obstacle_only = PlanOptions {
         allow_arm_contacts: true,
-        ..PlanOptions::default()
+        ..limited(max_memory)
     };
     // The counts of each model, from its first run (they are the same in every run); the
     // plans themselves are not kept.
@@ -153,7 +154,7 @@ pub fn run_all(
     for round in 0..rounds {
         progress(&format!("round {} of {rounds}", round + 1));
         for (i, l) in loaded.iter().enumerate() {
-            let p = plan(&l.scene, &PlanOptions::default(), |_| {})?;
+            let p = plan(&l.scene, &default, |_| {})?;
             off[i].push(p.figures.offline_seconds);
             rt[i].push(p.figures.realtime_seconds);
             cont[i].push(p.figures.continuous_seconds);
@@ -277,12 +278,24 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
+/// The default plan options under the memory limit `max_memory` (`--max-memory`; `None`: the
+/// available memory).
+fn limited(max_memory: Option<u64>) -> PlanOptions {
+    PlanOptions {
+        max_memory,
+        ..PlanOptions::default()
+    }
+}
+
 /// Harness throughput on `model`'s plan: checks per second of [`crate::harness::validate`]
 /// on one thread against the bare kinematics + collision loop over the same configurations.
 /// Returns (checks, validate seconds, bare seconds), medians of `repeat` runs.
-pub fn harness_rate(model: &Path, repeat: usize) -> Result<(usize, f64, f64), BenchError> {
+pub fn harness_rate(
+    model: &Path,
+    (repeat, max_memory): (usize, Option<u64>),
+) -> Result<(usize, f64, f64), BenchError> {
     let loaded = crate::mjcf::load(model)?;
-    let p = plan(&loaded.scene, &PlanOptions::default(), |_| {})?;
+    let p = plan(&loaded.scene, &limited(max_memory), |_| {})?;
     if p.steps.is_empty() {
         return Err(BenchError::NothingToValidate {
             model: model.to_path_buf(),
@@ -312,14 +325,17 @@ pub fn harness_rate(model: &Path, repeat: usize) -> Result<(usize, f64, f64), Be
 
 /// Seconds to plan, validate and record (to a scratch `.rrd`) `model`, in-process, medians of
 /// `repeat` runs: (plan, validate, record).
-pub fn chain_seconds(model: &Path, repeat: usize) -> Result<(f64, f64, f64), BenchError> {
+pub fn chain_seconds(
+    model: &Path,
+    (repeat, max_memory): (usize, Option<u64>),
+) -> Result<(f64, f64, f64), BenchError> {
     let loaded = crate::mjcf::load(model)?;
     let dir = std::env::temp_dir().join(format!("bfa-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..repeat.max(1) {
         let t0 = std::time::Instant::now();
-        let p = plan(&loaded.scene, &PlanOptions::default(), |_| {})?;
+        let p = plan(&loaded.scene, &limited(max_memory), |_| {})?;
         a.push(t0.elapsed().as_secs_f64());
         let t1 = std::time::Instant::now();
         let r = crate::harness::validate(&loaded, &p, &crate::harness::ValidateOptions::default())?;
@@ -334,7 +350,10 @@ pub fn chain_seconds(model: &Path, repeat: usize) -> Result<(f64, f64, f64), Ben
 
 /// Off-line seconds (clearance + towers) of planning `model` on a pool of 1 thread and on one
 /// of 2 threads, medians of `repeat` runs: the cooperative towers are built in parallel.
-pub fn thread_scaling(model: &Path, repeat: usize) -> Result<(f64, f64), BenchError> {
+pub fn thread_scaling(
+    model: &Path,
+    (repeat, max_memory): (usize, Option<u64>),
+) -> Result<(f64, f64), BenchError> {
     let loaded = crate::mjcf::load(model)?;
     let mut out = Vec::new();
     for threads in [1, 2] {
@@ -343,7 +362,7 @@ pub fn thread_scaling(model: &Path, repeat: usize) -> Result<(f64, f64), BenchEr
             .build()?;
         let mut v = Vec::new();
         for _ in 0..repeat.max(1) {
-            let p = pool.install(|| plan(&loaded.scene, &PlanOptions::default(), |_| {}))?;
+            let p = pool.install(|| plan(&loaded.scene, &limited(max_memory), |_| {}))?;
             v.push(p.figures.offline_seconds);
         }
         out.push(median(v));

@@ -181,6 +181,9 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         /// Run only these parts (default: all): planner (the table), harness, coop, record.
         #[arg(long, value_delimiter = ',', value_parser = ["planner", "harness", "coop", "record"])]
         only: Vec<String>,
+        /// Memory limit of every plan made, as `bfa plan --max-memory` (not the coop scene).
+        #[arg(long, value_parser = parse_bytes)]
+        max_memory: Option<u64>,
     },
 }
 
@@ -331,9 +334,10 @@ fn main() -> ExitCode {
             repeat,
             threads,
             only,
+            max_memory,
         } => {
             use_threads(threads);
-            bench_cmd(models, repeat, &only)
+            bench_cmd(models, (repeat, max_memory), &only)
         }
     };
     match result {
@@ -697,7 +701,11 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
     })
 }
 
-fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Result<u8> {
+fn bench_cmd(
+    models: Vec<PathBuf>,
+    (repeat, max_memory): (usize, Option<u64>),
+    only: &[String],
+) -> anyhow::Result<u8> {
     let part = |p: &str| only.is_empty() || only.iter().any(|o| o == p);
     let models = if models.is_empty() {
         bfa::bench::default_models(std::path::Path::new("models"))
@@ -708,7 +716,7 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Re
         anyhow::bail!("no models to run (run from the project folder, or name the models)");
     }
     if part("planner") {
-        let rows = bfa::bench::run_all(&models, repeat, |m| eprintln!("bench: {m}"))?;
+        let rows = bfa::bench::run_all(&models, (repeat, max_memory), |m| eprintln!("bench: {m}"))?;
         print!("{}", bfa::bench::table(&rows));
     }
     if part("harness") {
@@ -725,7 +733,7 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Re
         if !m.exists() || !part("harness") {
             continue;
         }
-        let (checks, v, b) = bfa::bench::harness_rate(&m, repeat)?;
+        let (checks, v, b) = bfa::bench::harness_rate(&m, (repeat, max_memory))?;
         println!(
             "  {name:<28} {checks} checks: validate {:.0}/s, bare loop {:.0}/s, overhead {:.2}x (target <= 1.3x)",
             checks as f64 / v,
@@ -741,7 +749,7 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Re
         if !m.exists() || !part("coop") {
             continue;
         }
-        let (one, two) = bfa::bench::thread_scaling(&m, repeat)?;
+        let (one, two) = bfa::bench::thread_scaling(&m, (repeat, max_memory))?;
         println!(
             "  {name:<28} 1 thread {one:.4} s, 2 threads {two:.4} s, speed-up {:.2}x",
             one / two
@@ -771,7 +779,7 @@ fn bench_cmd(models: Vec<PathBuf>, repeat: usize, only: &[String]) -> anyhow::Re
     }
     let corridor = std::path::Path::new("models/fig6_corridor_18arms_gap20.xml");
     if corridor.exists() && part("record") {
-        let (p, v, r) = bfa::bench::chain_seconds(corridor, repeat)?;
+        let (p, v, r) = bfa::bench::chain_seconds(corridor, (repeat, max_memory))?;
         println!(
             "\nrecording cost on the 18-arm corridor (gap 20): plan {p:.4} s, validate {v:.4} s, record {r:.4} s = {:.1}% of plan + validate (target <= 10%)",
             100.0 * r / (p + v)

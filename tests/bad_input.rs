@@ -556,3 +556,20 @@ fn the_memory_guard_refuses_a_fine_grid_before_building_anything() {
         assert!(t0.elapsed().as_secs() < 20, "took {:?}", t0.elapsed());
     }
 }
+
+/// `bfa bench --max-memory` bounds the plans it makes, as `bfa plan --max-memory` does.
+#[test]
+fn bench_honours_max_memory() {
+    let (code, _, err) = bfa(&[
+        "bench",
+        &model("fig2_2arms.xml"),
+        "--repeat",
+        "1",
+        "--only",
+        "planner",
+        "--max-memory",
+        "1M",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("over the limit of 1.0 MiB"), "{err}");
+}

@@ -57,11 +57,10 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     /// the start. `false` (and the walk unchanged) when there is none.
     pub fn reroute_state(&mut self, step: usize, cap: usize) -> bool {
         let last = self.walk.len() - 1;
-        let step = step.clamp(1, last.saturating_sub(1).max(1));
-        if step >= last {
+        if last < 2 {
             return false;
         }
-        let s = &self.walk[step];
+        let s = &self.walk[step.clamp(1, last - 1)];
         let state = self.product.state_of_key(s[0], &s[1..]);
         let mut avoid = self.avoid.clone();
         avoid.states.insert(state);

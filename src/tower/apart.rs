@@ -178,8 +178,7 @@ pub(crate) fn follow_levels(
                 );
                 both.map(|p| {
                     // The new walk of level i - 1 is the lower part of it, step for step.
-                    let mut lower = p.first(i);
-                    lower.below = p.below.clone();
+                    let lower = p.first(i);
                     let mut upper = p;
                     upper.below = (0..upper.nodes.len()).collect();
                     walks[i - 1] = lower;
