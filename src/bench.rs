@@ -85,6 +85,13 @@ pub struct Row {
     pub obstacle_only: f64,
     /// The obstacle-only plan's verdict ("path" or "no path").
     pub obstacle_only_verdict: &'static str,
+    /// Median seconds of the shortening and timing stage (not in the times above).
+    pub shorten: f64,
+    /// Joint-space length of the plan (radians) before and after shortening, and the steps
+    /// before (`steps` is after).
+    pub length_before: f64,
+    pub length_after: f64,
+    pub steps_before: usize,
 }
 
 /// The models `bfa bench` runs by default: the paper's scenes and the benchmark chains.
@@ -142,6 +149,7 @@ pub fn run_all(
     let mut rt = vec![Vec::new(); models.len()];
     let mut cont = vec![Vec::new(); models.len()];
     let mut obst = vec![Vec::new(); models.len()];
+    let mut short = vec![Vec::new(); models.len()];
     let default = limited(max_memory);
     let obstacle_only = PlanOptions {
         allow_arm_contacts: true,
@@ -158,6 +166,7 @@ pub fn run_all(
             off[i].push(p.figures.offline_seconds);
             rt[i].push(p.figures.realtime_seconds);
             cont[i].push(p.figures.continuous_seconds);
+            short[i].push(p.figures.shortening.as_ref().map_or(0.0, |s| s.seconds));
             let q = plan(&l.scene, &obstacle_only, |_| {})?;
             let f = &q.figures;
             obst[i].push(f.offline_seconds + f.realtime_seconds + f.continuous_seconds);
@@ -173,6 +182,7 @@ pub fn run_all(
         r.realtime = median(std::mem::take(&mut rt[i]));
         r.continuous = median(std::mem::take(&mut cont[i]));
         r.obstacle_only = median(std::mem::take(&mut obst[i]));
+        r.shorten = median(std::mem::take(&mut short[i]));
     }
     Ok(rows)
 }
@@ -213,6 +223,18 @@ fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFi
         tower_bytes: p.figures.tower_bytes,
         obstacle_only: 0.0,
         obstacle_only_verdict: "",
+        shorten: 0.0,
+        length_before: p
+            .figures
+            .shortening
+            .as_ref()
+            .map_or(0.0, |s| s.length_before),
+        length_after: p
+            .figures
+            .shortening
+            .as_ref()
+            .map_or(0.0, |s| s.length_after),
+        steps_before: p.figures.shortening.as_ref().map_or(0, |s| s.steps_before),
     }
 }
 
@@ -220,7 +242,7 @@ fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFi
 pub fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "{:<28} {:>4} {:>7} {:>12} {:>5} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9} {:>12} {:>9}\n",
+        "{:<28} {:>4} {:>7} {:>12} {:>5} {:>10} {:>10} {:>10} {:>9} {:>9} {:>9} {:>12} {:>9} {:>9} {:>9} {:>9} {:>8} {:>9}\n",
         "model",
         "arms",
         "points",
@@ -233,11 +255,16 @@ pub fn table(rows: &[Row]) -> String {
         "max_lvl",
         "tower_MiB",
         "obst_only_s",
-        "apart_x"
+        "apart_x",
+        "grid_stp",
+        "len_rad",
+        "short_rad",
+        "shorter",
+        "short_x"
     ));
     for r in rows {
         s.push_str(&format!(
-            "{:<28} {:>4} {:>7} {:>12} {:>5} {:>10.4} {:>10.5} {:>10.4} {:>9} {:>9} {:>9.1} {:>12.4} {:>9.2}\n",
+            "{:<28} {:>4} {:>7} {:>12} {:>5} {:>10.4} {:>10.5} {:>10.4} {:>9} {:>9} {:>9.1} {:>12.4} {:>9.2} {:>9} {:>9.2} {:>9.2} {:>7.0}% {:>9.2}\n",
             r.name,
             r.arms,
             r.grid_points,
@@ -250,11 +277,23 @@ pub fn table(rows: &[Row]) -> String {
             r.max_level_nodes,
             r.tower_bytes as f64 / (1u64 << 20) as f64,
             r.obstacle_only,
-            (r.offline + r.realtime + r.continuous) / r.obstacle_only
+            (r.offline + r.realtime + r.continuous) / r.obstacle_only,
+            r.steps_before,
+            r.length_before,
+            r.length_after,
+            if r.length_before > 0.0 {
+                100.0 * (1.0 - r.length_after / r.length_before)
+            } else {
+                0.0
+            },
+            r.shorten / (r.offline + r.realtime)
         ));
     }
     s.push_str(
         "obst_only_s: the same plan with --allow-arm-contacts (obstacle-only, as the paper), same rounds; apart_x: default plan time over it\n",
+    );
+    s.push_str(
+        "grid_stp, len_rad: the grid walk's steps and joint-space length; steps, short_rad: after shortening; shorter: length cut; short_x: shortening time over planning time (off-line + real-time), same rounds\n",
     );
     let find = |n: &str| rows.iter().find(|r| r.name == n);
     let gaps: Vec<&Row> = rows
@@ -388,6 +427,8 @@ pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), B
         max_memory: Some(u64::MAX),
         allow_arm_contacts: true,
         arm_margin: None,
+
+        ..PlanOptions::default()
     };
     let mut times = Vec::new();
     let mut steps = 0;

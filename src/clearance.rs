@@ -123,6 +123,26 @@ impl Obstacles {
         })
     }
 
+    /// A cheap lower bound of the gap between the capsule `a`-`b` of `radius` and obstacle
+    /// `i`: the gap between their bounding boxes, less the radius.
+    pub fn capsule_gap_bound(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        radius: f64,
+        i: usize,
+    ) -> f64 {
+        let (lo, hi) = (a.inf(b), a.sup(b));
+        let o = &self.aabbs[i];
+        let d2: f64 = (0..3)
+            .map(|k| {
+                let g = (o.mins[k] - hi[k]).max(lo[k] - o.maxs[k]).max(0.0);
+                g * g
+            })
+            .sum();
+        d2.sqrt() - radius
+    }
+
     /// Signed distance between the capsule `a`-`b` of `radius` and obstacle `i`: positive
     /// gap, or minus the penetration depth (exact, parry's contact query).
     pub fn capsule_signed_distance(

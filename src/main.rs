@@ -7,6 +7,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod cli;
+use cli::{cap_threads, parse_arm_margin, parse_bytes, parse_limit, parse_threads, use_threads};
+
 /// Exit code: success.
 const EXIT_OK: u8 = 0;
 /// Exit code: the check ran and found collisions.
@@ -90,6 +93,18 @@ enum Command {
         /// the harness's checks).
         #[arg(long, value_name = "METRES", value_parser = parse_arm_margin, conflicts_with = "allow_arm_contacts")]
         arm_margin: Option<f64>,
+        /// Keep the grid walk's motion as it is. Default: shorten it with straight joint-space
+        /// shortcuts that keep every guarantee of the plan (obstacle margin, arms apart, joint
+        /// ranges; held groups, their work-piece and constrained manipulators keep their
+        /// motion). Either way every step gets a time.
+        #[arg(long)]
+        no_shorten: bool,
+        /// Joint speed limit of the plan's times, rad/s (default 1.0).
+        #[arg(long, value_name = "RAD_PER_S", value_parser = parse_limit)]
+        joint_speed: Option<f64>,
+        /// Joint acceleration limit of the plan's times, rad/s² (default 2.0).
+        #[arg(long, value_name = "RAD_PER_S2", value_parser = parse_limit)]
+        joint_accel: Option<f64>,
     },
     /// Replay a plan kinematically in MuJoCo (substeps between steps), classify every
     /// contact (arm-obstacle, self, inter-manipulator, work-piece), cross-check arm-obstacle
@@ -187,72 +202,6 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
     },
 }
 
-/// The one rule of `--threads` (every subcommand) and `--jobs` (check): a whole number of at
-/// least 1. 0 is bad input (exit 2) everywhere; leave the flag out for all cores. A count above
-/// the machine's cores is capped ([`cap_threads`]).
-/// `--arm-margin`: a finite number of metres, zero or more.
-fn parse_arm_margin(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!(
-            "'{s}' is not a gap in metres (a finite number, 0 or more)"
-        )),
-    }
-}
-
-fn parse_threads(s: &str) -> Result<usize, String> {
-    let n: usize = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("'{s}' is not a whole number of threads"))?;
-    if n == 0 {
-        return Err("must be at least 1 (leave the flag out to use all cores)".to_string());
-    }
-    Ok(n)
-}
-
-/// A thread count capped at the machine's cores, with a note on stderr when capped: more
-/// threads than cores only cost start-up time and memory (a typo such as 100000 would start
-/// that many). Results are the same for any count.
-fn cap_threads(flag: &str, n: usize) -> usize {
-    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    if n > cores {
-        eprintln!("note: {flag} {n} is more than this machine's {cores} cores; using {cores}");
-        cores
-    } else {
-        n
-    }
-}
-
-/// Size rayon's global pool (`--threads`, already checked by [`parse_threads`] and capped by
-/// [`cap_threads`]); none keeps the default (all cores).
-fn use_threads(threads: Option<usize>) {
-    if let Some(n) = threads {
-        let _ = rayon::ThreadPoolBuilder::new()
-            .num_threads(cap_threads("--threads", n))
-            .build_global();
-    }
-}
-
-/// Parse a byte count with an optional K, M, G or T suffix (powers of 1024).
-fn parse_bytes(s: &str) -> Result<u64, String> {
-    let t = s.trim();
-    let (num, mul) = match t.chars().last() {
-        Some('K' | 'k') => (&t[..t.len() - 1], 1u64 << 10),
-        Some('M' | 'm') => (&t[..t.len() - 1], 1 << 20),
-        Some('G' | 'g') => (&t[..t.len() - 1], 1 << 30),
-        Some('T' | 't') => (&t[..t.len() - 1], 1 << 40),
-        _ => (t, 1),
-    };
-    let v: f64 = num
-        .parse()
-        .map_err(|_| format!("'{s}' is not a byte count (examples: 800M, 4G)"))?;
-    if !v.is_finite() || v <= 0.0 {
-        return Err(format!("'{s}' must be positive"));
-    }
-    Ok((v * mul as f64) as u64)
-}
-
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -281,6 +230,9 @@ fn main() -> ExitCode {
             quiet,
             allow_arm_contacts,
             arm_margin,
+            no_shorten,
+            joint_speed,
+            joint_accel,
         } => {
             use_threads(threads);
             let opts = bfa::plan::PlanOptions {
@@ -289,6 +241,9 @@ fn main() -> ExitCode {
                 max_memory,
                 allow_arm_contacts,
                 arm_margin,
+                no_shorten,
+                joint_speed,
+                joint_accel,
             };
             plan_cmd(&model, &opts, out.as_deref(), quiet)
         }
@@ -482,6 +437,24 @@ fn plan_cmd(
                     f.tower_bytes as f64 / (1u64 << 20) as f64,
                     f.max_joint_deviation
                 );
+                if let Some(s) = &f.shortening {
+                    eprintln!(
+                        "{}: joint-space length {:.2} rad ({} steps) -> {:.2} rad ({} steps), {:.3} s; duration {:.2} s at {} rad/s, {} rad/s²",
+                        if s.shortened {
+                            "shortened"
+                        } else {
+                            "not shortened (--no-shorten)"
+                        },
+                        s.length_before,
+                        s.steps_before,
+                        s.length_after,
+                        plan.steps.len(),
+                        s.seconds,
+                        s.duration_seconds,
+                        s.joint_speed,
+                        s.joint_accel
+                    );
+                }
             }
             Ok(EXIT_OK)
         }

@@ -72,6 +72,10 @@ pub struct Step {
     pub pose: Option<PoseInfo>,
     /// The continuous configuration: MuJoCo qpos with exact link lengths.
     pub qpos: Vec<f64>,
+    /// Time of this step from the start (seconds), under the plan's joint speed and
+    /// acceleration limits (absent in plans written before timing).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t: Option<f64>,
 }
 
 /// A work-piece pose on the grid.
@@ -148,6 +152,30 @@ pub struct PlanFigures {
     /// cooperative plans).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_closure_residual: Option<f64>,
+    /// What the shortening and timing did (absent in plans written before them, and in
+    /// no-path plans).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shortening: Option<ShorteningFigures>,
+}
+
+/// Figures of the shortening and timing stage.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ShorteningFigures {
+    /// Whether shortening ran (`false` with `--no-shorten`: the steps are timed only).
+    pub shortened: bool,
+    /// Joint-space length of the motion before and after (radians: every joint's turn per
+    /// step, summed in quadrature, over the steps).
+    pub length_before: f64,
+    pub length_after: f64,
+    /// Steps before (the grid walk's) and after.
+    pub steps_before: usize,
+    /// The plan's duration under the limits (seconds; the last step's `t`).
+    pub duration_seconds: f64,
+    /// The joint speed (rad/s) and acceleration (rad/s²) limits the times obey.
+    pub joint_speed: f64,
+    pub joint_accel: f64,
+    /// Seconds this stage took.
+    pub seconds: f64,
 }
 
 /// A plan file.

@@ -16,7 +16,11 @@
 //! - `reachable/level<k>`: for a no-path verdict, the points each level reaches from the
 //!   start (the paper's n-reachable sets), static.
 //!
-//! Timelines: `step` (plan step) and `time` (0.1 s per step, nominal).
+//! Layout: a blueprint ([`layout`]) opens the recording on the 3D view, three quarters of the
+//! width, with the clearance plots beside it.
+//!
+//! Timelines: `step` (plan step) and `time` (the step's `t` from the plan's timing; 0.1 s
+//! per step, nominal, for plans written before timing).
 //!
 //! Entry points: [`record`] logs to a stream, in named steps (world, manipulators,
 //! work-piece, clearance, contacts, reachable sets); [`save`] writes an `.rrd` file. Errors are
@@ -31,8 +35,13 @@ use crate::mjcf::LoadedModel;
 use crate::planfile::{PlanFile, VerdictInfo};
 use crate::scene::{Scene, Shape, Workpiece};
 
-/// Nominal seconds per plan step on the `time` timeline.
+/// Nominal seconds per plan step on the `time` timeline, for plans without times.
 pub const SECONDS_PER_STEP: f64 = 0.1;
+
+/// The `time` of step `t` of `plan`: its `t`, else the nominal [`SECONDS_PER_STEP`] rate.
+fn step_time(plan: &PlanFile, t: usize) -> f64 {
+    (plan.steps.get(t).and_then(|s| s.t)).unwrap_or(t as f64 * SECONDS_PER_STEP)
+}
 
 /// Colours per manipulator (RGBA).
 const PALETTE: [[u8; 4]; 6] = [
@@ -203,14 +212,15 @@ fn log_all(
 ) -> Result<(), RecordError> {
     let scene = &model.scene;
     let frame = Frame::of(plan);
+    layout().send(rec, rerun::blueprint::BlueprintActivation::default())?;
     log_world(rec, scene, &frame)?;
     log_manipulators(rec, scene, plan)?;
     if let Some(wp) = &scene.workpiece {
         log_workpiece(rec, wp, plan, &frame)?;
     }
     if let Some(r) = report {
-        log_clearance(rec, r)?;
-        log_contacts(rec, r)?;
+        log_clearance(rec, plan, r)?;
+        log_contacts(rec, plan, r)?;
     }
     if let VerdictInfo::NoPath { reachable, .. } = &plan.verdict {
         log_reachable(rec, reachable, &frame)?;
@@ -252,10 +262,7 @@ fn log_manipulators(
     let steps = plan.steps.len();
     let step_col = || rerun::log::TimeColumn::new_sequence("step", 0..steps as i64);
     let time_col = || {
-        rerun::log::TimeColumn::new_duration_secs(
-            "time",
-            (0..steps).map(|t| t as f64 * SECONDS_PER_STEP),
-        )
+        rerun::log::TimeColumn::new_duration_secs("time", (0..steps).map(|t| step_time(plan, t)))
     };
     for (mi, m) in scene.manipulators.iter().enumerate() {
         let colour = PALETTE[mi % PALETTE.len()];
@@ -323,7 +330,7 @@ fn log_workpiece(
             q[a + 6],
         ));
         rec.set_time_sequence("step", t as i64);
-        rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+        rec.set_duration_secs("time", step_time(plan, t));
         rec.log(
             "workpiece",
             &rerun::Transform3D::from_translation_rotation(
@@ -337,12 +344,12 @@ fn log_workpiece(
 
 /// Clearance plots: logged row by row (few rows; the viewer builds its time-series view from
 /// them).
-fn log_clearance(rec: &RecordingStream, r: &Report) -> Result<(), RecordError> {
+fn log_clearance(rec: &RecordingStream, plan: &PlanFile, r: &Report) -> Result<(), RecordError> {
     for (class, per_step) in &r.step_clearance {
         for (t, d) in per_step.iter().enumerate() {
             if let Some(d) = d {
                 rec.set_time_sequence("step", t as i64);
-                rec.set_duration_secs("time", t as f64 * SECONDS_PER_STEP);
+                rec.set_duration_secs("time", step_time(plan, t));
                 rec.log(format!("clearance/{class}"), &rerun::Scalars::single(*d))?;
             }
         }
@@ -351,7 +358,7 @@ fn log_clearance(rec: &RecordingStream, r: &Report) -> Result<(), RecordError> {
 }
 
 /// Contacts from the report: every listed event, grouped by class and step.
-fn log_contacts(rec: &RecordingStream, r: &Report) -> Result<(), RecordError> {
+fn log_contacts(rec: &RecordingStream, plan: &PlanFile, r: &Report) -> Result<(), RecordError> {
     let mut groups: std::collections::BTreeMap<(&str, usize), Vec<&crate::harness::Event>> =
         Default::default();
     for e in &r.events {
@@ -359,7 +366,7 @@ fn log_contacts(rec: &RecordingStream, r: &Report) -> Result<(), RecordError> {
     }
     for ((class, step), evs) in groups {
         rec.set_time_sequence("step", step as i64);
-        rec.set_duration_secs("time", step as f64 * SECONDS_PER_STEP);
+        rec.set_duration_secs("time", step_time(plan, step));
         rec.log(
             format!("contacts/{class}"),
             &rerun::Points3D::new(
@@ -470,6 +477,23 @@ fn log_shape(
         }
     }
     Ok(())
+}
+
+/// The layout a recording opens on: the 3D view as the main view (three quarters of the
+/// width: the scene, the arms, the contacts and reachable sets) and the clearance plots beside
+/// it.
+fn layout() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
+    let scene = Spatial3DView::new("scene").with_contents([
+        "/world/**",
+        "/manipulators/**",
+        "/workpiece/**",
+        "/contacts/**",
+        "/reachable/**",
+    ]);
+    let plots = TimeSeriesView::new("clearance (m)").with_contents(["/clearance/**"]);
+    Blueprint::new(Horizontal::new([scene.into(), plots.into()]).with_column_shares([3.0, 1.0]))
+        .with_auto_views(false)
 }
 
 /// Record to an `.rrd` file. The checks of [`record`] come first: a plan or report that does

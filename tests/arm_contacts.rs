@@ -195,7 +195,8 @@ fn arm_margin_flag_is_checked() {
 }
 
 /// `bfa bench` puts the cost of keeping the arms apart beside the obstacle-only plan, measured
-/// in the same rounds: a positive time and ratio for every row.
+/// in the same rounds: a positive time and ratio for every row; and the shortening's cut and
+/// its time over the planning time.
 #[test]
 fn bench_shows_the_obstacle_only_time_beside_the_default() {
     let m = crate::common::model_arg("fig2_4arms.xml");
@@ -203,15 +204,19 @@ fn bench_shows_the_obstacle_only_time_beside_the_default() {
     assert_eq!(code, 0, "{err}");
     let header = out.lines().next().unwrap();
     let cols: Vec<&str> = header.split_whitespace().collect();
-    assert_eq!(&cols[cols.len() - 2..], ["obst_only_s", "apart_x"], "{out}");
     let row = out.lines().find(|l| l.starts_with("fig2_4arms")).unwrap();
-    let v: Vec<f64> = row
-        .split_whitespace()
-        .rev()
-        .take(2)
-        .map(|x| x.parse().unwrap())
-        .collect();
-    assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{row}");
+    let cells: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(cells.len(), cols.len(), "{out}");
+    let value = |name: &str| -> f64 {
+        let i = cols.iter().position(|c| *c == name).expect(name);
+        cells[i].trim_end_matches('%').parse().unwrap()
+    };
+    for name in ["obst_only_s", "apart_x", "short_x"] {
+        let v = value(name);
+        assert!(v.is_finite() && v > 0.0, "{name} {v}: {row}");
+    }
+    assert!(value("short_rad") < value("len_rad"), "{row}");
+    assert!(value("shorter") > 25.0, "{row}");
 }
 
 /// The group holding a work-piece: Fig. 8's three manipulators carry their point with no arm

@@ -459,6 +459,7 @@ fn record_rejects_a_report_of_another_plan() {
     assert_eq!(code, 0, "{err}");
     // One more step (a copy of the last): the report is of the plan before.
     let last = v["steps"].as_array().unwrap().last().unwrap().clone();
+    let n = v["steps"].as_array().unwrap().len();
     v["steps"].as_array_mut().unwrap().push(last);
     let longer = write(&dir, "longer.json", &v);
     let (code, err, rrd) = record_cli("fig2_2arms.xml", &longer, Some(&report));
@@ -466,7 +467,10 @@ fn record_rejects_a_report_of_another_plan() {
     assert!(!rrd && !err.contains("panicked"), "{err}");
     assert!(
         err.contains(&s(&report))
-            && err.contains("the report's 'steps' is for 59 steps, the plan has 60"),
+            && err.contains(&format!(
+                "the report's 'steps' is for {n} steps, the plan has {}",
+                n + 1
+            )),
         "{err}"
     );
     let mut r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();

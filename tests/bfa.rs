@@ -14,3 +14,4 @@ mod mujoco_contacts;
 mod oracle;
 mod record;
 mod scenes;
+mod shorten;

@@ -71,6 +71,7 @@ fn at(p: &PlanFile, qpos: Vec<f64>) -> PlanFile {
         grid: p.steps[0].grid.clone(),
         pose: None,
         qpos,
+        t: None,
     }];
     q
 }
@@ -162,6 +163,7 @@ fn a_third_arm_sweeping_across_the_first_is_self_at_the_right_step() {
             grid: p.steps[0].grid.clone(),
             pose: None,
             qpos: q,
+            t: None,
         });
     }
     // Geometry: the first step at which arm 3 touches arm 1 (exact segment distance).

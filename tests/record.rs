@@ -149,3 +149,42 @@ fn a_cooperative_recording_moves_the_work_piece_at_every_step() {
         );
     }
 }
+
+/// A recording opens on bfa's layout (a blueprint holding a 3D view and the clearance plots,
+/// side by side), and its `time` timeline is the plan's times, step by step.
+#[test]
+fn a_recording_opens_on_its_layout_and_plays_at_the_plans_times() {
+    let path = model_path("fig2_4arms.xml");
+    let m = load(&path).unwrap();
+    let p = plan(&m.scene, &PlanOptions::default(), |_| {}).unwrap();
+    let r = validate(&m, &p, &ValidateOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("fig2.rrd");
+    bfa::record::save(&rrd, &m, &p, Some(&r)).unwrap();
+    let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
+    let (mut blueprint, mut times) = (BTreeSet::new(), Vec::new());
+    let arm1 = format!("/manipulators/{}/arm1", m.scene.manipulators[0].name);
+    for msg in DecoderApp::decode_eager(file).unwrap() {
+        if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() {
+            let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+            let entity = chunk.entity_path().to_string();
+            if store.is_blueprint() {
+                blueprint.insert(entity.split('/').nth(1).unwrap_or("").to_string());
+            } else if entity == arm1
+                && let Some(col) = chunk.timelines().get(&"time".into())
+            {
+                times.extend(col.times_raw().iter().copied());
+            }
+        }
+    }
+    for part in ["viewport", "container", "view"] {
+        assert!(blueprint.contains(part), "blueprint {blueprint:?}");
+    }
+    let want: Vec<i64> = (p.steps.iter())
+        .map(|s| (s.t.expect("timed") * 1e9).round() as i64)
+        .collect();
+    assert_eq!(times.len(), want.len());
+    for (a, b) in times.iter().zip(&want) {
+        assert!((a - b).abs() <= 1, "time {a} ns, plan {b} ns");
+    }
+}

@@ -217,6 +217,9 @@ pub fn without_timings(plan: &PlanFile) -> PlanFile {
     f.realtime_seconds = 0.0;
     f.continuous_seconds = 0.0;
     f.peak_rss_bytes = None;
+    if let Some(s) = &mut f.shortening {
+        s.seconds = 0.0;
+    }
     for m in &mut f.manipulators {
         m.offline_seconds = 0.0;
         m.realtime_seconds = 0.0;
@@ -268,6 +271,8 @@ fn observe(
         max_memory,
         allow_arm_contacts: case.file.plan.allow_arm_contacts,
         arm_margin: None,
+
+        ..PlanOptions::default()
     };
     let plan = plan(&model.scene, &opts, |_| {}).map_err(|error| CheckError::Plan {
         case: path.to_path_buf(),

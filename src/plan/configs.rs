@@ -184,6 +184,7 @@ fn write_steps(inp: &ConfigInputs, out: &mut Configs) {
             grid: gridpts,
             pose,
             qpos,
+            t: None,
         });
     }
     // Other coordinates (none yet besides the manipulators) stay at the start keyframe.

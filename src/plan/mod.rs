@@ -13,6 +13,7 @@
 //! | arms apart | `sequence` | independent manipulators one at a time, the others parked |
 //! | continuous | `configs` | exact link lengths and qpos for every step |
 //! | joint ranges | `ranges` | a plan leaving a joint's range is refused (exit 4) |
+//! | shortening | `shorten` | shortcuts that keep every guarantee; a time for every step |
 //! | verdict text | `reasons` | the words of a no-path verdict |
 //!
 //! The result is a [`PlanFile`] (the file format lives in [`crate::planfile`]); bad input is
@@ -33,11 +34,13 @@ mod ranges;
 mod reasons;
 mod sequence;
 mod setup;
+mod shorten;
 mod single;
 mod tables;
 
 pub use error::PlanError;
 pub use setup::{available_memory, peak_rss};
+pub use shorten::{DEFAULT_JOINT_ACCEL, DEFAULT_JOINT_SPEED};
 
 use crate::clearance::Obstacles;
 use crate::planfile::{
@@ -66,6 +69,15 @@ pub struct PlanOptions {
     /// thinnest arm radius ([`default_arm_margin`]), which covers the motion between two of
     /// the harness's checks.
     pub arm_margin: Option<f64>,
+    /// Leave the grid walk's continuous form as it is (`--no-shorten`): only time its steps.
+    /// Default: shorten it ([`shorten`]).
+    pub no_shorten: bool,
+    /// Joint speed limit of the timing (rad/s, `--joint-speed`); default
+    /// [`DEFAULT_JOINT_SPEED`].
+    pub joint_speed: Option<f64>,
+    /// Joint acceleration limit of the timing (rad/s², `--joint-accel`); default
+    /// [`DEFAULT_JOINT_ACCEL`].
+    pub joint_accel: Option<f64>,
 }
 
 /// The default arm-arm margin: half the thinnest arm radius. The harness checks a motion
@@ -175,16 +187,16 @@ pub fn plan(
     if !opts.allow_arm_contacts {
         ranges::refuse(scene, &mut walks.no_path, &mut configs.steps);
     }
-
+    let shortening = (walks.no_path.is_none() && !configs.steps.is_empty()).then(|| {
+        let margins = (s.margin, arm_margin);
+        let inp = shorten::ShortenInputs::new(scene, grid, &obstacles, margins, &held, opts);
+        shorten::stage(&inp, &mut configs.steps)
+    });
     Ok(PlanFile {
         format: FORMAT.to_string(),
         version: VERSION,
         model: model_info(scene),
-        grid: GridInfo {
-            origin: [grid.origin.x, grid.origin.y, grid.origin.z],
-            cell: grid.cell,
-            dims: grid.dims,
-        },
+        grid: grid_info(grid),
         margin: s.margin,
         shell_tolerance: shells.tolerances,
         manipulators: scene.manipulators.iter().map(|m| m.name.clone()).collect(),
@@ -204,8 +216,18 @@ pub fn plan(
             manipulators: walks.figs,
             product_nodes: coop.as_ref().map(|c| c.product_nodes),
             max_closure_residual: configs.max_closure,
+            shortening,
         },
     })
+}
+
+/// The plan file's description of the grid.
+fn grid_info(grid: &crate::grid::Grid) -> GridInfo {
+    GridInfo {
+        origin: [grid.origin.x, grid.origin.y, grid.origin.z],
+        cell: grid.cell,
+        dims: grid.dims,
+    }
 }
 
 /// The manipulators holding the work-piece, in grasp order (none without one).

@@ -60,6 +60,7 @@ fn plan_of(m: &LoadedModel) -> PlanFile {
         grid: Vec::new(),
         pose: None,
         qpos: q.to_vec(),
+        t: None,
     };
     PlanFile {
         format: planfile::FORMAT.into(),

@@ -1,0 +1,209 @@
+//! Shortening and timing (`bfa plan`'s last stage): shorter plans that keep every guarantee
+//! of the grid walk they come from, checked here by a sampler of its own, denser than the
+//! planner's, on the continuous motion.
+
+use bfa::apart::axis_distance;
+use bfa::clearance::Obstacles;
+use bfa::continuous::{forward, interpolate_qpos};
+use bfa::planfile::PlanFile;
+use bfa::scene::Scene;
+
+use crate::common::{bfa_text, root};
+
+/// Plan `model_file` (relative to the repository) with `extra` flags; the plan.
+fn plan_of(model_file: &str, extra: &[&str]) -> PlanFile {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.json").display().to_string();
+    let m = root().join(model_file).display().to_string();
+    let mut args = vec!["plan", &m, "--out", &out, "--quiet"];
+    args.extend(extra);
+    let (code, _, err) = bfa_text(&args);
+    assert_eq!(code, 0, "{model_file} {extra:?}: {err}");
+    serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap()
+}
+
+/// The least obstacle clearance and the least gap between two arms MuJoCo lets collide, over
+/// the straight motions between consecutive configurations of `qs`, each sampled at 200
+/// points.
+fn least_gaps(scene: &Scene, qs: &[Vec<f64>]) -> (f64, f64) {
+    let obstacles = Obstacles::new(&scene.obstacles);
+    let owner: Vec<(usize, usize)> = (scene.manipulators.iter().enumerate())
+        .flat_map(|(mi, m)| (0..m.arms.len()).map(move |k| (mi, k)))
+        .collect();
+    let (mut obstacle, mut arms) = (f64::INFINITY, f64::INFINITY);
+    for w in qs.windows(2) {
+        for s in 0..=200 {
+            let q = interpolate_qpos(
+                &scene.manipulators,
+                scene.workpiece.as_ref(),
+                &w[0],
+                &w[1],
+                s as f64 / 200.0,
+            );
+            let pts: Vec<_> = scene
+                .manipulators
+                .iter()
+                .map(|m| forward(m, &q).0)
+                .collect();
+            for (mi, m) in scene.manipulators.iter().enumerate() {
+                for (k, arm) in m.arms.iter().enumerate() {
+                    for i in 0..scene.obstacles.len() {
+                        let d = obstacles.capsule_signed_distance(
+                            &pts[mi][k],
+                            &pts[mi][k + 1],
+                            arm.radius,
+                            i,
+                        );
+                        obstacle = obstacle.min(d);
+                    }
+                }
+            }
+            for &(a, b) in &scene.arm_contacts.pairs {
+                let ((ma, ka), (mb, kb)) = (owner[a], owner[b]);
+                let (pa, pb) = (&pts[ma], &pts[mb]);
+                let d = axis_distance(&pa[ka], &pa[ka + 1], &pb[kb], &pb[kb + 1])
+                    - scene.manipulators[ma].arms[ka].radius
+                    - scene.manipulators[mb].arms[kb].radius;
+                arms = arms.min(d);
+            }
+        }
+    }
+    (obstacle, arms)
+}
+
+fn qpos(p: &PlanFile) -> Vec<Vec<f64>> {
+    p.steps.iter().map(|s| s.qpos.clone()).collect()
+}
+
+/// Where the straight line from start to goal passes through an obstacle (fig. 2) or through
+/// the other manipulator (crossing reaches), the shortened plan does not take it: it is
+/// shorter than the grid walk, and along it, sampled densely, no arm comes nearer an obstacle
+/// than the planner's margin or than the grid walk itself came, and no two arms nearer than
+/// the arm-arm margin or than the grid walk came.
+#[test]
+fn shortcuts_never_pass_through_an_obstacle_or_another_arm() {
+    for (file, blocked_by_arms) in [
+        ("models/fig2_2arms.xml", false),
+        ("models/fig6_corridor_18arms_gap40.xml", false),
+        ("validation/models/crossing_manipulators.xml", true),
+    ] {
+        let loaded = bfa::mjcf::load(&root().join(file)).unwrap();
+        let scene = loaded.scene;
+        let short = plan_of(file, &[]);
+        let grid = plan_of(file, &["--no-shorten"]);
+        let fig = short.figures.shortening.as_ref().expect("figures");
+        assert!(fig.shortened);
+        assert!(
+            fig.length_after < 0.95 * fig.length_before,
+            "{file}: {} -> {} rad",
+            fig.length_before,
+            fig.length_after
+        );
+        // The straight line is there to be taken, and it collides.
+        let line = [scene.start_qpos.clone(), scene.goal_qpos.clone()];
+        let (o, a) = least_gaps(&scene, &line);
+        if blocked_by_arms {
+            assert!(
+                a < 0.0,
+                "{file}: the straight line keeps the arms apart ({a})"
+            );
+        } else {
+            assert!(o < 0.0, "{file}: the straight line is clear ({o})");
+        }
+        let arm_margin = bfa::plan::default_arm_margin(&scene);
+        let (go, ga) = least_gaps(&scene, &qpos(&grid));
+        let (so, sa) = least_gaps(&scene, &qpos(&short));
+        // 1e-4 m: what the planner's own sampling may miss between its checks.
+        assert!(
+            so >= go.min(short.margin) - 1e-4,
+            "{file}: obstacle clearance {so} (grid walk {go}, margin {})",
+            short.margin
+        );
+        assert!(
+            sa >= ga.min(arm_margin) - 1e-4,
+            "{file}: arm gap {sa} (grid walk {ga}, margin {arm_margin})"
+        );
+        let (first, last) = (&short.steps[0], &short.steps[short.steps.len() - 1]);
+        assert_eq!(
+            first.qpos, grid.steps[0].qpos,
+            "{file}: starts at the start"
+        );
+        assert_eq!(
+            last.qpos,
+            grid.steps[grid.steps.len() - 1].qpos,
+            "{file}: ends at the goal"
+        );
+    }
+}
+
+/// A group holding a work-piece and a manipulator under a locus constraint keep their motion
+/// (no shortcut may break a closed chain or a constraint): the steps are the grid walk's own,
+/// and the held chains stay closed.
+#[test]
+fn held_groups_and_constrained_manipulators_keep_their_motion() {
+    for file in [
+        "models/fig8_three_point.xml",
+        "models/constraint_tip_locus.xml",
+    ] {
+        let short = plan_of(file, &[]);
+        let grid = plan_of(file, &["--no-shorten"]);
+        assert_eq!(qpos(&short), qpos(&grid), "{file}");
+        if let Some(r) = short.figures.max_closure_residual {
+            assert!(r <= 1e-6, "{file}: closure {r}");
+        }
+    }
+}
+
+/// Every step has a time: from 0, rising, and no joint faster than the speed limit between
+/// two steps; a higher limit gives a shorter plan in time, the same motion.
+#[test]
+fn steps_are_timed_under_the_joint_limits() {
+    let file = "models/fig2_4arms.xml";
+    let scene = bfa::mjcf::load(&root().join(file)).unwrap().scene;
+    let slow = plan_of(file, &[]);
+    let fast = plan_of(file, &["--joint-speed", "2", "--joint-accel", "8"]);
+    for (p, v) in [(&slow, 1.0), (&fast, 2.0)] {
+        assert_eq!(p.steps[0].t, Some(0.0));
+        for w in p.steps.windows(2) {
+            let (t0, t1) = (w[0].t.unwrap(), w[1].t.unwrap());
+            assert!(t1 > t0, "time rises: {t0} then {t1}");
+            for m in &scene.manipulators {
+                for a in &m.arms {
+                    let d = (w[1].qpos[a.qpos_adr] - w[0].qpos[a.qpos_adr]).abs();
+                    assert!(
+                        d <= v * (t1 - t0) + 1e-9,
+                        "{} turns {d} rad in {} s",
+                        a.joint,
+                        t1 - t0
+                    );
+                }
+            }
+        }
+    }
+    assert_eq!(qpos(&slow), qpos(&fast), "the limits change the times only");
+    let (ts, tf) = (
+        slow.steps.last().unwrap().t.unwrap(),
+        fast.steps.last().unwrap().t.unwrap(),
+    );
+    assert!(tf < ts, "faster limits, shorter duration: {tf} vs {ts}");
+    let d = slow.figures.shortening.as_ref().unwrap().duration_seconds;
+    assert!(
+        (d - ts).abs() < 1e-9,
+        "the figures' duration is the last step's time"
+    );
+}
+
+/// Limits that are not positive numbers are bad input (exit 2, naming the flag).
+#[test]
+fn bad_joint_limits_are_refused() {
+    let m = root().join("models/fig2_2arms.xml").display().to_string();
+    for (arg, flag) in [
+        ("--joint-speed=0", "--joint-speed"),
+        ("--joint-accel=-1", "--joint-accel"),
+        ("--joint-speed=fast", "--joint-speed"),
+    ] {
+        let (code, _, err) = bfa_text(&["plan", &m, arg]);
+        assert_eq!(code, 2, "{arg}: {err}");
+        assert!(err.contains(flag), "{arg}: {err}");
+    }
+}
