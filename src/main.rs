@@ -55,7 +55,8 @@ enum Command {
     /// Plan a collision-free motion from the `start` to the `goal` keyframe with BFA, or
     /// prove that none exists at this grid resolution (exit 3, with the reason). Manipulators
     /// that hold a work-piece (connect grasps) are planned together over its poses; the others
-    /// on their own, keeping their arms apart (exit 4 when no arm-clear path is found).
+    /// on their own, keeping their arms apart (exit 4 when no arm-clear path is found). The
+    /// path is then shortened (unless --no-shorten) and every step gets a time `t`.
     Plan {
         /// MJCF model file.
         model: PathBuf,
