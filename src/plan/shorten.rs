@@ -107,18 +107,6 @@ impl<'a> ShortenInputs<'a> {
     }
 }
 
-/// The shortened, timed plan and its figures.
-pub(super) struct Shortened {
-    pub(super) steps: Vec<Step>,
-    /// Joint-space length (radians) before and after.
-    pub(super) length_before: f64,
-    pub(super) length_after: f64,
-    /// The plan's duration (seconds) under the limits.
-    pub(super) duration: f64,
-    /// Seconds spent shortening and timing.
-    pub(super) seconds: f64,
-}
-
 /// The least gaps a motion keeps (metres): from obstacles, between arms.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Need {
@@ -133,8 +121,9 @@ struct Checker<'a> {
     free: Vec<bool>,
     /// The qpos entries that must not change inside a run.
     frozen: Vec<usize>,
-    /// Per manipulator, per arm: the length from the arm's joint to the tip.
-    reach: Vec<Vec<f64>>,
+    /// Per manipulator: the distance along the chain from the base to each joint (arms + 1
+    /// entries, base first).
+    along: Vec<Vec<f64>>,
     /// Arm pairs (manipulator, arm) that may collide, one of them free, if arms are kept apart.
     pairs: Vec<((usize, usize), (usize, usize))>,
     /// Per step of the unshortened plan (the motion into the next): the least gap a shortcut
@@ -169,10 +158,13 @@ impl<'a> Checker<'a> {
         if let Some(w) = &scene.workpiece {
             frozen.extend(w.qpos_adr..w.qpos_adr + 7);
         }
-        let reach = (scene.manipulators.iter())
+        let along = (scene.manipulators.iter())
             .map(|m| {
-                (0..m.arms.len())
-                    .map(|k| m.arms[k..].iter().map(|a| a.length).sum())
+                std::iter::once(0.0)
+                    .chain(m.arms.iter().scan(0.0, |l, a| {
+                        *l += a.length;
+                        Some(*l)
+                    }))
                     .collect()
             })
             .collect();
@@ -193,22 +185,20 @@ impl<'a> Checker<'a> {
             inp,
             free,
             frozen,
-            reach,
+            along,
             pairs,
             floors: Vec::new(),
             sample_len: 0.25 * thinnest,
         }
     }
 
-    /// An upper bound of how far any arm point moves from `a` to `b` (each joint's turn
-    /// times its reach).
+    /// An upper bound of how far any arm point moves from `a` to `b`: the fastest arm's rate
+    /// ([`Checker::rates`]).
     fn motion(&self, a: &[f64], b: &[f64]) -> f64 {
-        (self.inp.scene.manipulators.iter().zip(&self.reach))
-            .map(|(m, reach)| {
-                (m.arms.iter().zip(reach))
-                    .map(|(arm, r)| turn(m.kind, arm.qpos_adr, a, b) * r)
-                    .sum::<f64>()
-            })
+        self.rates(a, b)
+            .iter()
+            .flatten()
+            .copied()
             .fold(0.0, f64::max)
     }
 
@@ -295,16 +285,16 @@ impl<'a> Checker<'a> {
     /// turns at a constant rate (hinges linearly, ball joints by slerp), times its distance
     /// to the arm's far end at most.
     fn rates(&self, a: &[f64], b: &[f64]) -> Vec<Vec<f64>> {
-        (self.inp.scene.manipulators.iter())
-            .map(|m| {
-                let turns: Vec<f64> = (m.arms.iter())
-                    .map(|arm| turn(m.kind, arm.qpos_adr, a, b))
-                    .collect();
-                (0..m.arms.len())
-                    .map(|k| {
-                        (0..=k)
-                            .map(|j| turns[j] * m.arms[j..=k].iter().map(|x| x.length).sum::<f64>())
-                            .sum()
+        (self.inp.scene.manipulators.iter().zip(&self.along))
+            .map(|(m, along)| {
+                // Arm k: the sum over j <= k of turn_j * (along[k + 1] - along[j]).
+                let (mut turned, mut moment) = (0.0, 0.0);
+                (m.arms.iter().enumerate())
+                    .map(|(k, arm)| {
+                        let t = turn(m.kind, arm.qpos_adr, a, b);
+                        turned += t;
+                        moment += t * along[k];
+                        turned * along[k + 1] - moment
                     })
                     .collect()
             })
@@ -315,7 +305,7 @@ impl<'a> Checker<'a> {
     /// surely still holds, given the arms' `rates`; negative when one is broken at `q`.
     /// Where `least` is as far as it must go anyway, or an obstacle's bounding box alone shows
     /// that it cannot shorten the answer, the obstacle is not measured exactly.
-    fn reach(&self, q: &[f64], f: f64, rates: &[Vec<f64>], (least, need): (f64, Need)) -> f64 {
+    fn room_ahead(&self, q: &[f64], f: f64, rates: &[Vec<f64>], (least, need): (f64, Need)) -> f64 {
         let scene = self.inp.scene;
         let pts = self.points(q);
         let mans = &scene.manipulators;
@@ -379,12 +369,12 @@ impl<'a> Checker<'a> {
             return true;
         }
         let least = self.sample_len / fastest;
-        if self.reach(b, 1.0, &rates, (least, need)) < 0.0 {
+        if self.room_ahead(b, 1.0, &rates, (least, need)) < 0.0 {
             return false;
         }
         let mut f = 0.0;
         loop {
-            let ahead = self.reach(&self.at(a, b, f), f, &rates, (least, need));
+            let ahead = self.room_ahead(&self.at(a, b, f), f, &rates, (least, need));
             if ahead < 0.0 {
                 return false;
             }
@@ -492,24 +482,6 @@ pub(super) fn joint_length(scene: &Scene, qs: &[Vec<f64>]) -> f64 {
         .sum()
 }
 
-/// The stage as the plan runs it: `steps` shortened (unless asked not to) and timed in
-/// place; its figures.
-pub(super) fn stage(inp: &ShortenInputs, steps: &mut Vec<Step>) -> ShorteningFigures {
-    let steps_before = steps.len();
-    let done = shorten(inp, std::mem::take(steps));
-    *steps = done.steps;
-    ShorteningFigures {
-        shortened: inp.shorten,
-        length_before: done.length_before,
-        length_after: done.length_after,
-        steps_before,
-        duration_seconds: done.duration,
-        joint_speed: inp.limits.0,
-        joint_accel: inp.limits.1,
-        seconds: done.seconds,
-    }
-}
-
 /// A waypoint of a shortened run: a configuration, and the plan's step it is, if it is one.
 #[derive(Debug, Clone)]
 struct Waypoint {
@@ -520,9 +492,11 @@ struct Waypoint {
     step: Option<usize>,
 }
 
-/// Shorten (where allowed) and time the plan's steps.
-fn shorten(inp: &ShortenInputs, steps: Vec<Step>) -> Shortened {
+/// The stage as the plan runs it: `steps` shortened (where allowed, unless asked not to)
+/// and timed in place; its figures.
+pub(super) fn stage(inp: &ShortenInputs, plan_steps: &mut Vec<Step>) -> ShorteningFigures {
     let t0 = Instant::now();
+    let steps = std::mem::take(plan_steps);
     let scene = inp.scene;
     let qs: Vec<Vec<f64>> = steps.iter().map(|s| s.qpos.clone()).collect();
     let length_before = joint_length(scene, &qs);
@@ -569,11 +543,17 @@ fn shorten(inp: &ShortenInputs, steps: Vec<Step>) -> Shortened {
     }
     let duration = time(inp, &mut out, &segments);
     let after: Vec<Vec<f64>> = out.iter().map(|s| s.qpos.clone()).collect();
-    Shortened {
-        length_after: joint_length(scene, &after),
-        steps: out,
+    let length_after = joint_length(scene, &after);
+    let steps_before = steps.len();
+    *plan_steps = out;
+    ShorteningFigures {
+        shortened: inp.shorten,
         length_before,
-        duration,
+        length_after,
+        steps_before,
+        duration_seconds: duration,
+        joint_speed: inp.limits.0,
+        joint_accel: inp.limits.1,
         seconds: t0.elapsed().as_secs_f64(),
     }
 }
