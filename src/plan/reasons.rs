@@ -31,6 +31,11 @@ pub(super) fn describe_map_error(
             man.arms[arm - 1].body,
             man.name
         ),
+        MapError::OutOfRange { arm } => format!(
+            "{key} configuration: on the grid, the joint of arm {arm} ('{}') of manipulator '{}' bends outside its range (the keyframe is inside it; snapped to the grid it is not): use a finer --cell",
+            man.arms[arm - 1].body,
+            man.name
+        ),
         MapError::Unreachable { level } => format!(
             "{key} configuration of manipulator '{}' is not reachable (level {level})",
             man.name

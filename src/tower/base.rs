@@ -7,7 +7,7 @@ use super::apart::{ApartTest, Placed, Stuck, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::stack::{BuildError, Stacking, stack};
-use crate::grid::{Grid, Point};
+use crate::grid::{Grid, Point, sub};
 
 /// Where an arm-apart following ([`Tower::follow_apart`]) stopped: arm `arm` (1-based) found
 /// no way with joints `0..arm` at `joints` (grid points, the step where it got furthest).
@@ -73,10 +73,16 @@ impl<'a> Tower<'a> {
             let x = self.grid.index(joints[k - 1]);
             let lvl = &self.levels[k - 1];
             let u = nodes[k];
-            match lvl
-                .nodes_at(x)
-                .find(|&c| lvl.members(c).binary_search(&u).is_ok())
-            {
+            // A level that carries attitudes ([`super::ranged`]) keys its nodes by the arm
+            // below as well (level 0 never does).
+            let att = (!lvl.node_att.is_empty()).then(|| {
+                let d = sub(joints[k - 1], joints[k - 2]);
+                self.arms[k - 2].shell.find(d).expect("checked") as u32
+            });
+            match lvl.nodes_at(x).find(|&c| {
+                att.is_none_or(|a| lvl.node_att[c as usize] == a)
+                    && lvl.members(c).binary_search(&u).is_ok()
+            }) {
                 Some(c) => nodes[k - 1] = c,
                 None => return Err(MapError::Unreachable { level: k - 1 }),
             }

@@ -407,6 +407,7 @@ fn level_members(
     Level {
         pos_first,
         node_pos,
+        node_att: Vec::new(),
         adj_first: Vec::new(),
         adj: Vec::new(),
         mem_first,

@@ -13,6 +13,10 @@ pub struct Level {
     pub pos_first: Vec<u32>,
     /// Grid index of every node.
     pub node_pos: Vec<u32>,
+    /// Where the level carries attitudes (the joint above it is limited, [`super::ranged`]):
+    /// the shell index of the arm below every node's point; nodes at a point are sorted by
+    /// it. Empty on every other level.
+    pub node_att: Vec<u32>,
     /// Neighbours of node `n` are `adj[adj_first[n]..adj_first[n + 1]]`, sorted.
     pub adj_first: Vec<u32>,
     /// Flattened neighbour lists.
@@ -59,6 +63,7 @@ impl Level {
     pub fn bytes(&self) -> usize {
         4 * (self.pos_first.len()
             + self.node_pos.len()
+            + self.node_att.len()
             + self.adj_first.len()
             + self.adj.len()
             + self.mem_first.len()
@@ -88,6 +93,9 @@ pub enum MapError {
     /// Attitude of arm `arm` (1-based) is not clear.
     #[error("the attitude of arm {arm} is not clear")]
     NotClear { arm: usize },
+    /// Arm `arm` (1-based) bends outside its joint's range on the grid.
+    #[error("arm {arm} bends outside its joint's range")]
+    OutOfRange { arm: usize },
     /// Arm `arm`'s attitude is clear but no configuration of the arms above it is feasible
     /// from there (it is not a member of any node).
     #[error("arm {arm} is clear but no configuration of the arms above it is feasible")]
@@ -151,6 +159,7 @@ pub(super) fn top_level(grid: &Grid) -> Level {
     Level {
         pos_first: (0..=v as u32).collect(),
         node_pos: (0..v as u32).collect(),
+        node_att: Vec::new(),
         adj_first,
         adj,
         mem_first: vec![0; v + 1],
@@ -169,6 +178,7 @@ pub(super) fn base_level(grid: &Grid, base: usize) -> Level {
     Level {
         pos_first,
         node_pos: vec![base as u32],
+        node_att: Vec::new(),
         adj_first: vec![0, 0],
         adj: Vec::new(),
         mem_first: vec![0, 0],

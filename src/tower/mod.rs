@@ -28,6 +28,7 @@
 //! | `follow` | the real-time part: the walk of one level from the walk of the level below |
 //! | `apart` | the same, keeping the new arm apart from the arms already placed (DESIGN §9) |
 //! | `base` | the base-rooted [`Tower`] |
+//! | `ranged` | the tower inside the joint ranges: nodes keyed by (point, attitude) at limited joints ([`ranged::build`]) |
 //! | `tip` | the tip-rooted [`TipTower`] (DESIGN §4) |
 
 mod apart;
@@ -38,7 +39,10 @@ mod follow;
 mod level;
 #[cfg(test)]
 mod oracle_apart;
+#[cfg(test)]
+mod oracle_ranged;
 mod pairs;
+pub mod ranged;
 mod stack;
 #[cfg(test)]
 mod testkit;

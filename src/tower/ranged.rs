@@ -1,0 +1,366 @@
+//! The tower with joint ranges (DESIGN §9, issue 17): exact over the obstacles and the ranges
+//! of the joints, on the grid.
+//!
+//! A range at joint `k` couples the attitudes of arms `k - 1` and `k` only. Where joint `k`
+//! (`k >= 2`) is limited, a level-`(k-1)` node carries the attitude of arm `k - 1` as well as
+//! its point: `(X, d, C)` with `X` joint `k - 1`, `d` the offset of arm `k - 1` (joint `k - 2`
+//! stands at `X - d`), and `C` a component of the local graph on the members that the range
+//! lets arm `k` take from there. The pair `(X, d)` is the node's *key*; an unlimited joint's
+//! level keys its nodes by the point alone, as in DESIGN §3.
+//! - The members of key `(X, d)` are the level-`k` nodes `u` at `X + d'` with `(X, d')` clear
+//!   and the bend from `d` to `d'` inside the range (where level `k` carries attitudes too,
+//!   `u`'s own is `d'`). The base joint's range is tested against the base frame.
+//! - Members are joined when they are joined at level `k`; each component is one node.
+//! - Two nodes are joined when their keys differ, their points are equal or adjacent, so are
+//!   their lower joints `X - d` (a move shifts every joint by at most a cell), and some member
+//!   of one and some member of the other are the same node or joined at level `k`.
+//!
+//! The induction of DESIGN §3 runs over these keys unchanged: two partial configurations with
+//! the same key are connected by moves that keep the key fixed iff they map to one node, since
+//! what the range at joint `k` asks depends only on the key and the level-`k` node. So a path
+//! inside the ranges exists iff start and goal map to one base node, and
+//! [`Tower::follow`](super::Tower::follow) walks it without a step undone.
+//!
+//! The cost is multiplied by the shell size at limited joints only: a key per clear attitude of
+//! the arm below, each with the members its range leaves. The levels are not cut to what the
+//! start reaches (every point where the joint can be at all, [`joint_sets`]), so a goal maps
+//! to a node wherever it is valid and the verdict compares the base nodes.
+
+use std::ops::Range;
+
+use super::NONE;
+use super::base::Tower;
+use super::level::{ArmSpace, Level, MapError, check_config, top_level};
+use super::stack::BuildError;
+use super::within::joint_sets;
+use crate::grid::{Grid, Point, add, sub};
+
+/// Which bends the joints allow, on grid offsets: per arm (0-based), `None` when its joint is
+/// unlimited; for arm 0 the offsets allowed against the base frame, for arm `k > 0` the
+/// pairs (offset of arm `k - 1`, offset of arm `k`) allowed, row by row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bends {
+    allowed: Vec<Option<Vec<bool>>>,
+    /// Shell size of every arm.
+    sizes: Vec<usize>,
+}
+
+impl Bends {
+    /// Tabulate `allows(k, below, d)` (arm `k` 0-based along grid offset `d`, the arm below
+    /// along `below`, `None` for the first arm) for every arm for which `limited(k)` holds.
+    pub fn new(
+        arms: &[ArmSpace],
+        limited: impl Fn(usize) -> bool,
+        allows: impl Fn(usize, Option<Point>, Point) -> bool,
+    ) -> Bends {
+        let sizes: Vec<usize> = arms.iter().map(|a| a.shell.len()).collect();
+        let allowed = (0..arms.len())
+            .map(|k| {
+                limited(k).then(|| {
+                    let here = &arms[k].shell.offsets;
+                    if k == 0 {
+                        here.iter().map(|&d| allows(0, None, d)).collect()
+                    } else {
+                        let below = &arms[k - 1].shell.offsets;
+                        below
+                            .iter()
+                            .flat_map(|&b| here.iter().map(move |&d| (b, d)))
+                            .map(|(b, d)| allows(k, Some(b), d))
+                            .collect()
+                    }
+                })
+            })
+            .collect();
+        Bends { allowed, sizes }
+    }
+
+    /// Whether arm `k`'s (0-based) joint is limited.
+    pub fn limited(&self, k: usize) -> bool {
+        self.allowed[k].is_some()
+    }
+
+    /// Whether any joint is limited.
+    pub fn any(&self) -> bool {
+        self.allowed.iter().any(Option::is_some)
+    }
+
+    /// Whether arm `k` (0-based) at shell offset `d` bends within its joint's range, the arm
+    /// below at shell offset `below` (ignored for the first arm and for an unlimited joint).
+    #[inline]
+    pub fn ok(&self, k: usize, below: Option<usize>, d: usize) -> bool {
+        match &self.allowed[k] {
+            None => true,
+            Some(a) if k == 0 => a[d],
+            Some(a) => a[below.expect("the arm below's offset") * self.sizes[k] + d],
+        }
+    }
+
+    /// The first arm (1-based) of the configuration `joints` (base first, every offset in its
+    /// shell) whose joint is outside its range.
+    pub fn first_outside(&self, arms: &[ArmSpace], joints: &[Point]) -> Option<usize> {
+        let idx = |k: usize| arms[k].shell.find(sub(joints[k + 1], joints[k]));
+        (0..arms.len()).find_map(|k| {
+            let d = idx(k)?;
+            let below = if k == 0 { None } else { idx(k - 1) };
+            (!self.ok(k, below, d)).then_some(k + 1)
+        })
+    }
+}
+
+/// Build the tower of one manipulator inside the joint ranges `bends` (see the module text).
+/// `start` (joints base first) must be valid: on the grid, every arm in its shell and clear,
+/// every joint inside its range (else [`BuildError::Start`]). The levels are built whole over
+/// the points where each joint can be; [`BuildError::TooLarge`] when they grow past
+/// `budget_bytes`.
+pub fn build<'a>(
+    grid: &'a Grid,
+    arms: Vec<ArmSpace<'a>>,
+    bends: &Bends,
+    start: &[Point],
+    budget_bytes: u64,
+    mut progress: impl FnMut(usize),
+) -> Result<Tower<'a>, BuildError> {
+    let n = arms.len();
+    assert_eq!(start.len(), n + 1, "one point per joint");
+    if let Some(j) = start.iter().position(|p| !grid.contains(*p)) {
+        return Err(BuildError::Start(MapError::OutsideGrid { joint: j }));
+    }
+    let base = grid.index(start[0]);
+    check_config(grid, &arms, base, start).map_err(BuildError::Start)?;
+    if let Some(arm) = bends.first_outside(&arms, start) {
+        return Err(BuildError::Start(MapError::OutOfRange { arm }));
+    }
+    let joints = joint_sets(grid, &arms, base);
+    let mut levels = vec![Level::default(); n + 1];
+    levels[n] = top_level(grid);
+    let mut used = levels[n].bytes() as u64;
+    for k in (1..=n).rev() {
+        let points: Vec<usize> = if k == 1 {
+            vec![base]
+        } else {
+            (0..grid.len())
+                .filter(|&i| joints[k - 1][i / 64] >> (i % 64) & 1 == 1)
+                .collect()
+        };
+        let below = (k >= 2 && bends.limited(k - 1)).then(|| Below {
+            arm: &arms[k - 2],
+            joints: &joints[k - 2],
+        });
+        let lvl = level(grid, &arms[k - 1], k - 1, bends, &levels[k], &points, below);
+        used += lvl.bytes() as u64;
+        if used > budget_bytes {
+            return Err(BuildError::TooLarge {
+                level: k - 1,
+                nodes: lvl.len(),
+                bytes: budget_bytes,
+            });
+        }
+        levels[k - 1] = lvl;
+        progress(n - k + 1);
+    }
+    let mut tower = Tower {
+        grid,
+        arms,
+        levels,
+        base,
+        start_nodes: Vec::new(),
+    };
+    tower.start_nodes = tower.map_config(start).map_err(BuildError::Start)?;
+    Ok(tower)
+}
+
+/// The arm below a limited joint, whose attitude the new level's nodes carry: its shell and
+/// clearance, and where its lower joint can be (a bitset over grid indices).
+struct Below<'a, 'b> {
+    arm: &'b ArmSpace<'a>,
+    joints: &'b [u64],
+}
+
+/// The nodes of `lvl` at grid index `p` whose attitude is `att` (all of them for `None`, or
+/// when the level carries none); nodes at a point are sorted by attitude.
+fn at_key(lvl: &Level, p: usize, att: Option<u32>) -> Range<u32> {
+    let r = lvl.nodes_at(p);
+    match att {
+        Some(a) if !lvl.node_att.is_empty() => {
+            let s = &lvl.node_att[r.start as usize..r.end as usize];
+            let lo = s.partition_point(|&x| x < a) as u32;
+            let hi = s.partition_point(|&x| x <= a) as u32;
+            r.start + lo..r.start + hi
+        }
+        _ => r,
+    }
+}
+
+/// Level `k` (the joint arm `k + 1`, 0-based `k`, hangs from) from the level above, `upper`,
+/// over `points`: keys, members, local components, then the edges between the nodes.
+fn level(
+    grid: &Grid,
+    arm: &ArmSpace,
+    k: usize,
+    bends: &Bends,
+    upper: &Level,
+    points: &[usize],
+    below: Option<Below>,
+) -> Level {
+    let upper_att = !upper.node_att.is_empty();
+    let mut lvl = Level::default();
+    let mut stamp = vec![NONE; upper.len()];
+    let mut local = vec![0u32; upper.len()];
+    let mut serial = 0u32;
+    let mut node = 0usize;
+    lvl.pos_first = vec![0; grid.len() + 1];
+    let mut members: Vec<u32> = Vec::new();
+    let mut parent: Vec<u32> = Vec::new();
+    for &x in points {
+        let p = grid.point(x);
+        // The keys at x: the clear attitudes of the arm below ending here, or the point alone.
+        let keys: Vec<Option<u32>> = match &below {
+            None => vec![None],
+            Some(b) => (0..b.arm.shell.len())
+                .filter(|&di| {
+                    let y = sub(p, b.arm.shell.offsets[di]);
+                    grid.contains(y) && {
+                        let yi = grid.index(y);
+                        b.joints[yi / 64] >> (yi % 64) & 1 == 1 && b.arm.table.clear(yi, di)
+                    }
+                })
+                .map(|di| Some(di as u32))
+                .collect(),
+        };
+        for key in keys {
+            serial += 1;
+            members.clear();
+            for (di, d) in arm.shell.offsets.iter().enumerate() {
+                if !arm.table.clear(x, di) || !bends.ok(k, key.map(|a| a as usize), di) {
+                    continue;
+                }
+                let q = grid.index(add(p, *d));
+                let att = upper_att.then_some(di as u32);
+                for u in at_key(upper, q, att) {
+                    stamp[u as usize] = serial;
+                    local[u as usize] = members.len() as u32;
+                    members.push(u);
+                }
+            }
+            // Union-find over the members, joined where the level above joins them.
+            parent.clear();
+            parent.extend(0..members.len() as u32);
+            for (i, &u) in members.iter().enumerate() {
+                for &v in upper.neighbours(u) {
+                    if stamp[v as usize] == serial {
+                        union(&mut parent, i as u32, local[v as usize]);
+                    }
+                }
+            }
+            let mut comps: Vec<Vec<u32>> = Vec::new();
+            let mut slot = vec![NONE; members.len()];
+            for (i, &u) in members.iter().enumerate() {
+                let r = find(&mut parent, i as u32) as usize;
+                if slot[r] == NONE {
+                    slot[r] = comps.len() as u32;
+                    comps.push(Vec::new());
+                }
+                comps[slot[r] as usize].push(u);
+            }
+            for mut c in comps {
+                c.sort_unstable();
+                lvl.node_pos.push(x as u32);
+                if let Some(a) = key {
+                    lvl.node_att.push(a);
+                }
+                lvl.mem_first.push(lvl.mem.len() as u32);
+                lvl.mem.extend(c);
+                node += 1;
+            }
+        }
+        lvl.pos_first[x + 1] = node as u32;
+    }
+    lvl.mem_first.push(lvl.mem.len() as u32);
+    for i in 1..lvl.pos_first.len() {
+        lvl.pos_first[i] = lvl.pos_first[i].max(lvl.pos_first[i - 1]);
+    }
+    lvl.complete = vec![false; node];
+    edges(grid, &mut lvl, upper, below.as_ref());
+    lvl
+}
+
+/// The edges of `lvl` (its nodes and members built): between nodes of different, adjacent
+/// keys with members that are the same node or joined in `upper` (see the module text).
+fn edges(grid: &Grid, lvl: &mut Level, upper: &Level, below: Option<&Below>) {
+    let nbr = grid.neighbour_offsets();
+    let mut steps = nbr.clone();
+    steps.push([0, 0, 0]);
+    let mut mark = vec![NONE; upper.len()];
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    for a in 0..lvl.len() as u32 {
+        for &u in lvl.members(a) {
+            mark[u as usize] = a;
+            for &w in upper.neighbours(u) {
+                mark[w as usize] = a;
+            }
+        }
+        let x1 = grid.point(lvl.node_pos[a as usize] as usize);
+        // The adjacent keys: a point equal or adjacent, and (with attitudes) a lower joint
+        // equal or adjacent; never the node's own key.
+        let mut keys: Vec<(usize, Option<u32>)> = Vec::new();
+        for e in &steps {
+            let x2 = add(x1, *e);
+            if !grid.contains(x2) {
+                continue;
+            }
+            let x2i = grid.index(x2);
+            match below {
+                None if *e != [0, 0, 0] => keys.push((x2i, None)),
+                None => {}
+                Some(b) => {
+                    let d1 = b.arm.shell.offsets[lvl.node_att[a as usize] as usize];
+                    for f in &steps {
+                        if *e == [0, 0, 0] && *f == [0, 0, 0] {
+                            continue;
+                        }
+                        if let Some(d2) = b.arm.shell.find(sub(add(d1, *e), *f)) {
+                            keys.push((x2i, Some(d2 as u32)));
+                        }
+                    }
+                }
+            }
+        }
+        for (x2, att) in keys {
+            for b in at_key(lvl, x2, att) {
+                if b > a && lvl.members(b).iter().any(|&w| mark[w as usize] == a) {
+                    pairs.push((a, b));
+                }
+            }
+        }
+    }
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); lvl.len()];
+    for (a, b) in pairs {
+        adj[a as usize].push(b);
+        adj[b as usize].push(a);
+    }
+    lvl.adj_first = Vec::with_capacity(lvl.len() + 1);
+    lvl.adj_first.push(0);
+    for mut row in adj {
+        row.sort_unstable();
+        lvl.adj.extend(row);
+        lvl.adj_first.push(lvl.adj.len() as u32);
+    }
+}
+
+/// Root of `i` (path halving).
+fn find(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        parent[i as usize] = parent[parent[i as usize] as usize];
+        i = parent[i as usize];
+    }
+    i
+}
+
+/// Join the sets of `a` and `b` (the smaller root wins, so roots are deterministic).
+fn union(parent: &mut [u32], a: u32, b: u32) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    if ra != rb {
+        let (lo, hi) = (ra.min(rb), ra.max(rb));
+        parent[hi as usize] = lo;
+    }
+}
