@@ -11,6 +11,7 @@
 use std::time::Instant;
 
 use crate::grid::{Grid, Point, cheb};
+use crate::tower::ranged::{self, Bends};
 use crate::tower::{ArmSpace, BuildError, MapError, Tower};
 
 /// Why there is no path.
@@ -32,6 +33,10 @@ pub enum NoPath {
         /// (the paper's n-reachable sets), for review.
         reachable_points: Vec<Vec<Point>>,
     },
+    /// The obstacles alone allow a path, but none stays inside the joint ranges: start and
+    /// goal map to different base nodes of the tower inside the ranges
+    /// ([`crate::tower::ranged`]), which is exact on the grid.
+    OutsideRanges,
 }
 
 /// The planner's answer: `Path` gives, for every step, the grid point of every joint (base
@@ -118,6 +123,61 @@ pub fn solve_following<E>(
     let offline = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let verdict = decide_following(&tower, goal, follow);
+    let figures = Figures {
+        offline_seconds: offline,
+        realtime_seconds: t1.elapsed().as_secs_f64(),
+        nodes_per_level: tower.levels.iter().map(|l| l.len()).collect(),
+        edges_per_level: tower.levels.iter().map(|l| l.edges()).collect(),
+        tower_bytes: tower.bytes(),
+    };
+    Ok((verdict, figures))
+}
+
+/// [`solve_following`] inside the joint ranges `bends`: the tower over (point, attitude) pairs
+/// at limited joints ([`crate::tower::ranged`]), whose verdict is exact with the ranges; a
+/// start or goal outside a range on the grid is [`MapError::OutOfRange`].
+pub fn solve_ranged<E>(
+    grid: &Grid,
+    arms: Vec<ArmSpace<'_>>,
+    bends: &Bends,
+    (start, goal): (&[Point], &[Point]),
+    budget_bytes: u64,
+    follow: impl FnOnce(&Tower, &[u32], &[u32]) -> Result<Vec<Vec<u32>>, E>,
+) -> Result<(Result<Verdict, E>, Figures), BuildError> {
+    let t0 = Instant::now();
+    let tower = match ranged::build(grid, arms, bends, start, budget_bytes, |_| {}) {
+        Ok(t) => t,
+        Err(BuildError::Start(e)) => {
+            let f = Figures {
+                offline_seconds: t0.elapsed().as_secs_f64(),
+                ..Figures::default()
+            };
+            return Ok((Ok(Verdict::NoPath(NoPath::StartInvalid(e))), f));
+        }
+        Err(e) => return Err(e),
+    };
+    let offline = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let goal_nodes =
+        crate::tower::check_config(grid, &tower.arms, tower.base, goal).and_then(|()| match bends
+            .first_outside(&tower.arms, goal)
+        {
+            Some(arm) => Err(MapError::OutOfRange { arm }),
+            None => tower.map_config(goal),
+        });
+    let verdict = match goal_nodes {
+        Err(e) => Ok(Verdict::NoPath(NoPath::GoalInvalid(e))),
+        Ok(g) if g[0] != tower.start_nodes[0] => Ok(Verdict::NoPath(NoPath::OutsideRanges)),
+        Ok(g) => follow(&tower, &tower.start_nodes, &g).map(|steps| {
+            let n = tower.arms();
+            Verdict::Path(
+                steps
+                    .iter()
+                    .map(|st| (0..=n).map(|k| tower.point_of(k, st[k])).collect())
+                    .collect(),
+            )
+        }),
+    };
     let figures = Figures {
         offline_seconds: offline,
         realtime_seconds: t1.elapsed().as_secs_f64(),

@@ -54,3 +54,34 @@ fn a_limited_chain_plans_inside_its_ranges() {
     assert_eq!(code, 1, "the obstacle-only plan does not validate");
     assert!(n > 0, "the obstacle-only plan leaves the ranges");
 }
+
+/// Where only the ranges block (the base joint limited to +-1.6 rad, a post on +x), `bfa plan`
+/// proves there is no in-range path: exit 3 with a reason that says the obstacles alone allow
+/// one; the obstacle-only plan exists and leaves the base joint's range.
+#[test]
+fn where_only_the_ranges_block_the_verdict_is_a_proof() {
+    let m = crate::common::model_arg("planar_2arm_range_nopath.xml");
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("p.json").display().to_string();
+    let (code, _, err) = crate::common::bfa_text(&["plan", &m, "--out", &plan, "--quiet"]);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("inside its joint ranges") && err.contains("the obstacles alone allow a path"),
+        "{err}"
+    );
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    assert_eq!(written["verdict"]["kind"], "no_path", "{written}");
+    assert_eq!(written["steps"].as_array().map(Vec::len), Some(0));
+    let xml =
+        std::fs::read_to_string(crate::common::model_path("planar_2arm_range_nopath.xml")).unwrap();
+    let (code, err, v) = plan_and_validate(&xml, &["--allow-arm-contacts"]);
+    assert_eq!(code, 0, "{err}");
+    let (vcode, r) = v.expect("a plan");
+    assert_eq!(vcode, 1, "the obstacle-only plan does not validate");
+    let outside = r["joint_range_violations"].as_array().unwrap();
+    assert!(
+        outside.iter().any(|x| x.to_string().contains("j1")),
+        "the base joint leaves its range: {outside:?}"
+    );
+}

@@ -67,6 +67,15 @@ pub(super) fn no_path_info(
             None,
             Vec::new(),
         ),
+        NoPath::OutsideRanges => (
+            format!(
+                "no path for manipulator '{}' inside its joint ranges: the obstacles alone allow a path, but every way from the start to the goal on the grid takes a limited joint outside its range (exact at this resolution: the tower over points and attitudes at limited joints, DESIGN §9); `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
+                m.name
+            ),
+            Some(0),
+            None,
+            Vec::new(),
+        ),
         NoPath::Disconnected {
             level,
             start_point,

@@ -2,16 +2,19 @@
 //! hold the work-piece, each on its own (collisions between arms are the harness's to
 //! report, as in the paper).
 
+use super::apart::debug;
 use super::apart::{self, SelfInputs};
 use super::keyframes::snap;
 use super::reasons::no_path_info;
 use super::tables::Tables;
 use super::{PlanError, Progress};
 use crate::clearance::Obstacles;
+use crate::continuous::HingeRanges;
 use crate::grid::{Grid, Point, Shell};
 use crate::planfile::{ManipulatorFigures, VerdictInfo};
-use crate::planner::{Verdict, solve_following};
+use crate::planner::{Verdict, solve_following, solve_ranged};
 use crate::scene::Scene;
+use crate::tower::ranged::Bends;
 
 /// What the planning stages found, per manipulator (in scene order) and in total.
 pub(super) struct Walks {
@@ -102,8 +105,30 @@ pub(super) fn plan_each(
                 total: total_arms,
             })
         };
-        let (verdict, f) = solve_following(grid, arms, &start, &goal, budget, progress, follow)
-            .map_err(|e| PlanError::tower(m.name.clone(), e))?;
+        let (mut verdict, mut f) =
+            solve_following(grid, arms, &start, &goal, budget, progress, follow)
+                .map_err(|e| PlanError::tower(m.name.clone(), e))?;
+        // The following keeps hinges inside their ranges, but on the tower over points it may
+        // find no way where one exists, or none exists: the tower inside the ranges decides.
+        if verdict.is_err()
+            && let Some(bends) = self_inputs
+                .as_ref()
+                .and_then(|_| bends(m, &inp.shells[mi], mi, tables))
+        {
+            let arms = tables.arms(&inp.shells[mi], mi);
+            match solve_ranged(grid, arms, &bends, (&start, &goal), budget, follow) {
+                Ok((v, rf)) => {
+                    f.offline_seconds += rf.offline_seconds;
+                    f.realtime_seconds += rf.realtime_seconds;
+                    f.tower_bytes = f.tower_bytes.max(rf.tower_bytes);
+                    if v.is_ok() {
+                        verdict = v;
+                    }
+                }
+                // Past the memory left: the refusal stands (it never claims "no path").
+                Err(e) => debug(|| format!("tower inside the ranges: {e}")),
+            }
+        }
         levels_done += m.arms.len();
         out.offline += f.offline_seconds;
         out.realtime += f.realtime_seconds;
@@ -144,4 +169,22 @@ pub(super) fn plan_each(
         out.figs.push(mf);
     }
     Ok(out)
+}
+
+/// The joint ranges of manipulator `mi` as the grid sees them (`None` unless it is a planar
+/// hinged manipulator with a limited joint): the bend test of the arm-apart following
+/// ([`HingeRanges::allows`], unshrunk) on every pair of shell offsets.
+fn bends(
+    m: &crate::scene::Manipulator,
+    shells: &[Shell],
+    mi: usize,
+    tables: &Tables,
+) -> Option<Bends> {
+    let r = HingeRanges::new(m)?;
+    let v = |d: Point| nalgebra::Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+    Some(Bends::new(
+        &tables.arms(shells, mi),
+        |k| r.limited(k),
+        |k, below, d| r.allows(k, below.map(v).as_ref(), &v(d), 0.0),
+    ))
 }

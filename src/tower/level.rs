@@ -109,7 +109,7 @@ pub enum MapError {
 /// Check a configuration before mapping it: every joint on the grid, the base at `base`,
 /// every arm offset in its shell and its attitude clear (attitudes first, so an infeasible
 /// attitude is reported as such rather than as unreachable).
-pub(super) fn check_config(
+pub fn check_config(
     grid: &Grid,
     arms: &[ArmSpace],
     base: usize,

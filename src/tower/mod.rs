@@ -51,7 +51,7 @@ mod within;
 
 pub use apart::{ApartTest, BACKTRACKS, LevelTest, Placed, STEP, Stuck, StuckLevel};
 pub use base::{StuckArm, Tower};
-pub use level::{ArmSpace, Level, MapError};
+pub use level::{ArmSpace, Level, MapError, check_config};
 pub use stack::BuildError;
 pub use tip::TipTower;
 

@@ -17,13 +17,15 @@
 //!
 //! A second run adds joint ranges (issue 17): every joint but the base one may be limited (the
 //! angle between an arm and the arm below at most 30 to 150 degrees, or unlimited), the same
-//! bend test on both sides (the search's validity and the following's test).
+//! bend test on both sides (the search's validity and the following's test); where the
+//! following is stuck, the tower inside the ranges decides and follows, as in the planner.
 
 use std::collections::{BTreeMap, HashSet};
 
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
+use super::ranged::{self, Bends};
 use super::testkit::Instance;
 use super::{STEP, StuckArm, Tower};
 use crate::apart::SelfApart;
@@ -54,6 +56,8 @@ enum Outcome {
     Walk(Vec<Vec<Point>>),
     /// The arm-apart following found no way.
     Stuck(StuckArm),
+    /// The tower inside the joint ranges separates start and goal (exact: no in-range path).
+    NoPathInRange,
 }
 
 /// Whether arm `k` (1-based) from `prefix[k - 1]` to `p` is in the grid, in its shell, clear,
@@ -250,7 +254,39 @@ fn plan(case: &Case) -> Outcome {
         }
         case.keep.below(grid, k, joints, p, progress, STEP)
     };
-    match tower.follow_apart(&s, &g, &apart, 4_000_000) {
+    let found = match tower.follow_apart(&s, &g, &apart, 4_000_000) {
+        Err(_) if case.limits.iter().any(Option::is_some) => {
+            // As the planner does: the tower inside the ranges decides, and follows.
+            let arms = case.inst.arms();
+            let bends = Bends::new(
+                &arms,
+                |k| case.limits[k].is_some(),
+                |k, below, d| {
+                    let v =
+                        |p: Point| nalgebra::Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                    let limit = case.limits[k].expect("limited");
+                    v(below.expect("the base joint is unlimited")).angle(&v(d)) <= limit + 1e-9
+                },
+            );
+            let ranged = ranged::build(grid, arms, &bends, &case.start, u64::MAX, |_| {})
+                .expect("the start is valid");
+            let g = ranged.map_config(&case.goal).expect("the goal is valid");
+            if ranged.start_nodes[0] != g[0] {
+                return Outcome::NoPathInRange;
+            }
+            return walk_of(
+                &ranged,
+                ranged.follow_apart(&ranged.start_nodes, &g, &apart, 4_000_000),
+            );
+        }
+        r => r,
+    };
+    walk_of(&tower, found)
+}
+
+/// The outcome of a following on `tower`.
+fn walk_of(tower: &Tower, found: Result<Vec<Vec<u32>>, StuckArm>) -> Outcome {
+    match found {
         Ok(steps) => Outcome::Walk(
             steps
                 .iter()
@@ -278,6 +314,8 @@ struct Tally {
     refused: usize,
     /// Obstacle-only "no path".
     no_path: usize,
+    /// A path over the obstacles, none inside the ranges (the tower inside the ranges).
+    no_path_in_range: usize,
     /// Feasible and found, by kind of instance ("planar, 3 arms").
     by_kind: BTreeMap<String, (usize, usize)>,
     /// The misses: arms, length of the search's walk, what to print, the search's walk.
@@ -381,6 +419,13 @@ fn round(tally: &mut Tally, seed: u64, r: usize, ranges: bool) {
             }
             tally.found += 1;
         }
+        Outcome::NoPathInRange => {
+            assert!(
+                !reach,
+                "{tag}: no in-range path, but the search finds an arm-apart path"
+            );
+            tally.no_path_in_range += 1;
+        }
         Outcome::Stuck(stuck) => {
             let Some(path) = path else {
                 tally.refused += 1;
@@ -419,11 +464,12 @@ fn follow_apart_agrees_with_exhaustive_search() {
     assert!(share >= 0.95, "found {:.1}%", 100.0 * share);
 }
 
-/// Joint ranges (issue 17, "Must show 1", in part): the same oracle with every joint but the
-/// base one limited, from +-30 degrees to unlimited, the same bend test on both sides. What
-/// must hold holds as above (ranges only remove configurations, so the tower's "no path" is
-/// still a proof); the share of in-range paths the following finds is printed. The tower
-/// ignores ranges, so this is the following's share, not an exact verdict.
+/// Joint ranges (issue 17): the same oracle with every joint but the base one limited, from
+/// +-30 degrees to unlimited, the same bend test on both sides. What must hold holds as above;
+/// where the following on the tower over points is stuck, the tower inside the ranges
+/// ([`ranged`]) decides, as the planner does: its "no path" must be one where the search finds
+/// no in-range arm-apart path, and its walk must pass the same checks. The share of in-range
+/// arm-apart paths found is printed.
 #[test]
 fn follow_apart_with_joint_ranges_agrees_with_exhaustive_search() {
     let mut tally = Tally::default();
@@ -434,22 +480,29 @@ fn follow_apart_with_joint_ranges_agrees_with_exhaustive_search() {
     let share = report(&tally);
     assert!(tally.instances >= 500);
     assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
-    // Measured (seed 17, 600 rounds, 2 s): 506 with an in-range arm-apart path, 480 found
-    // (94.9%); planar 2 arms 152 of 152, 3 arms 122 of 126, 4 arms 98 of 117; spatial 2 arms
-    // 59 of 59, 3 arms 49 of 52; 72 where the obstacles allow a path and the ranges do not
-    // (the following refuses: exit 4, where an exact verdict would say exit 3). This floor
-    // only guards against a regression.
-    assert!(share >= 0.92, "found {:.1}%", 100.0 * share);
+    assert!(
+        tally.no_path_in_range >= 20,
+        "{} decided by the ranges",
+        tally.no_path_in_range
+    );
+    // Measured (seed 17, 600 rounds, 1.3 s): 506 with an in-range arm-apart path, 499 found
+    // (98.6%; 94.9% before the tower inside the ranges); planar 2 arms 152 of 152, 3 arms 125
+    // of 126, 4 arms 111 of 117; spatial 2 arms 59 of 59, 3 arms 52 of 52; 65 where the
+    // obstacles allow a path and the ranges do not, all proved (exit 3; before, exit 4), and
+    // 7 with an in-range path but no arm-apart one. This floor only guards against a
+    // regression.
+    assert!(share >= 0.97, "found {:.1}%", 100.0 * share);
 }
 
 /// Print the tally (share, kinds, misses, the smallest miss's walk) and return the share.
 fn report(tally: &Tally) -> f64 {
     let share = tally.found as f64 / tally.feasible.max(1) as f64;
     println!(
-        "instances {}, obstacle-only no path {}, arm-apart feasible {}, found {} ({:.1}%), \
-         refused rightly {}, misses {}",
+        "instances {}, obstacle-only no path {}, no in-range path {}, arm-apart feasible {}, \
+         found {} ({:.1}%), refused rightly {}, misses {}",
         tally.instances,
         tally.no_path,
+        tally.no_path_in_range,
         tally.feasible,
         tally.found,
         100.0 * share,
