@@ -166,6 +166,8 @@ pub fn solve_ranged<E>(
             None => tower.map_config(goal),
         });
     let verdict = match goal_nodes {
+        // A valid goal the start's part of the tower does not hold.
+        Err(MapError::Unreachable { .. }) => Ok(Verdict::NoPath(NoPath::OutsideRanges)),
         Err(e) => Ok(Verdict::NoPath(NoPath::GoalInvalid(e))),
         Ok(g) if g[0] != tower.start_nodes[0] => Ok(Verdict::NoPath(NoPath::OutsideRanges)),
         Ok(g) => follow(&tower, &tower.start_nodes, &g).map(|steps| {

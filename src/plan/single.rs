@@ -116,7 +116,10 @@ pub(super) fn plan_each(
                 .and_then(|_| bends(m, &inp.shells[mi], mi, tables))
         {
             let arms = tables.arms(&inp.shells[mi], mi);
-            match solve_ranged(grid, arms, &bends, (&start, &goal), budget, follow) {
+            // Components can multiply level by level inside ranges (fig6 at +-150 degrees: by
+            // about 1.6 per level), so the fallback gets a bounded share of the memory.
+            let cap = (RANGED_FACTOR * f.tower_bytes as u64).max(RANGED_FLOOR);
+            match solve_ranged(grid, arms, &bends, (&start, &goal), budget.min(cap), follow) {
                 Ok((v, rf)) => {
                     f.offline_seconds += rf.offline_seconds;
                     f.realtime_seconds += rf.realtime_seconds;
@@ -170,6 +173,11 @@ pub(super) fn plan_each(
     }
     Ok(out)
 }
+
+/// The tower inside the ranges may take this many times the bytes of the tower over points...
+const RANGED_FACTOR: u64 = 16;
+/// ... and at least this many bytes (within the memory limit).
+const RANGED_FLOOR: u64 = 64 << 20;
 
 /// The joint ranges of manipulator `mi` as the grid sees them (`None` unless it is a planar
 /// hinged manipulator with a limited joint): the bend test of the arm-apart following

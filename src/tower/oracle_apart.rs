@@ -270,10 +270,9 @@ fn plan(case: &Case) -> Outcome {
             );
             let ranged = ranged::build(grid, arms, &bends, &case.start, u64::MAX, |_| {})
                 .expect("the start is valid");
-            let g = ranged.map_config(&case.goal).expect("the goal is valid");
-            if ranged.start_nodes[0] != g[0] {
+            let Ok(g) = ranged.map_config(&case.goal) else {
                 return Outcome::NoPathInRange;
-            }
+            };
             return walk_of(
                 &ranged,
                 ranged.follow_apart(&ranged.start_nodes, &g, &apart, 4_000_000),

@@ -12,9 +12,9 @@ use std::collections::{HashMap, VecDeque};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use super::Tower;
 use super::ranged::{self, Bends};
 use super::testkit::Instance;
+use super::{MapError, Tower};
 use crate::grid::{Point, add, sub};
 use crate::planner::check_walk;
 
@@ -145,10 +145,15 @@ fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
     );
     let tower = ranged::build(&inst.grid, arms, &bends, &start, u64::MAX, |_| {})
         .expect("a valid start has a node");
-    let goal_nodes = tower
-        .map_config(&goal)
-        .expect("every valid configuration has a node");
-    let found = tower.start_nodes[0] == goal_nodes[0];
+    // The tower holds what the start reaches: a valid goal outside it is not reachable.
+    let mapped = tower.map_config(&goal);
+    if let Err(e) = &mapped {
+        assert!(
+            matches!(e, MapError::Unreachable { .. }),
+            "round {r}: a valid goal: {e}"
+        );
+    }
+    let found = mapped.as_ref().is_ok_and(|g| g[0] == tower.start_nodes[0]);
     let search = exhaustive(&inst, &limits, &start, &goal);
     assert_eq!(
         found, search,
@@ -172,7 +177,7 @@ fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
     counts.paths += 1;
     let n = tower.arms();
     let walk: Vec<Vec<Point>> = tower
-        .follow(&tower.start_nodes, &goal_nodes)
+        .follow(&tower.start_nodes, &mapped.expect("found"))
         .iter()
         .map(|st| (0..=n).map(|k| tower.point_of(k, st[k])).collect())
         .collect();

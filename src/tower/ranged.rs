@@ -22,9 +22,9 @@
 //! [`Tower::follow`](super::Tower::follow) walks it without a step undone.
 //!
 //! The cost is multiplied by the shell size at limited joints only: a key per clear attitude of
-//! the arm below, each with the members its range leaves. The levels are not cut to what the
-//! start reaches (every point where the joint can be at all, [`joint_sets`]), so a goal maps
-//! to a node wherever it is valid and the verdict compares the base nodes.
+//! the arm below, each with the members its range leaves. Each level is built over the points
+//! where its joint can be at all ([`joint_sets`]) and then cut to what the start's node there
+//! reaches, as the tower over points is; a valid goal that maps to no node is not reachable.
 
 use std::ops::Range;
 
@@ -134,6 +134,8 @@ pub fn build<'a>(
     let mut levels = vec![Level::default(); n + 1];
     levels[n] = top_level(grid);
     let mut used = levels[n].bytes() as u64;
+    let mut start_nodes = vec![0u32; n + 1];
+    start_nodes[n] = grid.index(start[n]) as u32;
     for k in (1..=n).rev() {
         let points: Vec<usize> = if k == 1 {
             vec![base]
@@ -146,7 +148,64 @@ pub fn build<'a>(
             arm: &arms[k - 2],
             joints: &joints[k - 2],
         });
+        let t = std::time::Instant::now();
         let lvl = level(grid, &arms[k - 1], k - 1, bends, &levels[k], &points, below);
+        // The start's node: at its key, holding the start's node above.
+        let att = (!lvl.node_att.is_empty()).then(|| {
+            let d = sub(start[k - 1], start[k - 2]);
+            arms[k - 2].shell.find(d).expect("checked") as u32
+        });
+        let x = grid.index(start[k - 1]);
+        let s0 = at_key(&lvl, x, att)
+            .find(|&c| lvl.members(c).binary_search(&start_nodes[k]).is_ok())
+            .expect("a valid start is a member at its key");
+        let built = lvl.len();
+        let (lvl, s0) = keep_reached(lvl, s0);
+        if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
+            eprintln!(
+                "ranged level {} nodes {} (of {built} built) edges {} members {} in {:.3} s",
+                k - 1,
+                lvl.len(),
+                lvl.edges(),
+                lvl.mem.len(),
+                t.elapsed().as_secs_f64()
+            );
+        }
+        start_nodes[k - 1] = s0;
+        // The start's node: at its key, holding the start's node above.
+        let att = (!lvl.node_att.is_empty()).then(|| {
+            let d = sub(start[k - 1], start[k - 2]);
+            arms[k - 2].shell.find(d).expect("checked") as u32
+        });
+        let x = grid.index(start[k - 1]);
+        let s0 = at_key(&lvl, x, att)
+            .find(|&c| lvl.members(c).binary_search(&start_nodes[k]).is_ok())
+            .expect("a valid start is a member at its key");
+        let before = lvl.len();
+        let (lvl, s0) = keep_reached(lvl, s0);
+        if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
+            let mut keys: Vec<(u32, u32)> = (0..lvl.len())
+                .map(|i| (lvl.node_pos[i], lvl.node_att.get(i).copied().unwrap_or(0)))
+                .collect();
+            keys.dedup();
+            eprintln!(
+                "  kept {} of {before}, {} keys, shell {}",
+                lvl.len(),
+                keys.len(),
+                arms[k - 1].shell.len()
+            );
+        }
+        start_nodes[k - 1] = s0;
+        if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
+            eprintln!(
+                "ranged level {} nodes {} edges {} members {} in {:.3} s",
+                k - 1,
+                lvl.len(),
+                lvl.edges(),
+                lvl.mem.len(),
+                t.elapsed().as_secs_f64()
+            );
+        }
         used += lvl.bytes() as u64;
         if used > budget_bytes {
             return Err(BuildError::TooLarge {
@@ -158,15 +217,62 @@ pub fn build<'a>(
         levels[k - 1] = lvl;
         progress(n - k + 1);
     }
-    let mut tower = Tower {
+    Ok(Tower {
         grid,
         arms,
         levels,
         base,
-        start_nodes: Vec::new(),
+        start_nodes,
+    })
+}
+
+/// `lvl` cut to the nodes its node `s` reaches, renumbered in order (so still grouped by
+/// point, then attitude), and `s` renumbered. Exact: a path from the start projects to a walk
+/// of every level from the start's node, and a local component holding a reached node is
+/// reached whole (its members are joined at the level above).
+fn keep_reached(lvl: Level, s: u32) -> (Level, u32) {
+    let mut new_id = vec![NONE; lvl.len()];
+    new_id[s as usize] = 0;
+    let mut queue = std::collections::VecDeque::from([s]);
+    let mut order = vec![s];
+    while let Some(u) = queue.pop_front() {
+        for &w in lvl.neighbours(u) {
+            if new_id[w as usize] == NONE {
+                new_id[w as usize] = 0;
+                order.push(w);
+                queue.push_back(w);
+            }
+        }
+    }
+    order.sort_unstable();
+    for (i, &u) in order.iter().enumerate() {
+        new_id[u as usize] = i as u32;
+    }
+    let mut out = Level {
+        pos_first: vec![0; lvl.pos_first.len()],
+        ..Level::default()
     };
-    tower.start_nodes = tower.map_config(start).map_err(BuildError::Start)?;
-    Ok(tower)
+    out.mem_first.push(0);
+    out.adj_first.push(0);
+    for &u in &order {
+        let x = lvl.node_pos[u as usize];
+        out.pos_first[x as usize + 1] += 1;
+        out.node_pos.push(x);
+        if !lvl.node_att.is_empty() {
+            out.node_att.push(lvl.node_att[u as usize]);
+        }
+        out.mem.extend_from_slice(lvl.members(u));
+        out.mem_first.push(out.mem.len() as u32);
+        // Neighbours of a reached node are reached; renumbering keeps them sorted.
+        out.adj
+            .extend(lvl.neighbours(u).iter().map(|&w| new_id[w as usize]));
+        out.adj_first.push(out.adj.len() as u32);
+    }
+    for i in 1..out.pos_first.len() {
+        out.pos_first[i] += out.pos_first[i - 1];
+    }
+    out.complete = vec![false; order.len()];
+    (out, new_id[s as usize])
 }
 
 /// The arm below a limited joint, whose attitude the new level's nodes carry: its shell and
