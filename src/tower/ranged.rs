@@ -470,3 +470,89 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
         parent[hi as usize] = lo;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tower::testkit::{free_arms, free_space, spaces};
+
+    /// The base joint's offsets within `limit` radians of +x.
+    fn base_within(arms: &[ArmSpace], limit: f64) -> Bends {
+        let v = |d: Point| nalgebra::Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+        Bends::new(
+            arms,
+            |k| k == 0,
+            |_, _, d| v(d).angle(&nalgebra::Vector3::x()) <= limit,
+        )
+    }
+
+    /// One arm of length 1 on a strip two points wide, base in the middle (as the tower over
+    /// points' own test): unlimited it swings over the top from left to right; with the base
+    /// joint within 100 degrees of +x it reaches the point above the base but not the left.
+    #[test]
+    fn a_limited_base_joint_keeps_the_arm_on_its_side() {
+        let grid = free_space([5, 2, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0]);
+        let start = [[2, 0, 0], [3, 0, 0]];
+        let arms = spaces(&shells, &tables);
+        let bends = base_within(&arms, 100f64.to_radians());
+        let tower = build(&grid, arms, &bends, &start, u64::MAX, |_| {}).expect("valid start");
+        // (3,0), (1,1), (2,1), (3,1) are points 3, 6, 7, 8; (1,0) and (1,1) are past 100 deg.
+        assert_eq!(tower.levels[0].len(), 1);
+        assert_eq!(tower.levels[0].members(0), [3, 7, 8]);
+        assert!(tower.map_config(&[[2, 0, 0], [2, 1, 0]]).is_ok());
+        assert_eq!(
+            tower.map_config(&[[2, 0, 0], [1, 0, 0]]),
+            Err(MapError::Unreachable { level: 0 })
+        );
+        let arms = spaces(&shells, &tables);
+        let left = [[2, 0, 0], [1, 0, 0]];
+        assert_eq!(
+            build(&grid, arms, &bends, &left, u64::MAX, |_| {}).err(),
+            Some(BuildError::Start(MapError::OutOfRange { arm: 1 })),
+            "a start outside the range is named"
+        );
+    }
+
+    /// Two arms on a 5x5 grid with the second joint limited to 45 degrees: a level carries
+    /// attitudes, its nodes sorted by them at every point, and a build past its budget stops
+    /// with the level it was building.
+    #[test]
+    fn a_limited_joint_keys_its_level_by_attitude_and_a_build_keeps_its_budget() {
+        let grid = free_space([5, 5, 1]);
+        let (shells, tables) = free_arms(&grid, &[1.0, 1.0]);
+        let v = |d: Point| nalgebra::Vector3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+        let arms = spaces(&shells, &tables);
+        let bends = Bends::new(
+            &arms,
+            |k| k == 1,
+            |_, b, d| v(b.expect("arm 2")).angle(&v(d)) <= 45f64.to_radians() + 1e-9,
+        );
+        let start = [[2, 2, 0], [3, 2, 0], [4, 2, 0]];
+        let tower = build(&grid, arms, &bends, &start, u64::MAX, |_| {}).expect("valid start");
+        let mid = &tower.levels[1];
+        assert_eq!(
+            mid.node_att.len(),
+            mid.len(),
+            "level 1 carries arm 1's attitude"
+        );
+        for x in 0..grid.len() {
+            let atts = &mid.node_att[mid.nodes_at(x).start as usize..mid.nodes_at(x).end as usize];
+            assert!(atts.windows(2).all(|w| w[0] <= w[1]), "sorted at point {x}");
+        }
+        assert_eq!(
+            bends.first_outside(&tower.arms, &[[2, 2, 0], [3, 2, 0], [3, 3, 0]]),
+            Some(2)
+        );
+        assert_eq!(
+            bends.first_outside(&tower.arms, &[[2, 2, 0], [3, 2, 0], [4, 3, 0]]),
+            None
+        );
+        let arms = spaces(&shells, &tables);
+        let budget = tower.levels[2].bytes() as u64 + 16;
+        assert!(matches!(
+            build(&grid, arms, &bends, &start, budget, |_| {}),
+            Err(BuildError::TooLarge { level: 1, .. })
+        ));
+    }
+}
