@@ -36,8 +36,9 @@ Contacts between arms: each manipulator planned on its own keeps its arms apart 
 at least --arm-margin apart in the continuous plan); independent manipulators move one at a time with the others \
 parked; the group holding a work-piece keeps its arms apart from each other and from the work-piece (exit 4 when \
 no arm-clear path is found; --allow-arm-contacts: as the paper, arms may meet). Joint ranges: a keyframe outside one \
-is bad input; a manipulator planned on its own keeps its limited hinges inside their ranges, and any other plan that \
-leaves a range is refused (exit 4; the verdict with ranges is not exact yet)."
+is bad input; a manipulator planned on its own keeps its limited hinges inside their ranges, and where none of its \
+paths stays inside them the verdict is exit 3 (exact on the grid); any other plan that leaves a range is refused \
+(exit 4: held groups and ball joints have no exact form with ranges)."
 )]
 struct Cli {
     #[command(subcommand)]
