@@ -111,26 +111,39 @@ pub fn solve_following<E>(
     let t0 = Instant::now();
     let tower = match Tower::build(grid, arms, start, budget_bytes, progress) {
         Ok(t) => t,
-        Err(BuildError::Start(e)) => {
-            let f = Figures {
-                offline_seconds: t0.elapsed().as_secs_f64(),
-                ..Figures::default()
-            };
-            return Ok((Ok(Verdict::NoPath(NoPath::StartInvalid(e))), f));
-        }
-        Err(e) => return Err(e),
+        Err(e) => return start_invalid(e, t0),
     };
     let offline = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let verdict = decide_following(&tower, goal, follow);
-    let figures = Figures {
+    Ok((verdict, figures(&tower, offline, t1)))
+}
+
+/// A tower build's error as the outcome of a solve: a start without a node is the verdict
+/// [`NoPath::StartInvalid`] (`t0` when the build began); any other error stays one.
+fn start_invalid<E>(
+    e: BuildError,
+    t0: Instant,
+) -> Result<(Result<Verdict, E>, Figures), BuildError> {
+    let BuildError::Start(e) = e else {
+        return Err(e);
+    };
+    let f = Figures {
+        offline_seconds: t0.elapsed().as_secs_f64(),
+        ..Figures::default()
+    };
+    Ok((Ok(Verdict::NoPath(NoPath::StartInvalid(e))), f))
+}
+
+/// The figures of a solve on `tower`: `offline` seconds to build it, the real-time part since `t1`.
+fn figures(tower: &Tower, offline: f64, t1: Instant) -> Figures {
+    Figures {
         offline_seconds: offline,
         realtime_seconds: t1.elapsed().as_secs_f64(),
         nodes_per_level: tower.levels.iter().map(|l| l.len()).collect(),
         edges_per_level: tower.levels.iter().map(|l| l.edges()).collect(),
         tower_bytes: tower.bytes(),
-    };
-    Ok((verdict, figures))
+    }
 }
 
 /// [`solve_following`] inside the joint ranges `bends`: the tower over (point, attitude) pairs
@@ -147,14 +160,7 @@ pub fn solve_ranged<E>(
     let t0 = Instant::now();
     let tower = match ranged::build(grid, arms, bends, start, budget_bytes, |_| {}) {
         Ok(t) => t,
-        Err(BuildError::Start(e)) => {
-            let f = Figures {
-                offline_seconds: t0.elapsed().as_secs_f64(),
-                ..Figures::default()
-            };
-            return Ok((Ok(Verdict::NoPath(NoPath::StartInvalid(e))), f));
-        }
-        Err(e) => return Err(e),
+        Err(e) => return start_invalid(e, t0),
     };
     let offline = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
@@ -180,14 +186,7 @@ pub fn solve_ranged<E>(
             )
         }),
     };
-    let figures = Figures {
-        offline_seconds: offline,
-        realtime_seconds: t1.elapsed().as_secs_f64(),
-        nodes_per_level: tower.levels.iter().map(|l| l.len()).collect(),
-        edges_per_level: tower.levels.iter().map(|l| l.edges()).collect(),
-        tower_bytes: tower.bytes(),
-    };
-    Ok((verdict, figures))
+    Ok((verdict, figures(&tower, offline, t1)))
 }
 
 /// Verdict for `goal` on a tower built from the start and, when a path exists, the walk.

@@ -2,8 +2,7 @@
 //! hold the work-piece, each on its own (collisions between arms are the harness's to
 //! report, as in the paper).
 
-use super::apart::debug;
-use super::apart::{self, SelfInputs};
+use super::apart::{self, SelfInputs, debug};
 use super::keyframes::snap;
 use super::reasons::no_path_info;
 use super::tables::Tables;
@@ -109,7 +108,8 @@ pub(super) fn plan_each(
             solve_following(grid, arms, &start, &goal, budget, progress, follow)
                 .map_err(|e| PlanError::tower(m.name.clone(), e))?;
         // The following keeps hinges inside their ranges, but on the tower over points it may
-        // find no way where one exists, or none exists: the tower inside the ranges decides.
+        // find no way where one exists, or none exists: the tower inside the ranges decides
+        // (not under --allow-arm-contacts, which plans over the obstacles alone).
         if verdict.is_err()
             && let Some(bends) = self_inputs
                 .as_ref()

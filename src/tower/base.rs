@@ -6,6 +6,7 @@
 use super::apart::{ApartTest, Placed, Stuck, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
+use super::ranged::holding;
 use super::stack::{BuildError, Stacking, stack};
 use crate::grid::{Grid, Point, sub};
 
@@ -79,10 +80,7 @@ impl<'a> Tower<'a> {
                 let d = sub(joints[k - 1], joints[k - 2]);
                 self.arms[k - 2].shell.find(d).expect("checked") as u32
             });
-            match lvl.nodes_at(x).find(|&c| {
-                att.is_none_or(|a| lvl.node_att[c as usize] == a)
-                    && lvl.members(c).binary_search(&u).is_ok()
-            }) {
+            match holding(lvl, x, att, u) {
                 Some(c) => nodes[k - 1] = c,
                 None => return Err(MapError::Unreachable { level: k - 1 }),
             }

@@ -155,9 +155,7 @@ pub fn build<'a>(
             let d = sub(start[k - 1], start[k - 2]);
             arms[k - 2].shell.find(d).expect("checked") as u32
         });
-        let x = grid.index(start[k - 1]);
-        let s0 = at_key(&lvl, x, att)
-            .find(|&c| lvl.members(c).binary_search(&start_nodes[k]).is_ok())
+        let s0 = holding(&lvl, grid.index(start[k - 1]), att, start_nodes[k])
             .expect("a valid start is a member at its key");
         let built = lvl.len();
         let (lvl, s0) = keep_reached(lvl, s0);
@@ -172,40 +170,6 @@ pub fn build<'a>(
             );
         }
         start_nodes[k - 1] = s0;
-        // The start's node: at its key, holding the start's node above.
-        let att = (!lvl.node_att.is_empty()).then(|| {
-            let d = sub(start[k - 1], start[k - 2]);
-            arms[k - 2].shell.find(d).expect("checked") as u32
-        });
-        let x = grid.index(start[k - 1]);
-        let s0 = at_key(&lvl, x, att)
-            .find(|&c| lvl.members(c).binary_search(&start_nodes[k]).is_ok())
-            .expect("a valid start is a member at its key");
-        let before = lvl.len();
-        let (lvl, s0) = keep_reached(lvl, s0);
-        if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
-            let mut keys: Vec<(u32, u32)> = (0..lvl.len())
-                .map(|i| (lvl.node_pos[i], lvl.node_att.get(i).copied().unwrap_or(0)))
-                .collect();
-            keys.dedup();
-            eprintln!(
-                "  kept {} of {before}, {} keys, shell {}",
-                lvl.len(),
-                keys.len(),
-                arms[k - 1].shell.len()
-            );
-        }
-        start_nodes[k - 1] = s0;
-        if std::env::var_os("BFA_DEBUG_LEVELS").is_some() {
-            eprintln!(
-                "ranged level {} nodes {} edges {} members {} in {:.3} s",
-                k - 1,
-                lvl.len(),
-                lvl.edges(),
-                lvl.mem.len(),
-                t.elapsed().as_secs_f64()
-            );
-        }
         used += lvl.bytes() as u64;
         if used > budget_bytes {
             return Err(BuildError::TooLarge {
@@ -295,6 +259,12 @@ fn at_key(lvl: &Level, p: usize, att: Option<u32>) -> Range<u32> {
         }
         _ => r,
     }
+}
+
+/// The node of `lvl` at grid index `x` and attitude `att` (see [`at_key`]) whose members
+/// hold `u`, a node of the level above.
+pub(super) fn holding(lvl: &Level, x: usize, att: Option<u32>, u: u32) -> Option<u32> {
+    at_key(lvl, x, att).find(|&c| lvl.members(c).binary_search(&u).is_ok())
 }
 
 /// Level `k` (the joint arm `k + 1`, 0-based `k`, hangs from) from the level above, `upper`,
