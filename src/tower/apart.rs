@@ -263,7 +263,7 @@ pub(crate) fn expand_apart(
     let goal_point = point(goal_member);
     let is_member = |t: usize, u: u32| walk_lvl.members(node(t)).binary_search(&u).is_ok();
     if !is_member(0, start_member) {
-        return Err(stuck(0, HashMap::new(), false));
+        return Err(stuck(0, Blocked::default(), false));
     }
     let states = search(
         Search {
@@ -291,9 +291,38 @@ pub(crate) fn expand_apart(
 /// A state of [`search`]: step of the walk below, the new levels' nodes.
 type State<S> = (usize, S);
 
-/// Best cost so far and parent of every state [`search`] has seen.
-/// (A fast hash: only looked up, never iterated, so its order cannot reach the walk.)
-type Seen<S> = ahash::AHashMap<State<S>, (usize, Option<State<S>>)>;
+/// What [`search`] knows of a state it has met: the best cost it was reached with
+/// (`usize::MAX` while it was only priced, or refused) and from where, and its price once
+/// asked.
+#[derive(Debug, Clone, Copy)]
+struct Mark<S> {
+    best: usize,
+    parent: Option<State<S>>,
+    price: Option<Result<usize, usize>>,
+}
+
+impl<S> Mark<S> {
+    const UNSEEN: Mark<S> = Mark {
+        best: usize::MAX,
+        parent: None,
+        price: None,
+    };
+
+    fn reached(best: usize, parent: Option<State<S>>) -> Mark<S> {
+        Mark {
+            best,
+            parent,
+            price: Some(Ok(0)),
+        }
+    }
+}
+
+/// Every state [`search`] has met. (A fast hash: only looked up, never iterated, so its
+/// order cannot reach the walk.)
+type Seen<S> = ahash::AHashMap<State<S>, Mark<S>>;
+
+/// How often each fixed arm blocked a state, by the state's step.
+type Blocked = ahash::AHashMap<(usize, usize), usize>;
 
 /// What [`search`] looks for: the last step of the walk below, the first and last state of
 /// the new levels, and how many states it may expand.
@@ -316,24 +345,25 @@ fn search<S: Copy + Eq + Ord + std::hash::Hash>(
     successors: impl Fn(usize, S, &mut Vec<(usize, S)>),
     cost: impl Fn(usize, S) -> Result<usize, usize>,
 ) -> Result<Vec<(usize, S)>, Stuck> {
-    // How often each fixed arm blocked a state, by the state's step.
-    let mut blocked: HashMap<(usize, usize), usize> = HashMap::new();
+    // How often each fixed arm blocked a state, by the state's step (only summed: the hash
+    // order cannot reach the result).
+    let mut blocked: Blocked = Blocked::default();
     if let Err(arm) = cost(0, sp.start) {
         blocked.insert((0, arm), 1);
         return Err(stuck(0, blocked, false));
     }
     let mut seen: Seen<S> = Seen::default();
-    seen.insert((0, sp.start), (0, None));
+    seen.insert((0, sp.start), Mark::reached(0, None));
     let mut heap = BinaryHeap::from([(Reverse(h(0, sp.start)), 0usize, Reverse(sp.start), 0)]);
     let (mut expanded, mut furthest) = (0, 0);
     let mut next = Vec::new();
     while let Some((_, t, Reverse(u), g)) = heap.pop() {
-        if seen[&(t, u)].0 < g {
+        if seen[&(t, u)].best < g {
             continue;
         }
         if t == sp.last && u == sp.goal {
             let mut states = vec![(t, u)];
-            while let Some(parent) = seen[states.last().expect("non-empty")].1 {
+            while let Some(parent) = seen[states.last().expect("non-empty")].parent {
                 states.push(parent);
             }
             states.reverse();
@@ -347,21 +377,26 @@ fn search<S: Copy + Eq + Ord + std::hash::Hash>(
         next.clear();
         successors(t, u, &mut next);
         for &(t2, w) in &next {
-            let known = seen.get(&(t2, w)).map(|&(best, _)| best);
-            if (t2, w) == (t, u) || known.is_some_and(|best| best <= g + STEP) {
+            if (t2, w) == (t, u) {
                 continue;
             }
-            let g2 = match cost(t2, w) {
+            let mark = seen.entry((t2, w)).or_insert(Mark::UNSEEN);
+            if mark.best <= g + STEP {
+                continue;
+            }
+            // A state's price never changes within one search: asked once, kept (a state
+            // is met from many of its neighbours).
+            let g2 = match *mark.price.get_or_insert_with(|| cost(t2, w)) {
                 Ok(c) => g + STEP + c,
                 Err(arm) => {
                     *blocked.entry((t2, arm)).or_default() += 1;
                     continue;
                 }
             };
-            if known.is_some_and(|best| best <= g2) {
+            if mark.best <= g2 {
                 continue;
             }
-            seen.insert((t2, w), (g2, Some((t, u))));
+            (mark.best, mark.parent) = (g2, Some((t, u)));
             heap.push((Reverse(g2 + h(t2, w)), t2, Reverse(w), g2));
         }
     }
@@ -393,7 +428,7 @@ fn extend<S: Copy>(
 
 /// A [`Stuck`] at step `step`, the blockers of the states at and after it sorted by how often
 /// they blocked (then by index).
-fn stuck(step: usize, blocked: HashMap<(usize, usize), usize>, budget: bool) -> Stuck {
+fn stuck(step: usize, blocked: Blocked, budget: bool) -> Stuck {
     let mut count: HashMap<usize, usize> = HashMap::new();
     for ((t, arm), n) in blocked {
         if t >= step && arm != NOGOOD {
@@ -430,6 +465,8 @@ pub(crate) fn expand_apart2(
     let node = |t: usize| *placed.nodes[t].last().expect("non-empty step");
     let pa = |u: u32| grid.point(a_lvl.node_pos[u as usize] as usize);
     let pb = |u: u32| grid.point(b_lvl.node_pos[u as usize] as usize);
+    let lower =
+        std::cell::RefCell::new(ahash::AHashMap::<(usize, u32), Result<usize, usize>>::default());
     let states = search(
         Search {
             last,
@@ -442,23 +479,34 @@ pub(crate) fn expand_apart2(
             STEP * (last - t).max(c)
         },
         |t, (a, b), out| {
-            let steps = [t, t + 1];
-            for &t2 in &steps[..if t < last { 2 } else { 1 }] {
-                let a_members = walk_lvl.members(node(t2));
-                let a_next = std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied());
-                for a2 in a_next.filter(|x| a_members.binary_search(x).is_ok()) {
-                    let b_members = a_lvl.members(a2);
-                    let b_next = std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied());
-                    out.extend(
-                        b_next
-                            .filter(|x| b_members.binary_search(x).is_ok())
-                            .map(|b2| (t2, (a2, b2))),
-                    );
+            let here = walk_lvl.members(node(t));
+            let ahead = walk_lvl.members(node((t + 1).min(last)));
+            for a2 in std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied()) {
+                // a2 at this step, with the walk into the next, or both: its members among
+                // b and b's neighbours are the same either way, so they are found once.
+                let now = here.binary_search(&a2).is_ok();
+                let next = t < last && ahead.binary_search(&a2).is_ok();
+                if !now && !next {
+                    continue;
+                }
+                let b_members = a_lvl.members(a2);
+                let b_next = std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied());
+                for b2 in b_next.filter(|x| b_members.binary_search(x).is_ok()) {
+                    if now {
+                        out.push((t, (a2, b2)));
+                    }
+                    if next {
+                        out.push((t + 1, (a2, b2)));
+                    }
                 }
             }
         },
         |t, (a, b)| {
-            let c1 = apart(true, t, a, &[], pa(a))?;
+            // Arm k - 1's price depends on (t, a) alone, which many states share.
+            let c1 = (*lower
+                .borrow_mut()
+                .entry((t, a))
+                .or_insert_with(|| apart(true, t, a, &[], pa(a))))?;
             let c2 = apart(false, t, b, &[pa(a)], pb(b))?;
             Ok(c1.max(c2).min(STEP))
         },
