@@ -63,6 +63,10 @@ const ROUND_GAIN: f64 = 0.02;
 /// The most a joint turns in one step of a shortcut (radians).
 const MAX_TURN: f64 = 0.2;
 
+/// Where along a shortcut [`Checker::segment_ok`] looks first for a broken need (fractions
+/// of the way).
+const PROBES: [f64; 7] = [1.0 / 64.0, 1.0 / 32.0, 1.0 / 16.0, 0.125, 0.25, 0.5, 0.75];
+
 /// What the shortening reads.
 pub(super) struct ShortenInputs<'a> {
     pub(super) scene: &'a Scene,
@@ -371,6 +375,15 @@ impl<'a> Checker<'a> {
         let least = self.sample_len / fastest;
         if self.room_ahead(b, 1.0, &rates, (least, need)) < 0.0 {
             return false;
+        }
+        // Most shortcuts that fail break a need soon after `a`: a few configurations,
+        // densest near it, are asked first. The crawl below would reject any of them that is
+        // broken, so the answer is the same, found sooner (fig6: a failing shortcut costs
+        // about 3 configurations instead of 90).
+        for f in PROBES {
+            if self.room_ahead(&self.at(a, b, f), f, &rates, (least, need)) < 0.0 {
+                return false;
+            }
         }
         let mut f = 0.0;
         loop {
