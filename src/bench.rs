@@ -5,8 +5,11 @@
 //!
 //! Entry points: [`run_all`] and [`table`] (the planner table over [`default_models`]),
 //! [`harness_rate`], [`thread_scaling`], [`coop_scaling`] (a generated cooperative scene,
-//! planned through [`crate::plan::plan`] like any model) and [`chain_seconds`]. Errors:
+//! planned through [`crate::plan::plan`] like any model), [`chain_seconds`] and
+//! [`cold::cold_rows`] (fresh processes against warm runs, stage by stage). Errors:
 //! [`BenchError`].
+
+pub mod cold;
 
 use std::path::{Path, PathBuf};
 
@@ -49,6 +52,13 @@ pub enum BenchError {
     /// always meet at a grid point).
     #[error("no {key} chain for manipulator {manipulator}")]
     NoChain { key: String, manipulator: usize },
+    /// [`cold::cold_rows`]: a fresh `bfa plan` failed (or wrote no readable plan).
+    #[error("{}: the fresh `bfa plan` process ended with {status}: {stderr}", model.display())]
+    Fresh {
+        model: PathBuf,
+        status: String,
+        stderr: String,
+    },
     /// [`coop_scaling`]: the planner found no path in free space.
     #[error("no path in free space: {reason}")]
     NoPath { reason: String },
@@ -198,6 +208,14 @@ fn verdict_word(v: &VerdictInfo) -> &'static str {
     }
 }
 
+/// A model's file stem (its name in the tables).
+fn stem(model: &Path) -> String {
+    model
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default()
+}
+
 /// The row of `model` from one of its plans, timings left at zero.
 fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFile) -> Row {
     let levels = || {
@@ -207,10 +225,7 @@ fn row_of(model: &Path, scene: &crate::scene::Scene, p: &crate::planfile::PlanFi
             .flat_map(|m| m.nodes_per_level.iter().copied())
     };
     Row {
-        name: model
-            .file_stem()
-            .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_default(),
+        name: stem(model),
         arms: scene.total_arms(),
         grid_points: p.grid.dims.iter().map(|&d| d as usize).product(),
         verdict: verdict_word(&p.verdict),

@@ -195,8 +195,10 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
         /// Worker threads (default: all cores; more than the cores are capped, with a note).
         #[arg(long, value_name = "N", value_parser = parse_threads)]
         threads: Option<usize>,
-        /// Run only these parts (default: all): planner (the table), harness, coop, record.
-        #[arg(long, value_delimiter = ',', value_parser = ["planner", "harness", "coop", "record"])]
+        /// Run only these parts (default: all): planner (the table), harness, coop, record,
+        /// cold (each model as a fresh `bfa plan` process against the same plan warm, stage
+        /// by stage).
+        #[arg(long, value_delimiter = ',', value_parser = ["planner", "harness", "coop", "record", "cold"])]
         only: Vec<String>,
         /// Memory limit of every plan made, as `bfa plan --max-memory` (not the coop scene).
         #[arg(long, value_parser = parse_bytes)]
@@ -294,7 +296,7 @@ fn main() -> ExitCode {
             max_memory,
         } => {
             use_threads(threads);
-            bench_cmd(models, (repeat, max_memory), &only)
+            bench_cmd(models, (repeat, threads, max_memory), &only)
         }
     };
     match result {
@@ -394,7 +396,9 @@ fn plan_cmd(
     quiet: bool,
 ) -> anyhow::Result<u8> {
     use indicatif::{ProgressBar, ProgressStyle};
+    let t0 = std::time::Instant::now();
     let model = bfa::mjcf::load(path)?;
+    let load_seconds = t0.elapsed().as_secs_f64();
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -406,7 +410,7 @@ fn plan_cmd(
         );
         b
     };
-    let plan = bfa::plan::plan(&model.scene, opts, |p| match p {
+    let mut plan = bfa::plan::plan(&model.scene, opts, |p| match p {
         bfa::plan::Progress::Clearance { done, total } => {
             bar.set_message("clearance");
             bar.set_length(total as u64);
@@ -419,6 +423,7 @@ fn plan_cmd(
         }
     })?;
     bar.finish_and_clear();
+    plan.figures.load_seconds = load_seconds;
     let json = serde_json::to_string_pretty(&plan)?;
     match out {
         Some(p) => std::fs::write(p, json + "\n")
@@ -678,7 +683,7 @@ fn check_cmd(a: CheckArgs) -> anyhow::Result<u8> {
 
 fn bench_cmd(
     models: Vec<PathBuf>,
-    (repeat, max_memory): (usize, Option<u64>),
+    (repeat, threads, max_memory): (usize, Option<usize>, Option<u64>),
     only: &[String],
 ) -> anyhow::Result<u8> {
     let part = |p: &str| only.is_empty() || only.iter().any(|o| o == p);
@@ -693,6 +698,14 @@ fn bench_cmd(
     if part("planner") {
         let rows = bfa::bench::run_all(&models, (repeat, max_memory), |m| eprintln!("bench: {m}"))?;
         print!("{}", bfa::bench::table(&rows));
+    }
+    if part("cold") {
+        let exe = std::env::current_exe()?;
+        let rows =
+            bfa::bench::cold::cold_rows(&models, &exe, (repeat, threads, max_memory), |m| {
+                eprintln!("bench: {m}")
+            })?;
+        print!("{}", bfa::bench::cold::cold_table(&rows));
     }
     if part("harness") {
         println!(

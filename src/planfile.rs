@@ -125,6 +125,10 @@ pub struct ManipulatorFigures {
 /// Measured figures of a planning run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlanFigures {
+    /// Seconds `bfa plan` took to read and check the model (0 in plans made from a model
+    /// already loaded, and in plans written before it was kept).
+    #[serde(default)]
+    pub load_seconds: f64,
     /// Seconds for the clearance tables (part of the off-line part).
     pub clearance_seconds: f64,
     /// Seconds for the towers of all manipulators (off-line part).

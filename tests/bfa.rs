@@ -4,6 +4,7 @@ mod arm_contacts;
 mod bad_input;
 mod bad_model;
 mod bad_plan;
+mod bench;
 mod check;
 mod common;
 mod coop_oracle;

@@ -212,6 +212,7 @@ pub struct RunOptions {
 pub fn without_timings(plan: &PlanFile) -> PlanFile {
     let mut p = plan.clone();
     let f = &mut p.figures;
+    f.load_seconds = 0.0;
     f.clearance_seconds = 0.0;
     f.offline_seconds = 0.0;
     f.realtime_seconds = 0.0;

@@ -204,6 +204,8 @@ pub fn plan(
         verdict: walks.no_path.unwrap_or(VerdictInfo::Path),
         steps: configs.steps,
         figures: PlanFigures {
+            // `bfa plan` sets it: the model was loaded before the planner was called.
+            load_seconds: 0.0,
             clearance_seconds: tables.seconds,
             offline_seconds: walks.offline,
             realtime_seconds: walks.realtime,
