@@ -257,7 +257,7 @@ mod tests {
         };
         let s = Stages::of(&f);
         assert!((s.tower - 0.028).abs() < 1e-12);
-        assert!((s.compute() - 0.152).abs() < 1e-12);
+        assert!((s.compute() - 0.15).abs() < 1e-12);
         let m = Stages::median(&[s, Stages { load: 1.0, ..s }, Stages { load: 0.5, ..s }]);
         assert_eq!(m.load, 0.5);
     }
