@@ -152,6 +152,10 @@ pub(crate) fn follow_levels(
             },
             budget,
         );
+        // Set where the two-level search below proves that no walk of level i - 1 (over the
+        // walk of the levels below it, under its no-goods) leaves level i a way: the step of
+        // that walk below where the search got furthest.
+        let mut futile = None;
         let next = match next {
             // Let level i - 1 walk again, together with level i (not when level i is walking
             // again under no-goods: those name steps of the walk of level i - 1).
@@ -184,7 +188,11 @@ pub(crate) fn follow_levels(
                     walks[i - 1] = lower;
                     upper
                 })
-                .map_err(|_| stuck)
+                .map_err(|both| {
+                    // Exhausted, not stopped by its budget: a proof for this walk below.
+                    futile = (!both.budget).then_some(both.step);
+                    stuck
+                })
             }
             other => other,
         };
@@ -212,16 +220,31 @@ pub(crate) fn follow_levels(
                 };
                 let step = here.stuck.step;
                 worst = worst.filter(|w| w.i >= here.i).or(Some(here));
-                if i < 2 || backtracks == BACKTRACKS {
+                // Level i - 1 walking again cannot help where the two-level search was
+                // exhaustive; when the level below that is the fixed walk the following
+                // started from, nothing can.
+                if i < 2 || backtracks == BACKTRACKS || (futile.is_some() && i < 3) {
                     return Err(worst.expect("set above"));
                 }
-                // Level i - 1 walks again, off its node at that step.
                 backtracks += 1;
-                nogoods[i - 1].push(NoGood {
-                    step: placed.below[step],
-                    node: placed.nodes[step][i - 1],
-                });
-                i -= 1;
+                if let Some(at) = futile {
+                    // Level i - 2 walks again, off its node where the two-level search got
+                    // furthest (the walk of levels i - 1 and i above it follows anew).
+                    let below = &walks[i - 2];
+                    nogoods[i - 2].push(NoGood {
+                        step: below.below[at],
+                        node: below.nodes[at][i - 2],
+                    });
+                    walks.pop();
+                    i -= 2;
+                } else {
+                    // Level i - 1 walks again, off its node at that step.
+                    nogoods[i - 1].push(NoGood {
+                        step: placed.below[step],
+                        node: placed.nodes[step][i - 1],
+                    });
+                    i -= 1;
+                }
                 prev[i] = walks.pop().map(|w| w.nodes);
             }
         }
