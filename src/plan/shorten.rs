@@ -231,22 +231,20 @@ impl<'a> Checker<'a> {
         (n as usize).max(1)
     }
 
-    /// The samples of the motion from `a` to `b` (after `a`, up to `b`).
-    fn samples(&self, a: &[f64], b: &[f64]) -> Vec<Vec<f64>> {
-        let n = ((self.motion(a, b) / self.sample_len).ceil() as usize).clamp(1, 100_000);
-        (1..=n)
-            .map(|s| self.at(a, b, s as f64 / n as f64))
-            .collect()
+    /// How many samples the motion from `a` to `b` gets (at `1/n, 2/n, ..., 1` of the way):
+    /// no arm point moves more than the sample length between two.
+    fn sample_count(&self, a: &[f64], b: &[f64]) -> usize {
+        ((self.motion(a, b) / self.sample_len).ceil() as usize).clamp(1, 100_000)
     }
 
     /// The least obstacle clearance and arm-arm gap of configuration `q` (over the free
     /// manipulators' arms; infinity where there is nothing to measure; obstacles only where
-    /// they may come nearer than the need), and whether its joints are inside their ranges
-    /// (always, when arm contacts are allowed).
-    fn gaps(&self, q: &[f64], need: Need) -> (f64, f64, bool) {
+    /// they may come nearer than the need), and a lower bound of the obstacle clearance
+    /// (exact where measured, the bounding boxes' gap elsewhere).
+    fn gaps(&self, q: &[f64], need: Need) -> (f64, f64, f64) {
         let scene = self.inp.scene;
         let pts = self.points(q);
-        let (mut obstacle, mut ranges) = (f64::INFINITY, true);
+        let (mut obstacle, mut lower) = (f64::INFINITY, f64::INFINITY);
         for (mi, m) in scene.manipulators.iter().enumerate() {
             if !self.free[mi] {
                 continue;
@@ -256,13 +254,15 @@ impl<'a> Checker<'a> {
                 for i in 0..scene.obstacles.len() {
                     // Only what may come below the need counts (the bound is cheap).
                     let obstacles = self.inp.obstacles;
-                    if obstacles.capsule_gap_bound(a, b, arm.radius, i) >= need.obstacle {
+                    let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i);
+                    if bound >= need.obstacle {
+                        lower = lower.min(bound);
                         continue;
                     }
                     let d = obstacles.capsule_signed_distance(a, b, arm.radius, i);
                     obstacle = obstacle.min(d);
+                    lower = lower.min(d);
                 }
-                ranges &= self.inp.arm_margin.is_none() || in_range(m.kind, arm, q);
             }
         }
         let mans = &scene.manipulators;
@@ -274,7 +274,7 @@ impl<'a> Checker<'a> {
                     - mans[mb].arms[kb].radius
             })
             .fold(f64::INFINITY, f64::min);
-        (obstacle, arms, ranges)
+        (obstacle, arms, lower)
     }
 
     /// Joint points of every manipulator at `q`.
@@ -419,10 +419,32 @@ impl<'a> Checker<'a> {
                     return margins;
                 }
                 let mut need = margins;
-                for q in std::iter::once(w[0].clone()).chain(self.samples(&w[0], &w[1])) {
-                    let (o, a, _) = self.gaps(&q, need);
+                // The gaps change no faster than the arms move ([`Checker::rates`]): a sample
+                // that the last one measured keeps, at that rate, above the need (with a
+                // hair to spare) cannot lower it, and is not measured. The floor is the same
+                // as with every sample measured, found sooner.
+                let fastest = self.motion(&w[0], &w[1]);
+                let n = self.sample_count(&w[0], &w[1]);
+                let mut last: Option<(f64, f64, f64)> = None;
+                for s in 0..=n {
+                    let f = s as f64 / n as f64;
+                    if let Some((f0, lower, arms)) = last {
+                        let moved = fastest * (f - f0);
+                        if lower - moved >= need.obstacle + 2e-9
+                            && arms - 2.0 * moved >= need.arms + 2e-9
+                        {
+                            continue;
+                        }
+                    }
+                    let q = if s == 0 {
+                        w[0].clone()
+                    } else {
+                        self.at(&w[0], &w[1], f)
+                    };
+                    let (o, a, lower) = self.gaps(&q, need);
                     need.obstacle = need.obstacle.min(o - 1e-9);
                     need.arms = need.arms.min(a - 1e-9);
+                    last = Some((f, lower, a));
                 }
                 need
             })
