@@ -37,6 +37,7 @@ mod setup;
 mod shorten;
 mod single;
 mod tables;
+mod timing;
 
 pub use error::PlanError;
 pub use setup::{available_memory, peak_rss};

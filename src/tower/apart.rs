@@ -129,14 +129,9 @@ pub(crate) fn follow_levels(
     let mut i = 1;
     while i < n {
         let placed = &walks[i - 1];
-        // A no-good never forbids the level's own start or goal (every walk has them).
         let forbidden = |i: usize, t: usize, u: u32| {
             let last = walks[i - 1].nodes.len() - 1;
-            let ends = (t == 0 && u == start[i]) || (t == last && u == goal[i]);
-            !ends
-                && nogoods[i]
-                    .iter()
-                    .any(|g| g.node == u && g.step.abs_diff(t) <= NOGOOD_STEPS)
+            forbids(&nogoods[i], (start[i], goal[i], last), t, u)
         };
         let next = expand_apart(
             grid,
@@ -211,14 +206,13 @@ pub(crate) fn follow_levels(
                 i += 1;
             }
             Err(stuck) => {
-                let placed = &walks[i - 1];
+                let (placed, step) = (&walks[i - 1], stuck.step);
                 let here = StuckLevel {
                     i,
-                    joints: placed.points[stuck.step].clone(),
-                    origin: placed.origin[stuck.step],
+                    joints: placed.points[step].clone(),
+                    origin: placed.origin[step],
                     stuck,
                 };
-                let step = here.stuck.step;
                 worst = worst.filter(|w| w.i >= here.i).or(Some(here));
                 // Level i - 1 walking again cannot help where the two-level search was
                 // exhaustive; when the level below that is the fixed walk the following
@@ -227,29 +221,43 @@ pub(crate) fn follow_levels(
                     return Err(worst.expect("set above"));
                 }
                 backtracks += 1;
-                if let Some(at) = futile {
-                    // Level i - 2 walks again, off its node where the two-level search got
-                    // furthest (the walk of levels i - 1 and i above it follows anew).
-                    let below = &walks[i - 2];
-                    nogoods[i - 2].push(NoGood {
-                        step: below.below[at],
-                        node: below.nodes[at][i - 2],
-                    });
-                    walks.pop();
-                    i -= 2;
-                } else {
-                    // Level i - 1 walks again, off its node at that step.
-                    nogoods[i - 1].push(NoGood {
-                        step: placed.below[step],
-                        node: placed.nodes[step][i - 1],
-                    });
-                    i -= 1;
-                }
+                let (level, nogood) = back_to(&walks, i, step, futile);
+                nogoods[level].push(nogood);
+                walks.truncate(level + 1);
+                i = level;
                 prev[i] = walks.pop().map(|w| w.nodes);
             }
         }
     }
     Ok(walks.pop().expect("at least the walk it started from"))
+}
+
+/// Whether `nogoods` forbid a level node `u` at step `t` of the walk below it (`last` its
+/// last step). Never the level's own start or goal: every walk has them.
+fn forbids(nogoods: &[NoGood], (start, goal, last): (u32, u32, usize), t: usize, u: u32) -> bool {
+    let ends = (t == 0 && u == start) || (t == last && u == goal);
+    !ends
+        && nogoods
+            .iter()
+            .any(|g| g.node == u && g.step.abs_diff(t) <= NOGOOD_STEPS)
+}
+
+/// Where [`follow_levels`] goes back to when level `i` found no way at step `step` of the
+/// walk below it (`walks[i - 1]`): the level that walks again and the no-good it walks under.
+/// Level i - 1, off its node at that step; but where the two-level search was exhaustive
+/// (`futile`: the step of the walk below both where it got furthest), level i - 2, off its
+/// node there, since no walk of level i - 1 over the walk below it leaves level i a way.
+fn back_to(walks: &[Placed], i: usize, step: usize, futile: Option<usize>) -> (usize, NoGood) {
+    let (level, at) = match futile {
+        Some(at) => (i - 2, at),
+        None => (i - 1, step),
+    };
+    let walk = &walks[level];
+    let nogood = NoGood {
+        step: walk.below[at],
+        node: walk.nodes[at][level],
+    };
+    (level, nogood)
 }
 
 /// Why the following could not keep the new arm apart.
