@@ -49,7 +49,7 @@ impl Stages {
         }
     }
 
-    /// Everything but process start and model load: the planner's stages and writing.
+    /// The planner's stages: everything but process start, model load and writing.
     pub fn compute(&self) -> f64 {
         self.clearance + self.tower + self.following + self.continuous + self.shortening
     }
@@ -128,7 +128,7 @@ pub fn cold_rows(
             let load = t0.elapsed().as_secs_f64();
             let p = plan(&loaded.scene, &opts, |_| {})?;
             let t1 = Instant::now();
-            let json = serde_json::to_string_pretty(&p).expect("a plan serialises");
+            let json = serde_json::to_string_pretty(&p).map_err(std::io::Error::other)?;
             std::fs::write(&out, json + "\n")?;
             let mut s = Stages::of(&p.figures);
             (s.load, s.other) = (load, t1.elapsed().as_secs_f64());

@@ -231,12 +231,6 @@ impl<'a> Checker<'a> {
         (n as usize).max(1)
     }
 
-    /// How many samples the motion from `a` to `b` gets (at `1/n, 2/n, ..., 1` of the way):
-    /// no arm point moves more than the sample length between two.
-    fn sample_count(&self, a: &[f64], b: &[f64]) -> usize {
-        ((self.motion(a, b) / self.sample_len).ceil() as usize).clamp(1, 100_000)
-    }
-
     /// The least obstacle clearance and arm-arm gap of configuration `q` (over the free
     /// manipulators' arms; infinity where there is nothing to measure; obstacles only where
     /// they may come nearer than the need), and a lower bound of the obstacle clearance
@@ -423,8 +417,10 @@ impl<'a> Checker<'a> {
                 // that the last one measured keeps, at that rate, above the need (with a
                 // hair to spare) cannot lower it, and is not measured. The floor is the same
                 // as with every sample measured, found sooner.
+                // Samples at 1/n, 2/n, ..., 1 of the way: no arm point moves more than the
+                // sample length between two.
                 let fastest = self.motion(&w[0], &w[1]);
-                let n = self.sample_count(&w[0], &w[1]);
+                let n = ((fastest / self.sample_len).ceil() as usize).clamp(1, 100_000);
                 let mut last: Option<(f64, f64, f64)> = None;
                 for s in 0..=n {
                     let f = s as f64 / n as f64;

@@ -342,6 +342,8 @@ impl<S> Mark<S> {
         price: None,
     };
 
+    /// A state reached at cost `best` (the start: its price was asked before the search
+    /// began, and it is never priced again).
     fn reached(best: usize, parent: Option<State<S>>) -> Mark<S> {
         Mark {
             best,
@@ -503,17 +505,15 @@ pub(crate) fn expand_apart2(
         std::cell::RefCell::new(ahash::AHashMap::<(usize, u32), Result<usize, usize>>::default());
     // The members of the walk's node at a step, as a bit set over the nodes of `a_lvl` (made
     // when the search first reaches the step): the test runs for every move tried.
-    let member_sets = std::cell::RefCell::new(vec![None::<std::rc::Rc<Vec<u64>>>; last + 1]);
-    let member_set = |sets: &mut Vec<Option<std::rc::Rc<Vec<u64>>>>, t: usize| {
-        sets[t]
-            .get_or_insert_with(|| {
-                let mut set = vec![0u64; a_lvl.len().div_ceil(64)];
-                for &u in walk_lvl.members(node(t)) {
-                    set[u as usize / 64] |= 1 << (u % 64);
-                }
-                std::rc::Rc::new(set)
-            })
-            .clone()
+    let member_sets = std::cell::RefCell::new(vec![Vec::<u64>::new(); last + 1]);
+    let make_set = |sets: &mut [Vec<u64>], t: usize| {
+        if sets[t].is_empty() {
+            let mut set = vec![0u64; a_lvl.len().div_ceil(64)];
+            for &u in walk_lvl.members(node(t)) {
+                set[u as usize / 64] |= 1 << (u % 64);
+            }
+            sets[t] = set;
+        }
     };
     let states = search(
         Search {
@@ -528,14 +528,15 @@ pub(crate) fn expand_apart2(
         },
         |t, (a, b), out| {
             let mut sets = member_sets.borrow_mut();
-            let here = member_set(&mut sets, t);
-            let ahead = member_set(&mut sets, (t + 1).min(last));
+            make_set(&mut sets, t);
+            make_set(&mut sets, (t + 1).min(last));
+            let (here, ahead) = (&sets[t], &sets[(t + 1).min(last)]);
             let has = |set: &[u64], u: u32| set[u as usize / 64] >> (u % 64) & 1 == 1;
             for a2 in std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied()) {
                 // a2 at this step, with the walk into the next, or both: its members among
                 // b and b's neighbours are the same either way, so they are found once.
-                let now = has(&here, a2);
-                let next = t < last && has(&ahead, a2);
+                let now = has(here, a2);
+                let next = t < last && has(ahead, a2);
                 if !now && !next {
                     continue;
                 }
