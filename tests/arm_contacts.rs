@@ -219,9 +219,10 @@ fn bench_shows_the_obstacle_only_time_beside_the_default() {
     assert!(value("shorter") > 25.0, "{row}");
 }
 
-/// The group holding a work-piece: Fig. 8's three manipulators carry their point with no arm
-/// contact (validate clear, zero inter-manipulator events), where the obstacle-only plan has
-/// inter-manipulator contacts (validate exit 1). Fig. 11, where the following finds no
+/// The group holding a work-piece: Fig. 8's three manipulators carry their point and Fig.
+/// 11's three carry their plate with no arm contact (validate clear, zero inter-manipulator,
+/// self and work-piece-arm events), where the obstacle-only plans have such contacts
+/// (validate exit 1). Fig. 11 with a 0.1 m arm-arm margin, where the following finds no
 /// arm-clear walk, is exit 4 naming the work-piece and its manipulators, not a colliding plan.
 #[test]
 fn a_held_group_plans_apart_or_says_why_not() {
@@ -230,27 +231,38 @@ fn a_held_group_plans_apart_or_says_why_not() {
     let fig8 = model("fig8_three_point.xml");
     let plan = dir.path().join("p.json").display().to_string();
     let report = dir.path().join("r.json").display().to_string();
-    for (extra, want_code, want_clear) in
-        [(None, 0, true), (Some("--allow-arm-contacts"), 1, false)]
-    {
-        let mut args = vec!["plan", &fig8, "--out", &plan, "--quiet"];
-        args.extend(extra);
-        let (code, _, err) = bfa(&args);
-        assert_eq!(code, 0, "{err}");
-        let (code, out, err) = bfa(&["validate", &fig8, &plan, "--report", &report]);
-        assert_eq!(code, want_code, "{extra:?}: {out}{err}");
-        let inter = events(
-            &std::fs::read_to_string(&report).unwrap(),
-            "inter-manipulator",
-        );
-        assert_eq!(
-            inter == 0,
-            want_clear,
-            "{extra:?}: {inter} inter-manipulator events"
-        );
-    }
     let fig11 = model("fig11_plate.xml");
-    let (code, _, err) = bfa(&["plan", &fig11, "--out", &plan, "--quiet"]);
+    for m in [&fig8, &fig11] {
+        for (extra, want_code, want_clear) in
+            [(None, 0, true), (Some("--allow-arm-contacts"), 1, false)]
+        {
+            let mut args = vec!["plan", m, "--out", &plan, "--quiet"];
+            args.extend(extra);
+            let (code, _, err) = bfa(&args);
+            assert_eq!(code, 0, "{m} {extra:?}: {err}");
+            let (code, out, err) = bfa(&["validate", m, &plan, "--report", &report]);
+            assert_eq!(code, want_code, "{m} {extra:?}: {out}{err}");
+            let text = std::fs::read_to_string(&report).unwrap();
+            let arm_arm: u64 = ["inter-manipulator", "self", "workpiece-arm"]
+                .iter()
+                .map(|class| events(&text, class))
+                .sum();
+            assert_eq!(
+                arm_arm == 0,
+                want_clear,
+                "{m} {extra:?}: {arm_arm} arm-arm events"
+            );
+        }
+    }
+    let (code, _, err) = bfa(&[
+        "plan",
+        &fig11,
+        "--arm-margin",
+        "0.1",
+        "--out",
+        &plan,
+        "--quiet",
+    ]);
     assert_eq!(code, 4, "{err}");
     assert!(
         err.contains("no arm-clear path found") && err.contains("holding 'plate'"),

@@ -1160,34 +1160,20 @@ impl Instance {
                 rule.test(self, (m, i), j, p, step, done)
             };
         let follow = |f: &mut Follower| {
-            let mut first = None;
-            for states in [false, true] {
-                if states {
-                    f.restart();
-                }
-                for _ in 0..=16 {
-                    let mut stuck = None;
-                    for order in &orders {
-                        match f.apart(&test, order, 4_000_000) {
-                            Ok(steps) => return Ok(steps),
-                            Err(s) => {
-                                stuck.get_or_insert(s);
-                            }
+            f.rounds(16, 2_000_000, |f| {
+                let mut stuck = None;
+                for order in &orders {
+                    match f.apart(&test, order, 4_000_000) {
+                        Ok(steps) => return Ok(steps),
+                        Err(s) => {
+                            stuck.get_or_insert(s);
                         }
                     }
-                    let stuck = stuck.expect("one order");
-                    let step = stuck.level.origin;
-                    first.get_or_insert(stuck);
-                    let again = match states {
-                        false => f.reroute(step, 2_000_000),
-                        true => f.reroute_state(step, 2_000_000),
-                    };
-                    if !again {
-                        break;
-                    }
                 }
-            }
-            Err(first)
+                let stuck = stuck.expect("one order");
+                let step = stuck.level.origin;
+                Err((stuck, step))
+            })
         };
         let (verdict, _) = self
             .with_poses(|poses| solve_following(&self.grid, members, poses, BUDGET, || {}, follow))
@@ -1228,7 +1214,7 @@ fn apart_ends(
 
 /// At least 500 random small instances of 2-3 planar manipulators of 1-3 arms that hold one
 /// point or a work-piece, arm-arm gaps of 0-0.25 cells besides the radii: the held group's
-/// arm-apart following (`coop::Follower::apart`, `reroute_state` and `reroute`, as `plan/held_apart` drives
+/// arm-apart following (`coop::Follower::apart` over `Follower::rounds`, as `plan/held_apart` drives
 /// them) never returns a walk with two arms too close or a walk the exhaustive search (the
 /// same rule on every state, no towers) does not have, and never an obstacle-only "no path"
 /// where the search finds an arm-apart path. The share of arm-apart paths found is printed
@@ -1300,9 +1286,9 @@ fn held_arm_apart_following_agrees_with_exhaustive_search() {
         eprintln!("miss: {m}");
     }
     assert!(feasible >= 100, "feasible {feasible}");
-    // Measured (seed 0xc00b_0016, 500 instances, 5-8 s): 360 with an arm-apart path, 318
-    // found (88.3%; 304 with re-routes that avoid whole poses only), 54 refused rightly, 42
-    // misses. Most misses are stuck at the first product
+    // Measured (seed 0xc00b_0016, 500 instances, 5-8 s): 360 with an arm-apart path, 323
+    // found (89.7%; 318 without the roomy round, 304 with re-routes that avoid whole poses
+    // only), 54 refused rightly, 37 misses. Most misses are stuck at the first product
     // step: a member keeps apart from every step the members followed before it take within
     // that product step (the merge may pair any of them), where the search lets them take
     // turns. The target is 99%; this floor only guards against a regression.

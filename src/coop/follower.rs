@@ -67,6 +67,66 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         self.search_avoiding(avoid, cap)
     }
 
+    /// A walk that prefers top nodes with room for the arm-apart following (the product
+    /// search priced by [`Avoid::roomy`]), avoiding nothing else; later re-routes keep the
+    /// preference. `false` (and the walk unchanged) when the search hit `cap`.
+    pub fn roomy(&mut self, cap: usize) -> bool {
+        let avoid = Avoid {
+            roomy: true,
+            ..Avoid::new()
+        };
+        self.search_avoiding(avoid, cap)
+    }
+
+    /// Try walks until `attempt` takes one, in three rounds of at most `reroutes + 1` walks
+    /// each (a search for another walk expands at most `cap` product nodes):
+    /// 1. the first walk, then walks that also avoid the poses where the last one got stuck
+    ///    ([`Follower::reroute`]);
+    /// 2. from the first walk again, walks that avoid only the product states there
+    ///    ([`Follower::reroute_state`]: the pose stays open with other top nodes);
+    /// 3. a walk that prefers roomy top nodes ([`Follower::roomy`]), then its re-routes as in
+    ///    round 1.
+    ///
+    /// `attempt` gets the follower at its current walk and returns the walk's steps, or its
+    /// refusal and the product step where it got stuck. The first refusal is the one
+    /// returned. The exact verdict is the first search's: every walk tried is one of the
+    /// walks it proved exist.
+    pub fn rounds<T, E>(
+        &mut self,
+        reroutes: usize,
+        cap: usize,
+        mut attempt: impl FnMut(&Follower) -> Result<T, (E, usize)>,
+    ) -> Result<T, E> {
+        let mut first = None;
+        for round in 0..3 {
+            match round {
+                0 => {}
+                1 => self.restart(),
+                _ => {
+                    if !self.roomy(cap) {
+                        break;
+                    }
+                }
+            }
+            for tried in 0..=reroutes {
+                match attempt(self) {
+                    Ok(t) => return Ok(t),
+                    Err((why, step)) => {
+                        first.get_or_insert(why);
+                        let again = match round {
+                            1 => self.reroute_state(step, cap),
+                            _ => self.reroute(step, cap),
+                        };
+                        if tried == reroutes || !again {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        Err(first.expect("the first walk is always tried"))
+    }
+
     /// Back to the first search's walk, avoiding nothing (another round of re-routes then
     /// starts from it).
     pub fn restart(&mut self) {

@@ -70,6 +70,9 @@ pub(super) enum Relax {
 pub(super) struct Avoid {
     pub(super) poses: ahash::AHashSet<u32>,
     pub(super) states: ahash::AHashSet<State>,
+    /// Price a state by the room its top nodes leave the following ([`Product::tightness`]),
+    /// not by its step alone.
+    pub(super) roomy: bool,
 }
 
 impl Avoid {
@@ -77,6 +80,14 @@ impl Avoid {
         Avoid::default()
     }
 }
+
+/// The cost of a step in a roomy search ([`Avoid::roomy`]).
+const ROOMY_STEP: u32 = 4;
+
+/// Top nodes with fewer members than this cost a roomy search more ([`Product::tightness`]).
+/// (Fig. 11 plans arm-clear with 8 and a weight of 1 to 4 steps for a node with one member;
+/// with 12 or 16 and a weight of 2 it does not.)
+const ROOMY_MEMBERS: u32 = 8;
 
 /// Marks a relaxed manipulator's field.
 const RELAXED: u32 = 0;
@@ -220,6 +231,22 @@ impl Product<'_, '_> {
         cheb(w.point, g.point).max(od as i32) as u32
     }
 
+    /// How little room state `s` leaves the arm-apart following: for every manipulator whose
+    /// top node has fewer than [`ROOMY_MEMBERS`] members (level nodes the arm below the tip
+    /// may take), 2 [`ROOMY_STEP`] times the share of them it lacks (up to two steps more
+    /// for a node with one member). A walk through such nodes pins the arms near the tips
+    /// to a few places, where the arms of the others may stand: on Fig. 11 the first walk
+    /// passes top nodes of 1 to 4 members near the goal (against 12 to 90 elsewhere), which
+    /// leave the top arm of 'm1' only a way through the goal pose of the top arm of 'm2'.
+    fn tightness(&self, s: State) -> u32 {
+        let mut cost = 0;
+        for (m, tower) in self.towers.iter().enumerate() {
+            let n = tower.top().members(self.codec.get(s, m + 1)).len() as u32;
+            cost += ROOMY_MEMBERS.saturating_sub(n) * ROOMY_STEP * 2 / ROOMY_MEMBERS;
+        }
+        cost
+    }
+
     /// Weighted A* (f = g + 2h; ties by insertion order, so deterministic) from `start` to
     /// `goal`, expanding at most `cap` nodes, seeing at most [`Product::max_seen`] and never
     /// entering a pose of `avoid`. Returns the parent map, whether the goal was reached, and
@@ -246,10 +273,13 @@ impl Product<'_, '_> {
         if start == goal {
             return (parent, true, false);
         }
+        // A step's cost: 1, or ROOMY_STEP and the state's tightness (the heuristic scaled
+        // alike, so it still never overestimates).
+        let unit = if avoid.roomy { ROOMY_STEP } else { 1 };
         let mut heap = std::collections::BinaryHeap::new();
         let mut seq = 0u64;
         heap.push((
-            Reverse(2 * self.h(self.pose(self.codec.get(start, 0)))),
+            Reverse(2 * unit * self.h(self.pose(self.codec.get(start, 0)))),
             Reverse(seq),
             start,
         ));
@@ -271,7 +301,7 @@ impl Product<'_, '_> {
                 if avoid.states.contains(&t) {
                     continue;
                 }
-                let gt = gs + 1;
+                let gt = gs + unit + if avoid.roomy { self.tightness(t) } else { 0 };
                 if cost.get(&t).is_some_and(|&c| c <= gt) {
                     continue;
                 }
@@ -281,7 +311,7 @@ impl Product<'_, '_> {
                     return (parent, true, false);
                 }
                 seq += 1;
-                let f = gt + 2 * self.h(self.pose(self.codec.get(t, 0)));
+                let f = gt + 2 * unit * self.h(self.pose(self.codec.get(t, 0)));
                 heap.push((Reverse(f), Reverse(seq), t));
             }
         }

@@ -419,11 +419,10 @@ fn next_order(v: &[usize]) -> Option<Vec<usize>> {
 
 /// Follow the product walk keeping the group's arms apart: the grid gaps of [`GRID_GAPS`] in
 /// turn, each walk checked in its continuous form by `continuous` (the plan's steps of a
-/// candidate walk). Where no grid gap gives a walk, the product graph is asked for another
-/// walk that avoids the poses where this one got stuck ([`Follower::reroute`]), up to
-/// [`REROUTES`] times; then, from the first walk again, for walks that avoid only the product
-/// states there ([`Follower::reroute_state`]: the same pose stays open with other top
-/// nodes), as often. The first refusal is the one reported.
+/// candidate walk). Where no grid gap gives a walk, the product graph is asked for other
+/// walks ([`Follower::rounds`]: re-routes that avoid the poses where a walk got stuck, then
+/// the product states there, then a walk through roomy top nodes and its re-routes), up to
+/// [`REROUTES`] times a round. The first refusal is the one reported.
 pub(super) fn follow(
     inp: &GroupInputs,
     follower: &mut Follower,
@@ -431,31 +430,15 @@ pub(super) fn follow(
 ) -> Result<Vec<CoopStep>, GroupRefused> {
     let group = Group::new(inp);
     let orders = orders(inp.held.len());
-    let mut first = None;
-    // Two rounds from the first walk: re-routes that avoid the poses where a walk got stuck,
-    // then re-routes that avoid only the product states there.
-    for states in [false, true] {
-        if states {
-            follower.restart();
+    let mut walk = 0;
+    follower.rounds(REROUTES, REROUTE_CAP, |f| {
+        let tried = ladder(&group, f, &orders, continuous);
+        if let Err((_, step)) = &tried {
+            debug(|| format!("held group, walk {walk}: stuck at product step {step}"));
         }
-        for attempt in 0..=REROUTES {
-            match ladder(&group, follower, &orders, continuous) {
-                Ok(steps) => return Ok(steps),
-                Err((why, step)) => {
-                    debug(|| format!("held group, walk {attempt}: stuck at product step {step}"));
-                    first.get_or_insert(why);
-                    let again = match states {
-                        false => follower.reroute(step, REROUTE_CAP),
-                        true => follower.reroute_state(step, REROUTE_CAP),
-                    };
-                    if attempt == REROUTES || !again {
-                        break;
-                    }
-                }
-            }
-        }
-    }
-    Err(first.expect("at least one walk"))
+        walk += 1;
+        tried
+    })
 }
 
 /// The product step of plan step `t` of `steps` (every product step moves the pose).
