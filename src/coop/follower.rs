@@ -82,10 +82,11 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     /// each (a search for another walk expands at most `cap` product nodes):
     /// 1. the first walk, then walks that also avoid the poses where the last one got stuck
     ///    ([`Follower::reroute`]);
-    /// 2. from the first walk again, walks that avoid only the product states there
-    ///    ([`Follower::reroute_state`]: the pose stays open with other top nodes);
-    /// 3. a walk that prefers roomy top nodes ([`Follower::roomy`]), then its re-routes as in
-    ///    round 1.
+    /// 2. a walk that prefers roomy top nodes ([`Follower::roomy`]), then its re-routes as in
+    ///    round 1;
+    /// 3. from the first walk again, walks that avoid only the product states where the last
+    ///    one got stuck ([`Follower::reroute_state`]: the pose stays open with other top
+    ///    nodes).
     ///
     /// `attempt` gets the follower at its current walk and returns the walk's steps, or its
     /// refusal and the product step where it got stuck. The first refusal is the one
@@ -101,12 +102,12 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         for round in 0..3 {
             match round {
                 0 => {}
-                1 => self.restart(),
-                _ => {
+                1 => {
                     if !self.roomy(cap) {
-                        break;
+                        continue;
                     }
                 }
+                _ => self.restart(),
             }
             for tried in 0..=reroutes {
                 match attempt(self) {
@@ -114,7 +115,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
                     Err((why, step)) => {
                         first.get_or_insert(why);
                         let again = match round {
-                            1 => self.reroute_state(step, cap),
+                            2 => self.reroute_state(step, cap),
                             _ => self.reroute(step, cap),
                         };
                         if tried == reroutes || !again {

@@ -420,9 +420,10 @@ fn next_order(v: &[usize]) -> Option<Vec<usize>> {
 /// Follow the product walk keeping the group's arms apart: the grid gaps of [`GRID_GAPS`] in
 /// turn, each walk checked in its continuous form by `continuous` (the plan's steps of a
 /// candidate walk). Where no grid gap gives a walk, the product graph is asked for other
-/// walks ([`Follower::rounds`]: re-routes that avoid the poses where a walk got stuck, then
-/// the product states there, then a walk through roomy top nodes and its re-routes), up to
-/// [`REROUTES`] times a round. The first refusal is the one reported.
+/// walks ([`Follower::rounds`]: re-routes that avoid the poses where a walk got stuck, then a
+/// walk through roomy top nodes and its re-routes, then re-routes of the first walk that
+/// avoid the product states there), up to [`REROUTES`] times a round. The first refusal is
+/// the one reported.
 pub(super) fn follow(
     inp: &GroupInputs,
     follower: &mut Follower,
