@@ -17,7 +17,9 @@
 //!   start (the paper's n-reachable sets), static.
 //!
 //! Layout: a blueprint ([`layout`]) opens the recording on the 3D view, three quarters of the
-//! width, with the clearance plots beside it.
+//! width, with the clearance plots beside it. The view's eye frames the grid's bounds: from
+//! straight above for a planar plan, from the front right and above for a spatial one
+//! ([`eye`]).
 //!
 //! Timelines: `step` (plan step) and `time` (the step's `t` from the plan's timing; 0.1 s
 //! per step, nominal, for plans written before timing).
@@ -98,6 +100,10 @@ pub enum RecordError {
         got: usize,
         steps: usize,
     },
+    /// The rerun crate's blueprint did not come out as bfa sets its 3D view's eye (a
+    /// change in the crate; the recording is not written).
+    #[error("the rerun crate's blueprint is not as expected: {0}")]
+    Blueprint(&'static str),
     /// Logging to (or opening) the recording stream failed.
     #[error(transparent)]
     Stream(#[from] rerun::RecordingStreamError),
@@ -212,7 +218,7 @@ fn log_all(
 ) -> Result<(), RecordError> {
     let scene = &model.scene;
     let frame = Frame::of(plan);
-    layout().send(rec, rerun::blueprint::BlueprintActivation::default())?;
+    send_layout(rec, &frame, plan.grid.dims[2] == 1)?;
     log_world(rec, scene, &frame)?;
     log_manipulators(rec, scene, plan)?;
     if let Some(wp) = &scene.workpiece {
@@ -481,19 +487,88 @@ fn log_shape(
 
 /// The layout a recording opens on: the 3D view as the main view (three quarters of the
 /// width: the scene, the arms, the contacts and reachable sets) and the clearance plots beside
-/// it.
-fn layout() -> rerun::blueprint::Blueprint {
-    use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView};
-    let scene = Spatial3DView::new("scene").with_contents([
-        "/world/**",
-        "/manipulators/**",
-        "/workpiece/**",
-        "/contacts/**",
-        "/reachable/**",
-    ]);
+/// it. Also returns the 3D view's blueprint path (where its eye is set).
+fn layout() -> Result<(rerun::blueprint::Blueprint, String), RecordError> {
+    use rerun::blueprint::{Blueprint, ContainerLike, Horizontal, Spatial3DView, TimeSeriesView};
+    let scene: ContainerLike = Spatial3DView::new("scene")
+        .with_contents([
+            "/world/**",
+            "/manipulators/**",
+            "/workpiece/**",
+            "/contacts/**",
+            "/reachable/**",
+        ])
+        .into();
+    let ContainerLike::View(view) = &scene else {
+        return Err(RecordError::Blueprint("the 3D view is not a view"));
+    };
+    let path = view.blueprint_path().to_string();
     let plots = TimeSeriesView::new("clearance (m)").with_contents(["/clearance/**"]);
-    Blueprint::new(Horizontal::new([scene.into(), plots.into()]).with_column_shares([3.0, 1.0]))
-        .with_auto_views(false)
+    let blueprint =
+        Blueprint::new(Horizontal::new([scene, plots.into()]).with_column_shares([3.0, 1.0]))
+            .with_auto_views(false);
+    Ok((blueprint, path))
+}
+
+/// Where the 3D view's eye starts: above the middle of the grid's bounds, looking straight
+/// down with +y up, for a planar plan (one layer of grid points); from the front right and
+/// above, +z up, for a spatial one. Either way far enough back that the bounds fill the
+/// view. Returns the eye's position, the point it looks at and its up axis.
+fn eye(frame: &Frame, planar: bool) -> ([f32; 3], [f32; 3], [f32; 3]) {
+    let target = frame.origin + 0.5 * frame.ext;
+    let span = frame
+        .ext
+        .x
+        .max(frame.ext.y)
+        .max(frame.ext.z)
+        .max(frame.cell);
+    let (offset, up) = if planar {
+        (Vector3::new(0.0, 0.0, 1.1 * span), [0.0, 1.0, 0.0])
+    } else {
+        (Vector3::new(0.9, -1.3, 0.8) * span, [0.0, 0.0, 1.0])
+    };
+    let f = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+    (f(target + offset), f(target), up)
+}
+
+/// Send [`layout`] to `rec` with the 3D view's eye set ([`eye`]). The rerun crate's blueprint
+/// API has no setter for a 3D view's eye, so the blueprint is captured in memory first and
+/// the eye logged into the same blueprint store, at the view's property path, before the
+/// whole is sent on with the blueprint's own activation.
+fn send_layout(rec: &RecordingStream, frame: &Frame, planar: bool) -> Result<(), RecordError> {
+    use rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D;
+    use rerun::log::LogMsg;
+    let (blueprint, view) = layout()?;
+    let (proxy, storage) = rerun::RecordingStreamBuilder::new("bfa").memory()?;
+    blueprint.send(&proxy, rerun::blueprint::BlueprintActivation::default())?;
+    proxy.flush_blocking()?;
+    let (mut msgs, mut activation) = (Vec::new(), None);
+    for msg in storage.take() {
+        match msg {
+            LogMsg::BlueprintActivationCommand(cmd) => activation = Some(cmd),
+            m if m.store_id().is_blueprint() => msgs.push(m),
+            _ => {}
+        }
+    }
+    let activation = activation.ok_or(RecordError::Blueprint("no activation command"))?;
+    let id = activation.blueprint_id.clone();
+    let (eye_rec, eye_storage) = rerun::RecordingStreamBuilder::new(id.application_id().clone())
+        .recording_id(id.recording_id().clone())
+        .blueprint()
+        .memory()?;
+    eye_rec.set_time_sequence("blueprint", 0);
+    let (position, target, up) = eye(frame, planar);
+    eye_rec.log(
+        format!("{view}/EyeControls3D"),
+        &EyeControls3D::new()
+            .with_position(position)
+            .with_look_target(target)
+            .with_eye_up(up),
+    )?;
+    eye_rec.flush_blocking()?;
+    msgs.extend((eye_storage.take().into_iter()).filter(|m| !matches!(m, LogMsg::SetStoreInfo(_))));
+    rec.send_blueprint(msgs, activation);
+    Ok(())
 }
 
 /// Record to an `.rrd` file. The checks of [`record`] come first: a plan or report that does

@@ -150,8 +150,30 @@ fn a_cooperative_recording_moves_the_work_piece_at_every_step() {
     }
 }
 
+/// The eye's position, look target and up axis (in that order) from its blueprint chunk.
+fn eye_of(chunk: &Chunk) -> [[f64; 3]; 3] {
+    ["position", "look_target", "eye_up"].map(|field| {
+        use rerun::external::arrow::array::{Array, FixedSizeListArray, Float32Array};
+        let column = (chunk.components().0.values())
+            .find(|c| {
+                c.descriptor
+                    .component
+                    .as_str()
+                    .ends_with(&format!(":{field}"))
+            })
+            .unwrap_or_else(|| panic!("no {field} in the eye's chunk"));
+        let values = column.list_array.values();
+        let fixed = (values.as_any().downcast_ref::<FixedSizeListArray>())
+            .expect("a fixed-size list of 3 floats");
+        let floats =
+            (fixed.values().as_any().downcast_ref::<Float32Array>()).expect("32-bit floats");
+        [0, 1, 2].map(|k| f64::from(floats.value(k)))
+    })
+}
+
 /// A recording opens on bfa's layout (a blueprint holding a 3D view and the clearance plots,
-/// side by side), and its `time` timeline is the plan's times, step by step.
+/// side by side, the 3D view's eye framing the workspace from above for a planar model), and
+/// its `time` timeline is the plan's times, step by step.
 #[test]
 fn a_recording_opens_on_its_layout_and_plays_at_the_plans_times() {
     let path = model_path("fig2_4arms.xml");
@@ -162,13 +184,16 @@ fn a_recording_opens_on_its_layout_and_plays_at_the_plans_times() {
     let rrd = dir.path().join("fig2.rrd");
     bfa::record::save(&rrd, &m, &p, Some(&r)).unwrap();
     let file = std::io::BufReader::new(std::fs::File::open(&rrd).unwrap());
-    let (mut blueprint, mut times) = (BTreeSet::new(), Vec::new());
+    let (mut blueprint, mut times, mut eye) = (BTreeSet::new(), Vec::new(), None);
     let arm1 = format!("/manipulators/{}/arm1", m.scene.manipulators[0].name);
     for msg in DecoderApp::decode_eager(file).unwrap() {
         if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() {
             let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
             let entity = chunk.entity_path().to_string();
             if store.is_blueprint() {
+                if entity.ends_with("/EyeControls3D") {
+                    eye = Some(eye_of(&chunk));
+                }
                 blueprint.insert(entity.split('/').nth(1).unwrap_or("").to_string());
             } else if entity == arm1
                 && let Some(col) = chunk.timelines().get(&"time".into())
@@ -180,6 +205,24 @@ fn a_recording_opens_on_its_layout_and_plays_at_the_plans_times() {
     for part in ["viewport", "container", "view"] {
         assert!(blueprint.contains(part), "blueprint {blueprint:?}");
     }
+    // A planar model: the eye looks straight down at the middle of the grid, +y up, from far
+    // enough that the bounds fit.
+    let [position, target, up] = eye.expect("the 3D view's eye is set");
+    let (o, d) = (p.grid.origin, p.grid.dims);
+    let middle = |k: usize| o[k] + 0.5 * (d[k] - 1) as f64 * p.grid.cell;
+    for k in 0..2 {
+        assert!((target[k] - middle(k)).abs() < 1e-3, "target {target:?}");
+        assert!(
+            (position[k] - target[k]).abs() < 1e-3,
+            "position {position:?}"
+        );
+    }
+    let span = (d[0].max(d[1]) - 1) as f64 * p.grid.cell;
+    assert!(
+        position[2] - target[2] >= span,
+        "{position:?} {target:?}, span {span}"
+    );
+    assert_eq!(up, [0.0, 1.0, 0.0]);
     let want: Vec<i64> = (p.steps.iter())
         .map(|s| (s.t.expect("timed") * 1e9).round() as i64)
         .collect();
