@@ -680,6 +680,15 @@ pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo
     let (member, what) = match why {
         GroupRefused::Stuck(s) => {
             let n = scene.manipulators[inp.held[s.member]].arms.len();
+            // The holding top arm never keeps from the work-piece itself: only its lower end
+            // does, where the next arm starts.
+            let at_lower_end = |c: usize| {
+                let wp = decode(c);
+                match (c == scene.total_arms() && s.level.i == 1 && n > 1).then_some(n - 1) {
+                    Some(next) => format!("{wp} (at its lower end, where arm {next} starts)"),
+                    None => wp,
+                }
+            };
             let blockers = if s.level.stuck.blocked_by.is_empty() {
                 "the arms placed before it".to_string()
             } else {
@@ -687,7 +696,7 @@ pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo
                     .stuck
                     .blocked_by
                     .iter()
-                    .map(|&c| decode(c))
+                    .map(|&c| at_lower_end(c))
                     .collect::<Vec<_>>()
                     .join(", ")
             };
