@@ -683,10 +683,14 @@ pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo
             // The holding top arm never keeps from the work-piece itself: only its lower end
             // does, where the next arm starts.
             let at_lower_end = |c: usize| {
-                let wp = decode(c);
-                match (c == scene.total_arms() && s.level.i == 1 && n > 1).then_some(n - 1) {
-                    Some(next) => format!("{wp} (at its lower end, where arm {next} starts)"),
-                    None => wp,
+                if c == scene.total_arms() && s.level.i == 1 && n > 1 {
+                    format!(
+                        "{} (at its lower end, where arm {} starts)",
+                        decode(c),
+                        n - 1
+                    )
+                } else {
+                    decode(c)
                 }
             };
             let blockers = if s.level.stuck.blocked_by.is_empty() {
