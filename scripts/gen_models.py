@@ -748,6 +748,36 @@ def fig10(closed=False, noturn=False, limit_deg=None):
         walls + body, start, goal, 0.05, (-1.5, -1.5, 1.5, 1.5), eq, contact)
 
 
+# --- A held bar under a post: the work-piece alone would cut the corner ------------------
+#
+# Two planar manipulators of 3 arms (0.7, 0.6, 0.5 m) below hold a 0.6 m bar at its ends
+# (grasps 5 cm in) and carry it level from x = -0.5 to x = +0.5 at y = 0.85. A post hangs from
+# the top of the workspace down to y = 0.8 at x = 0: the straight line carries the bar through
+# it, so the bar must dip under it, while the arms (all below the bar) never come near it. A
+# shortening that forgot the work-piece's own clearance would take the straight line.
+def held_post():
+    mans = [("m1", (-0.5, -0.6, 0.0), [0.7, 0.6, 0.5]),
+            ("m2", (0.5, -0.6, 0.0), [0.7, 0.6, 0.5])]
+    sites = {"bar_g1": (-0.25, 0.0, 0.0), "bar_g2": (0.25, 0.0, 0.0)}
+    geoms = f'      <geom name="bar_box" type="box" size="0.3 0.02 0.02" rgba="{WP_RGBA}"/>\n'
+    grasps = [("m1", "bar_g1", "site"), ("m2", "bar_g2", "site")]
+    poses = {"start": ((-0.5, 0.85, 0.0), 0.0), "goal": ((0.5, 0.85, 0.0), 0.0)}
+    guesses = {
+        "start": [[(-0.9, -0.05), (-0.95, 0.55)],
+                  [(0.45, 0.1), (0.1, 0.55)]],
+        "goal": [[(-0.45, 0.1), (-0.1, 0.55)],
+                 [(0.9, -0.05), (0.95, 0.55)]],
+    }
+    body, start, goal, eq, contact, _ = planar_coop(
+        mans, "bar", geoms, sites, grasps, poses, guesses, None, None)
+    post = box("post", -0.06, 0.8, 0.06, 1.3)
+    write_coop(
+        "held_bar_post",
+        "Two planar manipulators of 3 arms (0.7, 0.6, 0.5 m) carrying a 0.6 m bar level under "
+        "a post that blocks its straight line (and no arm's).",
+        post + body, start, goal, 0.05, (-1.5, -1.0, 1.5, 1.3), eq, contact)
+
+
 # --- Paper Fig. 11: three manipulators carrying a triangular plate ------------------------
 #
 # An equilateral plate of side 0.45 m (three capsules along its edges, grasp sites at the
@@ -915,6 +945,7 @@ if __name__ == "__main__":
     fig10(closed=True)
     fig10(noturn=True)
     fig10(limit_deg=150)
+    held_post()
     fig11()
     fig11(closed=True)
     spatial_box()

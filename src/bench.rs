@@ -430,9 +430,9 @@ pub fn thread_scaling(
 /// ([`coop_scene`]) planned by [`plan`] like any model. Returns the median seconds of
 /// `repeat` runs of the cooperative part (towers + product search + following, the held
 /// manipulators' figures of the plan; not the clearance tables or the continuous
-/// configurations) and the number of steps. Planned obstacle-only (`--allow-arm-contacts`):
-/// this measures how cooperative BFA scales with the arms; what keeping the arms apart costs
-/// is the `apart_x` column of the models' table.
+/// configurations) and the number of steps (of the grid walk: not shortened). Planned
+/// obstacle-only (`--allow-arm-contacts`): this measures how cooperative BFA scales with the
+/// arms; what keeping the arms apart costs is the `apart_x` column of the models' table.
 pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), BenchError> {
     let scene = coop_scene(m, n);
     // Free space needs no margin: the tables are those of capsules of radius 0.02 m.
@@ -442,7 +442,8 @@ pub fn coop_scaling(m: usize, n: usize, repeat: usize) -> Result<(f64, usize), B
         max_memory: Some(u64::MAX),
         allow_arm_contacts: true,
         arm_margin: None,
-
+        // The scaling of the cooperative run is measured: its grid walk, unshortened.
+        no_shorten: true,
         ..PlanOptions::default()
     };
     let mut times = Vec::new();

@@ -221,7 +221,7 @@ fn bench_shows_the_obstacle_only_time_beside_the_default() {
 
 /// The group holding a work-piece: Fig. 8's three manipulators carry their point and Fig.
 /// 11's three carry their plate with no arm contact (validate clear, zero inter-manipulator,
-/// self and work-piece-arm events), where the obstacle-only plans have such contacts
+/// self and work-piece-arm events), where the obstacle-only grid walks have such contacts
 /// (validate exit 1). Fig. 11 with a 0.1 m arm-arm margin, where the following finds no
 /// arm-clear walk, is exit 4 naming the work-piece and its manipulators, not a colliding plan.
 #[test]
@@ -233,9 +233,9 @@ fn a_held_group_plans_apart_or_says_why_not() {
     let report = dir.path().join("r.json").display().to_string();
     let fig11 = model("fig11_plate.xml");
     for m in [&fig8, &fig11] {
-        for (extra, want_code, want_clear) in
-            [(None, 0, true), (Some("--allow-arm-contacts"), 1, false)]
-        {
+        // The obstacle-only grid walk (shortening may happen to untangle it).
+        let obstacle_only: &[&str] = &["--allow-arm-contacts", "--no-shorten"];
+        for (extra, want_code, want_clear) in [(&[][..], 0, true), (obstacle_only, 1, false)] {
             let mut args = vec!["plan", m, "--out", &plan, "--quiet"];
             args.extend(extra);
             let (code, _, err) = bfa(&args);

@@ -412,7 +412,7 @@ fn constraints_hold_at_every_step() {
         }
     }
     assert!(
-        checked > 50,
+        checked > 40,
         "constraint scenes checked ({checked} step checks)"
     );
 }

@@ -3,10 +3,13 @@
 //! planner's, on the continuous motion.
 
 use bfa::apart::axis_distance;
-use bfa::clearance::Obstacles;
-use bfa::continuous::{forward, interpolate_qpos};
+use bfa::clearance::{Obstacles, to_parry};
+use bfa::continuous::{forward, free_joint_pose, interpolate_qpos, reach};
 use bfa::planfile::PlanFile;
 use bfa::scene::Scene;
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d_f64::query;
+use parry3d_f64::shape::Segment;
 
 use crate::common::{bfa_text, root};
 
@@ -136,22 +139,170 @@ fn shortcuts_never_pass_through_an_obstacle_or_another_arm() {
     }
 }
 
-/// A group holding a work-piece and a manipulator under a locus constraint keep their motion
-/// (no shortcut may break a closed chain or a constraint): the steps are the grid walk's own,
-/// and the held chains stay closed.
+/// A manipulator under a locus constraint keeps its motion (no shortcut may break its
+/// constraint): the steps are the grid walk's own.
 #[test]
-fn held_groups_and_constrained_manipulators_keep_their_motion() {
-    for file in [
-        "models/fig8_three_point.xml",
-        "models/constraint_tip_locus.xml",
-    ] {
-        let short = plan_of(file, &[]);
-        let grid = plan_of(file, &["--no-shorten"]);
-        assert_eq!(qpos(&short), qpos(&grid), "{file}");
-        if let Some(r) = short.figures.max_closure_residual {
-            assert!(r <= 1e-6, "{file}: closure {r}");
+fn constrained_manipulators_keep_their_motion() {
+    let file = "models/constraint_tip_locus.xml";
+    let short = plan_of(file, &[]);
+    let grid = plan_of(file, &["--no-shorten"]);
+    assert_eq!(qpos(&short), qpos(&grid), "{file}");
+}
+
+/// The work-piece's pose in qpos `q`.
+fn wp_iso(scene: &Scene, q: &[f64]) -> Isometry3<f64> {
+    free_joint_pose(q, scene.workpiece.as_ref().unwrap().qpos_adr)
+}
+
+/// The least clearance of the work-piece from the obstacles, and the least gap between it and
+/// an arm that may touch it (not a holding top arm), over the straight motions between
+/// consecutive configurations of `qs`, each sampled at 100 points.
+fn work_piece_gaps(scene: &Scene, qs: &[Vec<f64>]) -> (f64, f64) {
+    let wp = scene.workpiece.as_ref().unwrap();
+    let obstacles = Obstacles::new(&scene.obstacles);
+    let (mut obstacle, mut arms) = (f64::INFINITY, f64::INFINITY);
+    for w in qs.windows(2) {
+        for s in 0..=100 {
+            let q = interpolate_qpos(
+                &scene.manipulators,
+                Some(wp),
+                &w[0],
+                &w[1],
+                s as f64 / 100.0,
+            );
+            let iso = wp_iso(scene, &q);
+            for g in &wp.geoms {
+                for (_, d) in obstacles.shape_signed_distances(&g.shape, &(iso * g.local), 1.0) {
+                    obstacle = obstacle.min(d);
+                }
+            }
+            for (mi, m) in scene.manipulators.iter().enumerate() {
+                let pts = forward(m, &q).0;
+                for (k, arm) in m.arms.iter().enumerate() {
+                    let top =
+                        k + 1 == m.arms.len() && wp.grasps.iter().any(|g| g.manipulator == mi);
+                    for (gi, g) in wp.geoms.iter().enumerate() {
+                        if top
+                            || !scene
+                                .arm_contacts
+                                .may_touch_workpiece(scene.arm_index(mi, k), gi)
+                        {
+                            continue;
+                        }
+                        let (shape, pose) = to_parry(&g.shape, &(iso * g.local));
+                        let axis = Segment::new(Point3::from(pts[k]), Point3::from(pts[k + 1]));
+                        let d =
+                            query::distance(&Isometry3::identity(), &axis, &pose, &*shape).unwrap();
+                        arms = arms.min(d - arm.radius);
+                    }
+                }
+            }
         }
     }
+    (obstacle, arms)
+}
+
+/// A held group's plan is shortened too, and keeps what the grid walk kept: at every step
+/// every holder's tip on its grasp (1e-6 m, computed here from the joints), and along the
+/// motion the arms and the work-piece at least the planner's margin (or as far as the grid
+/// walk came) from the obstacles, the arms apart, and the work-piece clear of the arms that
+/// may touch it. The straight line from start to goal carries the work-piece or an arm
+/// through the wall, or the arms through each other (fig. 10, fig. 11), or the work-piece
+/// alone through a post that no arm comes near (`held_bar_post`): the shortcuts did not take
+/// it.
+#[test]
+fn held_shortcuts_keep_the_chains_closed_and_everything_clear() {
+    for file in [
+        "models/fig10_bar_gap.xml",
+        "models/fig11_plate.xml",
+        "models/held_bar_post.xml",
+    ] {
+        let scene = bfa::mjcf::load(&root().join(file)).unwrap().scene;
+        let wp = scene.workpiece.as_ref().unwrap();
+        let short = plan_of(file, &[]);
+        let grid = plan_of(file, &["--no-shorten"]);
+        let fig = short.figures.shortening.as_ref().expect("figures");
+        assert!(
+            fig.length_after < 0.8 * fig.length_before,
+            "{file}: {} -> {} rad",
+            fig.length_before,
+            fig.length_after
+        );
+        // The straight line is there to be taken, and it collides.
+        let line = [scene.start_qpos.clone(), scene.goal_qpos.clone()];
+        let ((o, a), (wo, wa)) = (least_gaps(&scene, &line), work_piece_gaps(&scene, &line));
+        assert!(
+            o.min(a).min(wo).min(wa) < 0.0,
+            "{file}: the straight line is clear ({o}, {a}, {wo}, {wa})"
+        );
+        for (t, q) in qpos(&short).iter().enumerate() {
+            let iso = wp_iso(&scene, q);
+            for g in &wp.grasps {
+                let tip = *forward(&scene.manipulators[g.manipulator], q)
+                    .0
+                    .last()
+                    .unwrap();
+                let grasp = (iso * Point3::from(g.local)).coords;
+                assert!(
+                    (tip - grasp).norm() <= 1e-6,
+                    "{file}: step {t}: tip {tip} vs grasp {grasp}"
+                );
+            }
+        }
+        let arm_margin = bfa::plan::default_arm_margin(&scene);
+        let (go, ga) = least_gaps(&scene, &qpos(&grid));
+        let (so, sa) = least_gaps(&scene, &qpos(&short));
+        assert!(
+            so >= go.min(short.margin) - 1e-4,
+            "{file}: arm clearance {so} (grid walk {go})"
+        );
+        assert!(
+            sa >= ga.min(arm_margin) - 1e-4,
+            "{file}: arm gap {sa} (grid walk {ga})"
+        );
+        let (gwo, gwa) = work_piece_gaps(&scene, &qpos(&grid));
+        let (swo, swa) = work_piece_gaps(&scene, &qpos(&short));
+        assert!(
+            swo >= gwo.min(short.margin) - 1e-4,
+            "{file}: work-piece clearance {swo} (grid walk {gwo})"
+        );
+        assert!(
+            swa >= gwa.min(arm_margin) - 1e-4,
+            "{file}: work-piece to arm {swa} (grid walk {gwa})"
+        );
+        assert_eq!(
+            short.steps[0].qpos, grid.steps[0].qpos,
+            "{file}: starts at the start"
+        );
+        assert_eq!(
+            short.steps.last().unwrap().qpos,
+            grid.steps.last().unwrap().qpos,
+            "{file}: ends at the goal"
+        );
+    }
+}
+
+/// Closing a chain in joint space: a tip moved a centimetre is put back on its point by a
+/// small joint change, exactly; a point out of reach is not reached.
+#[test]
+fn reach_closes_a_chain_by_a_small_change() {
+    let scene = bfa::mjcf::load(&root().join("models/fig10_bar_gap.xml"))
+        .unwrap()
+        .scene;
+    let m = &scene.manipulators[0];
+    let q0 = scene.start_qpos.clone();
+    let tip = *forward(m, &q0).0.last().unwrap();
+    let target = tip + Vector3::new(0.01, -0.01, 0.0);
+    let mut q = q0.clone();
+    let left = reach(m, &mut q, &target);
+    assert!(left <= 1e-9, "left {left}");
+    assert!((forward(m, &q).0.last().unwrap() - target).norm() <= 1e-9);
+    let turned = (m.arms.iter())
+        .map(|a| (q[a.qpos_adr] - q0[a.qpos_adr]).abs())
+        .fold(0.0, f64::max);
+    assert!(turned < 0.1, "a centimetre costs {turned} rad");
+    let mut far = q0.clone();
+    assert!(reach(m, &mut far, &(tip + Vector3::new(10.0, 0.0, 0.0))) > 1.0);
 }
 
 /// Every step has a time: from 0, rising, and no joint faster than the speed limit between

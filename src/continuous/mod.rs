@@ -21,13 +21,17 @@
 //!   lengths; the fit and its box).
 //! - `held`: [`project_held`] with [`HeldChain`], [`PoseFreedom`], [`HeldFit`] (the closed
 //!   chains of one step together with the work-piece's pose).
-//! - `qpos`: [`QposTracker`], [`interpolate_qpos`], [`forward`] (positions to MuJoCo qpos and
-//!   back).
+//! - `qpos`: [`QposTracker`], [`interpolate_qpos`], [`forward`], [`free_joint_pose`]
+//!   (positions to MuJoCo qpos and back).
+//! - `reach`: [`reach`] (a chain closed onto a point in joint space, by the least joint
+//!   change: the shortening's held motions).
 
 mod held;
 mod projection;
 mod qpos;
+mod reach;
 
 pub use held::{HeldChain, HeldFit, PoseFreedom, project_held};
 pub use projection::{close_chain, project, project_closed};
-pub use qpos::{HingeRanges, QposTracker, forward, interpolate_qpos};
+pub use qpos::{HingeRanges, QposTracker, forward, free_joint_pose, interpolate_qpos};
+pub use reach::reach;

@@ -218,6 +218,20 @@ fn slerp_into(q: &mut [f64], a: &[f64], b: &[f64], i: usize, t: f64) {
     q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
 }
 
+/// The pose of a free joint's body (a work-piece) from its 7 coordinates at `q[adr..]`:
+/// position, then the quaternion w x y z.
+pub fn free_joint_pose(q: &[f64], adr: usize) -> nalgebra::Isometry3<f64> {
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(q[adr], q[adr + 1], q[adr + 2]),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[adr + 3],
+            q[adr + 4],
+            q[adr + 5],
+            q[adr + 6],
+        )),
+    )
+}
+
 /// Forward kinematics without MuJoCo: the joint positions (base first, tip last) and the
 /// world orientation of every arm body of `man` at the model configuration `qpos`. Follows
 /// MuJoCo's convention: a body's frame is its parent's, then its `pos`/`quat`, then the joint

@@ -17,14 +17,14 @@
 //! comes too close gets its grid gap widened; when nothing passes the outcome is "no
 //! arm-clear path found" (exit 4), never a colliding plan.
 
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Segment, SharedShape};
 
 use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS, debug};
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::{Obstacles, to_parry};
-use crate::continuous::{HingeRanges, forward, interpolate_qpos};
+use crate::continuous::{HingeRanges, forward, free_joint_pose, interpolate_qpos};
 use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
 use crate::planfile::{Step, VerdictInfo};
@@ -524,19 +524,6 @@ fn ladder(
     Err(last.expect("at least one rung"))
 }
 
-/// The work-piece's pose in a qpos.
-fn wp_iso(q: &[f64], adr: usize) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(q[adr], q[adr + 1], q[adr + 2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(
-            q[adr + 3],
-            q[adr + 4],
-            q[adr + 5],
-            q[adr + 6],
-        )),
-    )
-}
-
 /// Every pair the continuous check looks at, with the gap it needs (the arm-arm margin, or
 /// the keyframes' own gap where that is smaller).
 fn continuous_pairs(group: &Group) -> ContinuousPairs {
@@ -552,8 +539,8 @@ fn continuous_pairs(group: &Group) -> ContinuousPairs {
         .as_ref()
         .expect("a held group has a work-piece");
     let key_isos = [
-        wp_iso(&scene.start_qpos, wp.qpos_adr),
-        wp_iso(&scene.goal_qpos, wp.qpos_adr),
+        free_joint_pose(&scene.start_qpos, wp.qpos_adr),
+        free_joint_pose(&scene.goal_qpos, wp.qpos_adr),
     ];
     let gap = |x: Arm, y: Arm, pts: &[Vec<Vector3<f64>>]| {
         let (a, b) = (&pts[x.0], &pts[y.0]);
@@ -618,7 +605,7 @@ fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
                 return Some((Near::Arms(x, y), g));
             }
         }
-        let iso = wp_iso(q, wp.qpos_adr);
+        let iso = free_joint_pose(q, wp.qpos_adr);
         for (x, geoms, need) in &wps {
             let p = &pts[x.0];
             let g = group.wp_distance(&iso, &p[x.1], &p[x.1 + 1], geoms) - group.radii[x.0][x.1];
@@ -645,7 +632,10 @@ fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
             .zip(pb.iter().flatten())
             .map(|(u, v)| 1.1 * (u - v).norm())
             .fold(0.0, f64::max);
-        let (ia, ib) = (wp_iso(qa, wp.qpos_adr), wp_iso(qb, wp.qpos_adr));
+        let (ia, ib) = (
+            free_joint_pose(qa, wp.qpos_adr),
+            free_joint_pose(qb, wp.qpos_adr),
+        );
         let wp_motion = (ib.translation.vector - ia.translation.vector).norm()
             + extent * ia.rotation.angle_to(&ib.rotation);
         let checks = ((arms_motion.max(wp_motion) / step_len).ceil() as usize).clamp(1, 10_000);

@@ -189,8 +189,8 @@ pub fn plan(
         ranges::refuse(scene, &mut walks.no_path, &mut configs.steps);
     }
     let shortening = (walks.no_path.is_none() && !configs.steps.is_empty()).then(|| {
-        let margins = (s.margin, arm_margin);
-        let inp = shorten::ShortenInputs::new(scene, grid, &obstacles, margins, &held, opts);
+        let (margins, held) = ((s.margin, arm_margin), (&held[..], pose_set.as_ref()));
+        let inp = shorten::ShortenInputs::new(scene, grid, &obstacles, margins, held, opts);
         shorten::stage(&inp, &mut configs.steps)
     });
     Ok(PlanFile {

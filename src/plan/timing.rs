@@ -1,27 +1,52 @@
-//! Timing: every straight segment of a plan a rest-to-rest move with a trapezoidal speed
-//! profile under per-joint speed and acceleration limits (the slowest joint sets its
-//! duration); the steps inside it get their times along it.
+//! Timing: every segment of a plan a rest-to-rest move with a trapezoidal speed profile
+//! under per-joint speed and acceleration limits (the slowest joint sets its duration); the
+//! steps inside it get their times along it.
+//!
+//! A straight segment (in joint space) is parametrised by its joint-space length; the most
+//! any joint turns over it is the distance the profile covers. A curved one (a held group's
+//! shortcut, its chains closed onto the work-piece at every step) is parametrised by the
+//! running sum, step by step, of the most any joint turns in that step: no joint turns
+//! faster than that parameter, so the profile's speed limit holds for every joint.
 
-use super::shorten::{ShortenInputs, joint_length, turn};
+use super::shorten::{Segment, ShortenInputs, joint_length, turn};
 use crate::planfile::Step;
 
-/// Give every step its time: each segment `(from, to)` of `steps` a rest-to-rest move with a
+/// The most any joint turns from `qa` to `qb` (radians).
+fn turn_most(inp: &ShortenInputs, qa: &[f64], qb: &[f64]) -> f64 {
+    (inp.scene.manipulators.iter())
+        .flat_map(|m| {
+            m.arms
+                .iter()
+                .map(move |arm| turn(m.kind, arm.qpos_adr, qa, qb))
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Give every step its time: each segment of `steps` a rest-to-rest move with a
 /// trapezoidal profile under the joint limits. Returns the duration.
-pub(super) fn time(inp: &ShortenInputs, steps: &mut [Step], segments: &[(usize, usize)]) -> f64 {
+pub(super) fn time(inp: &ShortenInputs, steps: &mut [Step], segments: &[Segment]) -> f64 {
     let (v, a) = inp.limits;
     let mut clock = 0.0;
     if let Some(s) = steps.first_mut() {
         s.t = Some(0.0);
     }
-    for &(from, to) in segments {
-        let d = (inp.scene.manipulators.iter())
-            .flat_map(|m| {
-                let (qa, qb) = (&steps[from].qpos, &steps[to].qpos);
-                m.arms
-                    .iter()
-                    .map(move |arm| turn(m.kind, arm.qpos_adr, qa, qb))
-            })
-            .fold(0.0, f64::max);
+    for &Segment { from, to, curved } in segments {
+        if curved && to > from + 1 {
+            let along: Vec<f64> = (from..to)
+                .scan(0.0, |acc, i| {
+                    *acc += turn_most(inp, &steps[i].qpos, &steps[i + 1].qpos);
+                    Some(*acc)
+                })
+                .collect();
+            let d = along[along.len() - 1];
+            for (i, x) in (from + 1..=to).zip(&along) {
+                let f = if d > 0.0 { x / d } else { 1.0 };
+                steps[i].t = Some(clock + time_at(d, v, a, f));
+            }
+            clock += time_at(d, v, a, 1.0);
+            continue;
+        }
+        let d = turn_most(inp, &steps[from].qpos, &steps[to].qpos);
         let along: Vec<f64> = (from..=to)
             .map(|i| {
                 joint_length(

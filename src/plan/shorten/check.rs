@@ -1,0 +1,620 @@
+//! The tests a shortcut must pass ([`Checker`]): for the manipulators a shortcut may move,
+//! the obstacles at the planner's margin, the arm pairs MuJoCo lets collide at the arm-arm
+//! margin, joint ranges, and the work-piece ([`super::held`]): its gap from the arms that may
+//! touch it, and, when it moves with its holders, from the obstacles and its grasps closed.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use super::held::{WpTerms, held_shortenable};
+use super::{MAX_TURN, PROBES, ShortenInputs};
+
+/// How many times [`Checker::shortcut_steps`] halves a step of a held shortcut at most.
+const SPLITS: usize = 5;
+use crate::apart::axis_distance;
+use crate::continuous::{forward, interpolate_qpos};
+use crate::scene::{Constraint, JointKind};
+
+/// The least gaps a motion keeps (metres): from obstacles, between arms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Need {
+    /// Arms from obstacles.
+    pub(super) obstacle: f64,
+    /// The work-piece from obstacles (when it moves).
+    pub(super) piece: f64,
+    pub(super) arms: f64,
+}
+
+/// What [`Checker::gaps`] measures at a configuration (metres).
+struct Gaps {
+    /// The least arm-obstacle clearance where it may come below the need (infinity where
+    /// nothing does).
+    obstacle: f64,
+    /// A lower bound of the arm-obstacle clearance (exact where measured, the bounding
+    /// boxes' gap elsewhere).
+    lower: f64,
+    /// The least gap between arms, and between arms and the work-piece.
+    arms: f64,
+    /// The work-piece's clearance from the obstacles when it moves (a lower bound, exact
+    /// below the need plus a metre).
+    piece: f64,
+}
+
+/// How fast every arm (per manipulator, per arm) and the work-piece move along a straight
+/// motion (metres per unit of the way, bounds: [`Checker::rates`], [`WpTerms::rate`]).
+struct Rates {
+    arms: Vec<Vec<f64>>,
+    wp: f64,
+}
+
+impl Rates {
+    fn fastest(&self) -> f64 {
+        self.arms.iter().flatten().copied().fold(self.wp, f64::max)
+    }
+}
+
+/// The tests a shortcut must pass.
+pub(super) struct Checker<'a> {
+    pub(super) inp: &'a ShortenInputs<'a>,
+    /// Per manipulator: whether a shortcut may move it.
+    pub(super) free: Vec<bool>,
+    /// The qpos entries that must not change inside a run.
+    pub(super) frozen: Vec<usize>,
+    /// Per manipulator: the distance along the chain from the base to each joint (arms + 1
+    /// entries, base first).
+    along: Vec<Vec<f64>>,
+    /// Arm pairs (manipulator, arm) that may collide, one of them free, if arms are kept apart.
+    pairs: Vec<((usize, usize), (usize, usize))>,
+    /// Per step of the unshortened plan (the motion into the next): the least gap a shortcut
+    /// over it keeps from obstacles and between arms.
+    floors: Vec<Need>,
+    /// The most an arm point may move between two samples (metres).
+    sample_len: f64,
+    /// The work-piece's terms, when there is one.
+    wp: Option<WpTerms<'a>>,
+}
+
+impl<'a> Checker<'a> {
+    /// The checker of the manipulators that hold nothing and are under no arm constraint
+    /// (the work-piece stays where it is).
+    pub(super) fn free(inp: &'a ShortenInputs<'a>) -> Checker<'a> {
+        let scene = inp.scene;
+        let constrained = |mi: usize| {
+            scene.constraints.iter().any(|c| match c {
+                Constraint::Arm { manipulator, .. } => *manipulator == mi,
+                // It bounds the work-piece's poses: only its holders move it.
+                Constraint::Workpiece { .. } => false,
+            })
+        };
+        let free: Vec<bool> = (0..scene.manipulators.len())
+            .map(|mi| !inp.held.contains(&mi) && !constrained(mi))
+            .collect();
+        Checker::with(inp, free, false)
+    }
+
+    /// The checker of the group holding the work-piece (the work-piece moving with it), when
+    /// its motion may be shortened ([`held_shortenable`]).
+    pub(super) fn held(inp: &'a ShortenInputs<'a>) -> Option<Checker<'a>> {
+        let scene = inp.scene;
+        if scene.workpiece.is_none() || !held_shortenable(scene, inp.held) {
+            return None;
+        }
+        let free = (0..scene.manipulators.len())
+            .map(|mi| inp.held.contains(&mi))
+            .collect();
+        Some(Checker::with(inp, free, true))
+    }
+
+    /// The checker of motions of the manipulators marked `free`, the work-piece with them
+    /// when `wp_moves`.
+    fn with(inp: &'a ShortenInputs<'a>, free: Vec<bool>, wp_moves: bool) -> Checker<'a> {
+        let scene = inp.scene;
+        let mut frozen = Vec::new();
+        for (mi, m) in scene.manipulators.iter().enumerate() {
+            if !free[mi] {
+                for a in &m.arms {
+                    let width = if m.kind == JointKind::Ball { 4 } else { 1 };
+                    frozen.extend(a.qpos_adr..a.qpos_adr + width);
+                }
+            }
+        }
+        if let Some(w) = &scene.workpiece
+            && !wp_moves
+        {
+            frozen.extend(w.qpos_adr..w.qpos_adr + 7);
+        }
+        let along = (scene.manipulators.iter())
+            .map(|m| {
+                std::iter::once(0.0)
+                    .chain(m.arms.iter().scan(0.0, |l, a| {
+                        *l += a.length;
+                        Some(*l)
+                    }))
+                    .collect()
+            })
+            .collect();
+        let owner: Vec<(usize, usize)> = (scene.manipulators.iter().enumerate())
+            .flat_map(|(mi, m)| (0..m.arms.len()).map(move |k| (mi, k)))
+            .collect();
+        let pairs = match inp.arm_margin {
+            None => Vec::new(),
+            Some(_) => (scene.arm_contacts.pairs.iter())
+                .map(|&(a, b)| (owner[a], owner[b]))
+                .filter(|(a, b)| free[a.0] || free[b.0])
+                .collect(),
+        };
+        let thinnest = (scene.manipulators.iter())
+            .flat_map(|m| m.arms.iter().map(|a| a.radius))
+            .fold(f64::INFINITY, f64::min);
+        // The work-piece's gaps from arms count where arms are kept apart.
+        let wp = (WpTerms::new(scene, &free, wp_moves)).map(|mut w| {
+            if inp.arm_margin.is_none() {
+                w.pairs.clear();
+            }
+            w
+        });
+        Checker {
+            inp,
+            free,
+            frozen,
+            along,
+            pairs,
+            floors: Vec::new(),
+            sample_len: 0.25 * thinnest,
+            wp,
+        }
+    }
+
+    /// Whether the checked motions move the work-piece (and close its holders onto it).
+    pub(super) fn holds(&self) -> bool {
+        self.wp.as_ref().is_some_and(|w| w.moves)
+    }
+
+    /// An upper bound of how far any arm point moves from `a` to `b`: the fastest arm's rate
+    /// ([`Checker::rates`]).
+    fn motion(&self, a: &[f64], b: &[f64]) -> f64 {
+        self.rates(a, b).fastest()
+    }
+
+    /// The configuration a fraction `f` of the way from `a` to `b` (as the harness
+    /// interpolates).
+    pub(super) fn at(&self, a: &[f64], b: &[f64], f: f64) -> Vec<f64> {
+        let scene = self.inp.scene;
+        interpolate_qpos(&scene.manipulators, scene.workpiece.as_ref(), a, b, f)
+    }
+
+    /// The farthest any joint point lies from where it was, between `a` and `b` (metres).
+    fn chord(&self, a: &[f64], b: &[f64]) -> f64 {
+        let (pa, pb) = (self.points(a), self.points(b));
+        (pa.iter().flatten().zip(pb.iter().flatten()))
+            .map(|(x, y)| (x - y).norm())
+            .fold(0.0, f64::max)
+    }
+
+    /// How many plan steps the straight motion from `a` to `b` gets: no joint point moves
+    /// more than a cell and no joint turns more than [`MAX_TURN`] in one.
+    pub(super) fn steps_between(&self, a: &[f64], b: &[f64], cell: f64) -> usize {
+        let n = (self.chord(a, b) / cell)
+            .max(self.turn_most(a, b) / MAX_TURN)
+            .ceil();
+        (n as usize).max(1)
+    }
+
+    /// The most any joint turns from `a` to `b` (radians).
+    fn turn_most(&self, a: &[f64], b: &[f64]) -> f64 {
+        (self.inp.scene.manipulators.iter())
+            .flat_map(|m| m.arms.iter().map(|arm| turn(m.kind, arm.qpos_adr, a, b)))
+            .fold(0.0, f64::max)
+    }
+
+    /// The configuration a fraction `f` of the way from `a` to `b` along a shortcut: the
+    /// straight motion, with the holders then closed onto the work-piece when it moves
+    /// (`None` when a chain cannot be closed).
+    pub(super) fn closed_at(&self, a: &[f64], b: &[f64], f: f64) -> Option<Vec<f64>> {
+        let q = self.at(a, b, f);
+        match &self.wp {
+            Some(w) if w.moves => w.close(self.inp.scene, q),
+            _ => Some(q),
+        }
+    }
+
+    /// The steps of the shortcut from `a` to `b` after `a`, `b` last: [`Checker::closed_at`]
+    /// at [`Checker::steps_between`] even fractions, and where two consecutive steps lie
+    /// more than 1.25 cells or 1.25 times [`MAX_TURN`] apart (the closing bends the motion
+    /// away from the straight one the count was taken from), at the halves between them,
+    /// [`SPLITS`] times at most. `None` when a chain cannot be closed or a step stays too
+    /// long (the closing jumps).
+    pub(super) fn shortcut_steps(&self, a: &[f64], b: &[f64]) -> Option<Vec<Vec<f64>>> {
+        let n = self.steps_between(a, b, self.inp.grid.cell);
+        let mut out: Vec<Vec<f64>> = Vec::with_capacity(n);
+        let mut from = 0.0;
+        for s in 1..=n {
+            let to = s as f64 / n as f64;
+            self.steps_to((a, b), from, to, SPLITS, &mut out)?;
+            from = to;
+        }
+        Some(out)
+    }
+
+    /// Push onto `out` the steps of the shortcut `ends` from fraction `from` (the last step
+    /// in `out`, or `ends.0`) to `to`, halving the way up to `splits` times while a step is
+    /// too long ([`Checker::shortcut_steps`]).
+    fn steps_to(
+        &self,
+        ends: (&[f64], &[f64]),
+        from: f64,
+        to: f64,
+        splits: usize,
+        out: &mut Vec<Vec<f64>>,
+    ) -> Option<()> {
+        let q = if to >= 1.0 {
+            ends.1.to_vec()
+        } else {
+            self.closed_at(ends.0, ends.1, to)?
+        };
+        let prev = out.last().map_or(ends.0, |p| p.as_slice());
+        let cell = self.inp.grid.cell;
+        if self.chord(prev, &q) <= 1.25 * cell && self.turn_most(prev, &q) <= 1.25 * MAX_TURN {
+            out.push(q);
+            return Some(());
+        }
+        if splits == 0 {
+            return None;
+        }
+        let mid = (from + to) / 2.0;
+        self.steps_to(ends, from, mid, splits - 1, out)?;
+        self.steps_to(ends, mid, to, splits - 1, out)
+    }
+
+    /// The least obstacle clearance and arm-arm gap of configuration `q` (over the free
+    /// manipulators' arms; infinity where there is nothing to measure; obstacles only where
+    /// they may come nearer than the need), and a lower bound of the obstacle clearance
+    /// (exact where measured, the bounding boxes' gap elsewhere).
+    fn gaps(&self, q: &[f64], need: Need) -> Gaps {
+        let scene = self.inp.scene;
+        let pts = self.points(q);
+        let (mut obstacle, mut lower) = (f64::INFINITY, f64::INFINITY);
+        for (mi, m) in scene.manipulators.iter().enumerate() {
+            if !self.free[mi] {
+                continue;
+            }
+            for (k, arm) in m.arms.iter().enumerate() {
+                let (a, b) = (&pts[mi][k], &pts[mi][k + 1]);
+                for i in 0..scene.obstacles.len() {
+                    // Only what may come below the need counts (the bound is cheap).
+                    let obstacles = self.inp.obstacles;
+                    let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i);
+                    if bound >= need.obstacle {
+                        lower = lower.min(bound);
+                        continue;
+                    }
+                    let d = obstacles.capsule_signed_distance(a, b, arm.radius, i);
+                    obstacle = obstacle.min(d);
+                    lower = lower.min(d);
+                }
+            }
+        }
+        let mans = &scene.manipulators;
+        let mut piece = f64::INFINITY;
+        let mut arms = (self.pairs.iter())
+            .map(|&((ma, ka), (mb, kb))| {
+                let (a, b) = (&pts[ma], &pts[mb]);
+                axis_distance(&a[ka], &a[ka + 1], &b[kb], &b[kb + 1])
+                    - mans[ma].arms[ka].radius
+                    - mans[mb].arms[kb].radius
+            })
+            .fold(f64::INFINITY, f64::min);
+        if let Some(w) = &self.wp {
+            let iso = w.iso(q);
+            for &((mi, k), g) in &w.pairs {
+                let arm = (&pts[mi][k], &pts[mi][k + 1], mans[mi].arms[k].radius);
+                arms = arms.min(w.arm_gap(&iso, arm, g));
+            }
+            if w.moves {
+                piece = w.obstacle_gap(&iso, self.inp.obstacles, need.piece + 1.0);
+            }
+        }
+        Gaps {
+            obstacle,
+            lower,
+            arms,
+            piece,
+        }
+    }
+
+    /// Joint points of every manipulator at `q`.
+    fn points(&self, q: &[f64]) -> Vec<Vec<Vector3<f64>>> {
+        (self.inp.scene.manipulators.iter())
+            .map(|m| forward(m, q).0)
+            .collect()
+    }
+
+    /// Per manipulator, per arm: a bound of how fast any point of the arm moves along the
+    /// straight motion from `a` to `b` (metres per unit of the way): each joint below it
+    /// turns at a constant rate (hinges linearly, ball joints by slerp), times its distance
+    /// to the arm's far end at most.
+    fn rates(&self, a: &[f64], b: &[f64]) -> Rates {
+        let arms = (self.inp.scene.manipulators.iter().zip(&self.along))
+            .map(|(m, along)| {
+                // Arm k: the sum over j <= k of turn_j * (along[k + 1] - along[j]).
+                let (mut turned, mut moment) = (0.0, 0.0);
+                (m.arms.iter().enumerate())
+                    .map(|(k, arm)| {
+                        let t = turn(m.kind, arm.qpos_adr, a, b);
+                        turned += t;
+                        moment += t * along[k];
+                        turned * along[k + 1] - moment
+                    })
+                    .collect()
+            })
+            .collect();
+        let wp = self.wp.as_ref().map_or(0.0, |w| w.rate(a, b));
+        Rates { arms, wp }
+    }
+
+    /// How far along the motion (a fraction of it, from configuration `q` at `f`) every need
+    /// surely still holds, given the arms' `rates`; negative when one is broken at `q`.
+    /// Where `least` is as far as it must go anyway, or an obstacle's bounding box alone shows
+    /// that it cannot shorten the answer, the obstacle is not measured exactly.
+    fn room_ahead(&self, q: &[f64], f: f64, all: &Rates, (least, need): (f64, Need)) -> f64 {
+        let rates = &all.arms;
+        let scene = self.inp.scene;
+        let pts = self.points(q);
+        let mans = &scene.manipulators;
+        let mut ahead = 1.0 - f;
+        for &((ma, ka), (mb, kb)) in &self.pairs {
+            let (a, b) = (&pts[ma], &pts[mb]);
+            let (ra, rb) = (&mans[ma].arms[ka], &mans[mb].arms[kb]);
+            let rate = rates[ma][ka] + rates[mb][kb];
+            let slack = ra.radius + rb.radius + need.arms;
+            // A cheap lower bound first: the distance of the midpoints less the half lengths.
+            let mid = ((a[ka] + a[ka + 1]) - (b[kb] + b[kb + 1])).norm() / 2.0;
+            let bound = mid - (ra.length + rb.length) / 2.0 - slack;
+            if bound >= 0.0 && (ahead <= least || bound >= rate * ahead) {
+                continue;
+            }
+            let room = axis_distance(&a[ka], &a[ka + 1], &b[kb], &b[kb + 1]) - slack;
+            if room < 0.0 {
+                return -1.0;
+            }
+            ahead = ahead.min(room / rate);
+        }
+        let obstacles = self.inp.obstacles;
+        for (mi, m) in mans.iter().enumerate() {
+            if !self.free[mi] {
+                continue;
+            }
+            for (k, arm) in m.arms.iter().enumerate() {
+                if self.inp.arm_margin.is_some() && !in_range(m.kind, arm, q) {
+                    return -1.0;
+                }
+                let (a, b, rate) = (&pts[mi][k], &pts[mi][k + 1], rates[mi][k]);
+                for i in 0..scene.obstacles.len() {
+                    let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i) - need.obstacle;
+                    if bound >= 0.0 && (ahead <= least || bound >= rate * ahead) {
+                        continue;
+                    }
+                    let room =
+                        obstacles.capsule_signed_distance(a, b, arm.radius, i) - need.obstacle;
+                    if room < 0.0 {
+                        return -1.0;
+                    }
+                    ahead = ahead.min(room / rate);
+                }
+            }
+        }
+        match &self.wp {
+            Some(w) => self.wp_room(w, (q, &pts), all, (least, need), ahead),
+            None => ahead,
+        }
+    }
+
+    /// [`Checker::room_ahead`] for the work-piece, `ahead` the room the arms left: its gap
+    /// from the arms that may touch it, and from the obstacles when it moves.
+    fn wp_room(
+        &self,
+        w: &WpTerms,
+        (q, pts): (&[f64], &[Vec<Vector3<f64>>]),
+        rates: &Rates,
+        (least, need): (f64, Need),
+        mut ahead: f64,
+    ) -> f64 {
+        let iso = w.iso(q);
+        let mans = &self.inp.scene.manipulators;
+        for &((mi, k), g) in &w.pairs {
+            let arm = (&pts[mi][k], &pts[mi][k + 1], mans[mi].arms[k].radius);
+            let rate = rates.arms[mi][k] + rates.wp;
+            let bound = w.arm_gap_bound(&iso, arm, g) - need.arms;
+            if bound >= 0.0 && (ahead <= least || bound >= rate * ahead) {
+                continue;
+            }
+            let room = w.arm_gap(&iso, arm, g) - need.arms;
+            if room < 0.0 {
+                return -1.0;
+            }
+            ahead = ahead.min(room / rate);
+        }
+        if w.moves {
+            // Obstacles farther than the way left at its rate cannot shorten the answer.
+            let range = need.piece + rates.wp * ahead.max(least) + 1e-9;
+            let room = w.obstacle_gap(&iso, self.inp.obstacles, range) - need.piece;
+            if room < 0.0 {
+                return -1.0;
+            }
+            if rates.wp > 0.0 {
+                ahead = ahead.min(room / rates.wp);
+            }
+        }
+        ahead
+    }
+
+    /// Whether the shortcut from `a` (which keeps every guarantee) to `b` keeps every
+    /// guarantee and moves nothing frozen: the straight motion ([`Checker::straight_ok`]),
+    /// or, when the work-piece moves, every straight motion between its steps
+    /// ([`Checker::shortcut_steps`]).
+    pub(super) fn segment_ok(&self, a: &[f64], b: &[f64], need: Need) -> bool {
+        if !self.holds() {
+            return self.straight_ok(a, b, need);
+        }
+        if self.frozen.iter().any(|&i| a[i] != b[i]) {
+            return false;
+        }
+        let Some(steps) = self.shortcut_steps(a, b) else {
+            return false;
+        };
+        let mut prev = a;
+        for q in &steps {
+            if !self.straight_ok(prev, q, need) {
+                return false;
+            }
+            prev = q;
+        }
+        true
+    }
+
+    /// Whether the straight motion from `a` (which keeps every guarantee) to `b` keeps every
+    /// guarantee and moves nothing frozen. Conservative advancement: no arm comes nearer to
+    /// anything faster than its rate ([`Checker::rates`]), so the next configuration checked
+    /// is as far on as the room at this one allows, and never farther than an arm point
+    /// moving a quarter of the thinnest radius (the harness's check).
+    fn straight_ok(&self, a: &[f64], b: &[f64], need: Need) -> bool {
+        if self.frozen.iter().any(|&i| a[i] != b[i]) {
+            return false;
+        }
+        let rates = self.rates(a, b);
+        let fastest = rates.fastest();
+        if fastest <= 0.0 {
+            return true;
+        }
+        let least = self.sample_len / fastest;
+        if self.room_ahead(b, 1.0, &rates, (least, need)) < 0.0 {
+            return false;
+        }
+        // Most shortcuts that fail break a need soon after `a`: a few configurations,
+        // densest near it, are asked first. The crawl below would reject any of them that is
+        // broken, so the answer is the same, found sooner (fig6: a failing shortcut costs
+        // about 3 configurations instead of 90).
+        for f in PROBES {
+            if self.room_ahead(&self.at(a, b, f), f, &rates, (least, need)) < 0.0 {
+                return false;
+            }
+        }
+        let mut f = 0.0;
+        loop {
+            let ahead = self.room_ahead(&self.at(a, b, f), f, &rates, (least, need));
+            if ahead < 0.0 {
+                return false;
+            }
+            f += ahead.max(least);
+            if f >= 1.0 {
+                return true;
+            }
+        }
+    }
+
+    /// What the plan itself asks: the planner's margin from obstacles and the arm-arm margin
+    /// between arms.
+    pub(super) fn margins(&self) -> Need {
+        Need {
+            obstacle: self.inp.margin,
+            piece: self.inp.margin,
+            arms: self.inp.arm_margin.unwrap_or(0.0),
+        }
+    }
+
+    /// The floors of the unshortened plan `qs`: the margins, or as close as the plan itself
+    /// comes in that step (less a hair) where it comes closer (measured at the harness's
+    /// spacing, where the straight check at the margins does not pass).
+    pub(super) fn settle(&mut self, qs: &[Vec<f64>]) {
+        let margins = self.margins();
+        // Each step on its own (in parallel; collected in order, so the same on every run).
+        self.floors = (qs.par_windows(2))
+            .map(|w| {
+                if self.straight_ok(&w[0], &w[1], margins) {
+                    return margins;
+                }
+                let mut need = margins;
+                // The gaps change no faster than the arms move ([`Checker::rates`]): a sample
+                // that the last one measured keeps, at that rate, above the need (with a
+                // hair to spare) cannot lower it, and is not measured. The floor is the same
+                // as with every sample measured, found sooner.
+                // Samples at 1/n, 2/n, ..., 1 of the way: no arm point moves more than the
+                // sample length between two.
+                let fastest = self.motion(&w[0], &w[1]);
+                let n = ((fastest / self.sample_len).ceil() as usize).clamp(1, 100_000);
+                let mut last: Option<(f64, Gaps)> = None;
+                for s in 0..=n {
+                    let f = s as f64 / n as f64;
+                    if let Some((f0, g)) = &last {
+                        let moved = fastest * (f - f0);
+                        if g.lower - moved >= need.obstacle + 2e-9
+                            && g.arms - 2.0 * moved >= need.arms + 2e-9
+                            && g.piece - moved >= need.piece + 2e-9
+                        {
+                            continue;
+                        }
+                    }
+                    let q = if s == 0 {
+                        w[0].clone()
+                    } else {
+                        self.at(&w[0], &w[1], f)
+                    };
+                    let g = self.gaps(&q, need);
+                    need.obstacle = need.obstacle.min(g.obstacle - 1e-9);
+                    need.arms = need.arms.min(g.arms - 1e-9);
+                    need.piece = need.piece.min(g.piece - 1e-9);
+                    last = Some((f, g));
+                }
+                need
+            })
+            .collect();
+    }
+
+    /// What a shortcut from position `from` to `to` of the unshortened plan (step index and
+    /// fraction) keeps: the least floor of the steps it replaces.
+    pub(super) fn need(&self, from: f64, to: f64) -> Need {
+        let (lo, hi) = (
+            from.floor() as usize,
+            (to.ceil() as usize).max(from as usize + 1),
+        );
+        (self
+            .floors
+            .get(lo..hi.min(self.floors.len()))
+            .unwrap_or(&[])
+            .iter())
+        .fold(self.margins(), |n, f| Need {
+            obstacle: n.obstacle.min(f.obstacle),
+            piece: n.piece.min(f.piece),
+            arms: n.arms.min(f.arms),
+        })
+    }
+}
+
+/// How far joint `adr` of a manipulator of `kind` turns from `a` to `b` (radians).
+pub(in crate::plan) fn turn(kind: JointKind, adr: usize, a: &[f64], b: &[f64]) -> f64 {
+    match kind {
+        JointKind::Ball => quat(a, adr).angle_to(&quat(b, adr)),
+        _ => (b[adr] - a[adr]).abs(),
+    }
+}
+
+/// The unit quaternion at `q[adr..adr + 4]` (w x y z).
+fn quat(q: &[f64], adr: usize) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q[adr],
+        q[adr + 1],
+        q[adr + 2],
+        q[adr + 3],
+    ))
+}
+
+/// Whether `arm`'s joint is inside its range in `q`.
+fn in_range(kind: JointKind, arm: &crate::scene::Arm, q: &[f64]) -> bool {
+    let Some([lo, hi]) = arm.range else {
+        return true;
+    };
+    match kind {
+        JointKind::Ball => quat(q, arm.qpos_adr).angle() <= hi + 1e-9,
+        _ => (lo - 1e-9..=hi + 1e-9).contains(&q[arm.qpos_adr]),
+    }
+}
