@@ -8,19 +8,8 @@
 //! running sum, step by step, of the most any joint turns in that step: no joint turns
 //! faster than that parameter, so the profile's speed limit holds for every joint.
 
-use super::shorten::{Segment, ShortenInputs, joint_length, turn};
+use super::shorten::{Segment, ShortenInputs, joint_length, turn_most};
 use crate::planfile::Step;
-
-/// The most any joint turns from `qa` to `qb` (radians).
-fn turn_most(inp: &ShortenInputs, qa: &[f64], qb: &[f64]) -> f64 {
-    (inp.scene.manipulators.iter())
-        .flat_map(|m| {
-            m.arms
-                .iter()
-                .map(move |arm| turn(m.kind, arm.qpos_adr, qa, qb))
-        })
-        .fold(0.0, f64::max)
-}
 
 /// Give every step its time: each segment of `steps` a rest-to-rest move with a
 /// trapezoidal profile under the joint limits. Returns the duration.
@@ -34,7 +23,7 @@ pub(super) fn time(inp: &ShortenInputs, steps: &mut [Step], segments: &[Segment]
         if curved && to > from + 1 {
             let along: Vec<f64> = (from..to)
                 .scan(0.0, |acc, i| {
-                    *acc += turn_most(inp, &steps[i].qpos, &steps[i + 1].qpos);
+                    *acc += turn_most(inp.scene, &steps[i].qpos, &steps[i + 1].qpos);
                     Some(*acc)
                 })
                 .collect();
@@ -46,7 +35,7 @@ pub(super) fn time(inp: &ShortenInputs, steps: &mut [Step], segments: &[Segment]
             clock += time_at(d, v, a, 1.0);
             continue;
         }
-        let d = turn_most(inp, &steps[from].qpos, &steps[to].qpos);
+        let d = turn_most(inp.scene, &steps[from].qpos, &steps[to].qpos);
         let along: Vec<f64> = (from..=to)
             .map(|i| {
                 joint_length(

@@ -8,12 +8,12 @@ use rayon::prelude::*;
 
 use super::held::{WpTerms, held_shortenable};
 use super::{MAX_TURN, PROBES, ShortenInputs};
+use crate::apart::axis_distance;
+use crate::continuous::{forward, interpolate_qpos};
+use crate::scene::{Constraint, JointKind, Scene};
 
 /// How many times [`Checker::shortcut_steps`] halves a step of a held shortcut at most.
 const SPLITS: usize = 5;
-use crate::apart::axis_distance;
-use crate::continuous::{forward, interpolate_qpos};
-use crate::scene::{Constraint, JointKind};
 
 /// The least gaps a motion keeps (metres): from obstacles, between arms.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -195,16 +195,9 @@ impl<'a> Checker<'a> {
     /// more than a cell and no joint turns more than [`MAX_TURN`] in one.
     pub(super) fn steps_between(&self, a: &[f64], b: &[f64], cell: f64) -> usize {
         let n = (self.chord(a, b) / cell)
-            .max(self.turn_most(a, b) / MAX_TURN)
+            .max(turn_most(self.inp.scene, a, b) / MAX_TURN)
             .ceil();
         (n as usize).max(1)
-    }
-
-    /// The most any joint turns from `a` to `b` (radians).
-    fn turn_most(&self, a: &[f64], b: &[f64]) -> f64 {
-        (self.inp.scene.manipulators.iter())
-            .flat_map(|m| m.arms.iter().map(|arm| turn(m.kind, arm.qpos_adr, a, b)))
-            .fold(0.0, f64::max)
     }
 
     /// The configuration a fraction `f` of the way from `a` to `b` along a shortcut: the
@@ -254,7 +247,9 @@ impl<'a> Checker<'a> {
         };
         let prev = out.last().map_or(ends.0, |p| p.as_slice());
         let cell = self.inp.grid.cell;
-        if self.chord(prev, &q) <= 1.25 * cell && self.turn_most(prev, &q) <= 1.25 * MAX_TURN {
+        if self.chord(prev, &q) <= 1.25 * cell
+            && turn_most(self.inp.scene, prev, &q) <= 1.25 * MAX_TURN
+        {
             out.push(q);
             return Some(());
         }
@@ -596,6 +591,13 @@ pub(in crate::plan) fn turn(kind: JointKind, adr: usize, a: &[f64], b: &[f64]) -
         JointKind::Ball => quat(a, adr).angle_to(&quat(b, adr)),
         _ => (b[adr] - a[adr]).abs(),
     }
+}
+
+/// The most any joint of `scene` turns from `a` to `b` (radians).
+pub(in crate::plan) fn turn_most(scene: &Scene, a: &[f64], b: &[f64]) -> f64 {
+    (scene.manipulators.iter())
+        .flat_map(|m| m.arms.iter().map(|arm| turn(m.kind, arm.qpos_adr, a, b)))
+        .fold(0.0, f64::max)
 }
 
 /// The unit quaternion at `q[adr..adr + 4]` (w x y z).

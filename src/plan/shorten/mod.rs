@@ -58,7 +58,7 @@ mod check;
 mod held;
 
 use check::Checker;
-pub(in crate::plan) use check::turn;
+pub(in crate::plan) use check::{turn, turn_most};
 
 /// Default joint speed limit (rad/s) of the timing.
 pub const DEFAULT_JOINT_SPEED: f64 = 1.0;
