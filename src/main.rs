@@ -97,8 +97,9 @@ enum Command {
         arm_margin: Option<f64>,
         /// Keep the grid walk's motion as it is. Default: shorten it with straight joint-space
         /// shortcuts that keep every guarantee of the plan (obstacle margin, arms apart, joint
-        /// ranges; held groups, their work-piece and constrained manipulators keep their
-        /// motion). Either way every step gets a time.
+        /// ranges; a held group's chains stay closed, its work-piece moving straight; locus- or
+        /// attitude-constrained manipulators keep their motion). Either way every step gets a
+        /// time.
         #[arg(long)]
         no_shorten: bool,
         /// Joint speed limit of the plan's times, rad/s (default 1.0).

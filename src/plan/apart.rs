@@ -17,9 +17,10 @@
 
 use nalgebra::Vector3;
 
+use super::configs::Projections;
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::Obstacles;
-use crate::continuous::{HingeRanges, QposTracker, forward, interpolate_qpos, project};
+use crate::continuous::{HingeRanges, QposTracker, forward, interpolate_qpos};
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
 use crate::scene::{JointKind, Manipulator, Scene};
@@ -95,6 +96,8 @@ pub(super) struct SelfInputs<'a> {
     pub(super) arm_margin: f64,
     /// The obstacles (the continuous plan is checked against them too).
     pub(super) obstacles: &'a Obstacles,
+    /// The exact chains fitted so far (the continuous stage writes the same ones).
+    pub(super) fits: &'a Projections,
 }
 
 /// Whether arms `j` and `k` (0-based) of manipulator `mi` may collide.
@@ -219,7 +222,6 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
     let (scene, grid) = (inp.scene, inp.grid);
     let m = &scene.manipulators[inp.mi];
     let n = m.arms.len();
-    let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
     let pairs: Vec<(usize, usize, f64)> = (0..n)
         .flat_map(|k| (0..k.saturating_sub(1)).map(move |j| (j, k)))
         .filter(|&(j, k)| may_touch(scene, inp.mi, j, k))
@@ -239,14 +241,15 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
             .flat_map(|m| m.arms.iter().map(|a| a.radius))
             .fold(f64::INFINITY, f64::min);
     let last = walk.len() - 1;
+    // Every step's fit at once, in parallel (the steps are independent).
+    if last >= 2 {
+        inp.fits.fill(scene, grid, inp.mi, &walk[1..last]);
+    }
     let exact = |t: usize| -> Vec<Vector3<f64>> {
         match t {
             0 => m.start.clone(),
             t if t == last => m.goal.clone(),
-            t => {
-                let world: Vec<Vector3<f64>> = walk[t].iter().map(|p| grid.world(*p)).collect();
-                project(&world, m.base, &lengths, grid.ndim() == 2, 0.5 * grid.cell)
-            }
+            t => inp.fits.get(scene, grid, inp.mi, &walk[t]),
         }
     };
     let closest = |pts: &[Vector3<f64>]| {

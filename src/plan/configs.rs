@@ -2,6 +2,7 @@
 //! lengths by [`crate::continuous`]; held chains fitted together with the work-piece's pose),
 //! written as MuJoCo qpos.
 
+use std::sync::Mutex;
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -14,6 +15,52 @@ use crate::grid::{Grid, Point};
 use crate::planfile::{PoseInfo, Step};
 use crate::scene::{Constraint, OrientationRule, Scene};
 use crate::workpiece::PoseSet;
+
+/// The exact chains ([`project`]) of the grid configurations fitted so far, by manipulator:
+/// the arm-apart following checks each walk in its continuous form, and the continuous stage
+/// then writes the same fits instead of making them again. `project` is a pure function of
+/// the grid configuration, so a kept fit is the one the stage would make, bit for bit.
+#[derive(Default)]
+pub(super) struct Projections {
+    fits: Mutex<ahash::AHashMap<(usize, Vec<Point>), Vec<Vector3<f64>>>>,
+}
+
+impl Projections {
+    /// The exact chain of manipulator `mi` at grid configuration `chain` (joints base first).
+    pub(super) fn get(
+        &self,
+        scene: &Scene,
+        grid: &Grid,
+        mi: usize,
+        chain: &[Point],
+    ) -> Vec<Vector3<f64>> {
+        let key = (mi, chain.to_vec());
+        if let Some(p) = self.lock().get(&key) {
+            return p.clone();
+        }
+        let m = &scene.manipulators[mi];
+        let lengths: Vec<f64> = m.arms.iter().map(|a| a.length).collect();
+        let world: Vec<Vector3<f64>> = chain.iter().map(|p| grid.world(*p)).collect();
+        let p = project(&world, m.base, &lengths, grid.ndim() == 2, 0.5 * grid.cell);
+        self.lock().insert(key, p.clone());
+        p
+    }
+
+    /// Fit the configurations `chains` of manipulator `mi` in parallel (those not fitted
+    /// yet), so that [`Projections::get`] finds them.
+    pub(super) fn fill(&self, scene: &Scene, grid: &Grid, mi: usize, chains: &[Vec<Point>]) {
+        chains.par_iter().for_each(|c| {
+            self.get(scene, grid, mi, c);
+        });
+    }
+
+    fn lock(
+        &self,
+    ) -> std::sync::MutexGuard<'_, ahash::AHashMap<(usize, Vec<Point>), Vec<Vector3<f64>>>> {
+        // A panic while holding the lock leaves a map of complete fits: still usable.
+        self.fits.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
 
 /// What the continuous stage reads.
 pub(super) struct ConfigInputs<'a> {
@@ -29,6 +76,8 @@ pub(super) struct ConfigInputs<'a> {
     /// The cooperative walk's poses, when there is a work-piece.
     pub(super) coop: Option<&'a CoopRun>,
     pub(super) pose_set: Option<&'a PoseSet<'a>>,
+    /// The fits made so far (the arm-apart following's checks).
+    pub(super) fits: &'a Projections,
 }
 
 /// The continuous plan and its figures.
@@ -95,11 +144,8 @@ fn fit_step(
         }
         _ => None,
     };
-    let chains = scene
-        .manipulators
-        .iter()
-        .enumerate()
-        .map(|(mi, m)| {
+    let chains = (0..scene.manipulators.len())
+        .map(|mi| {
             let w = &walks[mi];
             let tt = own_step(inp, mi, t);
             if tt == 0 || tt == w.len() - 1 {
@@ -108,10 +154,7 @@ fn fit_step(
             let grasp = held.iter().position(|&h| h == mi);
             Some(match (grasp, &held_fit) {
                 (Some(gi), Some(fit)) => fit.chains[gi].clone(),
-                _ => {
-                    let world: Vec<Vector3<f64>> = w[tt].iter().map(|p| grid.world(*p)).collect();
-                    project(&world, m.base, &lengths[mi], planar, 0.5 * grid.cell)
-                }
+                _ => inp.fits.get(scene, grid, mi, &w[tt]),
             })
         })
         .collect();

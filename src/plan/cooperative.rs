@@ -1,7 +1,7 @@
 //! The cooperative stage: the work-piece's pose set (orientations, grasp offsets, keyframe
 //! poses on the grid) and cooperative BFA ([`crate::coop`]) for the manipulators holding it.
 
-use super::configs::{self, ConfigInputs};
+use super::configs::{self, ConfigInputs, Projections};
 use super::held_apart::{self, GroupInputs};
 use super::keyframes::{AttitudeClear, ClosedKeyframe, snap_keyframe_pose};
 use super::reasons::coop_no_path_info;
@@ -39,6 +39,8 @@ pub(super) struct CoopInputs<'a> {
     pub(super) limit: u64,
     /// The arm-arm margin, or `None` with `--allow-arm-contacts` (the plain following).
     pub(super) arm_margin: Option<f64>,
+    /// The exact chains fitted so far.
+    pub(super) fits: &'a Projections,
 }
 
 /// The work-piece's pose set with its keyframe poses snapped to the grid, and, when no
@@ -115,6 +117,7 @@ fn continuous_steps(
         held: inp.held,
         coop: Some(&run),
         pose_set: Some(ps),
+        fits: inp.fits,
     };
     configs::build(&ci, true).steps
 }

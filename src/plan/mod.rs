@@ -129,6 +129,7 @@ pub fn plan(
     );
     let arm_margin = (!opts.allow_arm_contacts)
         .then(|| opts.arm_margin.unwrap_or_else(|| default_arm_margin(scene)));
+    let fits = configs::Projections::default();
     let mut walks = single::plan_each(
         &single::SingleInputs {
             scene,
@@ -140,6 +141,7 @@ pub fn plan(
             limit: memory.limit,
             arm_margin,
             obstacles: &obstacles,
+            fits: &fits,
         },
         &mut progress,
     )?;
@@ -168,6 +170,7 @@ pub fn plan(
             held: &held,
             limit: memory.limit,
             arm_margin,
+            fits: &fits,
         },
         &mut walks,
         &mut progress,
@@ -182,6 +185,7 @@ pub fn plan(
             held: &held,
             coop: coop.as_ref(),
             pose_set: pose_set.as_ref(),
+            fits: &fits,
         },
         walks.no_path.is_none(),
     );

@@ -20,6 +20,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
+use super::configs::Projections;
 use super::single::{SingleInputs, Walks, plan_each};
 use super::tables::{self, TableInputs};
 use super::{PlanError, Progress};
@@ -134,6 +135,8 @@ fn phase(inp: &ParkedInputs, mi: usize, parked: Vec<Obstacle>) -> Result<Phase, 
             limit: inp.limit,
             arm_margin: inp.arm_margin,
             obstacles: &obstacles,
+            // Its own: the phase scene numbers its one manipulator 0.
+            fits: &Projections::default(),
         },
         &mut |_: Progress| {},
     )?;

@@ -3,6 +3,7 @@
 //! report, as in the paper).
 
 use super::apart::{self, SelfInputs, debug};
+use super::configs::Projections;
 use super::keyframes::snap;
 use super::reasons::no_path_info;
 use super::tables::Tables;
@@ -52,6 +53,8 @@ pub(super) struct SingleInputs<'a> {
     pub(super) arm_margin: Option<f64>,
     /// The obstacles of `scene` (the arm-apart following checks its continuous plans).
     pub(super) obstacles: &'a Obstacles,
+    /// The exact chains fitted so far.
+    pub(super) fits: &'a Projections,
 }
 
 /// Plan every manipulator that does not hold the work-piece. Progress counts tower levels
@@ -93,6 +96,7 @@ pub(super) fn plan_each(
             margin: inp.margin,
             arm_margin,
             obstacles: inp.obstacles,
+            fits: inp.fits,
         });
         let follow = |t: &crate::tower::Tower, s: &[u32], g: &[u32]| match &self_inputs {
             Some(si) => apart::follow(si, t, s, g),
