@@ -294,42 +294,53 @@ fn fit(
     for _ in 0..30 {
         // Tangent basis per arm.
         let basis = tangent_basis(&dirs, planar);
-        // Residual r = p - grid (3n), Jacobian d p_k / d param_(j, b) = L_j * e_(j, b), j <= k.
-        // With a box, rows 3n.. are the penalty residuals sqrt(pen) * over(d) (active ones).
-        let m = if boxed.is_some() { 6 * n } else { 3 * n };
+        // Residual r_k = p_k - grid_k, Jacobian d p_k / d param_(j, b) = L_j * e_(j, b) for
+        // j < k: column (j, b) enters the rows of every joint past arm j alike. So the normal
+        // equations need only suffix sums over the joints: with weight W_i(m) per coordinate
+        // i (w_k plus, with a box, the penalty where coordinate i of joint k is out of it)
+        // summed over k >= m, H_(jb, j'b') = sum_i c_jb[i] c_j'b'[i] W_i(max(j, j') + 1), and
+        // g_jb = c_jb . G(j + 1), G(m) the suffix sum of the weighted residuals.
         let np = per * n;
-        let mut jac = DMatrix::<f64>::zeros(m, np);
-        let mut r = DVector::<f64>::zeros(m);
-        let sp = pen.sqrt();
-        for k in 1..=n {
-            let sw = w[k].sqrt();
+        // weight[k], grad[k]: the suffix sums from joint k + 1 (arm k's far end) on.
+        let mut weight = vec![Vector3::zeros(); n + 1];
+        let mut grad = vec![Vector3::zeros(); n + 1];
+        for k in (1..=n).rev() {
             let d = pts[k] - grid[k];
-            for i in 0..3 {
-                r[3 * (k - 1) + i] = sw * d[i];
+            let mut wk = Vector3::repeat(w[k]);
+            let mut gk = w[k] * d;
+            if k <= boxed_last {
+                for i in 0..3 {
+                    let o = over(d[i]);
+                    if o != 0.0 {
+                        wk[i] += pen;
+                        gk[i] += pen * o;
+                    }
+                }
             }
-            // Coordinates outside the box (their penalty rows are active).
-            let active = [0, 1, 2].map(|i| k <= boxed_last && over(d[i]) != 0.0);
-            for i in (0..3).filter(|&i| active[i]) {
-                r[3 * n + 3 * (k - 1) + i] = sp * over(d[i]);
-            }
-            for j in 0..k {
-                for b in 0..per {
-                    let col = lengths[j] * basis[j][b];
-                    for i in 0..3 {
-                        jac[(3 * (k - 1) + i, per * j + b)] = sw * col[i];
-                        if active[i] {
-                            jac[(3 * n + 3 * (k - 1) + i, per * j + b)] = sp * col[i];
-                        }
+            weight[k - 1] = weight[k] + wk;
+            grad[k - 1] = grad[k] + gk;
+        }
+        let col = |j: usize, b: usize| lengths[j] * basis[j][b];
+        let mut h = DMatrix::<f64>::zeros(np, np);
+        let mut g = DVector::<f64>::zeros(np);
+        for j in 0..n {
+            for b in 0..per {
+                let c = col(j, b);
+                g[per * j + b] = c.dot(&grad[j]);
+                for j2 in 0..=j {
+                    // max(j, j2) = j: the joints past arm j.
+                    let wc = weight[j].component_mul(&c);
+                    for b2 in 0..per {
+                        let v = wc.dot(&col(j2, b2));
+                        h[(per * j + b, per * j2 + b2)] = v;
+                        h[(per * j2 + b2, per * j + b)] = v;
                     }
                 }
             }
         }
-        let jt = jac.transpose();
-        let g = &jt * &r;
         if g.norm() < 1e-13 {
             break;
         }
-        let h = &jt * &jac;
         let mut improved = false;
         for _ in 0..10 {
             let mut a = h.clone();
