@@ -153,9 +153,20 @@ impl Obstacles {
         i: usize,
     ) -> f64 {
         let (s, iso) = &self.shapes[i];
-        let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
-        let d = query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
-            .expect("supported shape pair");
+        let d = match s.as_cuboid() {
+            // A box: the exact distance in closed form (GJK's iterations cost ten times more,
+            // and the shortening asks this for every arm at every configuration it checks).
+            Some(c) => segment_box_distance(
+                &iso.inverse_transform_point(&Point3::from(*a)).coords,
+                &iso.inverse_transform_point(&Point3::from(*b)).coords,
+                &c.half_extents,
+            ),
+            None => {
+                let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
+                query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
+                    .expect("supported shape pair")
+            }
+        };
         if d > 0.0 {
             return d - radius;
         }
@@ -195,6 +206,67 @@ impl Obstacles {
             .filter(|&i| self.aabbs[i].intersects(&seg_box))
             .collect()
     }
+}
+
+/// Distance from the segment `a`-`b` to the box of half extents `half` centred at the origin,
+/// axes aligned (0 where they meet). The squared distance of the point `a + t (b - a)` is
+/// convex and quadratic between the parameters where a coordinate crosses a face's plane:
+/// its least value on each such piece is at the piece's ends or at the quadratic's minimum.
+pub fn segment_box_distance(a: &Vector3<f64>, b: &Vector3<f64>, half: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let mut cuts = [0.0; 8];
+    let mut n = 0;
+    cuts[n] = 0.0;
+    n += 1;
+    for k in 0..3 {
+        if d[k] != 0.0 {
+            for face in [-half[k], half[k]] {
+                let t = (face - a[k]) / d[k];
+                if t > 0.0 && t < 1.0 {
+                    cuts[n] = t;
+                    n += 1;
+                }
+            }
+        }
+    }
+    cuts[n] = 1.0;
+    n += 1;
+    let cuts = &mut cuts[..n];
+    cuts.sort_by(f64::total_cmp);
+    // Squared distance of the point at t to the box.
+    let at = |t: f64| -> f64 {
+        (0..3)
+            .map(|k| {
+                let x = a[k] + t * d[k];
+                let e = (x.abs() - half[k]).max(0.0);
+                e * e
+            })
+            .sum()
+    };
+    let mut best = at(0.0).min(at(1.0));
+    for w in cuts.windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        // On this piece every coordinate is above, below or inside its slab throughout.
+        let mid = 0.5 * (lo + hi);
+        let (mut num, mut den) = (0.0, 0.0);
+        for k in 0..3 {
+            let x = a[k] + mid * d[k];
+            let face = if x > half[k] {
+                half[k]
+            } else if x < -half[k] {
+                -half[k]
+            } else {
+                continue;
+            };
+            num += d[k] * (a[k] - face);
+            den += d[k] * d[k];
+        }
+        if den > 0.0 {
+            best = best.min(at((-num / den).clamp(lo, hi)));
+        }
+        best = best.min(at(hi));
+    }
+    best.sqrt()
 }
 
 /// A scene shape at a pose as a parry shape (MuJoCo's cylinders run along local z, parry's
@@ -501,6 +573,49 @@ fn not_evaluated(i: usize) -> ! {
 mod tests {
     use super::*;
     use nalgebra::Translation3;
+
+    /// The closed form agrees with parry's GJK on random segments and boxes, in every
+    /// relative position (apart, crossing a face, an end inside, parallel to a face).
+    #[test]
+    fn segment_box_distance_matches_parry() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut apart = 0;
+        for i in 0..20_000 {
+            let half = Vector3::new(
+                rng.random_range(0.01..1.0),
+                rng.random_range(0.01..1.0),
+                rng.random_range(0.01..1.0),
+            );
+            let mut p = || {
+                Vector3::new(
+                    rng.random_range(-2.0..2.0),
+                    rng.random_range(-2.0..2.0),
+                    rng.random_range(-2.0..2.0),
+                )
+            };
+            let (a, mut b) = (p(), p());
+            if i % 4 == 0 {
+                // Parallel to a face: one coordinate the same at both ends.
+                b[i % 3] = a[i % 3];
+            }
+            let ours = segment_box_distance(&a, &b, &half);
+            let seg = Capsule::new(Point3::from(a), Point3::from(b), 0.0);
+            let theirs = query::distance(
+                &Isometry3::identity(),
+                &seg,
+                &Isometry3::identity(),
+                &Cuboid::new(half),
+            )
+            .expect("segment and box");
+            assert!(
+                (ours - theirs).abs() < 1e-9,
+                "{a:?} {b:?} {half:?}: {ours} against parry's {theirs}"
+            );
+            apart += usize::from(theirs > 0.0);
+        }
+        assert!(apart > 5_000 && apart < 19_000, "{apart} apart of 20000");
+    }
 
     fn scene() -> (Grid, Obstacles) {
         let grid = Grid {

@@ -287,3 +287,77 @@ fn the_report_is_the_same_for_any_thread_count() {
         serde_json::to_string(&r1).unwrap()
     );
 }
+
+/// The harness counts its checks by how fast every arm point may move along the interpolated
+/// motion ([`bfa::continuous::arm_speeds`]). The bound holds on motions whose joints turn a
+/// long way (the ends of the arms then say little about the way between), planar and
+/// spatial, and it is far tighter than the chain-length bound on a folded chain.
+#[test]
+fn arm_speeds_bound_every_arm_point_on_long_turns() {
+    use bfa::continuous::{arm_speeds, arm_travel, interpolate_qpos};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    for file in [
+        "fig6_corridor_18arms_gap25_limited150.xml",
+        "spatial_6arms.xml",
+    ] {
+        let scene = model(file).scene;
+        let (mut tighter, mut tries) = (0, 0);
+        for _ in 0..40 {
+            let m = &scene.manipulators[0];
+            let (mut a, mut b) = (scene.start_qpos.clone(), scene.start_qpos.clone());
+            for arm in &m.arms {
+                let i = arm.qpos_adr;
+                if m.kind == bfa::scene::JointKind::Ball {
+                    // A random rotation of up to about 1.5 rad, each end.
+                    for q in [&mut a, &mut b] {
+                        let axis = nalgebra::Vector3::new(
+                            rng.random_range(-1.0..1.0),
+                            rng.random_range(-1.0..1.0),
+                            rng.random_range(-1.0..1.0),
+                        );
+                        let r = nalgebra::UnitQuaternion::from_scaled_axis(axis);
+                        q[i..i + 4].copy_from_slice(&[r.w, r.i, r.j, r.k]);
+                    }
+                } else {
+                    a[i] = rng.random_range(-2.0..2.0);
+                    b[i] = rng.random_range(-2.0..2.0);
+                }
+            }
+            let bound = arm_speeds(m, &a, &b);
+            let mans = std::slice::from_ref(m);
+            let n = 4000;
+            let pts: Vec<_> = (0..=n)
+                .map(|s| {
+                    forward(
+                        m,
+                        &interpolate_qpos(mans, None, &a, &b, s as f64 / n as f64),
+                    )
+                    .0
+                })
+                .collect();
+            for w in pts.windows(2) {
+                for (k, &most) in bound.iter().enumerate() {
+                    // Both ends of arm k (a point inside moves no faster than the faster end
+                    // of the two: the velocity is affine along the arm).
+                    for p in [k, k + 1] {
+                        let speed = (w[1][p] - w[0][p]).norm() * n as f64;
+                        assert!(
+                            speed <= most * (1.0 + 1e-9) + 1e-12,
+                            "{file}: arm {k} point {p} moves at {speed}, bound {most}"
+                        );
+                    }
+                }
+            }
+            let loose = arm_travel(m, &a, &b);
+            tries += 1;
+            tighter += usize::from(bound.last() < Some(&(0.8 * loose.last().unwrap())));
+        }
+        if file.starts_with("fig6") {
+            assert!(
+                tighter * 2 > tries,
+                "{file}: tighter on {tighter} of {tries}"
+            );
+        }
+    }
+}

@@ -33,5 +33,8 @@ mod reach;
 
 pub use held::{HeldChain, HeldFit, PoseFreedom, project_held};
 pub use projection::{close_chain, project, project_closed};
-pub use qpos::{HingeRanges, QposTracker, forward, free_joint_pose, interpolate_qpos};
+pub use qpos::{
+    HingeRanges, QposTracker, arm_speeds, arm_travel, forward, free_joint_pose, interpolate_qpos,
+    joint_turn,
+};
 pub use reach::reach;

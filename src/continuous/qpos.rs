@@ -218,6 +218,112 @@ fn slerp_into(q: &mut [f64], a: &[f64], b: &[f64], i: usize, t: f64) {
     q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
 }
 
+/// How far joint `adr` of a manipulator of `kind` turns from qpos `a` to `b` (radians): a
+/// hinge's angle change, a ball joint's rotation between its two quaternions.
+pub fn joint_turn(kind: JointKind, adr: usize, a: &[f64], b: &[f64]) -> f64 {
+    let quat = |v: &[f64]| {
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            v[adr],
+            v[adr + 1],
+            v[adr + 2],
+            v[adr + 3],
+        ))
+    };
+    match kind {
+        JointKind::Ball => quat(a).angle_to(&quat(b)),
+        _ => (b[adr] - a[adr]).abs(),
+    }
+}
+
+/// For every arm of `man`: a bound of how far any of its points travels along the motion
+/// from qpos `a` to `b` as [`interpolate_qpos`] makes it (metres). Every joint turns at a
+/// constant rate (hinges linearly, ball joints by slerp), and a point is never farther from a
+/// joint below it than the chain's length between them, so arm `k` travels at most the sum
+/// over the joints `j <= k` of their turn times the chain's length from joint `j` to the
+/// arm's far end. (The distance between the two ends is no bound: joints that turn a long
+/// way and back bring the arms back near where they started.)
+pub fn arm_travel(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
+    // Arm k: the sum over j <= k of turn_j * (along[k + 1] - along[j]), along[j] the chain's
+    // length from the base to joint j.
+    let (mut along, mut turned, mut moment) = (0.0, 0.0, 0.0);
+    (man.arms.iter())
+        .map(|arm| {
+            let t = joint_turn(man.kind, arm.qpos_adr, a, b);
+            turned += t;
+            moment += t * along;
+            along += arm.length;
+            turned * along - moment
+        })
+        .collect()
+}
+
+/// For every arm of `man`: a bound of how fast any of its points moves along the motion from
+/// qpos `a` to `b` as [`interpolate_qpos`] makes it (metres per unit of the way), much
+/// tighter than [`arm_travel`] where joints turn against each other. Every joint `j` turns at
+/// a constant rate, its angular velocity `w_j` fixed in its arm's frame (a hinge: the axis
+/// times its turn; a ball joint: the rotation between its two quaternions, slerp), and a
+/// point `P` of arm `k` moves at `v = sum_(j <= k) w_j x (P - J_j)`, exactly, at any
+/// configuration: largest at an end of the arm (`v` is affine along it). The motion is cut
+/// into pieces over which the joints turn 0.01 rad in all; on a piece of width `h`, `v`
+/// differs from its value at the piece's start by at most `h` times a bound of its rate of
+/// change, `2 T` times [`arm_travel`] (`T` the joints' total turn: every `w_j` turns with
+/// the arms below it, every `P - J_j` with the joints between). The bound is the largest over
+/// the pieces, and never more than [`arm_travel`]'s.
+pub fn arm_speeds(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
+    let n = man.arms.len();
+    let loose = arm_travel(man, a, b);
+    // Every joint's angular velocity in its arm's frame (per unit of the way).
+    let local: Vec<Vector3<f64>> = (man.arms.iter())
+        .map(|arm| match man.kind {
+            JointKind::Ball => {
+                let quat = |v: &[f64]| {
+                    let i = arm.qpos_adr;
+                    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                        v[i],
+                        v[i + 1],
+                        v[i + 2],
+                        v[i + 3],
+                    ))
+                };
+                let (qa, qb) = (quat(a), quat(b));
+                // The slerp's shortest way round, as interpolate_qpos takes it.
+                let qb = if qa.coords.dot(&qb.coords) < 0.0 {
+                    UnitQuaternion::new_unchecked(-qb.into_inner())
+                } else {
+                    qb
+                };
+                (qa.inverse() * qb).scaled_axis()
+            }
+            _ => arm.axis.normalize() * (b[arm.qpos_adr] - a[arm.qpos_adr]),
+        })
+        .collect();
+    let total: f64 = local.iter().map(|w| w.norm()).sum();
+    if total == 0.0 {
+        return vec![0.0; n];
+    }
+    let pieces = ((total / 0.01).ceil() as usize).clamp(1, 1024);
+    let h = 1.0 / pieces as f64;
+    let mans = std::slice::from_ref(man);
+    let mut best = vec![0.0_f64; n];
+    for p in 0..pieces {
+        let q = interpolate_qpos(mans, None, a, b, p as f64 * h);
+        let (pts, quats) = forward(man, &q);
+        let mut omega = Vec::with_capacity(n);
+        for k in 0..n {
+            omega.push(quats[k] * local[k]);
+            let v = |p: &Vector3<f64>| -> f64 {
+                (0..=k)
+                    .map(|j| omega[j].cross(&(p - pts[j])))
+                    .sum::<Vector3<f64>>()
+                    .norm()
+            };
+            let now = v(&pts[k]).max(v(&pts[k + 1]));
+            best[k] = best[k].max(now + h * 2.0 * total * loose[k]);
+        }
+    }
+    (best.iter().zip(&loose)).map(|(&x, &y)| x.min(y)).collect()
+}
+
 /// The pose of a free joint's body (a work-piece) from its 7 coordinates at `q[adr..]`:
 /// position, then the quaternion w x y z.
 pub fn free_joint_pose(q: &[f64], adr: usize) -> nalgebra::Isometry3<f64> {

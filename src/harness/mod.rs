@@ -83,7 +83,7 @@ pub fn validate(
     let scene = &model.scene;
     let ctx = Ctx::new(model, opts)?;
     let points = joint_points(model, plan);
-    let (step_len, subs) = substeps(model, plan, &points, opts)?;
+    let (step_len, subs) = substeps(model, plan, opts)?;
     let n = plan.steps.len();
     let checks: usize = subs.iter().sum();
 

@@ -16,7 +16,7 @@ use super::contacts::{At, Checker, Ctx, Scratch};
 use super::fits::{MAX_CHECKS_PER_STEP, ValidateError, check_plan_fits};
 use super::probe::Probe;
 use super::report::MotionResult;
-use crate::continuous::{forward, interpolate_qpos};
+use crate::continuous::{arm_speeds, forward, interpolate_qpos};
 use crate::mjcf::LoadedModel;
 use crate::planfile::PlanFile;
 
@@ -24,13 +24,11 @@ use crate::planfile::PlanFile;
 /// motion: into step `t`, enough substeps that no arm point moves more than
 /// `motion_fraction` of the thinnest capsule radius; motion 0 is the first configuration.
 ///
-/// `points[t][m]` are the joint positions of manipulator `m` at step `t` ([`joint_points`]).
 /// A motion that needs more than [`MAX_CHECKS_PER_STEP`] checks is an error naming the step
 /// and what moves how far (a work-piece moved 1e9 m in one step would be an endless replay).
 pub(super) fn substeps(
     model: &LoadedModel,
     plan: &PlanFile,
-    points: &[Vec<Vec<Vector3<f64>>>],
     opts: &ValidateOptions,
 ) -> Result<(f64, Vec<usize>), ValidateError> {
     let scene = &model.scene;
@@ -58,20 +56,20 @@ pub(super) fn substeps(
         let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
         dp + extent * quat(a).angle_to(&quat(b))
     };
-    // The largest motion into step `t` and what makes it.
+    // The largest motion into step `t` and what makes it: the farthest any arm point may
+    // travel along the interpolated motion (not the distance between its two ends, which
+    // joints that turn a long way and back make short).
     let motion = |t: usize| -> (f64, Mover) {
+        let (a, b) = (&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
         let mut most = (0.0, Mover::Nothing);
-        for (mi, (pa, pb)) in points[t - 1].iter().zip(&points[t]).enumerate() {
-            for (k, (u, v)) in pa.iter().zip(pb).enumerate() {
-                // Linear interpolation of the joints bounds every arm point's motion by its
-                // joints'; angle interpolation bends it a little: 10% allowance.
-                let d = 1.1 * (u - v).norm();
+        for (mi, m) in scene.manipulators.iter().enumerate() {
+            for (k, d) in arm_speeds(m, a, b).into_iter().enumerate() {
                 if d > most.0 {
-                    most = (d, Mover::Point(mi, k));
+                    most = (d, Mover::Point(mi, k + 1));
                 }
             }
         }
-        let w = workpiece_motion(&plan.steps[t - 1].qpos, &plan.steps[t].qpos);
+        let w = workpiece_motion(a, b);
         if w > most.0 {
             most = (w, Mover::Workpiece);
         }
@@ -90,11 +88,7 @@ pub(super) fn substeps(
                 return Err(ValidateError::StepTooLong {
                     step: t,
                     what: mover.describe(scene),
-                    distance: if matches!(mover, Mover::Point(..)) {
-                        d / 1.1
-                    } else {
-                        d
-                    },
+                    distance: d,
                     checks,
                     step_len,
                 });
@@ -232,7 +226,7 @@ pub fn bare_loop(model: &LoadedModel, plan: &PlanFile, opts: &ValidateOptions) -
     if check_plan_fits(model, plan).is_err() {
         return (0, 0.0);
     }
-    let Ok((_, subs)) = substeps(model, plan, &joint_points(model, plan), opts) else {
+    let Ok((_, subs)) = substeps(model, plan, opts) else {
         return (0, 0.0);
     };
     let mut configs = vec![first.qpos.clone()];

@@ -20,7 +20,7 @@ use nalgebra::Vector3;
 use super::configs::Projections;
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::Obstacles;
-use crate::continuous::{HingeRanges, QposTracker, forward, interpolate_qpos};
+use crate::continuous::{HingeRanges, QposTracker, arm_speeds, forward, interpolate_qpos};
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
 use crate::scene::{JointKind, Manipulator, Scene};
@@ -267,7 +267,7 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
     };
     let mut tracker = QposTracker::new(m, &scene.start_qpos);
     let mans = std::slice::from_ref(m);
-    let (mut prev_pts, mut prev_q) = (m.start.clone(), scene.start_qpos.clone());
+    let mut prev_q = scene.start_qpos.clone();
     for t in 1..=last {
         let pts = exact(t);
         let mut q = scene.start_qpos.clone();
@@ -275,11 +275,8 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
         if let Some(c) = range_contact(m, &q, t) {
             return Some(c);
         }
-        let motion = prev_pts
-            .iter()
-            .zip(&pts)
-            .map(|(a, b)| 1.1 * (a - b).norm())
-            .fold(0.0, f64::max);
+        // The farthest an arm point travels on the way (as the harness counts its checks).
+        let motion = arm_speeds(m, &prev_q, &q).into_iter().fold(0.0, f64::max);
         let checks = ((motion / step_len).ceil() as usize).clamp(1, 10_000);
         for s in 1..=checks {
             let f = s as f64 / checks as f64;
@@ -311,7 +308,7 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
                 }
             }
         }
-        (prev_pts, prev_q) = (pts, q);
+        prev_q = q;
     }
     None
 }

@@ -22,8 +22,12 @@ use crate::workpiece::PoseSet;
 /// the grid configuration, so a kept fit is the one the stage would make, bit for bit.
 #[derive(Default)]
 pub(super) struct Projections {
-    fits: Mutex<ahash::AHashMap<(usize, Vec<Point>), Vec<Vector3<f64>>>>,
+    fits: Mutex<Fits>,
 }
+
+/// The fits of [`Projections`], by (manipulator, grid configuration). Only looked up, never
+/// iterated: its order cannot reach the plan.
+type Fits = ahash::AHashMap<(usize, Vec<Point>), Vec<Vector3<f64>>>;
 
 impl Projections {
     /// The exact chain of manipulator `mi` at grid configuration `chain` (joints base first).
@@ -54,9 +58,7 @@ impl Projections {
         });
     }
 
-    fn lock(
-        &self,
-    ) -> std::sync::MutexGuard<'_, ahash::AHashMap<(usize, Vec<Point>), Vec<Vector3<f64>>>> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Fits> {
         // A panic while holding the lock leaves a map of complete fits: still usable.
         self.fits.lock().unwrap_or_else(|e| e.into_inner())
     }

@@ -24,7 +24,7 @@ use parry3d_f64::shape::{Segment, SharedShape};
 use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS, debug};
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::{Obstacles, to_parry};
-use crate::continuous::{HingeRanges, forward, free_joint_pose, interpolate_qpos};
+use crate::continuous::{HingeRanges, arm_speeds, forward, free_joint_pose, interpolate_qpos};
 use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
 use crate::planfile::{Step, VerdictInfo};
@@ -627,10 +627,9 @@ fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
     };
     for t in 1..steps.len() {
         let (qa, qb) = (&steps[t - 1].qpos, &steps[t].qpos);
-        let (pa, pb) = (at(qa), at(qb));
-        let arms_motion = (pa.iter().flatten())
-            .zip(pb.iter().flatten())
-            .map(|(u, v)| 1.1 * (u - v).norm())
+        // The farthest an arm point travels on the way (as the harness counts its checks).
+        let arms_motion = (scene.manipulators.iter())
+            .flat_map(|m| arm_speeds(m, qa, qb))
             .fold(0.0, f64::max);
         let (ia, ib) = (
             free_joint_pose(qa, wp.qpos_adr),

@@ -45,7 +45,8 @@ pub use shorten::{DEFAULT_JOINT_ACCEL, DEFAULT_JOINT_SPEED};
 
 use crate::clearance::Obstacles;
 use crate::planfile::{
-    FORMAT, GridInfo, ModelInfo, PlanFigures, PlanFile, VERSION, VerdictInfo, WorkpieceInfo,
+    FORMAT, GridInfo, ModelInfo, PlanFigures, PlanFile, ShorteningFigures, VERSION, VerdictInfo,
+    WorkpieceInfo,
 };
 use crate::scene::Scene;
 use crate::workpiece;
@@ -197,6 +198,13 @@ pub fn plan(
         let inp = shorten::ShortenInputs::new(scene, grid, &obstacles, margins, held, opts);
         shorten::stage(&inp, &mut configs.steps)
     });
+    let figures = figures(
+        &tables,
+        &walks,
+        &configs,
+        (memory.estimated, coop.as_ref()),
+        shortening,
+    );
     Ok(PlanFile {
         format: FORMAT.to_string(),
         version: VERSION,
@@ -208,24 +216,35 @@ pub fn plan(
         workpiece: pose_set.as_ref().map(|ps| workpiece_info(scene, &held, ps)),
         verdict: walks.no_path.unwrap_or(VerdictInfo::Path),
         steps: configs.steps,
-        figures: PlanFigures {
-            // `bfa plan` sets it: the model was loaded before the planner was called.
-            load_seconds: 0.0,
-            clearance_seconds: tables.seconds,
-            offline_seconds: walks.offline,
-            realtime_seconds: walks.realtime,
-            continuous_seconds: configs.seconds,
-            estimated_bytes: memory.estimated,
-            tower_bytes: (walks.tower_bytes + tables.bytes) as u64,
-            peak_rss_bytes: peak_rss(),
-            exact_clearance_queries: tables.exact_queries,
-            max_joint_deviation: configs.max_dev,
-            manipulators: walks.figs,
-            product_nodes: coop.as_ref().map(|c| c.product_nodes),
-            max_closure_residual: configs.max_closure,
-            shortening,
-        },
+        figures,
     })
+}
+
+/// The plan's figures: what the stages measured.
+fn figures(
+    tables: &tables::Tables,
+    walks: &single::Walks,
+    configs: &configs::Configs,
+    (estimated_bytes, coop): (u64, Option<&cooperative::CoopRun>),
+    shortening: Option<ShorteningFigures>,
+) -> PlanFigures {
+    PlanFigures {
+        // `bfa plan` sets it: the model was loaded before the planner was called.
+        load_seconds: 0.0,
+        clearance_seconds: tables.seconds,
+        offline_seconds: walks.offline,
+        realtime_seconds: walks.realtime,
+        continuous_seconds: configs.seconds,
+        estimated_bytes,
+        tower_bytes: (walks.tower_bytes + tables.bytes) as u64,
+        peak_rss_bytes: peak_rss(),
+        exact_clearance_queries: tables.exact_queries,
+        max_joint_deviation: configs.max_dev,
+        manipulators: walks.figs.clone(),
+        product_nodes: coop.map(|c| c.product_nodes),
+        max_closure_residual: configs.max_closure,
+        shortening,
+    }
 }
 
 /// The plan file's description of the grid.

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use super::held::{WpTerms, held_shortenable};
 use super::{MAX_TURN, PROBES, ShortenInputs};
 use crate::apart::axis_distance;
-use crate::continuous::{forward, interpolate_qpos};
+use crate::continuous::{arm_travel, forward, interpolate_qpos, joint_turn};
 use crate::scene::{Constraint, JointKind, Scene};
 
 /// How many times [`Checker::shortcut_steps`] halves a step of a held shortcut at most.
@@ -60,9 +60,6 @@ pub(super) struct Checker<'a> {
     pub(super) free: Vec<bool>,
     /// The qpos entries that must not change inside a run.
     pub(super) frozen: Vec<usize>,
-    /// Per manipulator: the distance along the chain from the base to each joint (arms + 1
-    /// entries, base first).
-    along: Vec<Vec<f64>>,
     /// Arm pairs (manipulator, arm) that may collide, one of them free, if arms are kept apart.
     pairs: Vec<((usize, usize), (usize, usize))>,
     /// Per step of the unshortened plan (the motion into the next): the least gap a shortcut
@@ -123,16 +120,6 @@ impl<'a> Checker<'a> {
         {
             frozen.extend(w.qpos_adr..w.qpos_adr + 7);
         }
-        let along = (scene.manipulators.iter())
-            .map(|m| {
-                std::iter::once(0.0)
-                    .chain(m.arms.iter().scan(0.0, |l, a| {
-                        *l += a.length;
-                        Some(*l)
-                    }))
-                    .collect()
-            })
-            .collect();
         let owner: Vec<(usize, usize)> = (scene.manipulators.iter().enumerate())
             .flat_map(|(mi, m)| (0..m.arms.len()).map(move |k| (mi, k)))
             .collect();
@@ -157,7 +144,6 @@ impl<'a> Checker<'a> {
             inp,
             free,
             frozen,
-            along,
             pairs,
             floors: Vec::new(),
             sample_len: 0.25 * thinnest,
@@ -325,23 +311,11 @@ impl<'a> Checker<'a> {
     }
 
     /// Per manipulator, per arm: a bound of how fast any point of the arm moves along the
-    /// straight motion from `a` to `b` (metres per unit of the way): each joint below it
-    /// turns at a constant rate (hinges linearly, ball joints by slerp), times its distance
-    /// to the arm's far end at most.
+    /// straight motion from `a` to `b` (metres per unit of the way,
+    /// [`crate::continuous::arm_travel`]).
     fn rates(&self, a: &[f64], b: &[f64]) -> Rates {
-        let arms = (self.inp.scene.manipulators.iter().zip(&self.along))
-            .map(|(m, along)| {
-                // Arm k: the sum over j <= k of turn_j * (along[k + 1] - along[j]).
-                let (mut turned, mut moment) = (0.0, 0.0);
-                (m.arms.iter().enumerate())
-                    .map(|(k, arm)| {
-                        let t = turn(m.kind, arm.qpos_adr, a, b);
-                        turned += t;
-                        moment += t * along[k];
-                        turned * along[k + 1] - moment
-                    })
-                    .collect()
-            })
+        let arms = (self.inp.scene.manipulators.iter())
+            .map(|m| arm_travel(m, a, b))
             .collect();
         let wp = self.wp.as_ref().map_or(0.0, |w| w.rate(a, b));
         Rates { arms, wp }
@@ -585,18 +559,14 @@ impl<'a> Checker<'a> {
     }
 }
 
-/// How far joint `adr` of a manipulator of `kind` turns from `a` to `b` (radians).
-pub(in crate::plan) fn turn(kind: JointKind, adr: usize, a: &[f64], b: &[f64]) -> f64 {
-    match kind {
-        JointKind::Ball => quat(a, adr).angle_to(&quat(b, adr)),
-        _ => (b[adr] - a[adr]).abs(),
-    }
-}
-
 /// The most any joint of `scene` turns from `a` to `b` (radians).
 pub(in crate::plan) fn turn_most(scene: &Scene, a: &[f64], b: &[f64]) -> f64 {
     (scene.manipulators.iter())
-        .flat_map(|m| m.arms.iter().map(|arm| turn(m.kind, arm.qpos_adr, a, b)))
+        .flat_map(|m| {
+            m.arms
+                .iter()
+                .map(|arm| joint_turn(m.kind, arm.qpos_adr, a, b))
+        })
         .fold(0.0, f64::max)
 }
 

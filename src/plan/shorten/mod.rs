@@ -49,7 +49,7 @@
 use std::time::Instant;
 
 use crate::clearance::Obstacles;
-use crate::continuous::{forward, free_joint_pose};
+use crate::continuous::{forward, free_joint_pose, joint_turn};
 use crate::grid::Grid;
 use crate::planfile::{PoseInfo, ShorteningFigures, Step};
 use crate::scene::Scene;
@@ -58,7 +58,7 @@ mod check;
 mod held;
 
 use check::Checker;
-pub(in crate::plan) use check::{turn, turn_most};
+pub(in crate::plan) use check::turn_most;
 
 /// Default joint speed limit (rad/s) of the timing.
 pub const DEFAULT_JOINT_SPEED: f64 = 1.0;
@@ -80,7 +80,8 @@ const ROUND_GAIN: f64 = 0.02;
 const HELD_ROUNDS: usize = 8;
 const HELD_ROUND_GAIN: f64 = 0.005;
 
-/// At most this many sweeps of [`relax`] per round.
+/// At most this many sweeps of [`relax`] per round of a held group (a free run gets one, at
+/// the end).
 const RELAX_SWEEPS: usize = 8;
 
 /// The most a joint turns in one step of a shortcut (radians).
@@ -147,7 +148,7 @@ pub(super) fn joint_length(scene: &Scene, qs: &[Vec<f64>]) -> f64 {
                 .flat_map(|m| {
                     m.arms
                         .iter()
-                        .map(|a| turn(m.kind, a.qpos_adr, &w[0], &w[1]))
+                        .map(|a| joint_turn(m.kind, a.qpos_adr, &w[0], &w[1]))
                 })
                 .map(|d| d * d)
                 .sum::<f64>()
@@ -350,12 +351,18 @@ fn polyline(checker: &Checker, line: Vec<Waypoint>) -> Vec<Waypoint> {
         let before = length(&line);
         line = inner_shortcuts(checker, line);
         if checker.holds() {
-            line = relax(checker, line);
+            line = relax(checker, line, RELAX_SWEEPS);
         }
         line = farthest_first(checker, &line);
         if length(&line) > (1.0 - gain) * before {
             break;
         }
+    }
+    // A free run's corners are smoothed once, at the end: every sweep costs about as much as
+    // the shortcuts before it, and the first gains most (fig. 6: 2-3 % of the length).
+    if !checker.holds() {
+        line = relax(checker, line, 1);
+        line = farthest_first(checker, &line);
     }
     line
 }
@@ -443,17 +450,18 @@ fn inner_shortcuts(checker: &Checker, mut line: Vec<Waypoint>) -> Vec<Waypoint> 
     line
 }
 
-/// Smoothing of what the held group's shortcuts left (where straight lines cannot be
-/// joined end to end, corners are what is left): every corner waypoint moved toward the straight
-/// line between its neighbours (to the point at the same fraction of the way, then half, a
-/// quarter and an eighth as far), the first move whose two segments keep every guarantee and shorten the
-/// line taken; sweeps over the line while one still gains [`ROUND_GAIN`] / 4.
-fn relax(checker: &Checker, mut line: Vec<Waypoint>) -> Vec<Waypoint> {
+/// Smoothing of what the shortcuts left (where straight lines cannot be joined end to end,
+/// corners are what is left): every corner waypoint moved toward the straight line between
+/// its neighbours (to the point at the same fraction of the way, then half, a quarter and an
+/// eighth as far), the first move whose two segments keep every guarantee and shorten the
+/// line taken; at most `sweeps` sweeps over the line, while one still gains
+/// [`ROUND_GAIN`] / 4.
+fn relax(checker: &Checker, mut line: Vec<Waypoint>, sweeps: usize) -> Vec<Waypoint> {
     let scene = checker.inp.scene;
     let len = |a: &Waypoint, b: &Waypoint| joint_length(scene, &[a.q.clone(), b.q.clone()]);
     let ok =
         |a: &Waypoint, b: &Waypoint| checker.segment_ok(&a.q, &b.q, checker.need(a.pos, b.pos));
-    for _ in 0..RELAX_SWEEPS {
+    for _ in 0..sweeps {
         let (mut before, mut after) = (0.0, 0.0);
         for i in 1..line.len().saturating_sub(1) {
             let (p, w, n) = (&line[i - 1], &line[i], &line[i + 1]);
