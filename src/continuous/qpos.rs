@@ -197,23 +197,31 @@ pub fn interpolate_qpos(
     q
 }
 
+/// The unit quaternion at `v[i..i + 4]` (w x y z).
+pub fn quat_at(v: &[f64], i: usize) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        v[i],
+        v[i + 1],
+        v[i + 2],
+        v[i + 3],
+    ))
+}
+
+/// The quaternions at `a[i..]` and `b[i..]`, the second's sign chosen for the shortest way
+/// round between them (as the slerp takes it).
+fn shortest_pair(a: &[f64], b: &[f64], i: usize) -> (UnitQuaternion<f64>, UnitQuaternion<f64>) {
+    let (qa, qb) = (quat_at(a, i), quat_at(b, i));
+    if qa.coords.dot(&qb.coords) < 0.0 {
+        (qa, UnitQuaternion::new_unchecked(-qb.into_inner()))
+    } else {
+        (qa, qb)
+    }
+}
+
 /// Write into `q[i..i + 4]` the slerp (shortest way round) of the quaternions (w x y z) at
 /// `a[i..]` and `b[i..]`.
 fn slerp_into(q: &mut [f64], a: &[f64], b: &[f64], i: usize, t: f64) {
-    let quat = |v: &[f64]| {
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            v[i],
-            v[i + 1],
-            v[i + 2],
-            v[i + 3],
-        ))
-    };
-    let (qa, qb) = (quat(a), quat(b));
-    let qb = if qa.coords.dot(&qb.coords) < 0.0 {
-        UnitQuaternion::new_unchecked(-qb.into_inner())
-    } else {
-        qb
-    };
+    let (qa, qb) = shortest_pair(a, b, i);
     let c = qa.slerp(&qb, t).quaternion().coords;
     q[i..i + 4].copy_from_slice(&[c[3], c[0], c[1], c[2]]);
 }
@@ -221,16 +229,8 @@ fn slerp_into(q: &mut [f64], a: &[f64], b: &[f64], i: usize, t: f64) {
 /// How far joint `adr` of a manipulator of `kind` turns from qpos `a` to `b` (radians): a
 /// hinge's angle change, a ball joint's rotation between its two quaternions.
 pub fn joint_turn(kind: JointKind, adr: usize, a: &[f64], b: &[f64]) -> f64 {
-    let quat = |v: &[f64]| {
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            v[adr],
-            v[adr + 1],
-            v[adr + 2],
-            v[adr + 3],
-        ))
-    };
     match kind {
-        JointKind::Ball => quat(a).angle_to(&quat(b)),
+        JointKind::Ball => quat_at(a, adr).angle_to(&quat_at(b, adr)),
         _ => (b[adr] - a[adr]).abs(),
     }
 }
@@ -276,22 +276,7 @@ pub fn arm_speeds(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
     let local: Vec<Vector3<f64>> = (man.arms.iter())
         .map(|arm| match man.kind {
             JointKind::Ball => {
-                let quat = |v: &[f64]| {
-                    let i = arm.qpos_adr;
-                    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                        v[i],
-                        v[i + 1],
-                        v[i + 2],
-                        v[i + 3],
-                    ))
-                };
-                let (qa, qb) = (quat(a), quat(b));
-                // The slerp's shortest way round, as interpolate_qpos takes it.
-                let qb = if qa.coords.dot(&qb.coords) < 0.0 {
-                    UnitQuaternion::new_unchecked(-qb.into_inner())
-                } else {
-                    qb
-                };
+                let (qa, qb) = shortest_pair(a, b, arm.qpos_adr);
                 (qa.inverse() * qb).scaled_axis()
             }
             _ => arm.axis.normalize() * (b[arm.qpos_adr] - a[arm.qpos_adr]),

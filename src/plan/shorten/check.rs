@@ -3,13 +3,13 @@
 //! margin, joint ranges, and the work-piece ([`super::held`]): its gap from the arms that may
 //! touch it, and, when it moves with its holders, from the obstacles and its grasps closed.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::held::{WpTerms, held_shortenable};
 use super::{MAX_TURN, PROBES, ShortenInputs};
 use crate::apart::axis_distance;
-use crate::continuous::{arm_travel, forward, interpolate_qpos, joint_turn};
+use crate::continuous::{arm_travel, forward, interpolate_qpos, joint_turn, quat_at};
 use crate::scene::{Constraint, JointKind, Scene};
 
 /// How many times [`Checker::shortcut_steps`] halves a step of a held shortcut at most.
@@ -570,23 +570,13 @@ pub(in crate::plan) fn turn_most(scene: &Scene, a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The unit quaternion at `q[adr..adr + 4]` (w x y z).
-fn quat(q: &[f64], adr: usize) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        q[adr],
-        q[adr + 1],
-        q[adr + 2],
-        q[adr + 3],
-    ))
-}
-
 /// Whether `arm`'s joint is inside its range in `q`.
 fn in_range(kind: JointKind, arm: &crate::scene::Arm, q: &[f64]) -> bool {
     let Some([lo, hi]) = arm.range else {
         return true;
     };
     match kind {
-        JointKind::Ball => quat(q, arm.qpos_adr).angle() <= hi + 1e-9,
+        JointKind::Ball => quat_at(q, arm.qpos_adr).angle() <= hi + 1e-9,
         _ => (lo - 1e-9..=hi + 1e-9).contains(&q[arm.qpos_adr]),
     }
 }
