@@ -293,15 +293,13 @@ pub fn arm_speeds(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
     for p in 0..pieces {
         let q = interpolate_qpos(mans, None, a, b, p as f64 * h);
         let (pts, quats) = forward(man, &q);
-        let mut omega = Vec::with_capacity(n);
+        // v(P) = (sum_j w_j) x P - sum_j w_j x J_j over j <= k: running sums.
+        let (mut spin, mut moment) = (Vector3::zeros(), Vector3::zeros());
         for k in 0..n {
-            omega.push(quats[k] * local[k]);
-            let v = |p: &Vector3<f64>| -> f64 {
-                (0..=k)
-                    .map(|j| omega[j].cross(&(p - pts[j])))
-                    .sum::<Vector3<f64>>()
-                    .norm()
-            };
+            let w = quats[k] * local[k];
+            spin += w;
+            moment += w.cross(&pts[k]);
+            let v = |p: &Vector3<f64>| (spin.cross(p) - moment).norm();
             let now = v(&pts[k]).max(v(&pts[k + 1]));
             best[k] = best[k].max(now + h * 2.0 * total * loose[k]);
         }
