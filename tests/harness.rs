@@ -361,3 +361,41 @@ fn arm_speeds_bound_every_arm_point_on_long_turns() {
         }
     }
 }
+
+/// A step whose last hinge turns three quarters of a turn: its far end travels the arc, not
+/// the chord between where it starts and ends, and the harness checks it at least every
+/// quarter radius of that arc (the report's promise: "no arm point moves more than ...
+/// between checks").
+#[test]
+fn a_long_turn_is_checked_along_its_arc() {
+    let m = model("planar_3arm_sweep.xml");
+    let p = planned(&m);
+    let man = &m.scene.manipulators[0];
+    let last = man.arms.last().unwrap();
+    let mut swing = p.clone();
+    let a = p.steps[0].qpos.clone();
+    let mut b = a.clone();
+    let turn = 4.5; // below the 3/4 turn a step may take
+    b[last.qpos_adr] += turn;
+    swing.steps = [a, b]
+        .into_iter()
+        .map(|qpos| Step {
+            grid: p.steps[0].grid.clone(),
+            pose: None,
+            qpos,
+            t: None,
+        })
+        .collect();
+    let r = validate(&m, &swing, &ValidateOptions::default()).unwrap();
+    let arc = turn * last.length;
+    let chord = 2.0 * last.length * (turn / 2.0).sin().abs();
+    assert!(arc > 2.5 * chord, "the arc is much longer than the chord");
+    // One check for the start, then the motion's.
+    let along = (r.checks - 1) as f64 * r.max_motion_per_check;
+    assert!(
+        along >= arc,
+        "{} checks {} m apart cover {along} m of a {arc} m arc",
+        r.checks - 1,
+        r.max_motion_per_check
+    );
+}
