@@ -257,6 +257,16 @@ pub fn arm_travel(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// A bound of how far any point of a free-jointed body (a work-piece of extent `extent`
+/// about its origin, coordinates at `adr`) travels along the motion from qpos `a` to `b`
+/// (metres): its origin's shift plus the extent times its turn (position linearly,
+/// orientation by slerp).
+pub fn workpiece_travel(a: &[f64], b: &[f64], adr: usize, extent: f64) -> f64 {
+    let (ia, ib) = (free_joint_pose(a, adr), free_joint_pose(b, adr));
+    (ib.translation.vector - ia.translation.vector).norm()
+        + extent * ia.rotation.angle_to(&ib.rotation)
+}
+
 /// For every arm of `man`: a bound of how fast any of its points moves along the motion from
 /// qpos `a` to `b` as [`interpolate_qpos`] makes it (metres per unit of the way), much
 /// tighter than [`arm_travel`] where joints turn against each other. Every joint `j` turns at

@@ -16,7 +16,7 @@ use super::contacts::{At, Checker, Ctx, Scratch};
 use super::fits::{MAX_CHECKS_PER_STEP, ValidateError, check_plan_fits};
 use super::probe::Probe;
 use super::report::MotionResult;
-use crate::continuous::{arm_speeds, forward, interpolate_qpos};
+use crate::continuous::{arm_speeds, forward, interpolate_qpos, workpiece_travel};
 use crate::mjcf::LoadedModel;
 use crate::planfile::PlanFile;
 
@@ -40,21 +40,9 @@ pub(super) fn substeps(
     let step_len = opts.motion_fraction * min_radius;
     // A work-piece point moves at most |translation| + extent * rotation angle.
     let workpiece_motion = |a: &[f64], b: &[f64]| -> f64 {
-        let Some(wp) = &scene.workpiece else {
-            return 0.0;
-        };
-        let i = wp.qpos_adr; // its 7 coordinates are inside qpos (the loader's address)
-        let extent = wp.extent();
-        let quat = |v: &[f64]| {
-            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                v[i + 3],
-                v[i + 4],
-                v[i + 5],
-                v[i + 6],
-            ))
-        };
-        let dp = Vector3::new(b[i] - a[i], b[i + 1] - a[i + 1], b[i + 2] - a[i + 2]).norm();
-        dp + extent * quat(a).angle_to(&quat(b))
+        // Its 7 coordinates are inside qpos (the loader's address).
+        (scene.workpiece.as_ref())
+            .map_or(0.0, |wp| workpiece_travel(a, b, wp.qpos_adr, wp.extent()))
     };
     // The largest motion into step `t` and what makes it: the farthest any arm point may
     // travel along the interpolated motion (not the distance between its two ends, which

@@ -24,7 +24,9 @@ use parry3d_f64::shape::{Segment, SharedShape};
 use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS, debug};
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::{Obstacles, to_parry};
-use crate::continuous::{HingeRanges, arm_speeds, forward, free_joint_pose, interpolate_qpos};
+use crate::continuous::{
+    HingeRanges, arm_speeds, forward, free_joint_pose, interpolate_qpos, workpiece_travel,
+};
 use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
 use crate::planfile::{Step, VerdictInfo};
@@ -631,12 +633,7 @@ fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
         let arms_motion = (scene.manipulators.iter())
             .flat_map(|m| arm_speeds(m, qa, qb))
             .fold(0.0, f64::max);
-        let (ia, ib) = (
-            free_joint_pose(qa, wp.qpos_adr),
-            free_joint_pose(qb, wp.qpos_adr),
-        );
-        let wp_motion = (ib.translation.vector - ia.translation.vector).norm()
-            + extent * ia.rotation.angle_to(&ib.rotation);
+        let wp_motion = workpiece_travel(qa, qb, wp.qpos_adr, extent);
         let checks = ((arms_motion.max(wp_motion) / step_len).ceil() as usize).clamp(1, 10_000);
         for s in 1..=checks {
             let f = s as f64 / checks as f64;

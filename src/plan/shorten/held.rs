@@ -18,7 +18,7 @@ use parry3d_f64::query;
 use parry3d_f64::shape::{Capsule, SharedShape};
 
 use crate::clearance::{Obstacles, to_parry};
-use crate::continuous::{free_joint_pose, reach};
+use crate::continuous::{free_joint_pose, reach, workpiece_travel};
 use crate::scene::{Constraint, OrientationRule, Scene, Workpiece};
 
 /// The most a holder's tip may lie from its grasp point at a step of a held shortcut
@@ -91,9 +91,7 @@ impl<'a> WpTerms<'a> {
         if !self.moves {
             return 0.0;
         }
-        let (ia, ib) = (self.iso(a), self.iso(b));
-        (ib.translation.vector - ia.translation.vector).norm()
-            + self.extent * ia.rotation.angle_to(&ib.rotation)
+        workpiece_travel(a, b, self.wp.qpos_adr, self.extent)
     }
 
     /// The least signed distance from its geoms at `iso` to the obstacles, or `range` where
