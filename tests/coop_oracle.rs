@@ -1286,11 +1286,13 @@ fn held_arm_apart_following_agrees_with_exhaustive_search() {
         eprintln!("miss: {m}");
     }
     assert!(feasible >= 100, "feasible {feasible}");
-    // Measured (seed 0xc00b_0016, 500 instances, 5-8 s): 360 with an arm-apart path, 323
-    // found (89.7%; 318 without the roomy round, 304 with re-routes that avoid whole poses
-    // only), 54 refused rightly, 37 misses. Most misses are stuck at the first product
-    // step: a member keeps apart from every step the members followed before it take within
+    // Measured (seed 0xc00b_0016, 500 instances, 5-9 s): 360 with an arm-apart path, 337
+    // found (93.6%; 323 without the last round's joint search, `Follower::rounds` round 4;
+    // 318 without the roomy round, 304 with re-routes that avoid whole poses only), 54
+    // refused rightly, 23 misses. With the joint search in every following (not kept: fig.
+    // 11 took 3 s instead of 0.7 s), 342 (95.0%). Most misses are stuck at the first product
+    // steps: a member keeps apart from every step the members followed before it take within
     // that product step (the merge may pair any of them), where the search lets them take
     // turns. The target is 99%; this floor only guards against a regression.
-    assert!(share >= 0.85, "found {:.1}%", 100.0 * share);
+    assert!(share >= 0.92, "found {:.1}%", 100.0 * share);
 }

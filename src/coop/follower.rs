@@ -16,6 +16,9 @@ pub struct Follower<'f, 'p, 'a> {
     ends: (product::State, product::State),
     /// Poses the walk now avoids ([`Follower::reroute`]).
     avoid: Avoid,
+    /// The state budget of the joint search of [`Follower::apart`]'s followings (0: none;
+    /// [`Follower::rounds`] sets it for its last round).
+    joint: std::cell::Cell<usize>,
 }
 
 impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
@@ -34,6 +37,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             goal_chains,
             ends,
             avoid: Avoid::new(),
+            joint: std::cell::Cell::new(0),
         }
     }
 
@@ -86,7 +90,11 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     ///    round 1;
     /// 3. from the first walk again, walks that avoid only the product states where the last
     ///    one got stuck ([`Follower::reroute_state`]: the pose stays open with other top
-    ///    nodes).
+    ///    nodes);
+    /// 4. the first walk once more, each manipulator's following searching all its arms at
+    ///    once where its levelwise following gives up (on at most
+    ///    [`JOINT_LEVELS`](crate::tower::JOINT_LEVELS) arms, within
+    ///    [`JOINT_BUDGET`](crate::tower::JOINT_BUDGET) states: slow, so only here).
     ///
     /// `attempt` gets the follower at its current walk and returns the walk's steps, or its
     /// refusal and the product step where it got stuck. The first refusal is the one
@@ -99,7 +107,8 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         mut attempt: impl FnMut(&Follower) -> Result<T, (E, usize)>,
     ) -> Result<T, E> {
         let mut first = None;
-        for round in 0..3 {
+        self.joint.set(0);
+        for round in 0..4 {
             match round {
                 0 => {}
                 1 => {
@@ -107,18 +116,26 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
                         continue;
                     }
                 }
-                _ => self.restart(),
+                2 => self.restart(),
+                _ => {
+                    self.restart();
+                    self.joint.set(crate::tower::JOINT_BUDGET);
+                }
             }
-            for tried in 0..=reroutes {
+            let tries = if round == 3 { 0 } else { reroutes };
+            for tried in 0..=tries {
                 match attempt(self) {
                     Ok(t) => return Ok(t),
                     Err((why, step)) => {
                         first.get_or_insert(why);
+                        if tried == tries {
+                            break;
+                        }
                         let again = match round {
                             2 => self.reroute_state(step, cap),
                             _ => self.reroute(step, cap),
                         };
-                        if tried == reroutes || !again {
+                        if !again {
                             break;
                         }
                     }
@@ -161,8 +178,9 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         order: &[usize],
         budget: usize,
     ) -> Result<Vec<CoopStep>, CoopStuck> {
+        let budgets = (budget, self.joint.get());
         self.product
-            .follow_apart((&self.walk, &self.goal_chains), test, order, budget)
+            .follow_apart((&self.walk, &self.goal_chains), test, order, budgets)
     }
 
     /// The work-piece's pose at every product step.

@@ -404,7 +404,7 @@ impl Product<'_, '_> {
         (walk, goal_chains): (&[Vec<u32>], &[Vec<u32>]),
         test: &CoopTest,
         order: &[usize],
-        budget: usize,
+        budgets: (usize, usize),
     ) -> Result<Vec<CoopStep>, CoopStuck> {
         let mut followed = vec![(Vec::new(), Vec::new()); self.towers.len()];
         // Before a manipulator follows, what is fixed of it: its start at the first product
@@ -431,7 +431,12 @@ impl Product<'_, '_> {
                 test(m, i, joints, p, below.origin[at], &done)
             };
             let (steps, origin) = t
-                .follow_apart(&top, (&t.start_nodes, &goal_chains[m]), &level_test, budget)
+                .follow_apart(
+                    &top,
+                    (&t.start_nodes, &goal_chains[m]),
+                    &level_test,
+                    budgets,
+                )
                 .map_err(|level| CoopStuck { member: m, level })?;
             done[m] = Some(Followed {
                 points: steps

@@ -24,7 +24,7 @@ use crate::continuous::{HingeRanges, QposTracker, arm_speeds, forward, interpola
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
 use crate::scene::{JointKind, Manipulator, Scene};
-use crate::tower::{BACKTRACKS, STEP, StuckArm, Tower};
+use crate::tower::{BACKTRACKS, JOINT_BUDGET, JOINT_LEVELS, STEP, StuckArm, Tower};
 
 /// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
 /// far one arm of the continuous plan strays from its grid attitude): wide first, so a walk
@@ -136,7 +136,7 @@ pub(super) fn follow(
             .with_bends(inp.grid, &ends[0], &ends[1]);
         // A walk whose continuous form brings a pair too close is followed again with that
         // pair's grid gap widened, a few times, before the next rung.
-        for _ in 0..=WIDENINGS {
+        for widened in 0..=WIDENINGS {
             let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
                 if let Some(r) = &ranges {
                     let w = |i: usize| inp.grid.world(joints[i]);
@@ -155,7 +155,11 @@ pub(super) fn follow(
                 }
                 keep.below(inp.grid, k, joints, p, progress, STEP)
             };
-            let nodes = match tower.follow_apart(start, goal, &test, STATE_BUDGET) {
+            // The joint search (exhaustive within its budget, and slow on a large grid) runs
+            // once: where the narrowest rung's levelwise following gives up.
+            let last_try = scale == 0.0 && widened == 0;
+            let budgets = (STATE_BUDGET, if last_try { JOINT_BUDGET } else { 0 });
+            let nodes = match tower.follow_apart(start, goal, &test, budgets) {
                 Ok(n) => n,
                 Err(stuck) => {
                     debug(|| format!("rung {scale}: {stuck:?}"));
@@ -350,10 +354,17 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
             .join(", ")
     };
     let (what, point) = match why {
+        Refused::Stuck(s) if s.exhaustive => (
+            format!(
+                "no walk on the grid keeps every pair of its arms {:.4} m apart (the arm-arm margin): the search of all its arms at once went through every such configuration they can reach from the start, so no arm-clear path exists at this grid resolution",
+                inp.arm_margin
+            ),
+            None,
+        ),
         Refused::Stuck(s) => {
             let at = inp.grid.world(s.joints[s.arm - 1]);
             let what = format!(
-                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){} (the following places the arms from the base up and goes back down to the arms below at most {} times: this is not a proof that no arm-clear path exists)",
+                "its arm {} finds no way that keeps apart from {} once the arms below it reach step {} of their walk (joint {} at ({:.3}, {:.3}, {:.3})){} (the following places the arms from the base up and goes back down to the arms below at most {} times, then searches all arms at once when there are at most {JOINT_LEVELS}, within {JOINT_BUDGET} states: this is not a proof that no arm-clear path exists)",
                 s.arm,
                 if s.stuck.blocked_by.is_empty() {
                     "the arms below it".to_string()

@@ -18,6 +18,7 @@
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
 
+use super::joint::{JOINT_LEVELS, expand_joint};
 use super::level::Level;
 use crate::grid::{Grid, Point, cheb};
 
@@ -79,6 +80,23 @@ pub struct StuckLevel {
     pub stuck: Stuck,
     /// The step of the first walk (`Placed::origin`) that step `stuck.step` belongs to.
     pub origin: usize,
+    /// Set when the joint search of every level at once ([`expand_joint`]) ran out of states
+    /// within its budget: no walk of the levels over the walk the following started from
+    /// keeps them apart (over a base-rooted tower's fixed base: no arm-apart path at all).
+    pub exhaustive: bool,
+}
+
+impl StuckLevel {
+    /// Level `i` stuck over the walk `placed` of the levels below it, at `stuck.step`.
+    fn at(placed: &Placed, i: usize, stuck: Stuck) -> StuckLevel {
+        StuckLevel {
+            i,
+            joints: placed.points[stuck.step].clone(),
+            origin: placed.origin[stuck.step],
+            stuck,
+            exhaustive: false,
+        }
+    }
 }
 
 /// How many times [`follow_levels`] may go back to a level below the one that found no way.
@@ -101,6 +119,49 @@ const NOGOOD_STEPS: usize = 2;
 
 /// An arm-apart following over the levels `levels` in the order they are placed
 /// (`levels[0]` is the level of `placed`, the walk already fixed; `start[i]`, `goal[i]` are
+/// level `levels[i]`'s start and goal nodes): level by level ([`levelwise`]), and where that
+/// gives up and at most [`JOINT_LEVELS`] levels are to be placed, with a `joint_budget`, every
+/// level at once ([`expand_joint`], at most `joint_budget` states): it finds a walk whenever
+/// one exists over `placed`, or sets [`StuckLevel::exhaustive`] when it ran out of states.
+/// What is returned passes `apart` at every step, and the walk is the same on every run.
+pub(crate) fn follow_levels(
+    grid: &Grid,
+    levels: &[&Level],
+    (start, goal): (&[u32], &[u32]),
+    placed: Placed,
+    apart: &LevelTest,
+    (budget, joint_budget): (usize, usize),
+) -> Result<Placed, StuckLevel> {
+    let n = levels.len();
+    let fixed = (joint_budget > 0 && (2..=JOINT_LEVELS + 1).contains(&n)).then(|| placed.clone());
+    let mut worst = match levelwise(grid, levels, (start, goal), placed, apart, budget) {
+        Err(worst) => worst,
+        found => return found,
+    };
+    let Some(fixed) = fixed else {
+        return Err(worst);
+    };
+    let buffer = std::cell::RefCell::new(Vec::new());
+    let test = |j: usize, t: usize, _: u32, extra: &[Point], p: Point| {
+        // One buffer for the joints, not an allocation per state.
+        let mut joints = buffer.borrow_mut();
+        joints.clear();
+        joints.extend_from_slice(&fixed.points[t]);
+        joints.extend_from_slice(extra);
+        apart(j + 1, &joints, p, &fixed, t)
+    };
+    let ends = (&start[1..], &goal[1..]);
+    match expand_joint(grid, levels, &fixed, ends, &test, joint_budget) {
+        Ok(p) => Ok(p),
+        Err(s) => {
+            worst.exhaustive = !s.budget;
+            Err(worst)
+        }
+    }
+}
+
+/// The level-by-level part of [`follow_levels`] over the levels `levels` in the order they are placed
+/// (`levels[0]` is the level of `placed`, the walk already fixed; `start[i]`, `goal[i]` are
 /// level `levels[i]`'s start and goal nodes): each level by [`expand_apart`] against the walk
 /// below, and where it finds no way, the level below walks again together with it
 /// ([`expand_apart2`], a budget of `budget / 8`). Where that finds none either, the following
@@ -114,7 +175,7 @@ const NOGOOD_STEPS: usize = 2;
 /// [`BACKTRACKS`] times, then the following gives up
 /// with the furthest level that got stuck. No-goods only remove walks, so what is returned
 /// passes `apart` at every step, as without them, and the walk is the same on every run.
-pub(crate) fn follow_levels(
+fn levelwise(
     grid: &Grid,
     levels: &[&Level],
     (start, goal): (&[u32], &[u32]),
@@ -209,13 +270,8 @@ pub(crate) fn follow_levels(
                 i += 1;
             }
             Err(stuck) => {
-                let (placed, step) = (&walks[i - 1], stuck.step);
-                let here = StuckLevel {
-                    i,
-                    joints: placed.points[step].clone(),
-                    origin: placed.origin[step],
-                    stuck,
-                };
+                let step = stuck.step;
+                let here = StuckLevel::at(&walks[i - 1], i, stuck);
                 worst = worst.filter(|w| w.i >= here.i).or(Some(here));
                 // Level i - 1 walking again cannot help where the two-level search was
                 // exhaustive; when the level below that is the fixed walk the following
@@ -362,11 +418,11 @@ type Blocked = ahash::AHashMap<(usize, usize), usize>;
 
 /// What [`search`] looks for: the last step of the walk below, the first and last state of
 /// the new levels, and how many states it may expand.
-struct Search<S> {
-    last: usize,
-    start: S,
-    goal: S,
-    budget: usize,
+pub(super) struct Search<S> {
+    pub(super) last: usize,
+    pub(super) start: S,
+    pub(super) goal: S,
+    pub(super) budget: usize,
 }
 
 /// A* over the states `(t, s)`: step `t` of the walk below and the new levels' nodes `s`,
@@ -375,7 +431,7 @@ struct Search<S> {
 /// state's price on top of its [`STEP`] (at most `STEP`) or the arm in its way. States are
 /// expanded in a fixed order (f, then the later step, then the lower state), so the walk is
 /// the same on every run.
-fn search<S: Copy + Eq + Ord + std::hash::Hash>(
+pub(super) fn search<S: Copy + Eq + Ord + std::hash::Hash>(
     sp: Search<S>,
     h: impl Fn(usize, S) -> usize,
     successors: impl Fn(usize, S, &mut Vec<(usize, S)>),
@@ -441,7 +497,7 @@ fn search<S: Copy + Eq + Ord + std::hash::Hash>(
 
 /// The walk `placed` with the new levels of `states` (each state's nodes and joint points,
 /// lowest level first, from `levels`).
-fn extend<S: Copy>(
+pub(super) fn extend<S: Copy>(
     placed: &Placed,
     states: &[(usize, S)],
     levels: impl Fn(S) -> Vec<(u32, Point)>,

@@ -17,6 +17,9 @@ pub struct StuckArm {
     pub arm: usize,
     pub joints: Vec<Point>,
     pub stuck: Stuck,
+    /// The joint search of every arm at once ran out of states: no arm-apart walk exists on
+    /// this tower (see [`super::StuckLevel::exhaustive`]).
+    pub exhaustive: bool,
 }
 
 /// The tower of one manipulator: `levels[k]` for `k = 0..=N`.
@@ -116,17 +119,20 @@ impl<'a> Tower<'a> {
     /// while joints `0..k` stand at `joints`, `progress` (0 to 1) of the way along the walk
     /// below (`Ok(cost)`: apart, `cost` up to
     /// [`super::apart::STEP`] for a tight pass; `Err(arm)`: the arm in its way). Each
-    /// level is searched exhaustively for the given walk below it (at most `budget` states),
+    /// level is searched exhaustively for the given walk below it (at most `budgets.0` states),
     /// so a level fails only when the walk below leaves it no way; then the level below walks
-    /// again together with it (both searched at once), before the following gives up. Returns the walk as
-    /// [`Tower::follow`] does, or the arm that could not be placed, why, and the joints below
-    /// it at the step where it stopped.
+    /// again together with it (both searched at once), and the following backtracks. Where
+    /// that gives up on a chain of at most [`super::JOINT_LEVELS`] arms, all arms are searched
+    /// at once (at most `budgets.1` states; 0: not at all), which finds a walk whenever one
+    /// exists. Returns the walk as [`Tower::follow`] does, or the arm that could not be placed,
+    /// why, and the joints below it at the step where it stopped ([`StuckArm::exhaustive`]
+    /// when the search of all arms proved that there is no walk).
     pub fn follow_apart(
         &self,
         start: &[u32],
         goal: &[u32],
         apart: &ApartTest,
-        budget: usize,
+        budgets: (usize, usize),
     ) -> Result<Vec<Vec<u32>>, StuckArm> {
         assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
         let placed = Placed {
@@ -144,12 +150,13 @@ impl<'a> Tower<'a> {
                 t as f64 / (below.nodes.len() - 1).max(1) as f64,
             )
         };
-        follow_levels(self.grid, &levels, (start, goal), placed, &test, budget)
+        follow_levels(self.grid, &levels, (start, goal), placed, &test, budgets)
             .map(|p| p.nodes)
             .map_err(|s| StuckArm {
                 arm: s.i,
                 joints: s.joints,
                 stuck: s.stuck,
+                exhaustive: s.exhaustive,
             })
     }
 

@@ -27,6 +27,7 @@
 //! | `pairs` | step 4: edges between the components of adjacent points, and a level's edge blocks |
 //! | `follow` | the real-time part: the walk of one level from the walk of the level below |
 //! | `apart` | the same, keeping the new arm apart from the arms already placed (DESIGN §9) |
+//! | `joint` | where that gives up: every level still to place searched at once, exhaustive within a budget |
 //! | `base` | the base-rooted [`Tower`] |
 //! | `ranged` | the tower inside the joint ranges: nodes keyed by (point, attitude) at limited joints ([`ranged::build`]) |
 //! | `tip` | the tip-rooted [`TipTower`] (DESIGN §4) |
@@ -36,6 +37,7 @@ mod base;
 mod bulk;
 mod components;
 mod follow;
+mod joint;
 mod level;
 #[cfg(test)]
 mod oracle_apart;
@@ -51,6 +53,7 @@ mod within;
 
 pub use apart::{ApartTest, BACKTRACKS, LevelTest, Placed, STEP, Stuck, StuckLevel};
 pub use base::{StuckArm, Tower};
+pub use joint::{JOINT_BUDGET, JOINT_LEVELS};
 pub use level::{ArmSpace, Level, MapError, check_config};
 pub use stack::BuildError;
 pub use tip::TipTower;

@@ -11,9 +11,10 @@
 //!
 //! Asserted on every instance: a returned walk is valid at every step and a valid walk from
 //! start to goal; no walk is returned where the search finds none; no obstacle-only "no path"
-//! where the search finds an arm-apart path. Counted: the instances where the search finds an
-//! arm-apart path and the following is stuck (misses); the share found is printed, with the
-//! misses, and only a floor below the measured share is asserted.
+//! where the search finds an arm-apart path; no proof of "no arm-apart path" (the joint
+//! search run out of states, [`StuckArm::exhaustive`]) where the search finds one. Counted:
+//! the instances where the search finds an arm-apart path and the following is stuck
+//! (misses); the share found is printed, with the misses, and asserted at the issue's 99%.
 //!
 //! A second run adds joint ranges (issue 17): every joint but the base one may be limited (the
 //! angle between an arm and the arm below at most 30 to 150 degrees, or unlimited), the same
@@ -27,7 +28,7 @@ use rand::{Rng, SeedableRng};
 
 use super::ranged::{self, Bends};
 use super::testkit::Instance;
-use super::{STEP, StuckArm, Tower};
+use super::{JOINT_BUDGET, STEP, StuckArm, Tower};
 use crate::apart::SelfApart;
 use crate::grid::{Point, add, sub};
 use crate::planner::check_walk;
@@ -237,7 +238,7 @@ fn draw_case(rng: &mut StdRng, round: usize, ranges: bool) -> Case {
 }
 
 /// The planner's side: the tower's verdict, then the arm-apart following with the same test.
-fn plan(case: &Case) -> Outcome {
+fn plan(case: &Case, joint_budget: usize) -> Outcome {
     let grid = &case.inst.grid;
     let tower = Tower::build(grid, case.inst.arms(), &case.start, u64::MAX, |_| {})
         .expect("the start is clear");
@@ -254,7 +255,7 @@ fn plan(case: &Case) -> Outcome {
         }
         case.keep.below(grid, k, joints, p, progress, STEP)
     };
-    let found = match tower.follow_apart(&s, &g, &apart, 4_000_000) {
+    let found = match tower.follow_apart(&s, &g, &apart, (4_000_000, joint_budget)) {
         Err(_) if case.limits.iter().any(Option::is_some) => {
             // As the planner does: the tower inside the ranges decides, and follows.
             let arms = case.inst.arms();
@@ -275,7 +276,7 @@ fn plan(case: &Case) -> Outcome {
             };
             return walk_of(
                 &ranged,
-                ranged.follow_apart(&ranged.start_nodes, &g, &apart, 4_000_000),
+                ranged.follow_apart(&ranged.start_nodes, &g, &apart, (4_000_000, joint_budget)),
             );
         }
         r => r,
@@ -311,6 +312,8 @@ struct Tally {
     found: usize,
     /// Obstacle-only "path exists" but no arm-apart path: the following must refuse.
     refused: usize,
+    /// Refusals where the joint search ran out of states (a proof of no arm-apart path).
+    proved: usize,
     /// Obstacle-only "no path".
     no_path: usize,
     /// A path over the obstacles, none inside the ranges (the tower inside the ranges).
@@ -377,7 +380,7 @@ fn round(tally: &mut Tally, seed: u64, r: usize, ranges: bool) {
     let case = draw_case(&mut rng, r, ranges);
     let (path, visited) = exhaustive(&case);
     let reach = path.is_some();
-    let outcome = plan(&case);
+    let outcome = plan(&case, JOINT_BUDGET);
     let n = case.inst.shells.len();
     let tag = format!(
         "seed {seed} round {r}: grid {:?}, {n} arms, radii {:.2?}, gap {:.2}, dropped {:?}, \
@@ -426,6 +429,12 @@ fn round(tally: &mut Tally, seed: u64, r: usize, ranges: bool) {
             tally.no_path_in_range += 1;
         }
         Outcome::Stuck(stuck) => {
+            assert!(
+                !(stuck.exhaustive && reach),
+                "{tag}: the joint search says it searched every state, but the search finds an \
+                 arm-apart path"
+            );
+            tally.proved += stuck.exhaustive as usize;
             let Some(path) = path else {
                 tally.refused += 1;
                 return;
@@ -455,12 +464,16 @@ fn follow_apart_agrees_with_exhaustive_search() {
     let share = report(&tally);
     assert!(tally.instances >= 500);
     assert!(tally.feasible >= 100, "feasible {}", tally.feasible);
-    // Measured (seed 16, 1000 rounds, 5-9 s): 935 feasible, 914 found (97.8%); planar 2 arms
-    // 256 of 256, 3 arms 211 of 213, 4 arms 248 of 267; spatial 2 arms 104 of 104, 3 arms 95
-    // of 95 (91.2% before the two-level fallback of `follow_apart`, 97.6% before its
-    // backtracking). The issue's target is
-    // 99%; this floor only guards against a regression below what is reached.
-    assert!(share >= 0.95, "found {:.1}%", 100.0 * share);
+    // Measured (seed 16, 1000 rounds, 5-9 s): 935 feasible, 935 found (100%), the 3 refused
+    // all proved by the joint search. Without the joint search (joint budget 0): 914 found
+    // (97.8%; planar 3 arms 211 of 213, 4 arms 248 of 267, the misses' searches visiting 17
+    // to 1038 configurations); 91.2% before the two-level fallback, 97.6% before the
+    // backtracking. The issue's target is 99%.
+    assert!(share >= 0.99, "found {:.1}%", 100.0 * share);
+    assert_eq!(
+        tally.proved, tally.refused,
+        "every refusal on these small chains is a proof"
+    );
 }
 
 /// Joint ranges (issue 17): the same oracle with every joint but the base one limited, from
@@ -484,13 +497,16 @@ fn follow_apart_with_joint_ranges_agrees_with_exhaustive_search() {
         "{} decided by the ranges",
         tally.no_path_in_range
     );
-    // Measured (seed 17, 600 rounds, 1.3 s): 506 with an in-range arm-apart path, 499 found
-    // (98.6%; 94.9% before the tower inside the ranges); planar 2 arms 152 of 152, 3 arms 125
-    // of 126, 4 arms 111 of 117; spatial 2 arms 59 of 59, 3 arms 52 of 52; 65 where the
-    // obstacles allow a path and the ranges do not, all proved (exit 3; before, exit 4), and
-    // 7 with an in-range path but no arm-apart one. This floor only guards against a
-    // regression.
-    assert!(share >= 0.97, "found {:.1}%", 100.0 * share);
+    // Measured (seed 17, 600 rounds, 1.3 s): 506 with an in-range arm-apart path, 506 found
+    // (100%; 499, 98.6%, without the joint search; 94.9% before the tower inside the
+    // ranges); 65 where the obstacles allow a path and the ranges do not, all proved (exit 3;
+    // before, exit 4), and 7 with an in-range path but no arm-apart one, all 7 proved by the
+    // joint search.
+    assert!(share >= 0.99, "found {:.1}%", 100.0 * share);
+    assert_eq!(
+        tally.proved, tally.refused,
+        "every refusal on these small chains is a proof"
+    );
 }
 
 /// Print the tally (share, kinds, misses, the smallest miss's walk) and return the share.
@@ -498,7 +514,7 @@ fn report(tally: &Tally) -> f64 {
     let share = tally.found as f64 / tally.feasible.max(1) as f64;
     println!(
         "instances {}, obstacle-only no path {}, no in-range path {}, arm-apart feasible {}, \
-         found {} ({:.1}%), refused rightly {}, misses {}",
+         found {} ({:.1}%), refused rightly {} ({} proved by the joint search), misses {}",
         tally.instances,
         tally.no_path,
         tally.no_path_in_range,
@@ -506,6 +522,7 @@ fn report(tally: &Tally) -> f64 {
         tally.found,
         100.0 * share,
         tally.refused,
+        tally.proved,
         tally.misses.len()
     );
     for (kind, (feasible, found)) in &tally.by_kind {
@@ -531,8 +548,7 @@ fn report(tally: &Tally) -> f64 {
 #[test]
 fn backtracking_finds_the_walk_where_the_arm_below_must_walk_again() {
     let (seed, r) = (16u64, 910usize);
-    let mut rng = StdRng::seed_from_u64(seed ^ (r as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-    let case = draw_case(&mut rng, r, false);
+    let case = drawn(seed, r);
     assert_eq!(
         case.inst.shells.len(),
         4,
@@ -542,15 +558,48 @@ fn backtracking_finds_the_walk_where_the_arm_below_must_walk_again() {
         exhaustive(&case).0.is_some(),
         "the search finds an arm-apart path"
     );
-    let Outcome::Walk(walk) = plan(&case) else {
+    // Without the joint search: the backtracking alone finds it.
+    let Outcome::Walk(walk) = plan(&case, 0) else {
         panic!("no walk found");
     };
+    assert_walk_apart(&case, &walk);
+}
+
+/// The joint search (a regression guard): seed 16, round 326 is a 3-arm instance where the
+/// level-by-level following gives up (arm 3 blocked by arm 1, with backtracking), so without
+/// the joint search it is stuck; with it, it returns a walk, valid and arm-apart at every step.
+#[test]
+fn the_joint_search_finds_the_walk_the_levelwise_following_misses() {
+    let (seed, r) = (16u64, 326usize);
+    let case = drawn(seed, r);
+    assert!(
+        exhaustive(&case).0.is_some(),
+        "the search finds an arm-apart path"
+    );
+    let Outcome::Stuck(stuck) = plan(&case, 0) else {
+        panic!("the levelwise following alone finds it: the guard no longer guards");
+    };
+    assert!(!stuck.exhaustive, "no joint search, no proof");
+    let Outcome::Walk(walk) = plan(&case, JOINT_BUDGET) else {
+        panic!("the joint search finds no walk");
+    };
+    assert_walk_apart(&case, &walk);
+}
+
+/// The case of round `r` of `seed`, without ranges, as [`round`] draws it.
+fn drawn(seed: u64, r: usize) -> Case {
+    let mut rng = StdRng::seed_from_u64(seed ^ (r as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    draw_case(&mut rng, r, false)
+}
+
+/// `walk` is a valid walk from the case's start to its goal, arm-apart at every step.
+fn assert_walk_apart(case: &Case, walk: &[Vec<Point>]) {
     let arms = case.inst.arms();
     assert_eq!(
-        check_walk(&case.inst.grid, &arms, &case.start, &case.goal, &walk),
+        check_walk(&case.inst.grid, &arms, &case.start, &case.goal, walk),
         Ok(())
     );
-    for c in &walk {
-        assert!(valid(&case, c) && too_close(&case, c).is_none(), "{c:?}");
+    for c in walk {
+        assert!(valid(case, c) && too_close(case, c).is_none(), "{c:?}");
     }
 }

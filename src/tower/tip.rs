@@ -123,13 +123,16 @@ impl<'a> TipTower<'a> {
     /// arms `k + 1..=N`. `apart(i, joints, p, below, t)` says whether the `i`-th arm placed
     /// (arm `N + 1 - i`) may have its lower end at grid point `p` while the joints above stand
     /// at `joints` (tip first), at step `t` of the walk `below` (whose `origin[t]` is the step
-    /// of `walk`). Returns the walk as [`TipTower::follow`] does, or where it stopped.
+    /// of `walk`). At most `budgets.0` states per level search, and `budgets.1` for the
+    /// search of all levels at once where the levelwise following gives up (0: none; see
+    /// [`follow_levels`](super::apart::follow_levels)). Returns the walk as
+    /// [`TipTower::follow`] does, or where it stopped.
     pub fn follow_apart(
         &self,
         walk: &[u32],
         (start, goal): (&[u32], &[u32]),
         apart: &LevelTest,
-        budget: usize,
+        budgets: (usize, usize),
     ) -> Result<(Vec<Vec<u32>>, Vec<usize>), StuckLevel> {
         let n = self.arms();
         assert_eq!(walk.first(), Some(&start[n]), "walk starts at the start");
@@ -143,7 +146,7 @@ impl<'a> TipTower<'a> {
         let levels: Vec<&Level> = self.levels.iter().rev().collect();
         let rev = |c: &[u32]| c.iter().rev().copied().collect::<Vec<u32>>();
         let (s, g) = (rev(start), rev(goal));
-        let placed = follow_levels(self.grid, &levels, (&s, &g), placed, apart, budget)?;
+        let placed = follow_levels(self.grid, &levels, (&s, &g), placed, apart, budgets)?;
         let steps = placed.nodes.into_iter().map(|c| rev(&c)).collect();
         Ok((steps, placed.origin))
     }
@@ -253,7 +256,7 @@ mod tests {
             if i != 1 || p[1] >= 5 { Ok(0) } else { Err(7) }
         };
         let (steps, origin) = tower
-            .follow_apart(&walk, (&tower.start_nodes, &goal), &up, 1_000_000)
+            .follow_apart(&walk, (&tower.start_nodes, &goal), &up, (1_000_000, 0))
             .expect("the elbow can stay up");
         let chain = |st: &Vec<u32>| -> Vec<Point> {
             st.iter()
@@ -280,7 +283,7 @@ mod tests {
         assert_eq!(*origin.last().unwrap(), walk.len() - 1);
         let never = |_: usize, _: &[Point], _: Point, _: &Placed, _: usize| Err(7);
         let stuck = tower
-            .follow_apart(&walk, (&tower.start_nodes, &goal), &never, 1_000_000)
+            .follow_apart(&walk, (&tower.start_nodes, &goal), &never, (1_000_000, 0))
             .expect_err("no elbow is allowed");
         assert_eq!((stuck.i, stuck.stuck.step, stuck.origin), (1, 0, 0));
         assert_eq!(stuck.stuck.blocked_by, [7]);
