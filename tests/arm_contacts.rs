@@ -51,6 +51,20 @@ const CURLED: &str = r#"<mujoco model="curl"><compiler angle="radian"/><custom><
 <site name="arm_tip" pos="0.4 0 0"/></body></body></body></body></worldbody>
 <keyframe><key name="start" qpos="0 1.3962634015954636 1.3962634015954636 1.3962634015954636"/><key name="goal" qpos="0 -1.3962634015954636 -1.3962634015954636 -1.3962634015954636"/></keyframe></mujoco>"#;
 
+/// Three arms whose first arm is held in a slot (it turns only about 8 degrees) and whose
+/// second cannot reach round the first's end (a wall): arms 2 and 3 fold above arm 1 at the
+/// start and below it at the goal, so joint 3 must cross arm 1 on the way; the keyframes
+/// themselves keep every pair apart.
+const FOLDED: &str = r#"<mujoco model="proof_fold3"><compiler angle="radian"/><option gravity="0 0 0"/><custom><numeric name="bfa_cell" data="0.05"/><numeric name="bfa_bounds" data="-0.3 -0.65 0.9 0.65"/></custom>
+<worldbody><geom name="wall_right" type="box" pos="0.8 0 0" size="0.05 0.6 0.1"/><geom name="wall_left" type="box" pos="-0.2 0 0" size="0.05 0.6 0.1"/>
+<geom name="wall_top" type="box" pos="0.3 0.55 0" size="0.55 0.05 0.1"/><geom name="wall_bottom" type="box" pos="0.3 -0.55 0" size="0.55 0.05 0.1"/>
+<geom name="slot_upper" type="box" pos="0.025 0.15 0" size="0.175 0.05 0.1"/><geom name="slot_lower" type="box" pos="0.025 -0.15 0" size="0.175 0.05 0.1"/>
+<body name="arm" pos="0 0 0"><joint name="arm_j1" type="hinge" axis="0 0 1"/><geom name="arm_arm1" type="capsule" fromto="0 0 0 0.6 0 0" size="0.02"/>
+<body name="arm_b2" pos="0.6 0 0"><joint name="arm_j2" type="hinge" axis="0 0 1"/><geom name="arm_arm2" type="capsule" fromto="0 0 0 0.3 0 0" size="0.02"/>
+<body name="arm_b3" pos="0.3 0 0"><joint name="arm_j3" type="hinge" axis="0 0 1"/><geom name="arm_arm3" type="capsule" fromto="0 0 0 0.25 0 0" size="0.02"/>
+<site name="arm_tip" pos="0.25 0 0"/></body></body></body></worldbody>
+<keyframe><key name="start" qpos="0 2.0943951023931957 0.5235987755982988"/><key name="goal" qpos="0 -2.0943951023931957 -0.5235987755982988"/></keyframe></mujoco>"#;
+
 /// Three arms whose third arm crosses the first at the goal keyframe; the third arm is in
 /// another collision group (`contype`/`conaffinity` 2 against the first arm's 1), so MuJoCo
 /// never collides the two.
@@ -179,6 +193,25 @@ fn arms_that_mujoco_does_not_collide_may_pass_each_other() {
         err.contains("its arms 1 and 3 overlap") && err.contains("goal keyframe"),
         "{err}"
     );
+}
+
+/// Where every obstacle-free path passes one arm through another, a chain of at most 6 arms
+/// gets a proof, not a shrug: exit 4 saying that the search of all arms at once went through
+/// every arm-clear configuration (not "this is not a proof"), and the obstacle-only plan
+/// (`--allow-arm-contacts`) that exists has arms 1 and 3 in contact in MuJoCo.
+#[test]
+fn a_chain_that_must_cross_itself_gets_exit_4_with_a_proof() {
+    let (code, err, _) = plan_and_validate(FOLDED, &[]);
+    assert_eq!(code, 4, "{err}");
+    assert!(
+        err.contains("no arm-clear path exists at this grid resolution")
+            && !err.contains("not a proof"),
+        "{err}"
+    );
+    let (code, err, v) = plan_and_validate(FOLDED, &["--allow-arm-contacts"]);
+    assert_eq!(code, 0, "{err}");
+    let (vcode, self_events) = v.unwrap();
+    assert!(vcode == 1 && self_events > 0, "obstacle-only: {v:?}");
 }
 
 /// `--arm-margin` takes a gap in metres; a negative or non-numeric one is bad input (exit 2),
