@@ -372,20 +372,11 @@ fn a_long_turn_is_checked_along_its_arc() {
     let p = planned(&m);
     let man = &m.scene.manipulators[0];
     let last = man.arms.last().unwrap();
-    let mut swing = p.clone();
     let a = p.steps[0].qpos.clone();
     let mut b = a.clone();
     let turn = 4.5; // below the 3/4 turn a step may take
     b[last.qpos_adr] += turn;
-    swing.steps = [a, b]
-        .into_iter()
-        .map(|qpos| Step {
-            grid: p.steps[0].grid.clone(),
-            pose: None,
-            qpos,
-            t: None,
-        })
-        .collect();
+    let swing = with_steps(&p, vec![a, b]);
     let r = validate(&m, &swing, &ValidateOptions::default()).unwrap();
     let arc = turn * last.length;
     let chord = 2.0 * last.length * (turn / 2.0).sin().abs();
@@ -398,4 +389,67 @@ fn a_long_turn_is_checked_along_its_arc() {
         r.checks - 1,
         r.max_motion_per_check
     );
+}
+
+/// The report's min clearance covers the motion between the steps, not only the steps: a step
+/// of Fig. 2's two arms whose last hinge swings 3 rad reports, per class, no more than the same motion cut into
+/// 64 steps does at its steps (to within what two checks apart can differ: both arms of a pair
+/// move at most `max_motion_per_check` between two checks), and the swing comes closer to
+/// something than either end of it, so the figure is not the ends' alone.
+#[test]
+fn min_clearance_is_measured_between_the_steps() {
+    let m = model("fig2_2arms.xml");
+    let p = planned(&m);
+    let last = m.scene.manipulators[0].arms.last().unwrap();
+    let a = p.steps[0].qpos.clone();
+    let mut b = a.clone();
+    b[last.qpos_adr] += 3.0;
+    let with = |qs| validate(&m, &with_steps(&p, qs), &ValidateOptions::default()).unwrap();
+    let one = with(vec![a.clone(), b.clone()]);
+    let cut = with(
+        (0..=64)
+            .map(|i| {
+                let f = i as f64 / 64.0;
+                bfa::continuous::interpolate_qpos(&m.scene.manipulators, None, &a, &b, f)
+            })
+            .collect(),
+    );
+    let slack = 2.0 * one.max_motion_per_check + 1e-9;
+    let mut dips = 0;
+    for (class, c) in &cut.min_clearance {
+        let d = one.min_clearance[class].distance;
+        assert!(
+            d <= c.distance + slack,
+            "{class}: one step reports {d} m, the 64 steps {} m",
+            c.distance
+        );
+        let ends = &cut.step_clearance[class];
+        let end = ends[0]
+            .unwrap_or(f64::INFINITY)
+            .min(ends[64].unwrap_or(f64::INFINITY));
+        dips += (d < end - 0.05) as usize;
+        eprintln!(
+            "{class}: one step {d:.4} m, 64 steps {:.4} m, ends {end:.4} m",
+            c.distance
+        );
+    }
+    assert!(
+        dips > 0,
+        "the swing comes no closer to anything than its ends"
+    );
+}
+
+/// Plan `p` with its steps replaced by the configurations `qs` (the first step's grid points
+/// on each, no pose, no time).
+fn with_steps(p: &PlanFile, qs: Vec<Vec<f64>>) -> PlanFile {
+    let mut plan = p.clone();
+    plan.steps = (qs.into_iter())
+        .map(|qpos| Step {
+            grid: p.steps[0].grid.clone(),
+            pose: None,
+            qpos,
+            t: None,
+        })
+        .collect();
+    plan
 }

@@ -176,16 +176,20 @@ fn axis_gap(b: &([f64; 3], [f64; 3]), p0: &Vector3<f64>, p1: &Vector3<f64>) -> f
 }
 
 impl Checker<'_> {
-    /// Check configuration `at.q`: its events and disagreements go to `out`, and at a plan
-    /// step its smallest arm-obstacle distance.
+    /// Check configuration `at.q`: its events and disagreements go to `out`, and the motion's
+    /// smallest distances so far are lowered where it comes closer (at the plan step itself,
+    /// the caller measures the work-piece and arm-arm ones, [`Checker::step_figures`]).
     pub(super) fn check(&mut self, at: &At, out: &mut MotionResult) {
         self.mujoco_contacts(at.q);
-        self.parry_arms(at.at_step);
+        self.parry_arms(out.step_obstacle_min.map(|m| m.0));
         self.step_obstacle_min(out);
         self.parry_workpiece();
         // one entry per (arm or work-piece geom, obstacle)
         self.scratch.parry.sort_unstable_by_key(|p| p.0);
         self.events(at, out);
+        if !at.at_step {
+            self.distance_figures(out);
+        }
     }
 
     /// Kinematics and collision at `q`; MuJoCo's contacts, deepest per geom pair (the first
@@ -214,9 +218,11 @@ impl Checker<'_> {
     }
 
     /// parry3d cross-check of every arm against the obstacles near it: MuJoCo's capsule-box
-    /// collider can miss a deep penetration. At a plan step the pairs in the clearance range
-    /// are kept for [`Checker::step_obstacle_min`] instead.
-    fn parry_arms(&mut self, at_step: bool) {
+    /// collider can miss a deep penetration. The pairs in the clearance range are kept for
+    /// [`Checker::step_obstacle_min`]: [`CLEARANCE_RANGE`] at the motion's first check, then
+    /// only those that may come closer than `least`, the motion's smallest distance so far
+    /// (or may touch).
+    fn parry_arms(&mut self, least: Option<f64>) {
         let Checker {
             probe,
             ctx,
@@ -238,11 +244,9 @@ impl Checker<'_> {
                 let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
                 let half = m.geom_size()[ga][1];
                 let (p0, p1) = (c - half * z, c + half * z);
-                // At the plan step itself also measure the clearance of farther obstacles.
-                let range = if at_step {
-                    CLEARANCE_RANGE
-                } else {
-                    a.radius + opts.tolerance
+                let range = match least {
+                    None => CLEARANCE_RANGE,
+                    Some(d) => d.max(opts.tolerance).min(CLEARANCE_RANGE) + a.radius,
                 };
                 // `near` is a bounding-box test along each axis; skip it when no obstacle's box
                 // is close along some axis (most checks of most arms).
@@ -254,24 +258,18 @@ impl Checker<'_> {
                     continue;
                 }
                 for oi in obstacles.near(&p0, &p1, range) {
-                    if at_step {
-                        let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - a.radius - 1e-9;
-                        step_pairs.push((ga, oi, p0, p1, a.radius, lb));
-                        continue;
-                    }
-                    let d = obstacles.capsule_signed_distance(&p0, &p1, a.radius, oi);
-                    let go = g.obstacle_geom[oi];
-                    parry.push(((ga.min(go), ga.max(go)), d));
+                    let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - a.radius - 1e-9;
+                    step_pairs.push((ga, oi, p0, p1, a.radius, lb));
                 }
             }
         }
     }
 
-    /// At the plan step: the smallest signed distance, over the pairs in (arm, obstacle) order
-    /// (the first of the smallest). A pair whose bound is above the tolerance (so no event)
-    /// and above that of a measured pair, or not below the nearest found so far, cannot
-    /// change it: its exact query is skipped. The pair of the smallest bound is measured
-    /// first, for the tightest such distance. (No pairs off the plan steps.)
+    /// The smallest arm-obstacle signed distance of the motion so far, lowered by the pairs of
+    /// this check in (arm, obstacle) order (the first of the smallest). A pair whose bound is
+    /// above the tolerance (so no event) and above that of a measured pair, or not below the
+    /// nearest found so far, cannot change it: its exact query is skipped. The pair of the
+    /// smallest bound is measured first, for the tightest such distance.
     fn step_obstacle_min(&mut self, out: &mut MotionResult) {
         let (g, obstacles, opts) = (&self.ctx.g, &self.ctx.obstacles, self.ctx.opts);
         let (step_pairs, parry) = (&self.scratch.step_pairs, &mut self.scratch.parry);

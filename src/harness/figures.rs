@@ -1,6 +1,6 @@
-//! The figures at a plan step, measured after the motion's last check on the same
-//! `MjData`: the closure residual of the grasps and the smallest work-piece-obstacle, self
-//! and inter-manipulator distances (MuJoCo's geom distance).
+//! The figures of a motion, on the checker's `MjData`: at every check the smallest
+//! work-piece-obstacle, self and inter-manipulator distances (MuJoCo's geom distance) so far,
+//! and at the plan step (after the motion's last check) the closure residual of the grasps.
 
 use nalgebra::Vector3;
 
@@ -11,21 +11,10 @@ use super::report::MotionResult;
 impl Checker<'_> {
     /// The figures at a plan step, after the motion's last check (at `checked`, which may differ
     /// from the step's own `qpos` by rounding of the interpolation): MuJoCo's kinematics at the
-    /// step's `qpos` (rerun only when they differ), then the closure residual and the smallest
-    /// work-piece-obstacle and arm-arm distances.
-    pub(super) fn step_figures(
-        &mut self,
-        checked: &[f64],
-        qpos: &[f64],
-        points: &[Vec<Vector3<f64>>],
-        out: &mut MotionResult,
-    ) {
-        let Checker {
-            probe,
-            ctx,
-            scratch,
-        } = self;
-        let (scene, g) = (&ctx.model.scene, &ctx.g);
+    /// step's `qpos` (rerun only when they differ), then the closure residual and the
+    /// smallest work-piece-obstacle and arm-arm distances ([`Checker::distance_figures`]).
+    pub(super) fn step_figures(&mut self, checked: &[f64], qpos: &[f64], out: &mut MotionResult) {
+        let Checker { probe, ctx, .. } = self;
         if checked
             .iter()
             .zip(qpos)
@@ -46,36 +35,47 @@ impl Checker<'_> {
             let r = (Vector3::new(tip[0], tip[1], tip[2]) - want).norm();
             out.closure = Some(out.closure.unwrap_or(0.0).max(r));
         }
+        self.distance_figures(out);
+    }
+
+    /// The motion's smallest work-piece-obstacle and arm-arm distances so far, lowered where
+    /// the configuration of MuJoCo's last kinematics comes closer (MuJoCo's geom distance);
+    /// only the pairs that may come closer than the smallest so far are measured.
+    pub(super) fn distance_figures(&mut self, out: &mut MotionResult) {
+        let Checker {
+            probe,
+            ctx,
+            scratch,
+        } = self;
+        let (scene, g) = (&ctx.model.scene, &ctx.g);
         // The smallest distance of a class and the first pair (in measuring order) with it.
         let keep = |slot: &mut Option<(f64, usize, usize)>, d: f64, g1: usize, g2: usize| {
             if slot.is_none_or(|(best, _, _)| d < best) {
                 *slot = Some((d, g1, g2));
             }
         };
-        // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms).
+        // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms), up to the
+        // smallest so far.
         for &gw in &g.workpiece_geom {
             for &go in &g.obstacle_geom {
-                let d = probe.data.geom_distance(gw, go, 10.0, None);
-                if d < 10.0 {
+                let most = out.step_min[0].map_or(10.0, |m| m.0);
+                let d = probe.data.geom_distance(gw, go, most, None);
+                if d < most {
                     keep(&mut out.step_min[0], d, gw, go);
                 }
             }
         }
         // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
         // exact), for the pairs that matter: in order of a cheap lower bound (bounding
-        // spheres), stopping once the bound exceeds the smallest distance found.
+        // spheres about MuJoCo's capsule centres), stopping once the bound exceeds the
+        // smallest distance found.
+        let xpos = probe.data.geom_xpos();
         let segs = &mut scratch.segs;
         segs.clear();
         for (mi, man) in scene.manipulators.iter().enumerate() {
-            // `forward`'s points of this manipulator: arms + 1 of them.
-            let pts = &points[mi];
             for (k, a) in man.arms.iter().enumerate() {
-                segs.push((
-                    mi,
-                    k,
-                    (pts[k] + pts[k + 1]) / 2.0,
-                    a.length / 2.0 + a.radius,
-                ));
+                let c = Vector3::from(xpos[g.arm_geom[mi][k]]);
+                segs.push((mi, k, c, a.length / 2.0 + a.radius));
             }
         }
         for (slot, class) in [(1, Class::SelfCollision), (2, Class::InterManipulator)] {
@@ -94,7 +94,7 @@ impl Checker<'_> {
             // Popped in (bound, geoms) order; usually only a few before the bound passes the
             // nearest pair, so a heap beats sorting them all.
             let mut heap = std::collections::BinaryHeap::from(std::mem::take(cands));
-            let mut best = f64::INFINITY;
+            let mut best = out.step_min[slot].map_or(f64::INFINITY, |m| m.0);
             while let Some(Cand(lb, ga, gb)) = heap.pop() {
                 if lb > best {
                     break;

@@ -43,7 +43,7 @@ use crate::mjcf::LoadedModel;
 use crate::planfile::PlanFile;
 use contacts::Ctx;
 use probe::Names;
-use replay::{Replay, joint_points, substeps};
+use replay::{Replay, substeps};
 use report::{summarise_events, summarise_steps};
 
 /// Options of a validation run.
@@ -82,18 +82,12 @@ pub fn validate(
     fits::check_turns(model, plan)?;
     let scene = &model.scene;
     let ctx = Ctx::new(model, opts)?;
-    let points = joint_points(model, plan);
     let (step_len, subs) = substeps(model, plan, opts)?;
     let n = plan.steps.len();
     let checks: usize = subs.iter().sum();
 
     // Per motion, in parallel; results kept in step order.
-    let per_motion = Replay {
-        plan,
-        points: &points,
-        subs: &subs,
-    }
-    .run(&ctx);
+    let per_motion = Replay { plan, subs: &subs }.run(&ctx);
 
     let names = Names(&model.mj);
     let ev = summarise_events(&per_motion, names);

@@ -5,10 +5,9 @@
 //!
 //! Every plan here passed [`check_plan_fits`] (each step has the model's nq finite values;
 //! every joint's and the work-piece's coordinates are inside them), so the indexing of a
-//! step's qpos below is in range; steps, `points` and `subs` have one entry per plan step.
+//! step's qpos below is in range; steps and `subs` have one entry per plan step.
 
 use mujoco_rs::prelude::*;
-use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::ValidateOptions;
@@ -16,7 +15,7 @@ use super::contacts::{At, Checker, Ctx, Scratch};
 use super::fits::{MAX_CHECKS_PER_STEP, ValidateError, check_plan_fits};
 use super::probe::Probe;
 use super::report::MotionResult;
-use crate::continuous::{arm_speeds, forward, interpolate_qpos, workpiece_travel};
+use crate::continuous::{arm_speeds, interpolate_qpos, workpiece_travel};
 use crate::mjcf::LoadedModel;
 use crate::planfile::PlanFile;
 
@@ -117,26 +116,9 @@ impl Mover {
     }
 }
 
-/// The joint positions (base first, tip last) of every manipulator at every plan step.
-pub(super) fn joint_points(model: &LoadedModel, plan: &PlanFile) -> Vec<Vec<Vec<Vector3<f64>>>> {
-    plan.steps
-        .iter()
-        .map(|st| {
-            model
-                .scene
-                .manipulators
-                .iter()
-                .map(|m| forward(m, &st.qpos).0)
-                .collect()
-        })
-        .collect()
-}
-
-/// A plan to replay: its steps, the joint points at every step ([`joint_points`]) and the
-/// checks of every motion ([`substeps`]).
+/// A plan to replay: its steps and the checks of every motion ([`substeps`]).
 pub(super) struct Replay<'a> {
     pub(super) plan: &'a PlanFile,
-    pub(super) points: &'a [Vec<Vec<Vector3<f64>>>],
     pub(super) subs: &'a [usize],
 }
 
@@ -195,7 +177,7 @@ impl Replay<'_> {
             };
             checker.check(&at, &mut out);
             if at_step {
-                checker.step_figures(q, &plan.steps[t].qpos, &self.points[t], &mut out);
+                checker.step_figures(q, &plan.steps[t].qpos, &mut out);
             }
         }
         out

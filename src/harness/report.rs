@@ -57,12 +57,13 @@ pub struct ClassSummary {
     pub worst: Option<Event>,
 }
 
-/// Smallest clearance of a class along the path (at the plan's steps).
+/// Smallest clearance of a class along the path: over every check (the plan's steps and the
+/// substeps between them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Clearance {
     /// Signed distance (metres; negative = penetration).
     pub distance: f64,
-    /// Step where it occurs.
+    /// The plan step whose motion (from the step before it) holds it, or the step itself.
     pub step: usize,
     /// The two geoms.
     pub geom1: String,
@@ -108,10 +109,11 @@ pub struct Report {
     pub events: Vec<Event>,
     /// Whether `events` was cut at [`MAX_LISTED_EVENTS`].
     pub events_truncated: bool,
-    /// Smallest clearance per class at the plan's steps (classes that have pairs).
+    /// Smallest clearance per class over every check, substeps included (classes that have
+    /// pairs).
     pub min_clearance: BTreeMap<String, Clearance>,
-    /// Smallest clearance per class at every plan step (for plots; none where the class has
-    /// no pair near).
+    /// Smallest clearance per class over the motion into every plan step, the step included
+    /// (for plots; none where the class has no pair near).
     pub step_clearance: BTreeMap<String, Vec<Option<f64>>>,
     /// Joints outside their range.
     pub joint_range_violations: Vec<RangeViolation>,
@@ -133,12 +135,12 @@ pub(super) struct MotionResult {
     /// Checks where MuJoCo and parry3d disagree, and the first described.
     pub(super) disagreements: usize,
     pub(super) first_disagreement: Option<String>,
-    /// At the plan step itself (the motion's last check): the smallest arm-obstacle signed
-    /// distance and its geoms.
+    /// Over the motion's checks (its substeps and the plan step itself): the smallest
+    /// arm-obstacle signed distance and its geoms.
     pub(super) step_obstacle_min: Option<(f64, usize, usize)>,
-    /// At the plan step: the smallest work-piece-obstacle, self and inter-manipulator
-    /// distance (MuJoCo's geom distance) and the first pair (in the order measured) that has
-    /// it.
+    /// Over the motion's checks: the smallest work-piece-obstacle, self and
+    /// inter-manipulator distance (MuJoCo's geom distance) and the first pair (in the order
+    /// measured) that has it.
     pub(super) step_min: [Option<(f64, usize, usize)>; 3],
     /// At the plan step: the largest distance between a holding tip and its grasp point
     /// (none without work-pieces).
@@ -287,8 +289,8 @@ pub(super) struct StepSummary {
     pub(super) closure: Option<f64>,
 }
 
-/// Clearance and joint ranges at the plan's steps, from the figures measured at each step
-/// (`per_motion[t]` for step `t`).
+/// Clearance over the motions and joint ranges at the plan's steps, from the figures of each
+/// motion (`per_motion[t]` for the motion into step `t`).
 pub(super) fn summarise_steps(
     scene: &Scene,
     plan: &PlanFile,
@@ -331,7 +333,7 @@ pub(super) fn summarise_steps(
             }
         };
         // Arm-obstacle: parry's exact signed distance (MuJoCo's mj_geomDistance is wrong for
-        // a capsule piercing a box), measured by the check at the step itself.
+        // a capsule piercing a box), measured at the motion's checks.
         if let Some((d, ga, go)) = *obstacle_min {
             note(Class::ArmObstacle, d, ga, go);
         }
