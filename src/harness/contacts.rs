@@ -82,32 +82,9 @@ impl<'a> Ctx<'a> {
     }
 }
 
-/// An arm-arm pair for the clearance at a plan step: (lower bound on the distance, geom,
-/// geom). Ordered by bound, then geoms (`total_cmp`), reversed: a `BinaryHeap` of them pops
-/// the smallest first.
-pub(super) struct Cand(pub(super) f64, pub(super) usize, pub(super) usize);
-
-impl Ord for Cand {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        (o.0.total_cmp(&self.0))
-            .then(o.1.cmp(&self.1))
-            .then(o.2.cmp(&self.2))
-    }
-}
-
-impl PartialOrd for Cand {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
-}
-
-impl PartialEq for Cand {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o).is_eq()
-    }
-}
-
-impl Eq for Cand {}
+/// An arm for the arm-arm figures: (manipulator, arm, bounding-sphere centre and radius, axis
+/// ends, capsule radius).
+pub(super) type Seg = (usize, usize, Vector3<f64>, f64, [Vector3<f64>; 2], f64);
 
 /// An arm-obstacle pair in range at a plan step: (arm geom, obstacle, segment ends, radius,
 /// lower bound on the signed distance).
@@ -116,10 +93,9 @@ type StepPair = (usize, usize, Vector3<f64>, Vector3<f64>, f64, f64);
 /// Buffers a chunk of motions reuses from one plan step to the next.
 #[derive(Default)]
 pub(super) struct Scratch {
-    /// Per arm: (manipulator, arm, bounding-sphere centre, radius).
-    pub(super) segs: Vec<(usize, usize, Vector3<f64>, f64)>,
-    /// Arm-arm pairs by their lower bound.
-    pub(super) cands: Vec<Cand>,
+    /// Per arm: (manipulator, arm, bounding-sphere centre and radius, axis ends, capsule
+    /// radius).
+    pub(super) segs: Vec<Seg>,
     /// A check's MuJoCo contacts: (geom pair, distance, position).
     seen: Vec<((usize, usize), f64, [f64; 3])>,
     /// A check's parry3d signed distances: (geom pair, distance).

@@ -5,8 +5,9 @@
 use nalgebra::Vector3;
 
 use super::classify::Class;
-use super::contacts::{Cand, Checker};
+use super::contacts::Checker;
 use super::report::MotionResult;
+use crate::apart::axis_distance;
 
 impl Checker<'_> {
     /// The figures at a plan step, after the motion's last check (at `checked`, which may differ
@@ -66,46 +67,47 @@ impl Checker<'_> {
             }
         }
         // Arm-arm (self, inter-manipulator): MuJoCo's geom distance (capsule-capsule is
-        // exact), for the pairs that matter: in order of a cheap lower bound (bounding
-        // spheres about MuJoCo's capsule centres), stopping once the bound exceeds the
-        // smallest distance found.
-        let xpos = probe.data.geom_xpos();
+        // exact), for the pairs that may come closer than the smallest so far, in (arm, arm)
+        // order: a pair whose bounding spheres (about MuJoCo's capsule centres) or whose
+        // axes' distance (less the radii and an allowance) show it cannot is not asked of
+        // MuJoCo.
+        let (xpos, xmat) = (probe.data.geom_xpos(), probe.data.geom_xmat());
         let segs = &mut scratch.segs;
         segs.clear();
         for (mi, man) in scene.manipulators.iter().enumerate() {
             for (k, a) in man.arms.iter().enumerate() {
-                let c = Vector3::from(xpos[g.arm_geom[mi][k]]);
-                segs.push((mi, k, c, a.length / 2.0 + a.radius));
+                let ga = g.arm_geom[mi][k];
+                let c = Vector3::from(xpos[ga]);
+                let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
+                let half = ctx.model.mj.geom_size()[ga][1];
+                let ends = [c - half * z, c + half * z];
+                segs.push((mi, k, c, a.length / 2.0 + a.radius, ends, a.radius));
             }
         }
         for (slot, class) in [(1, Class::SelfCollision), (2, Class::InterManipulator)] {
-            let cands = &mut scratch.cands;
-            cands.clear();
-            for (i, &(m1, k1, c1, r1)) in segs.iter().enumerate() {
-                for &(m2, k2, c2, r2) in &segs[i + 1..] {
+            let mut best = out.step_min[slot].map_or(f64::INFINITY, |m| m.0);
+            for (i, &(m1, k1, c1, r1, a, ra)) in segs.iter().enumerate() {
+                for &(m2, k2, c2, r2, b, rb) in &segs[i + 1..] {
                     let same = m1 == m2;
                     if same != (class == Class::SelfCollision) || (same && k2 <= k1 + 1) {
                         continue; // other class, or the same or adjacent arm
                     }
-                    let lb = (c1 - c2).norm() - r1 - r2;
-                    cands.push(Cand(lb, g.arm_geom[m1][k1], g.arm_geom[m2][k2]));
+                    if (c1 - c2).norm() - r1 - r2 > best {
+                        continue;
+                    }
+                    // A micrometre of allowance for parry's closest points on near-parallel
+                    // axes.
+                    if axis_distance(&a[0], &a[1], &b[0], &b[1]) - ra - rb - 1e-6 >= best {
+                        continue;
+                    }
+                    let (ga, gb) = (g.arm_geom[m1][k1], g.arm_geom[m2][k2]);
+                    let d = probe.data.geom_distance(ga, gb, 10.0, None);
+                    if d < best {
+                        best = d;
+                        keep(&mut out.step_min[slot], d, ga, gb);
+                    }
                 }
             }
-            // Popped in (bound, geoms) order; usually only a few before the bound passes the
-            // nearest pair, so a heap beats sorting them all.
-            let mut heap = std::collections::BinaryHeap::from(std::mem::take(cands));
-            let mut best = out.step_min[slot].map_or(f64::INFINITY, |m| m.0);
-            while let Some(Cand(lb, ga, gb)) = heap.pop() {
-                if lb > best {
-                    break;
-                }
-                let d = probe.data.geom_distance(ga, gb, 10.0, None);
-                if d < best {
-                    best = d;
-                    keep(&mut out.step_min[slot], d, ga, gb);
-                }
-            }
-            scratch.cands = heap.into_vec();
         }
     }
 }
