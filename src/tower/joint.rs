@@ -13,7 +13,8 @@
 //! states within its budget, proves that none exists. Over the base's walk (one fixed base),
 //! that is every arm-apart path of the manipulator: the exhaustive answer on a small chain.
 //! Its states grow as the product of the levels' sizes, so the following only asks it for a
-//! few levels ([`JOINT_LEVELS`]) and a bounded number of states ([`JOINT_BUDGET`]).
+//! few levels ([`JOINT_LEVELS`]), a bounded number of states ([`JOINT_BUDGET`]) and of tests
+//! ([`JOINT_TESTS_PER_STATE`] times that).
 
 use super::apart::{Placed, STEP, Search, Stuck, extend, search};
 use super::level::Level;
@@ -24,6 +25,13 @@ pub const JOINT_LEVELS: usize = 6;
 
 /// The most states the following's joint search expands.
 pub const JOINT_BUDGET: usize = 100_000;
+
+/// The most tests a joint search asks of the caller, over all its moves, per state of its
+/// budget: a state's moves grow as the product of the levels' neighbours (26 a joint in
+/// space), so the state budget alone does not bound its time (`spatial_6arms` with
+/// `--arm-margin 0.5`: 2.3 s in all with this, minutes without). Past it the search stops as
+/// if at its budget (no proof).
+pub const JOINT_TESTS_PER_STATE: usize = 10;
 
 /// The nodes of a joint search's new levels, lowest first (entries past the levels unused, 0).
 type Nodes = [u32; JOINT_LEVELS];
@@ -41,6 +49,9 @@ struct Joint<'a> {
     levels: &'a [&'a Level],
     placed: &'a Placed,
     apart: &'a JointTest<'a>,
+    /// Tests asked so far, and the most it may ask.
+    tests: std::cell::Cell<usize>,
+    max_tests: usize,
 }
 
 impl Joint<'_> {
@@ -82,6 +93,10 @@ impl Joint<'_> {
             if self.owners(t, cur, j).binary_search(&w).is_err() {
                 continue;
             }
+            if self.tests.get() >= self.max_tests {
+                return;
+            }
+            self.tests.set(self.tests.get() + 1);
             let p = self.point(j, w);
             if (self.apart)(j, t, w, pts, p).is_err() {
                 continue;
@@ -112,8 +127,9 @@ impl Joint<'_> {
 
 /// Every level of `levels[1..]` at once over the walk `placed` of `levels[0]`, from the nodes
 /// `start` to `goal` (one per new level, lowest first), keeping `apart` at every state; at
-/// most `budget` states expanded. The walk found is `placed` with the new levels, or where the
-/// search got furthest (`budget` set when it stopped at its budget: not exhausted).
+/// most `budget` states expanded and [`JOINT_TESTS_PER_STATE`] times that many tests asked. The walk found is `placed`
+/// with the new levels, or where the search got furthest (`budget` set when it stopped at
+/// either limit: not exhausted).
 pub(crate) fn expand_joint(
     grid: &Grid,
     levels: &[&Level],
@@ -137,6 +153,8 @@ pub(crate) fn expand_joint(
         levels,
         placed,
         apart,
+        tests: std::cell::Cell::new(0),
+        max_tests: budget.saturating_mul(JOINT_TESTS_PER_STATE),
     };
     let last = placed.nodes.len() - 1;
     let goal_points: Vec<Point> = (0..k).map(|j| joint.point(j, goal[j])).collect();
@@ -163,7 +181,12 @@ pub(crate) fn expand_joint(
             }
         },
         |t, s| joint.price(t, &s),
-    )?;
+    )
+    .map_err(|mut stuck| {
+        // Out of tests, the moves stopped coming: not exhausted.
+        stuck.budget |= joint.tests.get() >= joint.max_tests;
+        stuck
+    })?;
     Ok(extend(placed, &states, |s| {
         (0..k).map(|j| (s[j], joint.point(j, s[j]))).collect()
     }))

@@ -603,3 +603,29 @@ fn assert_walk_apart(case: &Case, walk: &[Vec<Point>]) {
         assert!(valid(case, c) && too_close(case, c).is_none(), "{c:?}");
     }
 }
+
+/// A joint search cut short is no proof: the first instance of seed 16 that the full search
+/// refuses with a proof, followed again with a joint budget of 50 states (and so 500 tests,
+/// which run out first: without the test limit's flag this fails), is refused without one.
+#[test]
+fn a_joint_search_cut_short_claims_no_proof() {
+    let mut proofs = 0;
+    for r in 0..1000 {
+        if proofs > 0 {
+            break;
+        }
+        let case = drawn(16, r);
+        let Outcome::Stuck(full) = plan(&case, JOINT_BUDGET) else {
+            continue;
+        };
+        if !full.exhaustive {
+            continue;
+        }
+        proofs += 1;
+        let Outcome::Stuck(short) = plan(&case, 50) else {
+            panic!("round {r}: a walk where the full search proved none");
+        };
+        assert!(!short.exhaustive, "round {r}: cut short, yet a proof");
+    }
+    assert!(proofs > 0, "no proved refusal in the rounds looked at");
+}
