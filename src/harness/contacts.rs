@@ -157,6 +157,7 @@ impl Checker<'_> {
     /// the caller measures the work-piece and arm-arm ones, [`Checker::step_figures`]).
     pub(super) fn check(&mut self, at: &At, out: &mut MotionResult) {
         self.mujoco_contacts(at.q);
+        self.arm_axes();
         self.parry_arms(out.step_obstacle_min.map(|m| m.0));
         self.step_obstacle_min(out);
         self.parry_workpiece();
@@ -193,50 +194,61 @@ impl Checker<'_> {
         });
     }
 
+    /// Every arm's capsule from MuJoCo's last kinematics, into [`Scratch::segs`]: its bounding
+    /// sphere (about the capsule's centre), its axis' ends and its radius.
+    pub(super) fn arm_axes(&mut self) {
+        let Checker {
+            probe,
+            ctx,
+            scratch,
+        } = self;
+        let (model, g) = (ctx.model, &ctx.g);
+        let (xpos, xmat) = (probe.data.geom_xpos(), probe.data.geom_xmat());
+        scratch.segs.clear();
+        for (mi, man) in model.scene.manipulators.iter().enumerate() {
+            for (k, a) in man.arms.iter().enumerate() {
+                let ga = g.arm_geom[mi][k];
+                debug_assert_eq!(model.mj.geom_type()[ga], MjtGeomBase::mjGEOM_CAPSULE);
+                let c = Vector3::from(xpos[ga]);
+                let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
+                let half = model.mj.geom_size()[ga][1];
+                let ends = [c - half * z, c + half * z];
+                scratch
+                    .segs
+                    .push((mi, k, c, a.length / 2.0 + a.radius, ends, a.radius));
+            }
+        }
+    }
+
     /// parry3d cross-check of every arm against the obstacles near it: MuJoCo's capsule-box
     /// collider can miss a deep penetration. The pairs in the clearance range are kept for
     /// [`Checker::step_obstacle_min`]: [`CLEARANCE_RANGE`] at the motion's first check, then
     /// only those that may come closer than `least`, the motion's smallest distance so far
     /// (or may touch).
     fn parry_arms(&mut self, least: Option<f64>) {
-        let Checker {
-            probe,
-            ctx,
-            scratch,
-        } = self;
-        let (model, g, obstacles, opts) = (ctx.model, &ctx.g, &ctx.obstacles, ctx.opts);
-        let m = &model.mj;
-        let xpos = probe.data.geom_xpos();
-        let xmat = probe.data.geom_xmat();
-        let parry = &mut scratch.parry;
-        parry.clear();
+        let (ctx, scratch) = (self.ctx, &mut self.scratch);
+        let (g, obstacles, opts) = (&ctx.g, &ctx.obstacles, ctx.opts);
+        scratch.parry.clear();
         let step_pairs = &mut scratch.step_pairs;
         step_pairs.clear();
-        for (mi, man) in model.scene.manipulators.iter().enumerate() {
-            for (k, a) in man.arms.iter().enumerate() {
-                let ga = g.arm_geom[mi][k];
-                debug_assert_eq!(m.geom_type()[ga], MjtGeomBase::mjGEOM_CAPSULE);
-                let c = Vector3::from(xpos[ga]);
-                let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
-                let half = m.geom_size()[ga][1];
-                let (p0, p1) = (c - half * z, c + half * z);
-                let range = match least {
-                    None => CLEARANCE_RANGE,
-                    Some(d) => d.max(opts.tolerance).min(CLEARANCE_RANGE) + a.radius,
-                };
-                // `near` is a bounding-box test along each axis; skip it when no obstacle's box
-                // is close along some axis (most checks of most arms).
-                if !ctx
-                    .obstacle_boxes
-                    .iter()
-                    .any(|b| axis_gap(b, &p0, &p1) <= range + 1e-9)
-                {
-                    continue;
-                }
-                for oi in obstacles.near(&p0, &p1, range) {
-                    let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - a.radius - 1e-9;
-                    step_pairs.push((ga, oi, p0, p1, a.radius, lb));
-                }
+        for &(mi, k, _, _, [p0, p1], radius) in &scratch.segs {
+            let ga = g.arm_geom[mi][k];
+            let range = match least {
+                None => CLEARANCE_RANGE,
+                Some(d) => d.max(opts.tolerance).min(CLEARANCE_RANGE) + radius,
+            };
+            // `near` is a bounding-box test along each axis; skip it when no obstacle's box
+            // is close along some axis (most checks of most arms).
+            if !ctx
+                .obstacle_boxes
+                .iter()
+                .any(|b| axis_gap(b, &p0, &p1) <= range + 1e-9)
+            {
+                continue;
+            }
+            for oi in obstacles.near(&p0, &p1, range) {
+                let lb = box_gap(&ctx.obstacle_boxes, oi, &p0, &p1) - radius - 1e-9;
+                step_pairs.push((ga, oi, p0, p1, radius, lb));
             }
         }
     }

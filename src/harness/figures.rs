@@ -15,16 +15,17 @@ impl Checker<'_> {
     /// step's `qpos` (rerun only when they differ), then the closure residual and the
     /// smallest work-piece-obstacle and arm-arm distances ([`Checker::distance_figures`]).
     pub(super) fn step_figures(&mut self, checked: &[f64], qpos: &[f64], out: &mut MotionResult) {
-        let Checker { probe, ctx, .. } = self;
         if checked
             .iter()
             .zip(qpos)
             .any(|(a, b)| a.to_bits() != b.to_bits())
         {
             // A plan step's qpos: the model's nq values (`check_plan_fits`).
-            probe.data.qpos_mut().copy_from_slice(qpos);
-            probe.data.kinematics();
+            self.probe.data.qpos_mut().copy_from_slice(qpos);
+            self.probe.data.kinematics();
+            self.arm_axes();
         }
+        let Checker { probe, ctx, .. } = self;
         // Closure: every holding tip against its grasp point, from MuJoCo's kinematics (site
         // and body ids from MuJoCo's names, in range of its arrays).
         for &(site, body, local) in &ctx.grasp_sites {
@@ -48,7 +49,7 @@ impl Checker<'_> {
             ctx,
             scratch,
         } = self;
-        let (scene, g) = (&ctx.model.scene, &ctx.g);
+        let g = &ctx.g;
         // The smallest distance of a class and the first pair (in measuring order) with it.
         let keep = |slot: &mut Option<(f64, usize, usize)>, d: f64, g1: usize, g2: usize| {
             if slot.is_none_or(|(best, _, _)| d < best) {
@@ -56,11 +57,11 @@ impl Checker<'_> {
             }
         };
         // Work-piece-obstacle: MuJoCo's geom distance over every pair (few geoms), up to the
-        // smallest so far.
+        // smallest so far (never below 0: a deeper penetration must still be measured).
         for &gw in &g.workpiece_geom {
             for &go in &g.obstacle_geom {
                 let most = out.step_min[0].map_or(10.0, |m| m.0);
-                let d = probe.data.geom_distance(gw, go, most, None);
+                let d = probe.data.geom_distance(gw, go, most.max(0.0), None);
                 if d < most {
                     keep(&mut out.step_min[0], d, gw, go);
                 }
@@ -71,19 +72,8 @@ impl Checker<'_> {
         // order: a pair whose bounding spheres (about MuJoCo's capsule centres) or whose
         // axes' distance (less the radii and an allowance) show it cannot is not asked of
         // MuJoCo.
-        let (xpos, xmat) = (probe.data.geom_xpos(), probe.data.geom_xmat());
-        let segs = &mut scratch.segs;
-        segs.clear();
-        for (mi, man) in scene.manipulators.iter().enumerate() {
-            for (k, a) in man.arms.iter().enumerate() {
-                let ga = g.arm_geom[mi][k];
-                let c = Vector3::from(xpos[ga]);
-                let z = Vector3::new(xmat[ga][2], xmat[ga][5], xmat[ga][8]);
-                let half = ctx.model.mj.geom_size()[ga][1];
-                let ends = [c - half * z, c + half * z];
-                segs.push((mi, k, c, a.length / 2.0 + a.radius, ends, a.radius));
-            }
-        }
+        // (The arms' capsules are those of `Checker::arm_axes`, at MuJoCo's last kinematics.)
+        let segs = &scratch.segs;
         for (slot, class) in [(1, Class::SelfCollision), (2, Class::InterManipulator)] {
             let mut best = out.step_min[slot].map_or(f64::INFINITY, |m| m.0);
             for (i, &(m1, k1, c1, r1, a, ra)) in segs.iter().enumerate() {

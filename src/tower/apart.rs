@@ -142,13 +142,14 @@ pub(crate) fn follow_levels(
         return Err(worst);
     };
     let buffer = std::cell::RefCell::new(Vec::new());
-    let test = |j: usize, t: usize, _: u32, extra: &[Point], p: Point| {
-        // One buffer for the joints, not an allocation per state.
-        let mut joints = buffer.borrow_mut();
-        joints.clear();
-        joints.extend_from_slice(&fixed.points[t]);
-        joints.extend_from_slice(extra);
-        apart(j + 1, &joints, p, &fixed, t)
+    let test = |j: usize, t: usize, extra: &[Point], p: Point| {
+        apart(
+            j + 1,
+            &joined(&buffer, &fixed.points[t], extra),
+            p,
+            &fixed,
+            t,
+        )
     };
     let ends = (&start[1..], &goal[1..]);
     match expand_joint(grid, levels, &fixed, ends, &test, joint_budget) {
@@ -158,6 +159,20 @@ pub(crate) fn follow_levels(
             Err(worst)
         }
     }
+}
+
+/// The joints `below` followed by `extra`, in `buffer` (one buffer for the joints of a search's
+/// tests, not an allocation per state).
+fn joined<'b>(
+    buffer: &'b std::cell::RefCell<Vec<Point>>,
+    below: &[Point],
+    extra: &[Point],
+) -> std::cell::RefMut<'b, Vec<Point>> {
+    let mut joints = buffer.borrow_mut();
+    joints.clear();
+    joints.extend_from_slice(below);
+    joints.extend_from_slice(extra);
+    joints
 }
 
 /// The level-by-level part of [`follow_levels`] over the levels `levels` in the order they are placed
@@ -230,11 +245,7 @@ fn levelwise(
                         if lower && forbidden(i - 1, t, u) {
                             return Err(NOGOOD);
                         }
-                        // One buffer for the joints, not an allocation per state.
-                        let mut joints = buffer.borrow_mut();
-                        joints.clear();
-                        joints.extend_from_slice(&below.points[t]);
-                        joints.extend_from_slice(extra);
+                        let joints = joined(&buffer, &below.points[t], extra);
                         apart(if lower { i - 1 } else { i }, &joints, p, below, t)
                     },
                     budget / 8,

@@ -37,10 +37,10 @@ pub const JOINT_TESTS_PER_STATE: usize = 10;
 type Nodes = [u32; JOINT_LEVELS];
 
 /// The test of [`expand_joint`]: the new level (0-based, lowest first), the step of the walk
-/// below, the level's node, the joints of the new levels below it, its joint's grid point;
+/// below, the joints of the new levels below it, its joint's grid point;
 /// `Ok(cost)` (at most [`STEP`] counts) or `Err(arm in the way)`, as
 /// [`ApartTest`](super::apart::ApartTest).
-pub type JointTest<'a> = dyn Fn(usize, usize, u32, &[Point], Point) -> Result<usize, usize> + 'a;
+pub type JointTest<'a> = dyn Fn(usize, usize, &[Point], Point) -> Result<usize, usize> + 'a;
 
 /// What the moves and prices of a joint search read.
 struct Joint<'a> {
@@ -88,9 +88,9 @@ impl Joint<'_> {
             out.push((t, *cur));
             return;
         }
-        let lvl = self.levels[j + 1];
+        let (lvl, owners) = (self.levels[j + 1], self.owners(t, cur, j));
         for w in std::iter::once(from[j]).chain(lvl.neighbours(from[j]).iter().copied()) {
-            if self.owners(t, cur, j).binary_search(&w).is_err() {
+            if owners.binary_search(&w).is_err() {
                 continue;
             }
             if self.tests.get() >= self.max_tests {
@@ -98,7 +98,7 @@ impl Joint<'_> {
             }
             self.tests.set(self.tests.get() + 1);
             let p = self.point(j, w);
-            if (self.apart)(j, t, w, pts, p).is_err() {
+            if (self.apart)(j, t, pts, p).is_err() {
                 continue;
             }
             cur[j] = w;
@@ -118,7 +118,7 @@ impl Joint<'_> {
                 return Err(usize::MAX);
             }
             let p = self.point(j, s[j]);
-            worst = worst.max((self.apart)(j, t, s[j], &pts, p)?);
+            worst = worst.max((self.apart)(j, t, &pts, p)?);
             pts.push(p);
         }
         Ok(worst.min(STEP))
