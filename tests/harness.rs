@@ -288,6 +288,32 @@ fn the_report_is_the_same_for_any_thread_count() {
     );
 }
 
+/// Two random configurations of the first manipulator of `scene` (the rest at the start):
+/// hinges anywhere in [-2, 2] rad, ball joints up to about 1.5 rad from the identity.
+fn random_motion(rng: &mut rand::rngs::StdRng, scene: &bfa::scene::Scene) -> (Vec<f64>, Vec<f64>) {
+    use rand::Rng;
+    let m = &scene.manipulators[0];
+    let (mut a, mut b) = (scene.start_qpos.clone(), scene.start_qpos.clone());
+    for arm in &m.arms {
+        let i = arm.qpos_adr;
+        if m.kind == bfa::scene::JointKind::Ball {
+            for q in [&mut a, &mut b] {
+                let axis = nalgebra::Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                let r = nalgebra::UnitQuaternion::from_scaled_axis(axis);
+                q[i..i + 4].copy_from_slice(&[r.w, r.i, r.j, r.k]);
+            }
+        } else {
+            a[i] = rng.random_range(-2.0..2.0);
+            b[i] = rng.random_range(-2.0..2.0);
+        }
+    }
+    (a, b)
+}
+
 /// The harness counts its checks by how fast every arm point may move along the interpolated
 /// motion ([`bfa::continuous::arm_speeds`]). The bound holds on motions whose joints turn a
 /// long way (the ends of the arms then say little about the way between), planar and
@@ -295,7 +321,7 @@ fn the_report_is_the_same_for_any_thread_count() {
 #[test]
 fn arm_speeds_bound_every_arm_point_on_long_turns() {
     use bfa::continuous::{arm_speeds, arm_travel, interpolate_qpos};
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let mut rng = rand::rngs::StdRng::seed_from_u64(11);
     for file in [
         "fig6_corridor_18arms_gap25_limited150.xml",
@@ -305,25 +331,7 @@ fn arm_speeds_bound_every_arm_point_on_long_turns() {
         let (mut tighter, mut tries) = (0, 0);
         for _ in 0..40 {
             let m = &scene.manipulators[0];
-            let (mut a, mut b) = (scene.start_qpos.clone(), scene.start_qpos.clone());
-            for arm in &m.arms {
-                let i = arm.qpos_adr;
-                if m.kind == bfa::scene::JointKind::Ball {
-                    // A random rotation of up to about 1.5 rad, each end.
-                    for q in [&mut a, &mut b] {
-                        let axis = nalgebra::Vector3::new(
-                            rng.random_range(-1.0..1.0),
-                            rng.random_range(-1.0..1.0),
-                            rng.random_range(-1.0..1.0),
-                        );
-                        let r = nalgebra::UnitQuaternion::from_scaled_axis(axis);
-                        q[i..i + 4].copy_from_slice(&[r.w, r.i, r.j, r.k]);
-                    }
-                } else {
-                    a[i] = rng.random_range(-2.0..2.0);
-                    b[i] = rng.random_range(-2.0..2.0);
-                }
-            }
+            let (a, b) = random_motion(&mut rng, &scene);
             let bound = arm_speeds(m, &a, &b);
             let mans = std::slice::from_ref(m);
             let n = 4000;
@@ -358,6 +366,72 @@ fn arm_speeds_bound_every_arm_point_on_long_turns() {
                 tighter * 2 > tries,
                 "{file}: tighter on {tighter} of {tries}"
             );
+        }
+    }
+}
+
+/// The shortening's conservative advancement reads its steps from
+/// [`bfa::continuous::ChainTravel`]: from a configuration part way, `room_fraction` of the way
+/// on no arm point has travelled more than `room`, and the gap between two arms of one chain
+/// changes no faster than `between` says. Planar and spatial, on long random turns, checked
+/// against 4000 samples of the interpolated motion.
+#[test]
+fn chain_travel_bounds_the_arms_motion_from_where_they_stand() {
+    use bfa::apart::axis_distance;
+    use bfa::continuous::{ChainTravel, interpolate_qpos};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(19);
+    for file in [
+        "fig6_corridor_18arms_gap25_limited150.xml",
+        "spatial_6arms.xml",
+    ] {
+        let scene = model(file).scene;
+        let m = &scene.manipulators[0];
+        let mans = std::slice::from_ref(m);
+        let mut tighter = 0;
+        for round in 0..30 {
+            let (a, b) = random_motion(&mut rng, &scene);
+            let chain = ChainTravel::new(m, &a, &b);
+            let n = 4000;
+            let at = |f: f64| forward(m, &interpolate_qpos(mans, None, &a, &b, f));
+            let pts: Vec<_> = (0..=n).map(|s| at(s as f64 / n as f64).0).collect();
+            // From a sample part way: the arms' speeds there, and how far they then go.
+            let s0 = rng.random_range(0..n / 2);
+            let (p0, quats) = at(s0 as f64 / n as f64);
+            let speeds = chain.speeds_at(&p0, &quats);
+            for (k, &speed) in speeds.iter().enumerate() {
+                for room in [0.002, 0.02, 0.2] {
+                    let h = chain.room_fraction(k, speed, room);
+                    tighter += usize::from(h > 1.5 * room / chain.arm(k));
+                    let last = (s0 + (h * n as f64).floor() as usize).min(n);
+                    for p in [k, k + 1] {
+                        let travelled: f64 =
+                            (s0..last).map(|s| (pts[s + 1][p] - pts[s][p]).norm()).sum();
+                        assert!(
+                            travelled <= room * (1.0 + 1e-9) + 1e-12,
+                            "{file} round {round}: arm {k} point {p} travels {travelled} in {h} \
+                             of the way, room {room}"
+                        );
+                    }
+                }
+            }
+            // Two arms of the chain: their gap changes no faster than `between`.
+            let (lo, hi) = (0, m.arms.len() - 1);
+            let gap = |p: &[nalgebra::Vector3<f64>]| {
+                axis_distance(&p[lo], &p[lo + 1], &p[hi], &p[hi + 1])
+            };
+            let rate = chain.between(lo, hi);
+            for w in pts.windows(2) {
+                let change = (gap(&w[1]) - gap(&w[0])).abs() * n as f64;
+                assert!(
+                    change <= rate * (1.0 + 1e-6) + 1e-9,
+                    "{file}: arms {lo} and {hi}: the gap changes at {change}, bound {rate}"
+                );
+            }
+        }
+        // On a folded planar chain the speed where it stands is far below the chain bound.
+        if file.starts_with("fig6") {
+            assert!(tighter > 0, "{file}: never tighter than the chain bound");
         }
     }
 }

@@ -34,7 +34,7 @@ mod reach;
 pub use held::{HeldChain, HeldFit, PoseFreedom, project_held};
 pub use projection::{close_chain, project, project_closed};
 pub use qpos::{
-    HingeRanges, QposTracker, arm_speeds, arm_travel, forward, free_joint_pose, interpolate_qpos,
-    joint_turn, quat_at, workpiece_travel,
+    ChainTravel, HingeRanges, QposTracker, arm_speeds, arm_travel, forward, free_joint_pose,
+    interpolate_qpos, joint_turn, quat_at, workpiece_travel,
 };
 pub use reach::reach;

@@ -243,18 +243,104 @@ pub fn joint_turn(kind: JointKind, adr: usize, a: &[f64], b: &[f64]) -> f64 {
 /// arm's far end. (The distance between the two ends is no bound: joints that turn a long
 /// way and back bring the arms back near where they started.)
 pub fn arm_travel(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
-    // Arm k: the sum over j <= k of turn_j * (along[k + 1] - along[j]), along[j] the chain's
-    // length from the base to joint j.
-    let (mut along, mut turned, mut moment) = (0.0, 0.0, 0.0);
-    (man.arms.iter())
-        .map(|arm| {
+    let c = ChainTravel::new(man, a, b);
+    (0..man.arms.len()).map(|k| c.arm(k)).collect()
+}
+
+/// [`arm_travel`]'s terms kept per arm, so that the travel of one arm relative to another of
+/// the same chain can be read as well ([`ChainTravel::between`]).
+#[derive(Debug, Clone, Default)]
+pub struct ChainTravel {
+    /// `turned[k]`: the turns of joints `0..=k` ([`joint_turn`]), summed.
+    turned: Vec<f64>,
+    /// `moment[k]`: the sum over joints `j <= k` of the turn times `along[j]`.
+    moment: Vec<f64>,
+    /// `along[j]`: the chain's length from the base to joint `j` (`along[N]`: to the tip).
+    along: Vec<f64>,
+    /// Every joint's angular velocity in its arm's frame, per unit of the way (as
+    /// [`arm_speeds`] has it), and their lengths summed.
+    spins: Vec<Vector3<f64>>,
+    total: f64,
+}
+
+impl ChainTravel {
+    /// The terms of `man`'s motion from qpos `a` to `b`.
+    pub fn new(man: &Manipulator, a: &[f64], b: &[f64]) -> ChainTravel {
+        let n = man.arms.len();
+        let mut c = ChainTravel {
+            turned: Vec::with_capacity(n),
+            moment: Vec::with_capacity(n),
+            along: Vec::with_capacity(n + 1),
+            spins: (man.arms.iter())
+                .map(|arm| match man.kind {
+                    JointKind::Ball => {
+                        let (qa, qb) = shortest_pair(a, b, arm.qpos_adr);
+                        (qa.inverse() * qb).scaled_axis()
+                    }
+                    _ => arm.axis.normalize() * (b[arm.qpos_adr] - a[arm.qpos_adr]),
+                })
+                .collect(),
+            total: 0.0,
+        };
+        c.total = c.spins.iter().map(|w| w.norm()).sum();
+        let (mut along, mut turned, mut moment) = (0.0, 0.0, 0.0);
+        for arm in &man.arms {
             let t = joint_turn(man.kind, arm.qpos_adr, a, b);
             turned += t;
             moment += t * along;
+            c.along.push(along);
             along += arm.length;
-            turned * along - moment
-        })
-        .collect()
+            c.turned.push(turned);
+            c.moment.push(moment);
+        }
+        c.along.push(along);
+        c
+    }
+
+    /// [`arm_travel`] of arm `k`.
+    pub fn arm(&self, k: usize) -> f64 {
+        self.turned[k] * self.along[k + 1] - self.moment[k]
+    }
+
+    /// A bound of how far any point of arm `hi` travels in the frame of arm `lo` (`lo < hi`),
+    /// and so of how much the distance between the two arms changes: only the joints
+    /// `lo + 1..=hi` move one against the other, each turning the arm's points about it by
+    /// at most the chain's length from it to arm `hi`'s far end (as [`arm_travel`] argues).
+    /// Never more than `arm(hi)`, so never more than the two arms' travels summed.
+    pub fn between(&self, lo: usize, hi: usize) -> f64 {
+        debug_assert!(lo < hi);
+        (self.turned[hi] - self.turned[lo]) * self.along[hi + 1]
+            - (self.moment[hi] - self.moment[lo])
+    }
+
+    /// Every arm's speed at a configuration with joint points `pts` and arm frames `quats`
+    /// ([`forward`]): the largest of `|v|` at its two ends, `v(P) = sum_(j <= k) w_j x (P - J_j)`
+    /// exactly (the joints' angular velocities in the world frame), as [`arm_speeds`] has it.
+    pub fn speeds_at(&self, pts: &[Vector3<f64>], quats: &[UnitQuaternion<f64>]) -> Vec<f64> {
+        let (mut spin, mut moment) = (Vector3::zeros(), Vector3::zeros());
+        (0..self.spins.len())
+            .map(|k| {
+                let w = quats[k] * self.spins[k];
+                spin += w;
+                moment += w.cross(&pts[k]);
+                let v = |p: &Vector3<f64>| (spin.cross(p) - moment).norm();
+                v(&pts[k]).max(v(&pts[k + 1]))
+            })
+            .collect()
+    }
+
+    /// How far on from a configuration where arm `k` moves at exactly `speed`
+    /// ([`ChainTravel::speeds_at`]) the motion surely goes before a point of the arm has
+    /// travelled `room` metres: the speed changes no faster than `2 T arm(k)` per unit of the
+    /// way (`T` the joints' turns summed, [`arm_speeds`]), so `h` on the arm has travelled at
+    /// most `speed h + T arm(k) h²`. Never less than `room / arm(k)`.
+    pub fn room_fraction(&self, k: usize, speed: f64, room: f64) -> f64 {
+        let travel = self.arm(k);
+        let global = room / travel;
+        let a = self.total * travel;
+        let local = 2.0 * room / (speed + (speed * speed + 4.0 * a * room).sqrt());
+        local.max(global)
+    }
 }
 
 /// A bound of how far any point of a free-jointed body (a work-piece of extent `extent`
@@ -281,18 +367,10 @@ pub fn workpiece_travel(a: &[f64], b: &[f64], adr: usize, extent: f64) -> f64 {
 /// the pieces, and never more than [`arm_travel`]'s.
 pub fn arm_speeds(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
     let n = man.arms.len();
-    let loose = arm_travel(man, a, b);
+    let chain = ChainTravel::new(man, a, b);
+    let loose: Vec<f64> = (0..n).map(|k| chain.arm(k)).collect();
     // Every joint's angular velocity in its arm's frame (per unit of the way).
-    let local: Vec<Vector3<f64>> = (man.arms.iter())
-        .map(|arm| match man.kind {
-            JointKind::Ball => {
-                let (qa, qb) = shortest_pair(a, b, arm.qpos_adr);
-                (qa.inverse() * qb).scaled_axis()
-            }
-            _ => arm.axis.normalize() * (b[arm.qpos_adr] - a[arm.qpos_adr]),
-        })
-        .collect();
-    let total: f64 = local.iter().map(|w| w.norm()).sum();
+    let (local, total) = (&chain.spins, chain.total);
     if total == 0.0 {
         return vec![0.0; n];
     }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use super::held::{WpTerms, held_shortenable};
 use super::{MAX_TURN, PROBES, ShortenInputs};
 use crate::apart::axis_distance;
-use crate::continuous::{arm_travel, forward, interpolate_qpos, joint_turn, quat_at};
+use crate::continuous::{ChainTravel, forward, interpolate_qpos, joint_turn, quat_at};
 use crate::scene::{Constraint, JointKind, Scene};
 
 /// How many times [`Checker::shortcut_steps`] halves a step of a held shortcut at most.
@@ -25,26 +25,16 @@ pub(super) struct Need {
     pub(super) arms: f64,
 }
 
-/// What [`Checker::gaps`] measures at a configuration (metres).
-struct Gaps {
-    /// The least arm-obstacle clearance where it may come below the need (infinity where
-    /// nothing does).
-    obstacle: f64,
-    /// A lower bound of the arm-obstacle clearance (exact where measured, the bounding
-    /// boxes' gap elsewhere).
-    lower: f64,
-    /// The least gap between arms, and between arms and the work-piece.
-    arms: f64,
-    /// The work-piece's clearance from the obstacles when it moves (a lower bound, exact
-    /// below the need plus a metre).
-    piece: f64,
-}
-
 /// How fast every arm (per manipulator, per arm) and the work-piece move along a straight
 /// motion (metres per unit of the way, bounds: [`Checker::rates`], [`WpTerms::rate`]).
 struct Rates {
     arms: Vec<Vec<f64>>,
     wp: f64,
+    /// Per pair of [`Checker`]'s `pairs`: how fast their distance may change (two arms of one
+    /// manipulator: [`ChainTravel::between`], else the two arms' rates summed).
+    pairs: Vec<f64>,
+    /// Per manipulator: the terms of its motion ([`ChainTravel::room_fraction`]).
+    chains: Vec<ChainTravel>,
 }
 
 impl Rates {
@@ -156,12 +146,6 @@ impl<'a> Checker<'a> {
         self.wp.as_ref().is_some_and(|w| w.moves)
     }
 
-    /// An upper bound of how far any arm point moves from `a` to `b`: the fastest arm's rate
-    /// ([`Checker::rates`]).
-    fn motion(&self, a: &[f64], b: &[f64]) -> f64 {
-        self.rates(a, b).fastest()
-    }
-
     /// The configuration a fraction `f` of the way from `a` to `b` (as the harness
     /// interpolates).
     pub(super) fn at(&self, a: &[f64], b: &[f64], f: f64) -> Vec<f64> {
@@ -247,60 +231,58 @@ impl<'a> Checker<'a> {
         self.steps_to(ends, mid, to, splits - 1, out)
     }
 
-    /// The least obstacle clearance and arm-arm gap of configuration `q` (over the free
-    /// manipulators' arms; infinity where there is nothing to measure; obstacles only where
-    /// they may come nearer than the need), and a lower bound of the obstacle clearance
-    /// (exact where measured, the bounding boxes' gap elsewhere).
-    fn gaps(&self, q: &[f64], need: Need) -> Gaps {
-        let scene = self.inp.scene;
-        let pts = self.points(q);
-        let (mut obstacle, mut lower) = (f64::INFINITY, f64::INFINITY);
-        for (mi, m) in scene.manipulators.iter().enumerate() {
+    /// The least arm-obstacle clearance of the free manipulators' arms at joint points `pts`
+    /// where it may come below `floor` (infinity where nothing does), and a lower bound of
+    /// it (exact where measured, the bounding boxes' gap elsewhere).
+    fn obstacle_gaps(&self, pts: &[Vec<Vector3<f64>>], floor: f64) -> (f64, f64) {
+        let obstacles = self.inp.obstacles;
+        let (mut least, mut lower) = (f64::INFINITY, f64::INFINITY);
+        for (mi, m) in self.inp.scene.manipulators.iter().enumerate() {
             if !self.free[mi] {
                 continue;
             }
             for (k, arm) in m.arms.iter().enumerate() {
                 let (a, b) = (&pts[mi][k], &pts[mi][k + 1]);
-                for i in 0..scene.obstacles.len() {
-                    // Only what may come below the need counts (the bound is cheap).
-                    let obstacles = self.inp.obstacles;
+                for i in 0..obstacles.len() {
+                    // Only what may come below the floor counts (the bound is cheap).
                     let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i);
-                    if bound >= need.obstacle {
+                    if bound >= floor {
                         lower = lower.min(bound);
                         continue;
                     }
                     let d = obstacles.capsule_signed_distance(a, b, arm.radius, i);
-                    obstacle = obstacle.min(d);
+                    least = least.min(d);
                     lower = lower.min(d);
                 }
             }
         }
-        let mans = &scene.manipulators;
-        let mut piece = f64::INFINITY;
-        let mut arms = (self.pairs.iter())
-            .map(|&((ma, ka), (mb, kb))| {
-                let (a, b) = (&pts[ma], &pts[mb]);
-                axis_distance(&a[ka], &a[ka + 1], &b[kb], &b[kb + 1])
-                    - mans[ma].arms[ka].radius
-                    - mans[mb].arms[kb].radius
+        (least, lower)
+    }
+
+    /// The gap between the capsules of arm pair `p` (of `pairs`) at joint points `pts`.
+    fn pair_gap(&self, pts: &[Vec<Vector3<f64>>], p: usize) -> f64 {
+        let ((ma, ka), (mb, kb)) = self.pairs[p];
+        let mans = &self.inp.scene.manipulators;
+        let (a, b) = (&pts[ma], &pts[mb]);
+        axis_distance(&a[ka], &a[ka + 1], &b[kb], &b[kb + 1])
+            - mans[ma].arms[ka].radius
+            - mans[mb].arms[kb].radius
+    }
+
+    /// The least gap between the work-piece and the arms that may touch it at `q` (joint
+    /// points `pts`; infinity where there is none).
+    fn wp_arm_gap(&self, w: &WpTerms, q: &[f64], pts: &[Vec<Vector3<f64>>]) -> f64 {
+        let iso = w.iso(q);
+        let mans = &self.inp.scene.manipulators;
+        (w.pairs.iter())
+            .map(|&((mi, k), g)| {
+                w.arm_gap(
+                    &iso,
+                    (&pts[mi][k], &pts[mi][k + 1], mans[mi].arms[k].radius),
+                    g,
+                )
             })
-            .fold(f64::INFINITY, f64::min);
-        if let Some(w) = &self.wp {
-            let iso = w.iso(q);
-            for &((mi, k), g) in &w.pairs {
-                let arm = (&pts[mi][k], &pts[mi][k + 1], mans[mi].arms[k].radius);
-                arms = arms.min(w.arm_gap(&iso, arm, g));
-            }
-            if w.moves {
-                piece = w.obstacle_gap(&iso, self.inp.obstacles, need.piece + 1.0);
-            }
-        }
-        Gaps {
-            obstacle,
-            lower,
-            arms,
-            piece,
-        }
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Joint points of every manipulator at `q`.
@@ -312,13 +294,30 @@ impl<'a> Checker<'a> {
 
     /// Per manipulator, per arm: a bound of how fast any point of the arm moves along the
     /// straight motion from `a` to `b` (metres per unit of the way,
-    /// [`crate::continuous::arm_travel`]).
+    /// [`crate::continuous::arm_travel`]), and per arm pair how fast their distance changes.
     fn rates(&self, a: &[f64], b: &[f64]) -> Rates {
-        let arms = (self.inp.scene.manipulators.iter())
-            .map(|m| arm_travel(m, a, b))
+        let chains: Vec<ChainTravel> = (self.inp.scene.manipulators.iter())
+            .map(|m| ChainTravel::new(m, a, b))
+            .collect();
+        let arms: Vec<Vec<f64>> = (self.inp.scene.manipulators.iter().zip(&chains))
+            .map(|(m, c)| (0..m.arms.len()).map(|k| c.arm(k)).collect())
+            .collect();
+        let pairs = (self.pairs.iter())
+            .map(|&((ma, ka), (mb, kb))| {
+                if ma == mb && ka != kb {
+                    chains[ma].between(ka.min(kb), ka.max(kb))
+                } else {
+                    arms[ma][ka] + arms[mb][kb]
+                }
+            })
             .collect();
         let wp = self.wp.as_ref().map_or(0.0, |w| w.rate(a, b));
-        Rates { arms, wp }
+        Rates {
+            arms,
+            wp,
+            pairs,
+            chains,
+        }
     }
 
     /// How far along the motion (a fraction of it, from configuration `q` at `f`) every need
@@ -326,15 +325,75 @@ impl<'a> Checker<'a> {
     /// Where `least` is as far as it must go anyway, or an obstacle's bounding box alone shows
     /// that it cannot shorten the answer, the obstacle is not measured exactly.
     fn room_ahead(&self, q: &[f64], f: f64, all: &Rates, (least, need): (f64, Need)) -> f64 {
-        let rates = &all.arms;
-        let scene = self.inp.scene;
         let pts = self.points(q);
-        let mans = &scene.manipulators;
-        let mut ahead = 1.0 - f;
-        for &((ma, ka), (mb, kb)) in &self.pairs {
+        // The obstacles first: near a wall they leave the least room, and the less room is
+        // left, the more arm pairs their cheap bound lets pass unmeasured.
+        let ahead = self.obstacle_room((q, &pts), all, (least, need), 1.0 - f);
+        if ahead < 0.0 {
+            return ahead;
+        }
+        let ahead = self.pair_room(&pts, all, (least, need), ahead);
+        match &self.wp {
+            Some(w) if ahead >= 0.0 => self.wp_room(w, (q, &pts), all, (least, need), ahead),
+            _ => ahead,
+        }
+    }
+
+    /// [`Checker::room_ahead`] for every free arm's obstacles and joint range, `ahead` the
+    /// room left so far.
+    fn obstacle_room(
+        &self,
+        (q, pts): (&[f64], &[Vec<Vector3<f64>>]),
+        all: &Rates,
+        (least, need): (f64, Need),
+        mut ahead: f64,
+    ) -> f64 {
+        let obstacles = self.inp.obstacles;
+        for (mi, m) in self.inp.scene.manipulators.iter().enumerate() {
+            if !self.free[mi] {
+                continue;
+            }
+            // Every arm's speed here, when one is needed.
+            let mut speeds: Option<Vec<f64>> = None;
+            for (k, arm) in m.arms.iter().enumerate() {
+                if self.inp.arm_margin.is_some() && !in_range(m.kind, arm, q) {
+                    return -1.0;
+                }
+                let (a, b, rate) = (&pts[mi][k], &pts[mi][k + 1], all.arms[mi][k]);
+                for i in 0..obstacles.len() {
+                    let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i) - need.obstacle;
+                    if bound >= 0.0 && (ahead <= least || bound >= rate * ahead) {
+                        continue;
+                    }
+                    let room =
+                        obstacles.capsule_signed_distance(a, b, arm.radius, i) - need.obstacle;
+                    if room < 0.0 {
+                        return -1.0;
+                    }
+                    let chain = &all.chains[mi];
+                    let v = speeds.get_or_insert_with(|| {
+                        let (p, quats) = forward(m, q);
+                        chain.speeds_at(&p, &quats)
+                    })[k];
+                    ahead = ahead.min(chain.room_fraction(k, v, room));
+                }
+            }
+        }
+        ahead
+    }
+
+    /// [`Checker::room_ahead`] for the arm pairs, `ahead` the room left so far.
+    fn pair_room(
+        &self,
+        pts: &[Vec<Vector3<f64>>],
+        all: &Rates,
+        (least, need): (f64, Need),
+        mut ahead: f64,
+    ) -> f64 {
+        let mans = &self.inp.scene.manipulators;
+        for (&((ma, ka), (mb, kb)), &rate) in self.pairs.iter().zip(&all.pairs) {
             let (a, b) = (&pts[ma], &pts[mb]);
             let (ra, rb) = (&mans[ma].arms[ka], &mans[mb].arms[kb]);
-            let rate = rates[ma][ka] + rates[mb][kb];
             let slack = ra.radius + rb.radius + need.arms;
             // A cheap lower bound first: the distance of the midpoints less the half lengths.
             let mid = ((a[ka] + a[ka + 1]) - (b[kb] + b[kb + 1])).norm() / 2.0;
@@ -348,34 +407,7 @@ impl<'a> Checker<'a> {
             }
             ahead = ahead.min(room / rate);
         }
-        let obstacles = self.inp.obstacles;
-        for (mi, m) in mans.iter().enumerate() {
-            if !self.free[mi] {
-                continue;
-            }
-            for (k, arm) in m.arms.iter().enumerate() {
-                if self.inp.arm_margin.is_some() && !in_range(m.kind, arm, q) {
-                    return -1.0;
-                }
-                let (a, b, rate) = (&pts[mi][k], &pts[mi][k + 1], rates[mi][k]);
-                for i in 0..scene.obstacles.len() {
-                    let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i) - need.obstacle;
-                    if bound >= 0.0 && (ahead <= least || bound >= rate * ahead) {
-                        continue;
-                    }
-                    let room =
-                        obstacles.capsule_signed_distance(a, b, arm.radius, i) - need.obstacle;
-                    if room < 0.0 {
-                        return -1.0;
-                    }
-                    ahead = ahead.min(room / rate);
-                }
-            }
-        }
-        match &self.wp {
-            Some(w) => self.wp_room(w, (q, &pts), all, (least, need), ahead),
-            None => ahead,
-        }
+        ahead
     }
 
     /// [`Checker::room_ahead`] for the work-piece, `ahead` the room the arms left: its gap
@@ -443,9 +475,10 @@ impl<'a> Checker<'a> {
 
     /// Whether the straight motion from `a` (which keeps every guarantee) to `b` keeps every
     /// guarantee and moves nothing frozen. Conservative advancement: no arm comes nearer to
-    /// anything faster than its rate ([`Checker::rates`]), so the next configuration checked
-    /// is as far on as the room at this one allows, and never farther than an arm point
-    /// moving a quarter of the thinnest radius (the harness's check).
+    /// anything faster than its rate ([`Checker::rates`]; near an obstacle, its speed at the
+    /// configuration, [`ChainTravel::room_fraction`]), so the next configuration checked is
+    /// as far on as the room at this one allows, and at least as far as an arm point moving
+    /// a quarter of the thinnest radius (the harness's check).
     fn straight_ok(&self, a: &[f64], b: &[f64], need: Need) -> bool {
         if self.frozen.iter().any(|&i| a[i] != b[i]) {
             return false;
@@ -503,36 +536,64 @@ impl<'a> Checker<'a> {
                     return margins;
                 }
                 let mut need = margins;
-                // The gaps change no faster than the arms move ([`Checker::rates`]): a sample
-                // that the last one measured keeps, at that rate, above the need (with a
-                // hair to spare) cannot lower it, and is not measured. The floor is the same
-                // as with every sample measured, found sooner.
                 // Samples at 1/n, 2/n, ..., 1 of the way: no arm point moves more than the
                 // sample length between two.
-                let fastest = self.motion(&w[0], &w[1]);
+                let rates = self.rates(&w[0], &w[1]);
+                let fastest = rates.fastest();
                 let n = ((fastest / self.sample_len).ceil() as usize).clamp(1, 100_000);
-                let mut last: Option<(f64, Gaps)> = None;
+                // Every gap changes no faster than what it measures moves (the arm-obstacle
+                // gaps at the fastest arm's rate, an arm pair's at its pair rate, the
+                // work-piece's from the arms at twice the fastest rate): a gap that its last
+                // measurement keeps, at that rate, above the need (with a hair to spare) cannot
+                // lower it there, and is not measured. The floor is the same as with every
+                // gap measured at every sample, found sooner.
+                let keeps = |last: Option<(f64, f64)>, rate: f64, floor: f64, f: f64| {
+                    last.is_some_and(|(f0, g)| g - rate * (f - f0) >= floor + 2e-9)
+                };
+                let mut last_obstacle = None;
+                let mut last_pairs = vec![None; self.pairs.len()];
+                let (mut last_wp_arms, mut last_piece) = (None, None);
+                let wp = self.wp.as_ref();
+                let wp_arms = wp.is_some_and(|w| !w.pairs.is_empty());
+                let wp_moves = wp.is_some_and(|w| w.moves);
                 for s in 0..=n {
                     let f = s as f64 / n as f64;
-                    if let Some((f0, g)) = &last {
-                        let moved = fastest * (f - f0);
-                        if g.lower - moved >= need.obstacle + 2e-9
-                            && g.arms - 2.0 * moved >= need.arms + 2e-9
-                            && g.piece - moved >= need.piece + 2e-9
-                        {
-                            continue;
-                        }
+                    let obstacle = !keeps(last_obstacle, fastest, need.obstacle, f);
+                    let pair_due = |p: usize| !keeps(last_pairs[p], rates.pairs[p], need.arms, f);
+                    let pairs = (0..self.pairs.len()).any(pair_due);
+                    let wp_arm = wp_arms && !keeps(last_wp_arms, 2.0 * fastest, need.arms, f);
+                    let piece = wp_moves && !keeps(last_piece, fastest, need.piece, f);
+                    if !(obstacle || pairs || wp_arm || piece) {
+                        continue;
                     }
                     let q = if s == 0 {
                         w[0].clone()
                     } else {
                         self.at(&w[0], &w[1], f)
                     };
-                    let g = self.gaps(&q, need);
-                    need.obstacle = need.obstacle.min(g.obstacle - 1e-9);
-                    need.arms = need.arms.min(g.arms - 1e-9);
-                    need.piece = need.piece.min(g.piece - 1e-9);
-                    last = Some((f, g));
+                    let pts = self.points(&q);
+                    if obstacle {
+                        let (least, lower) = self.obstacle_gaps(&pts, need.obstacle);
+                        need.obstacle = need.obstacle.min(least - 1e-9);
+                        last_obstacle = Some((f, lower));
+                    }
+                    for (p, last) in last_pairs.iter_mut().enumerate() {
+                        if !keeps(*last, rates.pairs[p], need.arms, f) {
+                            let g = self.pair_gap(&pts, p);
+                            need.arms = need.arms.min(g - 1e-9);
+                            *last = Some((f, g));
+                        }
+                    }
+                    if let (Some(w), true) = (wp, wp_arm) {
+                        let g = self.wp_arm_gap(w, &q, &pts);
+                        need.arms = need.arms.min(g - 1e-9);
+                        last_wp_arms = Some((f, g));
+                    }
+                    if let (Some(w), true) = (wp, piece) {
+                        let g = w.obstacle_gap(&w.iso(&q), self.inp.obstacles, need.piece + 1.0);
+                        need.piece = need.piece.min(g - 1e-9);
+                        last_piece = Some((f, g));
+                    }
                 }
                 need
             })
