@@ -16,6 +16,7 @@
 //! found", never a colliding plan.
 
 use nalgebra::Vector3;
+use rayon::prelude::*;
 
 use super::configs::Projections;
 use crate::apart::{SelfApart, axis_distance};
@@ -221,7 +222,9 @@ fn chain(tower: &Tower, nodes: &[u32]) -> Vec<Point> {
 
 /// The first place where the continuous form of `walk` (manipulator `mi` on its own, as the
 /// continuous stage writes it and the harness replays it) brings two arms that may collide
-/// closer than the arm-arm margin (or than their keyframe gap, where that is smaller).
+/// closer than the arm-arm margin (or than their keyframe gap, where that is smaller), takes
+/// a hinge out of its range, or an arm onto an obstacle, at the harness's checks. The steps
+/// are checked side by side; the answer is the first in order, whatever the thread count.
 pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Contact> {
     let (scene, grid) = (inp.scene, inp.grid);
     let m = &scene.manipulators[inp.mi];
@@ -256,36 +259,47 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
             t => inp.fits.get(scene, grid, inp.mi, &walk[t]),
         }
     };
+    // The first pair closer than it needs. Every point of an arm lies within half its length
+    // of its midpoint, so a pair whose midpoints are farther apart than the two half lengths,
+    // radii and need together is not measured (the answer is the same).
     let closest = |pts: &[Vector3<f64>]| {
-        pairs
-            .iter()
-            .map(|&(j, k, need)| {
-                let d = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]);
-                (
-                    d - m.arms[j].radius - m.arms[k].radius,
-                    need,
-                    (j + 1, k + 1),
-                )
-            })
-            .find(|&(gap, need, _)| gap < need)
+        let mids: Vec<(Vector3<f64>, f64)> = (pts.windows(2))
+            .map(|w| ((w[0] + w[1]) / 2.0, (w[1] - w[0]).norm() / 2.0))
+            .collect();
+        pairs.iter().find_map(|&(j, k, need)| {
+            let (rj, rk) = (m.arms[j].radius, m.arms[k].radius);
+            let clear = need + rj + rk + mids[j].1 + mids[k].1;
+            if clear >= 0.0 && (mids[j].0 - mids[k].0).norm_squared() > clear * clear {
+                return None;
+            }
+            let d = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]);
+            let gap = d - rj - rk;
+            (gap < need).then_some((gap, need, (j + 1, k + 1)))
+        })
     };
     let mut tracker = QposTracker::new(m, &scene.start_qpos);
     let mans = std::slice::from_ref(m);
-    let mut prev_q = scene.start_qpos.clone();
-    for t in 1..=last {
-        let pts = exact(t);
-        let mut q = scene.start_qpos.clone();
-        tracker.write(&pts, &mut q);
-        if let Some(c) = range_contact(m, &q, t) {
+    // Every step's qpos in order (the tracker keeps the hinge angles continuous), then each
+    // step's motion checked on its own, in parallel: the first step in order with a contact
+    // is the answer, as checking them one after another finds it.
+    let qs: Vec<Vec<f64>> = std::iter::once(scene.start_qpos.clone())
+        .chain((1..=last).map(|t| {
+            let mut q = scene.start_qpos.clone();
+            tracker.write(&exact(t), &mut q);
+            q
+        }))
+        .collect();
+    let step_contact = |t: usize| -> Option<Contact> {
+        let (prev_q, q) = (&qs[t - 1], &qs[t]);
+        if let Some(c) = range_contact(m, q, t) {
             return Some(c);
         }
         // The farthest an arm point travels on the way (as the harness counts its checks).
-        let motion = arm_speeds(m, &prev_q, &q).into_iter().fold(0.0, f64::max);
+        let motion = arm_speeds(m, prev_q, q).into_iter().fold(0.0, f64::max);
         let checks = ((motion / step_len).ceil() as usize).clamp(1, 10_000);
         for s in 1..=checks {
             let f = s as f64 / checks as f64;
-            let qs = interpolate_qpos(mans, None, &prev_q, &q, f);
-            let pts = forward(m, &qs).0;
+            let pts = forward(m, &interpolate_qpos(mans, None, prev_q, q, f)).0;
             if let Some((gap, _, arms)) = closest(&pts) {
                 return Some(Contact {
                     step: t,
@@ -312,9 +326,9 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
                 }
             }
         }
-        prev_q = q;
-    }
-    None
+        None
+    };
+    (1..=last).into_par_iter().find_map_first(step_contact)
 }
 
 /// The code of a state refused for its joint range in the following's blocker list (arms
