@@ -755,7 +755,7 @@ def fig10(closed=False, noturn=False, limit_deg=None):
 # the top of the workspace down to y = 0.8 at x = 0: the straight line carries the bar through
 # it, so the bar must dip under it, while the arms (all below the bar) never come near it. A
 # shortening that forgot the work-piece's own clearance would take the straight line.
-def held_post():
+def held_post(limit_deg=None):
     mans = [("m1", (-0.5, -0.6, 0.0), [0.7, 0.6, 0.5]),
             ("m2", (0.5, -0.6, 0.0), [0.7, 0.6, 0.5])]
     sites = {"bar_g1": (-0.25, 0.0, 0.0), "bar_g2": (0.25, 0.0, 0.0)}
@@ -769,12 +769,14 @@ def held_post():
                  [(0.9, -0.05), (0.95, 0.55)]],
     }
     body, start, goal, eq, contact, _ = planar_coop(
-        mans, "bar", geoms, sites, grasps, poses, guesses, None, None)
+        mans, "bar", geoms, sites, grasps, poses, guesses, None, None,
+        limit=math.radians(limit_deg) if limit_deg else None)
     post = box("post", -0.06, 0.8, 0.06, 1.3)
     write_coop(
-        "held_bar_post",
+        "held_bar_post" + (f"_limited{limit_deg}" if limit_deg else ""),
         "Two planar manipulators of 3 arms (0.7, 0.6, 0.5 m) carrying a 0.6 m bar level under "
-        "a post that blocks its straight line (and no arm's).",
+        "a post that blocks its straight line (and no arm's)."
+        + (f" Every joint limited to +-{limit_deg} degrees." if limit_deg else ""),
         post + body, start, goal, 0.05, (-1.5, -1.0, 1.5, 1.3), eq, contact)
 
 
@@ -946,6 +948,7 @@ if __name__ == "__main__":
     fig10(noturn=True)
     fig10(limit_deg=150)
     held_post()
+    held_post(limit_deg=150)
     fig11()
     fig11(closed=True)
     spatial_box()

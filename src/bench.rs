@@ -128,6 +128,9 @@ pub fn default_models(dir: &Path) -> Vec<PathBuf> {
         "fig10_bar_gap",
         "fig11_plate",
         "spatial_box_overhang",
+        // A held group with every joint limited to +-150 degrees, beside its unlimited row.
+        "held_bar_post",
+        "held_bar_post_limited150",
     ]
     .iter()
     .map(|n| dir.join(format!("{n}.xml")))

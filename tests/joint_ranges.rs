@@ -1,7 +1,8 @@
-//! Joint ranges (issue 17, in part): a manipulator planned on its own keeps its limited hinges
-//! inside their ranges, at every step of the continuous plan; the obstacle-only plan
-//! (`--allow-arm-contacts`) does not. The issue's own example: a 4-arm planar chain with
-//! joints 2-4 limited to +-1.75 rad, curled one way at the start and the other at the goal.
+//! Joint ranges (issue 17, in part): a manipulator planned on its own, and a held group, keep
+//! their limited hinges inside their ranges, at every step of the continuous plan; the
+//! obstacle-only plan (`--allow-arm-contacts`) does not. The issue's own example: a 4-arm
+//! planar chain with joints 2-4 limited to +-1.75 rad, curled one way at the start and the
+//! other at the goal.
 
 use crate::common::plan_and_validate;
 
@@ -83,5 +84,31 @@ fn where_only_the_ranges_block_the_verdict_is_a_proof() {
     assert!(
         outside.iter().any(|x| x.to_string().contains("j1")),
         "the base joint leaves its range: {outside:?}"
+    );
+}
+
+/// A held group with ranges (`held_bar_post_limited150`: two 3-arm manipulators carrying a bar
+/// under a post, every joint within 150 degrees): the default plan keeps every hinge inside
+/// its range with the chains closed and validates clear; the obstacle-only plan leaves the
+/// ranges, so the ranges do bind here.
+#[test]
+fn a_held_group_plans_inside_its_ranges() {
+    let xml =
+        std::fs::read_to_string(crate::common::model_path("held_bar_post_limited150.xml")).unwrap();
+    let (code, err, v) = plan_and_validate(&xml, &[]);
+    assert_eq!(code, 0, "{err}");
+    let (vcode, r) = v.expect("a plan");
+    assert_eq!(vcode, 0, "the default plan validates clear: {r}");
+    assert_eq!(
+        r["joint_range_violations"].as_array().map(Vec::len),
+        Some(0)
+    );
+    let (code, err, v) = plan_and_validate(&xml, &["--allow-arm-contacts"]);
+    assert_eq!(code, 0, "{err}");
+    let (vcode, r) = v.expect("a plan");
+    assert_eq!(vcode, 1, "the obstacle-only plan does not validate");
+    assert!(
+        !r["joint_range_violations"].as_array().unwrap().is_empty(),
+        "the obstacle-only plan leaves the ranges"
     );
 }
