@@ -127,9 +127,9 @@ impl Joint<'_> {
 
 /// Every level of `levels[1..]` at once over the walk `placed` of `levels[0]`, from the nodes
 /// `start` to `goal` (one per new level, lowest first), keeping `apart` at every state; at
-/// most `budget` states expanded and [`JOINT_TESTS_PER_STATE`] times that many tests asked. The walk found is `placed`
-/// with the new levels, or where the search got furthest (`budget` set when it stopped at
-/// either limit: not exhausted).
+/// most `budget` states expanded and [`JOINT_TESTS_PER_STATE`] times that many tests asked.
+/// The walk found is `placed` with the new levels, or where the search got furthest
+/// (`budget` set when it stopped at either limit: not exhausted).
 pub(crate) fn expand_joint(
     grid: &Grid,
     levels: &[&Level],

@@ -3,7 +3,7 @@
 //! margin, joint ranges, and the work-piece ([`super::held`]): its gap from the arms that may
 //! touch it, and, when it moves with its holders, from the obstacles and its grasps closed.
 
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::held::{WpTerms, held_shortenable};
@@ -24,6 +24,9 @@ pub(super) struct Need {
     pub(super) piece: f64,
     pub(super) arms: f64,
 }
+
+/// One manipulator's arm frames at a configuration ([`forward`]'s second half).
+type Frames = Vec<UnitQuaternion<f64>>;
 
 /// How fast every arm (per manipulator, per arm) and the work-piece move along a straight
 /// motion (metres per unit of the way, bounds: [`Checker::rates`], [`WpTerms::rate`]).
@@ -325,10 +328,14 @@ impl<'a> Checker<'a> {
     /// Where `least` is as far as it must go anyway, or an obstacle's bounding box alone shows
     /// that it cannot shorten the answer, the obstacle is not measured exactly.
     fn room_ahead(&self, q: &[f64], f: f64, all: &Rates, (least, need): (f64, Need)) -> f64 {
-        let pts = self.points(q);
+        // Joint points and arm frames of every manipulator, once (the frames for the arms'
+        // speeds near an obstacle).
+        let (pts, quats): (Vec<_>, Vec<_>) = (self.inp.scene.manipulators.iter())
+            .map(|m| forward(m, q))
+            .unzip();
         // The obstacles first: near a wall they leave the least room, and the less room is
         // left, the more arm pairs their cheap bound lets pass unmeasured.
-        let ahead = self.obstacle_room((q, &pts), all, (least, need), 1.0 - f);
+        let ahead = self.obstacle_room((q, &pts), &quats, all, (least, need), 1.0 - f);
         if ahead < 0.0 {
             return ahead;
         }
@@ -344,6 +351,7 @@ impl<'a> Checker<'a> {
     fn obstacle_room(
         &self,
         (q, pts): (&[f64], &[Vec<Vector3<f64>>]),
+        quats: &[Frames],
         all: &Rates,
         (least, need): (f64, Need),
         mut ahead: f64,
@@ -371,10 +379,7 @@ impl<'a> Checker<'a> {
                         return -1.0;
                     }
                     let chain = &all.chains[mi];
-                    let v = speeds.get_or_insert_with(|| {
-                        let (p, quats) = forward(m, q);
-                        chain.speeds_at(&p, &quats)
-                    })[k];
+                    let v = speeds.get_or_insert_with(|| chain.speeds_at(&pts[mi], &quats[mi]))[k];
                     ahead = ahead.min(chain.room_fraction(k, v, room));
                 }
             }
