@@ -314,13 +314,32 @@ fn random_motion(rng: &mut rand::rngs::StdRng, scene: &bfa::scene::Scene) -> (Ve
     (a, b)
 }
 
+/// The joint points of manipulator `m` at `n + 1` even samples of the interpolated motion
+/// from `a` to `b` (the harness's interpolation).
+fn sampled_joints(
+    m: &bfa::scene::Manipulator,
+    (a, b): (&[f64], &[f64]),
+    n: usize,
+) -> Vec<Vec<nalgebra::Vector3<f64>>> {
+    let mans = std::slice::from_ref(m);
+    (0..=n)
+        .map(|s| {
+            forward(
+                m,
+                &bfa::continuous::interpolate_qpos(mans, None, a, b, s as f64 / n as f64),
+            )
+            .0
+        })
+        .collect()
+}
+
 /// The harness counts its checks by how fast every arm point may move along the interpolated
 /// motion ([`bfa::continuous::arm_speeds`]). The bound holds on motions whose joints turn a
 /// long way (the ends of the arms then say little about the way between), planar and
 /// spatial, and it is far tighter than the chain-length bound on a folded chain.
 #[test]
 fn arm_speeds_bound_every_arm_point_on_long_turns() {
-    use bfa::continuous::{arm_speeds, arm_travel, interpolate_qpos};
+    use bfa::continuous::{arm_speeds, arm_travel};
     use rand::SeedableRng;
     let mut rng = rand::rngs::StdRng::seed_from_u64(11);
     for file in [
@@ -333,17 +352,8 @@ fn arm_speeds_bound_every_arm_point_on_long_turns() {
             let m = &scene.manipulators[0];
             let (a, b) = random_motion(&mut rng, &scene);
             let bound = arm_speeds(m, &a, &b);
-            let mans = std::slice::from_ref(m);
             let n = 4000;
-            let pts: Vec<_> = (0..=n)
-                .map(|s| {
-                    forward(
-                        m,
-                        &interpolate_qpos(mans, None, &a, &b, s as f64 / n as f64),
-                    )
-                    .0
-                })
-                .collect();
+            let pts = sampled_joints(m, (&a, &b), n);
             for w in pts.windows(2) {
                 for (k, &most) in bound.iter().enumerate() {
                     // Both ends of arm k (a point inside moves no faster than the faster end
@@ -394,7 +404,7 @@ fn chain_travel_bounds_the_arms_motion_from_where_they_stand() {
             let chain = ChainTravel::new(m, &a, &b);
             let n = 4000;
             let at = |f: f64| forward(m, &interpolate_qpos(mans, None, &a, &b, f));
-            let pts: Vec<_> = (0..=n).map(|s| at(s as f64 / n as f64).0).collect();
+            let pts = sampled_joints(m, (&a, &b), n);
             // From a sample part way: the arms' speeds there, and how far they then go.
             let s0 = rng.random_range(0..n / 2);
             let (p0, quats) = at(s0 as f64 / n as f64);
