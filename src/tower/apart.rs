@@ -20,6 +20,7 @@ use std::collections::{BinaryHeap, HashMap};
 
 use super::joint::{JOINT_LEVELS, expand_joint};
 use super::level::Level;
+use super::members::{Owners, StepSets};
 use crate::grid::{Grid, Point, cheb};
 
 /// The cost of one step of the walk; a state's extra cost for being tight is at most this.
@@ -362,7 +363,9 @@ pub(crate) fn expand_apart(
     let node = |t: usize| *placed.nodes[t].last().expect("non-empty step");
     let point = |u: u32| grid.point(member_lvl.node_pos[u as usize] as usize);
     let goal_point = point(goal_member);
-    let is_member = |t: usize, u: u32| walk_lvl.members(node(t)).binary_search(&u).is_ok();
+    let nodes: Vec<u32> = (0..=last).map(node).collect();
+    let sets = StepSets::new(walk_lvl, &nodes, member_lvl.len());
+    let is_member = |t: usize, u: u32| sets.has(t, u);
     if !is_member(0, start_member) {
         return Err(stuck(0, Blocked::default(), false));
     }
@@ -570,18 +573,12 @@ pub(crate) fn expand_apart2(
     let pb = |u: u32| grid.point(b_lvl.node_pos[u as usize] as usize);
     let lower =
         std::cell::RefCell::new(ahash::AHashMap::<(usize, u32), Result<usize, usize>>::default());
-    // The members of the walk's node at a step, as a bit set over the nodes of `a_lvl` (made
-    // when the search first reaches the step): the test runs for every move tried.
-    let member_sets = std::cell::RefCell::new(vec![Vec::<u64>::new(); last + 1]);
-    let make_set = |sets: &mut [Vec<u64>], t: usize| {
-        if sets[t].is_empty() {
-            let mut set = vec![0u64; a_lvl.len().div_ceil(64)];
-            for &u in walk_lvl.members(node(t)) {
-                set[u as usize / 64] |= 1 << (u % 64);
-            }
-            sets[t] = set;
-        }
-    };
+    let nodes: Vec<u32> = (0..=last).map(node).collect();
+    let sets = StepSets::new(walk_lvl, &nodes, a_lvl.len());
+    let owners = Owners::new(a_lvl, b_lvl.len());
+    // Per node of `a_lvl` while a state's moves are listed: bit 0 where it may be arm k - 1's
+    // end at this step, bit 1 at the next (cleared again after).
+    let flags = std::cell::RefCell::new((vec![0u8; a_lvl.len()], Vec::<u32>::new()));
     let states = search(
         Search {
             last,
@@ -594,29 +591,30 @@ pub(crate) fn expand_apart2(
             STEP * (last - t).max(c)
         },
         |t, (a, b), out| {
-            let mut sets = member_sets.borrow_mut();
-            make_set(&mut sets, t);
-            make_set(&mut sets, (t + 1).min(last));
-            let (here, ahead) = (&sets[t], &sets[(t + 1).min(last)]);
-            let has = |set: &[u64], u: u32| set[u as usize / 64] >> (u % 64) & 1 == 1;
+            // a2 is a or joined with it, a member of the walk's node at this step or the next
+            // (with the walk); b2 is b or joined with it, a member of a2. Found from b2's
+            // side, through the owners: fewer tests than a2's member lists would take.
+            let (flag, marked) = &mut *flags.borrow_mut();
             for a2 in std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied()) {
-                // a2 at this step, with the walk into the next, or both: its members among
-                // b and b's neighbours are the same either way, so they are found once.
-                let now = has(here, a2);
-                let next = t < last && has(ahead, a2);
-                if !now && !next {
-                    continue;
+                let f = sets.has(t, a2) as u8 | ((t < last && sets.has(t + 1, a2)) as u8) << 1;
+                if f != 0 {
+                    flag[a2 as usize] = f;
+                    marked.push(a2);
                 }
-                let b_members = a_lvl.members(a2);
-                let b_next = std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied());
-                for b2 in b_next.filter(|x| b_members.binary_search(x).is_ok()) {
-                    if now {
+            }
+            for b2 in std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied()) {
+                for &a2 in owners.of(b2) {
+                    let f = flag[a2 as usize];
+                    if f & 1 != 0 {
                         out.push((t, (a2, b2)));
                     }
-                    if next {
+                    if f & 2 != 0 {
                         out.push((t + 1, (a2, b2)));
                     }
                 }
+            }
+            for a2 in marked.drain(..) {
+                flag[a2 as usize] = 0;
             }
         },
         |t, (a, b)| {

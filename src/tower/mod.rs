@@ -39,6 +39,7 @@ mod components;
 mod follow;
 mod joint;
 mod level;
+mod members;
 #[cfg(test)]
 mod oracle_apart;
 #[cfg(test)]
