@@ -154,8 +154,8 @@ pub struct CoopStuck {
     pub level: crate::tower::StuckLevel,
 }
 
-/// Bytes one product node seen costs the search: its parent and cost entries (a 128-bit key
-/// with a 128-bit and a 32-bit value, hash-table overhead included) and its heap entry.
+/// Bytes one product node seen costs the search, at most: its entry (a 128-bit key, a 128-bit
+/// parent and a 32-bit cost, hash-table overhead included) and its heap entry.
 const PRODUCT_NODE_BYTES: u64 = 112;
 
 /// Run cooperative BFA: build every manipulator's tip-rooted tower (in parallel), search the

@@ -16,6 +16,29 @@ use crate::workpiece::{Pose, PoseSpace};
 /// A product node packed into 128 bits: the pose key, then every manipulator's tip node.
 pub(super) type State = u128;
 
+/// What [`Product::search`] knows of a state it reached: its best cost, the state it was
+/// reached from with that cost, and whether it was expanded at that cost.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Mark {
+    cost: u32,
+    pub(super) parent: State,
+    expanded: bool,
+}
+
+impl Mark {
+    fn new(cost: u32, parent: State) -> Mark {
+        Mark {
+            cost,
+            parent,
+            expanded: false,
+        }
+    }
+}
+
+/// Every state a [`Product::search`] reached. (A fast hash: read by key, or its keys sorted,
+/// so its order cannot reach a result.)
+pub(super) type Reached = ahash::AHashMap<State, Mark>;
+
 /// Packs product nodes: `bits[0]` for the pose key, `bits[m + 1]` for manipulator `m`.
 struct Codec {
     shift: Vec<u32>,
@@ -185,14 +208,13 @@ impl Product<'_, '_> {
                         o.push(here);
                         continue;
                     }
+                    // The neighbours at g2: sorted, and a point's nodes are a run of ids.
                     let top = tower.top();
-                    let x2 = self.grid.index(g2) as u32;
-                    o.extend(
-                        top.neighbours(here)
-                            .iter()
-                            .copied()
-                            .filter(|&v| top.node_pos[v as usize] == x2),
-                    );
+                    let at = top.nodes_at(self.grid.index(g2));
+                    let nb = top.neighbours(here);
+                    let lo = nb.partition_point(|&v| v < at.start);
+                    let hi = lo + nb[lo..].partition_point(|&v| v < at.end);
+                    o.extend_from_slice(&nb[lo..hi]);
                     if o.is_empty() {
                         continue 'pose;
                     }
@@ -249,7 +271,7 @@ impl Product<'_, '_> {
 
     /// Weighted A* (f = g + 2h; ties by insertion order, so deterministic) from `start` to
     /// `goal`, expanding at most `cap` nodes, seeing at most [`Product::max_seen`] and never
-    /// entering a pose of `avoid`. Returns the parent map, whether the goal was reached, and
+    /// entering a pose of `avoid`. Returns what it reached, whether the goal was reached, and
     /// whether a cap cut the search short.
     /// Which nodes are reachable does not depend on the order, so a search that ends without
     /// the goal (and avoids nothing) proves there is no path.
@@ -259,19 +281,17 @@ impl Product<'_, '_> {
         goal: State,
         (relax, avoid): (Relax, &Avoid),
         cap: usize,
-    ) -> (ahash::AHashMap<State, State>, bool, bool) {
+    ) -> (Reached, bool, bool) {
         use std::cmp::Reverse;
         let norm = |s: State| match relax {
             Relax::Manipulator(m) => self.codec.set(s, m + 1, RELAXED),
             _ => s,
         };
         let (start, goal) = (norm(start), norm(goal));
-        let mut parent: ahash::AHashMap<State, State> = ahash::AHashMap::new();
-        let mut cost: ahash::AHashMap<State, u32> = ahash::AHashMap::new();
-        parent.insert(start, start);
-        cost.insert(start, 0);
+        let mut seen = Reached::default();
+        seen.insert(start, Mark::new(0, start));
         if start == goal {
-            return (parent, true, false);
+            return (seen, true, false);
         }
         // A step's cost: 1, or ROOMY_STEP and the state's tightness (the heuristic scaled
         // alike, so it still never overestimates).
@@ -287,13 +307,20 @@ impl Product<'_, '_> {
         let mut opts: Vec<Vec<u32>> = vec![Vec::new(); self.towers.len()];
         let mut expanded = 0usize;
         while let Some((_, _, s)) = heap.pop() {
-            let gs = cost[&s];
+            let mark = seen.get_mut(&s).expect("pushed states are seen");
+            let (gs, again) = (mark.cost, mark.expanded);
+            mark.expanded = true;
             expanded += 1;
             if expanded > cap {
-                return (parent, false, true);
+                return (seen, false, true);
             }
-            if parent.len() > self.max_seen {
-                return (parent, false, true);
+            if seen.len() > self.max_seen {
+                return (seen, false, true);
+            }
+            // Expanded before at this cost: every successor already has a cost at most what
+            // this expansion would give it, so it would change nothing (it still counts).
+            if again {
+                continue;
             }
             buf.clear();
             self.successors(s, (relax, avoid), &mut buf, &mut opts);
@@ -302,31 +329,32 @@ impl Product<'_, '_> {
                     continue;
                 }
                 let gt = gs + unit + if avoid.roomy { self.tightness(t) } else { 0 };
-                if cost.get(&t).is_some_and(|&c| c <= gt) {
-                    continue;
+                match seen.entry(t) {
+                    std::collections::hash_map::Entry::Occupied(e) if e.get().cost <= gt => {
+                        continue;
+                    }
+                    std::collections::hash_map::Entry::Occupied(mut e) => {
+                        *e.get_mut() = Mark::new(gt, s);
+                    }
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        e.insert(Mark::new(gt, s));
+                    }
                 }
-                cost.insert(t, gt);
-                parent.insert(t, s);
                 if t == goal {
-                    return (parent, true, false);
+                    return (seen, true, false);
                 }
                 seq += 1;
                 let f = gt + 2 * unit * self.h(self.pose(self.codec.get(t, 0)));
                 heap.push((Reverse(f), Reverse(seq), t));
             }
         }
-        (parent, false, false)
+        (seen, false, false)
     }
 
     /// Why the search from `start` (`parent`: what it reached) does not reach `goal`: search
     /// again without each part (bounded, so blame costs at most a few times the search that
     /// proved there is no path).
-    pub(super) fn who_blocks(
-        &self,
-        start: State,
-        goal: State,
-        parent: &ahash::AHashMap<State, State>,
-    ) -> CoopNoPath {
+    pub(super) fn who_blocks(&self, start: State, goal: State, parent: &Reached) -> CoopNoPath {
         let cap = 4 * parent.len() + 1000;
         let mut blockers = Vec::new();
         for m in 0..self.towers.len() {
@@ -358,15 +386,10 @@ impl Product<'_, '_> {
 
     /// The product walk from `start` to `goal` read back from a search's `parent` map: per
     /// step the pose key, then every manipulator's tip node.
-    pub(super) fn walk(
-        &self,
-        parent: &ahash::AHashMap<State, State>,
-        start: State,
-        goal: State,
-    ) -> Vec<Vec<u32>> {
+    pub(super) fn walk(&self, parent: &Reached, start: State, goal: State) -> Vec<Vec<u32>> {
         let mut chain = vec![goal];
         while chain.last() != Some(&start) {
-            let p = parent[chain.last().expect("non-empty")];
+            let p = parent[chain.last().expect("non-empty")].parent;
             chain.push(p);
         }
         chain.reverse();
