@@ -210,7 +210,18 @@ Examples:\n  bfa check validation/\n  bfa check validation/ --shard 2/3 --junit 
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// No transparent huge pages (a hint): the kernel zeroed 2 MiB on each first touch of the
+/// planner's small tables (a fresh `bfa plan` of fig. 6 at 60 cm peaked at 81 MiB, 31 without).
+fn no_huge_pages() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: PR_SET_THP_DISABLE takes plain integers and touches no memory of ours.
+    unsafe {
+        libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0);
+    }
+}
+
 fn main() -> ExitCode {
+    no_huge_pages();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
