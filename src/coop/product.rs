@@ -329,17 +329,12 @@ impl Product<'_, '_> {
                     continue;
                 }
                 let gt = gs + unit + if avoid.roomy { self.tightness(t) } else { 0 };
-                match seen.entry(t) {
-                    std::collections::hash_map::Entry::Occupied(e) if e.get().cost <= gt => {
-                        continue;
-                    }
-                    std::collections::hash_map::Entry::Occupied(mut e) => {
-                        *e.get_mut() = Mark::new(gt, s);
-                    }
-                    std::collections::hash_map::Entry::Vacant(e) => {
-                        e.insert(Mark::new(gt, s));
-                    }
+                // A state met for the first time costs more than any path (u32::MAX).
+                let mark = seen.entry(t).or_insert(Mark::new(u32::MAX, s));
+                if mark.cost <= gt {
+                    continue;
                 }
+                *mark = Mark::new(gt, s);
                 if t == goal {
                     return (seen, true, false);
                 }
