@@ -18,8 +18,8 @@ use std::time::Instant;
 
 use bfa::clearance::{AttitudeTable, Obstacles, distance_field};
 use bfa::coop::{
-    CoopNoPath, CoopStep, CoopVerdict, Followed, Follower, Member, Pose, PoseSpace, check_walk,
-    solve, solve_following,
+    CoopNoPath, CoopStep, CoopVerdict, Followed, Follower, Member, Pose, PoseSpace,
+    TOGETHER_BUDGET, TOGETHER_FREE_BUDGET, check_walk, solve, solve_following,
 };
 use bfa::grid::{Grid, Point, Shell, add, sub};
 use bfa::scene::{Obstacle, Shape};
@@ -1138,14 +1138,16 @@ enum HeldOutcome {
     NoPath,
     /// A walk.
     Walk(Vec<CoopStep>),
-    /// No arm-apart walk found: where the first walk's first order got stuck.
-    Refused(String),
+    /// No arm-apart walk found: where the first walk's first order got stuck, and whether the
+    /// search of every member at once over the product graph ran out of states (a proof).
+    Refused(String, bool),
 }
 
 impl Instance {
     /// The held group's arm-apart following as the plan stage runs it: every order of the
     /// members, up to 16 other product walks avoiding the poses where the last one got
-    /// stuck, then from the first walk up to 16 avoiding only the product states there.
+    /// stuck, then from the first walk up to 16 avoiding only the product states there; where
+    /// all fail, every member at once over the first walk, then over the product graph.
     fn solve_apart(&self, rule: &ApartRule) -> HeldOutcome {
         let members = self.members(&self.start, &self.goal);
         let mm = self.manips.len();
@@ -1175,13 +1177,31 @@ impl Instance {
                 Err((stuck, step))
             })
         };
+        // Where every following fails: every member at once, over the first walk and then
+        // over the whole product graph.
+        let free = |m: usize, i: usize, j: &[Point], p: Point, _: Pose, d: &[Option<Followed>]| {
+            rule.test(self, (m, i), j, p, 0, d)
+        };
+        let follow = |f: &mut Follower| {
+            follow(f).or_else(|first| {
+                f.restart();
+                if let Some(Ok(steps)) = f.together(&test, TOGETHER_BUDGET) {
+                    return Ok(steps);
+                }
+                match f.together_free(&free, TOGETHER_FREE_BUDGET) {
+                    Some(Ok(steps)) => Ok(steps),
+                    Some(Err(stuck)) => Err((first, !stuck.budget)),
+                    None => Err((first, false)),
+                }
+            })
+        };
         let (verdict, _) = self
             .with_poses(|poses| solve_following(&self.grid, members, poses, BUDGET, || {}, follow))
             .expect("small instance fits the budget");
         match verdict {
             Ok(CoopVerdict::Path(steps)) => HeldOutcome::Walk(steps),
             Ok(CoopVerdict::NoPath(_)) => HeldOutcome::NoPath,
-            Err(first) => HeldOutcome::Refused(format!("{first:?}")),
+            Err((first, exhausted)) => HeldOutcome::Refused(format!("{first:?}"), exhausted),
         }
     }
 }
@@ -1214,16 +1234,19 @@ fn apart_ends(
 
 /// At least 500 random small instances of 2-3 planar manipulators of 1-3 arms that hold one
 /// point or a work-piece, arm-arm gaps of 0-0.25 cells besides the radii: the held group's
-/// arm-apart following (`coop::Follower::apart` over `Follower::rounds`, as `plan/held_apart` drives
+/// arm-apart following (`coop::Follower::apart` over `Follower::rounds`, then every member at
+/// once, `Follower::together` and `Follower::together_free`, as `plan/held_apart` drives
 /// them) never returns a walk with two arms too close or a walk the exhaustive search (the
-/// same rule on every state, no towers) does not have, and never an obstacle-only "no path"
-/// where the search finds an arm-apart path. The share of arm-apart paths found is printed
-/// with the misses; the floor guards the measured share.
+/// same rule on every state, no towers) does not have, never an obstacle-only "no path" where
+/// the search finds an arm-apart path, and never runs out of states in its search of every
+/// member at once where the search finds one. The share of arm-apart paths found is printed
+/// with the misses; the floor is the issue's target of 99%.
 #[test]
 fn held_arm_apart_following_agrees_with_exhaustive_search() {
     let t = Instant::now();
     let mut rng = StdRng::seed_from_u64(0xc00b_0016);
     let (mut instances, mut feasible, mut found, mut refused_rightly) = (0, 0, 0, 0);
+    let mut proofs = 0;
     let mut misses = Vec::new();
     let mut attempts = 0;
     while instances < 500 {
@@ -1270,14 +1293,25 @@ fn held_arm_apart_following_agrees_with_exhaustive_search() {
                 }
                 found += 1;
             }
-            HeldOutcome::Refused(why) if truth => misses.push(format!("{tag}: {why}")),
-            HeldOutcome::Refused(_) => refused_rightly += 1,
+            HeldOutcome::Refused(why, exhausted) if truth => {
+                assert!(
+                    !exhausted,
+                    "{tag}: the search of every member at once ran out of states, the \
+                     exhaustive search finds an arm-apart path"
+                );
+                misses.push(format!("{tag}: {why}"));
+            }
+            HeldOutcome::Refused(_, exhausted) => {
+                refused_rightly += 1;
+                proofs += exhausted as usize;
+            }
         }
     }
     let share = found as f64 / feasible.max(1) as f64;
     eprintln!(
         "held arm-apart oracle: {instances} instances, {feasible} with an arm-apart path, {found} \
-         found ({:.1}%), {refused_rightly} refused rightly, {} misses, {:.1} s",
+         found ({:.1}%), {refused_rightly} refused rightly ({proofs} proved by the search of \
+         every member at once), {} misses, {:.1} s",
         100.0 * share,
         misses.len(),
         t.elapsed().as_secs_f64()
@@ -1286,13 +1320,10 @@ fn held_arm_apart_following_agrees_with_exhaustive_search() {
         eprintln!("miss: {m}");
     }
     assert!(feasible >= 100, "feasible {feasible}");
-    // Measured (seed 0xc00b_0016, 500 instances, 5-9 s): 360 with an arm-apart path, 337
-    // found (93.6%; 323 without the last round's joint search, `Follower::rounds` round 4;
-    // 318 without the roomy round, 304 with re-routes that avoid whole poses only), 54
-    // refused rightly, 23 misses. With the joint search in every following (not kept: fig.
-    // 11 took 3 s instead of 0.7 s), 342 (95.0%). Most misses are stuck at the first product
-    // steps: a member keeps apart from every step the members followed before it take within
-    // that product step (the merge may pair any of them), where the search lets them take
-    // turns. The issue's target is 99%; this floor only guards against a regression.
-    assert!(share >= 0.92, "found {:.1}%", 100.0 * share);
+    // Measured (seed 0xc00b_0016, 500 instances, 5-6 s): 360 with an arm-apart path, 360
+    // found (100%), 54 refused rightly (53 proved; 54 with 20 tests a state), 0 misses. The followings alone found 337 (93.6%):
+    // most of the 23 others were stuck at the first product steps, where a member followed
+    // first stood where a later one had to pass. The search of every member at once over the
+    // first walk found none of them; over the whole product graph, all 23.
+    assert!(share >= 0.99, "found {:.1}%", 100.0 * share);
 }

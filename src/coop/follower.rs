@@ -2,7 +2,9 @@
 //! found, the followings it allows, and the searches for another walk.
 
 use super::product::{self, Avoid, Product, Relax};
+use super::together::{self, FreeTest};
 use super::{CoopStep, CoopStuck, CoopTest, Pose};
+use crate::tower::Stuck;
 
 /// What the following of a cooperative walk may do (given to the caller of
 /// [`solve_following`]): the plain following, or arm-apart followings as often as it likes.
@@ -181,6 +183,24 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         let budgets = (budget, self.joint.get());
         self.product
             .follow_apart((&self.walk, &self.goal_chains), test, order, budgets)
+    }
+
+    /// Every member at once over the current walk ([`super::together`]): where following
+    /// them one after another found no way, they may make room for each other. At most
+    /// `budget` states; `None` where the members' levels are too many for its states.
+    pub fn together(&self, test: &CoopTest, budget: usize) -> Option<Result<Vec<CoopStep>, Stuck>> {
+        together::together(self.product, &self.walk, &self.goal_chains, test, budget)
+    }
+
+    /// Every member at once over the whole product graph ([`together::together_free`]), from
+    /// the start to the goal: where no walk of the product graph let the members follow. At
+    /// most `budget` states; `None` as for [`Follower::together`].
+    pub fn together_free(
+        &self,
+        test: &FreeTest,
+        budget: usize,
+    ) -> Option<Result<Vec<CoopStep>, Stuck>> {
+        together::together_free(self.product, self.ends, &self.goal_chains, test, budget)
     }
 
     /// The work-piece's pose at every product step.

@@ -44,9 +44,11 @@ pub use crate::workpiece::{Pose, PoseSpace};
 
 mod follower;
 mod product;
+mod together;
 
 pub use follower::Follower;
 use product::{Avoid, Product, Relax};
+pub use together::{FreeTest, TOGETHER_BUDGET, TOGETHER_FREE_BUDGET};
 
 /// One manipulator of a cooperative problem: its arms and its start and goal configurations
 /// (grid points of joints 0..=N, base first, tip last). Precondition: the tips sit on the

@@ -71,7 +71,7 @@ impl Codec {
 
 pub(super) struct Product<'p, 'a> {
     grid: &'p Grid,
-    towers: &'p [TipTower<'a>],
+    pub(super) towers: &'p [TipTower<'a>],
     poses: &'p PoseSpace<'p>,
     codec: Codec,
     moves: Vec<Point>,
@@ -149,7 +149,7 @@ impl Product<'_, '_> {
     fn key(&self, w: Pose) -> u32 {
         (self.grid.index(w.point) * self.poses.orientations + w.orientation) as u32
     }
-    fn pose(&self, key: u32) -> Pose {
+    pub(super) fn pose(&self, key: u32) -> Pose {
         let k = self.poses.orientations;
         Pose {
             point: self.grid.point(key as usize / k),
@@ -170,7 +170,7 @@ impl Product<'_, '_> {
     }
 
     /// Successors of `s`, in a fixed order.
-    fn successors(
+    pub(super) fn successors(
         &self,
         s: State,
         (relax, avoid): (Relax, &Avoid),
@@ -244,8 +244,13 @@ impl Product<'_, '_> {
         }
     }
 
+    /// Field `i` of state `s`: its pose key (0), or manipulator `i - 1`'s top node.
+    pub(super) fn field(&self, s: State, i: usize) -> u32 {
+        self.codec.get(s, i)
+    }
+
     /// Lower bound on the moves from pose `w` to the goal pose.
-    fn h(&self, w: Pose) -> u32 {
+    pub(super) fn h(&self, w: Pose) -> u32 {
         let g = self.poses.goal;
         let k = self.poses.orientations as i64;
         let d = (w.orientation as i64 - g.orientation as i64).abs();

@@ -3,6 +3,7 @@
 
 use super::configs::{self, ConfigInputs, Projections};
 use super::held_apart::{self, GroupInputs};
+use super::held_together;
 use super::keyframes::{AttitudeClear, ClosedKeyframe, snap_keyframe_pose};
 use super::reasons::coop_no_path_info;
 use super::single::Walks;
@@ -264,7 +265,7 @@ fn solve(
             let g = group
                 .as_ref()
                 .expect("only the arm-apart following refuses");
-            walks.no_path = Some(held_apart::refused_info(g, &refused));
+            walks.no_path = Some(held_together::refused_info(g, &refused));
             return Ok(CoopRun {
                 poses: Vec::new(),
                 product_nodes: f.product_nodes,

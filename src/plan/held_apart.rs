@@ -21,7 +21,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Segment, SharedShape};
 
-use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS, debug};
+pub(super) use super::apart::debug;
+use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS};
+use super::held_together::{Refusal, all_at_once};
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::{Obstacles, to_parry};
 use crate::continuous::{
@@ -29,9 +31,9 @@ use crate::continuous::{
 };
 use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
-use crate::planfile::{Step, VerdictInfo};
+use crate::planfile::Step;
 use crate::scene::Scene;
-use crate::tower::{BACKTRACKS, STEP};
+use crate::tower::{STEP, Stuck};
 use crate::workpiece::PoseSet;
 
 /// What the held group's arm-apart following reads.
@@ -51,7 +53,7 @@ pub(super) struct GroupInputs<'a> {
 }
 
 /// An arm of the group: member (grasp order) and arm (0-based).
-type Arm = (usize, usize);
+pub(super) type Arm = (usize, usize);
 
 /// What a walk's continuous form brings too close.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,11 +84,13 @@ pub(super) enum GroupRefused {
     Stuck(CoopStuck),
     /// Every walk found fell short in the continuous plan (the last one's closest approach).
     Continuous(GroupContact),
+    /// The search of every member at once found no walk.
+    AllAtOnce(Stuck),
 }
 
 /// The group's geometry: arms, pairs that may collide, the work-piece's shapes.
-struct Group<'a> {
-    inp: &'a GroupInputs<'a>,
+pub(super) struct Group<'a> {
+    pub(super) inp: &'a GroupInputs<'a>,
     /// Per member: arm radii.
     radii: Vec<Vec<f64>>,
     /// Work-piece geoms as parry shapes in the body's frame, with their index.
@@ -97,7 +101,7 @@ struct Group<'a> {
 
 /// The grid gaps asked of one rung: per member its own pairs, per arm the earlier members'
 /// arms and the work-piece.
-struct Needs {
+pub(super) struct Needs {
     /// The rung's scale of the clearance margin (the room asked of joint ranges).
     scale: f64,
     own: Vec<SelfApart>,
@@ -205,7 +209,7 @@ impl<'a> Group<'a> {
 
     /// The grid gaps of a rung with gap `gap`, each pair asking no more than it has at the
     /// start and goal grid configurations.
-    fn needs(&self, scale: f64) -> Needs {
+    pub(super) fn needs(&self, scale: f64) -> Needs {
         let gap = self.inp.arm_margin + scale * self.inp.margin;
         let (inp, grid) = (self.inp, self.inp.grid);
         let w = |c: &[Point], i: usize| grid.world(c[i]);
@@ -308,12 +312,13 @@ impl<'a> Group<'a> {
     }
 
     /// The grid test of member `m`'s `i`-th arm placed from the tip, lower end at `p`, the
-    /// joints above at `joints` (tip first), at product step `step` (pose `isos[step]`).
+    /// joints above at `joints` (tip first), at product step `step` (the walks of `done` at
+    /// that step), the work-piece at `iso` and `progress` (0 to 1) of the way.
     #[allow(clippy::too_many_arguments)]
-    fn test(
+    pub(super) fn test(
         &self,
         needs: &Needs,
-        isos: &[Isometry3<f64>],
+        (iso, progress): (&Isometry3<f64>, f64),
         (m, i): (usize, usize),
         joints: &[Point],
         p: Point,
@@ -323,7 +328,6 @@ impl<'a> Group<'a> {
         let grid = self.inp.grid;
         let n = self.radii[m].len();
         let k = n - i;
-        let progress = step as f64 / (isos.len() - 1).max(1) as f64;
         let cost = needs.own[m]
             .below(grid, i, joints, p, progress, STEP)
             .map_err(|j| self.global((m, n - j)))?;
@@ -332,7 +336,7 @@ impl<'a> Group<'a> {
             return Err(self.inp.scene.total_arms() + 1);
         }
         if let Some((geoms, need)) = &needs.wp[m][k]
-            && self.wp_distance(&isos[step], &a, &b, geoms) < *need
+            && self.wp_distance(iso, &a, &b, geoms) < *need
         {
             return Err(self.inp.scene.total_arms());
         }
@@ -340,7 +344,7 @@ impl<'a> Group<'a> {
         // checked now so that this arm does not end where the next one has no way.
         let next = k.checked_sub(1);
         if let Some((geoms, need)) = next.and_then(|k1| needs.wp[m][k1].as_ref())
-            && self.wp_point_distance(&isos[step], &b, geoms) < *need
+            && self.wp_point_distance(iso, &b, geoms) < *need
         {
             return Err(self.inp.scene.total_arms());
         }
@@ -426,22 +430,34 @@ fn next_order(v: &[usize]) -> Option<Vec<usize>> {
 /// walk through roomy top nodes and its re-routes, then re-routes of the first walk that
 /// avoid the product states there), up to [`REROUTES`] times a round. The first refusal is
 /// the one reported.
+///
+/// Where every round fails, the members are searched all at once ([`all_at_once`]).
 pub(super) fn follow(
     inp: &GroupInputs,
     follower: &mut Follower,
     continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
-) -> Result<Vec<CoopStep>, GroupRefused> {
+) -> Result<Vec<CoopStep>, Refusal> {
     let group = Group::new(inp);
     let orders = orders(inp.held.len());
     let mut walk = 0;
-    follower.rounds(REROUTES, REROUTE_CAP, |f| {
+    let first = match follower.rounds(REROUTES, REROUTE_CAP, |f| {
         let tried = ladder(&group, f, &orders, continuous);
         if let Err((_, step)) = &tried {
             debug(|| format!("held group, walk {walk}: stuck at product step {step}"));
         }
         walk += 1;
         tried
-    })
+    }) {
+        Ok(steps) => return Ok(steps),
+        Err(first) => first,
+    };
+    follower.restart();
+    all_at_once(&group, follower, continuous).map_err(|exhausted| Refusal { first, exhausted })
+}
+
+/// The work-piece's pose at product step `step` of `isos`, and how far along it is (0 to 1).
+pub(super) fn along(isos: &[Isometry3<f64>], step: usize) -> (&Isometry3<f64>, f64) {
+    (&isos[step], step as f64 / (isos.len() - 1).max(1) as f64)
 }
 
 /// The product step of plan step `t` of `steps` (every product step moves the pose).
@@ -461,18 +477,17 @@ fn ladder(
     orders: &[Vec<usize>],
     continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
 ) -> Result<Vec<CoopStep>, (GroupRefused, usize)> {
-    let inp = group.inp;
     let isos: Vec<Isometry3<f64>> = (follower.poses().iter())
-        .map(|&w: &Pose| inp.ps.iso(w))
+        .map(|&w: &Pose| group.inp.ps.iso(w))
         .collect();
-    let grid_walk = |needs: &Needs| -> Result<Vec<CoopStep>, CoopStuck> {
+    let grid_walk = |needs: &Needs| -> Result<Vec<CoopStep>, (GroupRefused, usize)> {
         let test = |m: usize,
                     i: usize,
                     joints: &[Point],
                     p: Point,
                     step: usize,
                     done: &[Option<Followed>]| {
-            group.test(needs, &isos, (m, i), joints, p, step, done)
+            group.test(needs, along(&isos, step), (m, i), joints, p, step, done)
         };
         let mut first = None;
         for order in orders {
@@ -483,13 +498,32 @@ fn ladder(
                 }
             }
         }
-        Err(first.expect("one order"))
-    };
-    let narrowest = GRID_GAPS[GRID_GAPS.len() - 1];
-    if let Err(stuck) = grid_walk(&group.needs(narrowest)) {
-        debug(|| format!("held group, narrowest rung: {stuck:?}"));
+        let stuck = first.expect("one order");
         let step = stuck.level.origin;
-        return Err((GroupRefused::Stuck(stuck), step));
+        Err((GroupRefused::Stuck(stuck), step))
+    };
+    rungs(group, continuous, &grid_walk)
+}
+
+/// A search for a walk that keeps a rung's grid gaps (see [`rungs`]): the steps, or the
+/// refusal with the product step where it happened.
+pub(super) type GridWalk<'a> = dyn Fn(&Needs) -> Result<Vec<CoopStep>, (GroupRefused, usize)> + 'a;
+
+/// The rungs of grid gaps with `grid_walk` the search for a walk that keeps a rung's gaps:
+/// the narrowest first on the grid alone (when even it leaves no way, no wider gap does, and
+/// the walk is given up at once), then from the widest, each walk checked in its continuous
+/// form and a pair that comes too close given a wider gap. The refusal comes with the
+/// product step where it happened.
+pub(super) fn rungs(
+    group: &Group,
+    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+    grid_walk: &GridWalk,
+) -> Result<Vec<CoopStep>, (GroupRefused, usize)> {
+    let inp = group.inp;
+    let narrowest = GRID_GAPS[GRID_GAPS.len() - 1];
+    if let Err(refused) = grid_walk(&group.needs(narrowest)) {
+        debug(|| format!("held group, narrowest rung: {refused:?}"));
+        return Err(refused);
     }
     let mut last = None;
     for scale in GRID_GAPS {
@@ -497,10 +531,9 @@ fn ladder(
         for _ in 0..=WIDENINGS {
             let steps = match grid_walk(&needs) {
                 Ok(s) => s,
-                Err(stuck) => {
-                    debug(|| format!("held group, rung {scale}: {stuck:?}"));
-                    let step = stuck.level.origin;
-                    last = Some((GroupRefused::Stuck(stuck), step));
+                Err(refused) => {
+                    debug(|| format!("held group, rung {scale}: {refused:?}"));
+                    last = Some(refused);
                     break;
                 }
             };
@@ -644,105 +677,6 @@ fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContact> {
         }
     }
     None
-}
-
-/// The verdict when the group got no arm-apart walk (exit 4): what stopped it, where.
-pub(super) fn refused_info(inp: &GroupInputs, why: &GroupRefused) -> VerdictInfo {
-    let scene = inp.scene;
-    let name = |m: usize| scene.manipulators[inp.held[m]].name.clone();
-    let arm = |(m, k): Arm| format!("arm {} of '{}'", k + 1, name(m));
-    let decode = |code: usize| -> String {
-        if code == scene.total_arms() {
-            return "the work-piece".to_string();
-        }
-        if code == scene.total_arms() + 1 {
-            return "the range of a joint".to_string();
-        }
-        (0..inp.held.len())
-            .flat_map(|m| (0..scene.manipulators[inp.held[m]].arms.len()).map(move |k| (m, k)))
-            .find(|&(m, k)| scene.arm_index(inp.held[m], k) == code)
-            .map_or_else(|| format!("arm #{code}"), arm)
-    };
-    let (member, what) = match why {
-        GroupRefused::Stuck(s) => {
-            let n = scene.manipulators[inp.held[s.member]].arms.len();
-            // The holding top arm never keeps from the work-piece itself: only its lower end
-            // does, where the next arm starts.
-            let at_lower_end = |c: usize| {
-                if c == scene.total_arms() && s.level.i == 1 && n > 1 {
-                    format!(
-                        "{} (at its lower end, where arm {} starts)",
-                        decode(c),
-                        n - 1
-                    )
-                } else {
-                    decode(c)
-                }
-            };
-            let blockers = if s.level.stuck.blocked_by.is_empty() {
-                "the arms placed before it".to_string()
-            } else {
-                s.level
-                    .stuck
-                    .blocked_by
-                    .iter()
-                    .map(|&c| at_lower_end(c))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            (
-                s.member,
-                format!(
-                    "{} finds no way that keeps apart from {blockers} at step {} of the walk above it (the following places the arms from the tips down, one manipulator after another, goes back to the arms above in a manipulator at most {} times and never to a manipulator placed before: this is not a proof that no arm-clear path exists)",
-                    arm((s.member, n - s.level.i)),
-                    s.level.stuck.step,
-                    BACKTRACKS
-                ),
-            )
-        }
-        GroupRefused::Continuous(c) => match &c.near {
-            Near::Arms(x, y) => (
-                x.0,
-                format!(
-                    "every walk found brings {} and {} within {:.4} m of each other (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",
-                    arm(*x),
-                    arm(*y),
-                    c.gap,
-                    inp.arm_margin,
-                    c.step
-                ),
-            ),
-            Near::Workpiece(x) => (
-                x.0,
-                format!(
-                    "every walk found brings {} within {:.4} m of the work-piece (less than the arm-arm margin {:.4} m) in the continuous plan, at step {}",
-                    arm(*x),
-                    c.gap,
-                    inp.arm_margin,
-                    c.step
-                ),
-            ),
-            Near::Obstacle(x, o) => (
-                x.0,
-                format!(
-                    "in the continuous plan of the last walk found {} touches '{o}' at step {} (the walk strays further from the grid than the clearance margin covers; a finer --cell or a larger --margin may help)",
-                    arm(*x),
-                    c.step
-                ),
-            ),
-        },
-    };
-    VerdictInfo::NoPath {
-        reason: format!(
-            "no arm-clear path found: the obstacles alone allow the manipulators holding '{}' to carry it, but {what}; `bfa plan --allow-arm-contacts` gives the plan that ignores contacts between arms",
-            inp.ps.workpiece.body
-        ),
-        manipulator: name(member),
-        level: None,
-        point: None,
-        reachable: Vec::new(),
-        arm_contact: true,
-    }
 }
 
 #[cfg(test)]

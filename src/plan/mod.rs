@@ -29,6 +29,7 @@ mod configs;
 mod cooperative;
 mod error;
 mod held_apart;
+mod held_together;
 mod keyframes;
 mod ranges;
 mod reasons;

@@ -432,11 +432,11 @@ type Blocked = ahash::AHashMap<(usize, usize), usize>;
 
 /// What [`search`] looks for: the last step of the walk below, the first and last state of
 /// the new levels, and how many states it may expand.
-pub(super) struct Search<S> {
-    pub(super) last: usize,
-    pub(super) start: S,
-    pub(super) goal: S,
-    pub(super) budget: usize,
+pub(crate) struct Search<S> {
+    pub(crate) last: usize,
+    pub(crate) start: S,
+    pub(crate) goal: S,
+    pub(crate) budget: usize,
 }
 
 /// A* over the states `(t, s)`: step `t` of the walk below and the new levels' nodes `s`,
@@ -445,7 +445,7 @@ pub(super) struct Search<S> {
 /// state's price on top of its [`STEP`] (at most `STEP`) or the arm in its way. States are
 /// expanded in a fixed order (f, then the later step, then the lower state), so the walk is
 /// the same on every run.
-pub(super) fn search<S: Copy + Eq + Ord + std::hash::Hash>(
+pub(crate) fn search<S: Copy + Eq + Ord + std::hash::Hash>(
     sp: Search<S>,
     h: impl Fn(usize, S) -> usize,
     successors: impl Fn(usize, S, &mut Vec<(usize, S)>),

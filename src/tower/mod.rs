@@ -53,6 +53,7 @@ mod tip;
 mod within;
 
 pub use apart::{ApartTest, BACKTRACKS, LevelTest, Placed, STEP, Stuck, StuckLevel};
+pub(crate) use apart::{Search, search};
 pub use base::{StuckArm, Tower};
 pub use joint::{JOINT_BUDGET, JOINT_LEVELS};
 pub use level::{ArmSpace, Level, MapError, check_config};
