@@ -46,21 +46,28 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     /// Search the product graph again for a walk that avoids, besides the poses avoided
     /// already, the poses near step `step` of the current walk (same orientation, reference
     /// point within one cell; never the start or goal pose), expanding at most `cap` nodes.
-    /// `false` (and the walk unchanged) when there is none. The exact verdict does not
-    /// change: this only picks another of the walks the first search proved exist.
+    /// `false` (and the walk unchanged) when there is none, or when every such pose is
+    /// avoided already (the search would find the same walk again: on Fig. 11, stuck at the
+    /// goal pose, 15 times). The exact verdict does not change: this only picks another of
+    /// the walks the first search proved exist.
     pub fn reroute(&mut self, step: usize, cap: usize) -> bool {
         let ends = [self.walk[0][0], self.walk[self.walk.len() - 1][0]];
+        let new: Vec<u32> = (self.product.around(self.walk[step][0]).into_iter())
+            .filter(|k| !ends.contains(k) && !self.avoid.poses.contains(k))
+            .collect();
+        if new.is_empty() {
+            return false;
+        }
         let mut avoid = self.avoid.clone();
-        avoid.poses.extend(
-            (self.product.around(self.walk[step][0]).into_iter()).filter(|k| !ends.contains(k)),
-        );
+        avoid.poses.extend(new);
         self.search_avoiding(avoid, cap)
     }
 
     /// The finer [`Follower::reroute`]: a walk that avoids, besides what is avoided already,
     /// the product state at step `step` of the current walk (its pose with these top nodes;
     /// the pose itself stays open with other nodes), or the state after it where `step` is
-    /// the start. `false` (and the walk unchanged) when there is none.
+    /// the start. `false` (and the walk unchanged) when there is none, or when that state is
+    /// avoided already.
     pub fn reroute_state(&mut self, step: usize, cap: usize) -> bool {
         let last = self.walk.len() - 1;
         if last < 2 {
@@ -69,7 +76,10 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         let s = &self.walk[step.clamp(1, last - 1)];
         let state = self.product.state_of_key(s[0], &s[1..]);
         let mut avoid = self.avoid.clone();
-        avoid.states.insert(state);
+        // Avoided already: the same walk again.
+        if !avoid.states.insert(state) {
+            return false;
+        }
         self.search_avoiding(avoid, cap)
     }
 
