@@ -499,7 +499,7 @@ mod tests {
     }
 
     /// The problem of [`two_rings`], handed to `f` (grid, members, poses).
-    fn two_rings_with<R>(
+    pub(super) fn two_rings_with<R>(
         forbid_middle: bool,
         f: impl FnOnce(&Grid, Vec<Member<'_>>, &PoseSpace<'_>) -> R,
     ) -> R {

@@ -411,3 +411,73 @@ fn at_state<R>(product: &Product, members: usize, s: State, f: impl FnOnce(At) -
         pose: product.pose(product.field(s, 0)),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests::two_rings_with;
+    use super::super::{Member, check_walk, solve_following};
+    use super::*;
+    use crate::tower::ArmSpace;
+
+    /// On the two rings (two one-arm manipulators holding one point that must pass the middle
+    /// cell): with a test that lets every state pass, both searches of every member at once
+    /// carry the point from the start to the goal through walks `check_walk` accepts; with a
+    /// test that refuses the tips on the middle cell, both run out of states (a proof: not at
+    /// their budget).
+    #[test]
+    fn the_searches_at_once_find_what_passes_and_prove_what_does_not() {
+        for forbid in [false, true] {
+            two_rings_with(false, |grid, members, poses| {
+                let again: Vec<Member> = (members.iter())
+                    .map(|m| Member {
+                        arms: (m.arms.iter())
+                            .map(|a| ArmSpace {
+                                shell: a.shell,
+                                table: a.table,
+                            })
+                            .collect(),
+                        start: m.start.clone(),
+                        goal: m.goal.clone(),
+                    })
+                    .collect();
+                let refuse = |tip: Point| forbid && tip == [4, 2, 0];
+                let test = |_: usize, _: usize, j: &[Point], _: Point, _: usize, _: &[_]| {
+                    if refuse(j[0]) { Err(7) } else { Ok(0) }
+                };
+                let free = |_: usize, _: usize, j: &[Point], _: Point, _: Pose, _: &[_]| {
+                    if refuse(j[0]) { Err(7) } else { Ok(0) }
+                };
+                let mut got = None;
+                let (verdict, _) = solve_following(
+                    grid,
+                    members,
+                    poses,
+                    u64::MAX,
+                    || {},
+                    |f| {
+                        let over_walk = f.together(&test, 1_000).expect("two levels fit");
+                        let free = f.together_free(&free, 1_000).expect("two levels fit");
+                        got = Some([over_walk, free]);
+                        Err(())
+                    },
+                )
+                .expect("small");
+                assert_eq!(verdict, Err(()), "the follow closure ran");
+                for found in got.expect("searched") {
+                    match found {
+                        Ok(steps) => {
+                            assert!(!forbid, "a walk through a refused state");
+                            assert_eq!(check_walk(grid, &again, poses, &steps), Ok(()));
+                            assert_eq!(steps[0].pose, poses.start);
+                            assert_eq!(steps[steps.len() - 1].pose, poses.goal);
+                        }
+                        Err(stuck) => {
+                            assert!(forbid, "no walk where every state passes: {stuck:?}");
+                            assert!(!stuck.budget, "ran out of states, not of budget");
+                        }
+                    }
+                }
+            });
+        }
+    }
+}
