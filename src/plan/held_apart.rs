@@ -502,7 +502,7 @@ fn ladder(
         let step = stuck.level.origin;
         Err((GroupRefused::Stuck(stuck), step))
     };
-    rungs(group, continuous, &grid_walk)
+    rungs(group, continuous, &grid_walk).map_err(|(why, step, _)| (why, step))
 }
 
 /// A search for a walk that keeps a rung's grid gaps (see [`rungs`]): the steps, or the
@@ -513,17 +513,18 @@ pub(super) type GridWalk<'a> = dyn Fn(&Needs) -> Result<Vec<CoopStep>, (GroupRef
 /// the narrowest first on the grid alone (when even it leaves no way, no wider gap does, and
 /// the walk is given up at once), then from the widest, each walk checked in its continuous
 /// form and a pair that comes too close given a wider gap. The refusal comes with the
-/// product step where it happened.
+/// product step where it happened, and whether it was the narrowest rung's (then no walk
+/// keeps even its gaps, as far as `grid_walk` knows).
 pub(super) fn rungs(
     group: &Group,
     continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
     grid_walk: &GridWalk,
-) -> Result<Vec<CoopStep>, (GroupRefused, usize)> {
+) -> Result<Vec<CoopStep>, (GroupRefused, usize, bool)> {
     let inp = group.inp;
     let narrowest = GRID_GAPS[GRID_GAPS.len() - 1];
-    if let Err(refused) = grid_walk(&group.needs(narrowest)) {
-        debug(|| format!("held group, narrowest rung: {refused:?}"));
-        return Err(refused);
+    if let Err((why, step)) = grid_walk(&group.needs(narrowest)) {
+        debug(|| format!("held group, narrowest rung: {why:?}"));
+        return Err((why, step, true));
     }
     let mut last = None;
     for scale in GRID_GAPS {
@@ -556,7 +557,8 @@ pub(super) fn rungs(
             }
         }
     }
-    Err(last.expect("at least one rung"))
+    let (why, step) = last.expect("at least one rung");
+    Err((why, step, false))
 }
 
 /// Every pair the continuous check looks at, with the gap it needs (the arm-arm margin, or

@@ -72,9 +72,9 @@ pub(super) fn all_at_once(
             }
         }
     };
-    rungs(group, continuous, &search).map_err(|(why, _)| match why {
-        GroupRefused::AllAtOnce(s) => !s.budget,
-        _ => false,
+    // Only the narrowest rung's own refusal is a proof: a wider or widened rung asks more.
+    rungs(group, continuous, &search).map_err(|(why, _, narrowest)| {
+        narrowest && matches!(why, GroupRefused::AllAtOnce(s) if !s.budget)
     })
 }
 
