@@ -195,14 +195,14 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             .follow_apart((&self.walk, &self.goal_chains), test, order, budgets)
     }
 
-    /// Every member at once over the current walk ([`super::together`]): where following
+    /// Every member at once over the current walk (`coop/together`): where following
     /// them one after another found no way, they may make room for each other. At most
     /// `budget` states; `None` where the members' levels are too many for its states.
     pub fn together(&self, test: &CoopTest, budget: usize) -> Option<Result<Vec<CoopStep>, Stuck>> {
         together::together(self.product, &self.walk, &self.goal_chains, test, budget)
     }
 
-    /// Every member at once over the whole product graph ([`together::together_free`]), from
+    /// Every member at once over the whole product graph (`coop/together`'s free search), from
     /// the start to the goal: where no walk of the product graph let the members follow. At
     /// most `budget` states; `None` as for [`Follower::together`].
     pub fn together_free(

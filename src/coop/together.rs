@@ -51,7 +51,7 @@ type Nodes = [u32; TOGETHER_NODES];
 type Inner<'t> = dyn Fn(usize, usize, &[Point], Point, usize, Pose, &[Option<Followed>]) -> Result<usize, usize>
     + 't;
 
-/// The test of [`together_free`]: [`CoopTest`] with the work-piece's pose in place of the
+/// The test of [`Follower::together_free`](super::Follower::together_free): [`CoopTest`] with the work-piece's pose in place of the
 /// product step (the walks in its last argument are at step 0).
 pub type FreeTest<'a> =
     dyn Fn(usize, usize, &[Point], Point, Pose, &[Option<Followed>]) -> Result<usize, usize> + 'a;

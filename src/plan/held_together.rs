@@ -21,7 +21,7 @@ pub(super) struct Refusal {
     pub(super) exhausted: bool,
 }
 
-/// The last resort of [`follow`]: every member at once on the rungs of grid gaps
+/// The last resort of [`follow`](super::held_apart::follow): every member at once on the rungs of grid gaps
 /// ([`rungs`]), over the first product walk ([`Follower::together`]) and, where that finds
 /// none, over the whole product graph ([`Follower::together_free`]). `Err(true)` when the
 /// latter ran out of states at the narrowest gaps: then no walk keeps them.
