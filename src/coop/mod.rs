@@ -53,6 +53,7 @@ pub use together::{FreeTest, TOGETHER_BUDGET, TOGETHER_FREE_BUDGET};
 /// One manipulator of a cooperative problem: its arms and its start and goal configurations
 /// (grid points of joints 0..=N, base first, tip last). Precondition: the tips sit on the
 /// grasp points of the start and goal poses.
+#[derive(Clone)]
 pub struct Member<'a> {
     /// The arms (shell and clearance table each).
     pub arms: Vec<ArmSpace<'a>>,
@@ -604,21 +605,7 @@ mod tests {
     #[test]
     fn check_walk_accepts_the_path_and_names_a_tip_off_its_grasp_point() {
         two_rings_with(false, |grid, members, poses| {
-            let mut again = Vec::new();
-            for m in &members {
-                again.push(Member {
-                    arms: m
-                        .arms
-                        .iter()
-                        .map(|a| ArmSpace {
-                            shell: a.shell,
-                            table: a.table,
-                        })
-                        .collect(),
-                    start: m.start.clone(),
-                    goal: m.goal.clone(),
-                });
-            }
+            let again = members.clone();
             let CoopVerdict::Path(mut steps) =
                 solve(grid, members, poses, u64::MAX, || {}).unwrap().0
             else {

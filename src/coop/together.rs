@@ -415,9 +415,8 @@ fn at_state<R>(product: &Product, members: usize, s: State, f: impl FnOnce(At) -
 #[cfg(test)]
 mod tests {
     use super::super::tests::two_rings_with;
-    use super::super::{Member, check_walk, solve_following};
+    use super::super::{check_walk, solve_following};
     use super::*;
-    use crate::tower::ArmSpace;
 
     /// On the two rings (two one-arm manipulators holding one point that must pass the middle
     /// cell): with a test that lets every state pass, both searches of every member at once
@@ -428,18 +427,7 @@ mod tests {
     fn the_searches_at_once_find_what_passes_and_prove_what_does_not() {
         for forbid in [false, true] {
             two_rings_with(false, |grid, members, poses| {
-                let again: Vec<Member> = (members.iter())
-                    .map(|m| Member {
-                        arms: (m.arms.iter())
-                            .map(|a| ArmSpace {
-                                shell: a.shell,
-                                table: a.table,
-                            })
-                            .collect(),
-                        start: m.start.clone(),
-                        goal: m.goal.clone(),
-                    })
-                    .collect();
+                let again = members.clone();
                 let refuse = |tip: Point| forbid && tip == [4, 2, 0];
                 let test = |_: usize, _: usize, j: &[Point], _: Point, _: usize, _: &[_]| {
                     if refuse(j[0]) { Err(7) } else { Ok(0) }

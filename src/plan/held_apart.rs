@@ -33,7 +33,7 @@ use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
 use crate::planfile::Step;
 use crate::scene::Scene;
-use crate::tower::{STEP, Stuck};
+use crate::tower::STEP;
 use crate::workpiece::PoseSet;
 
 /// What the held group's arm-apart following reads.
@@ -84,8 +84,9 @@ pub(super) enum GroupRefused {
     Stuck(CoopStuck),
     /// Every walk found fell short in the continuous plan (the last one's closest approach).
     Continuous(GroupContact),
-    /// The search of every member at once found no walk.
-    AllAtOnce(Stuck),
+    /// The search of every member at once found no walk; `exhausted` where it ran out of
+    /// states (not at a limit): no walk passes the rung's test.
+    AllAtOnce { exhausted: bool },
 }
 
 /// The group's geometry: arms, pairs that may collide, the work-piece's shapes.

@@ -8,7 +8,7 @@ use super::held_apart::{Arm, Group, GroupInputs, GroupRefused, Near, Needs, alon
 use crate::coop::{CoopStep, Followed, Follower, Pose, TOGETHER_BUDGET, TOGETHER_FREE_BUDGET};
 use crate::grid::{Point, cheb};
 use crate::planfile::{Step, VerdictInfo};
-use crate::tower::{BACKTRACKS, Stuck};
+use crate::tower::BACKTRACKS;
 
 /// Why the group got no arm-apart walk.
 #[derive(Debug, Clone, PartialEq)]
@@ -60,21 +60,19 @@ pub(super) fn all_at_once(
         });
         match found {
             Some(Ok(steps)) => Ok(steps),
-            Some(Err(stuck)) => Err((GroupRefused::AllAtOnce(stuck), 0)),
+            Some(Err(stuck)) => Err((
+                GroupRefused::AllAtOnce {
+                    exhausted: !stuck.budget,
+                },
+                0,
+            )),
             // Too many levels for its states: not searched, no proof.
-            None => {
-                let stuck = Stuck {
-                    step: 0,
-                    blocked_by: Vec::new(),
-                    budget: true,
-                };
-                Err((GroupRefused::AllAtOnce(stuck), 0))
-            }
+            None => Err((GroupRefused::AllAtOnce { exhausted: false }, 0)),
         }
     };
     // Only the narrowest rung's own refusal is a proof: a wider or widened rung asks more.
     rungs(group, continuous, &search).map_err(|(why, _, narrowest)| {
-        narrowest && matches!(why, GroupRefused::AllAtOnce(s) if !s.budget)
+        narrowest && matches!(why, GroupRefused::AllAtOnce { exhausted: true })
     })
 }
 
@@ -133,7 +131,8 @@ pub(super) fn refused_info(inp: &GroupInputs, refusal: &Refusal) -> VerdictInfo 
                 ),
             )
         }
-        GroupRefused::AllAtOnce(_) => (0, "the manipulators find no way".to_string()),
+        // Never the first refusal: the rounds of following give the other two.
+        GroupRefused::AllAtOnce { .. } => (0, "the manipulators find no way".to_string()),
         GroupRefused::Continuous(c) => match &c.near {
             Near::Arms(x, y) => (
                 x.0,

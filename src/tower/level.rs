@@ -73,6 +73,7 @@ impl Level {
 }
 
 /// An arm as the tower sees it: its shell and the clearance of its attitudes.
+#[derive(Clone, Copy)]
 pub struct ArmSpace<'a> {
     /// Offsets `d` with `|cell*|d| - L| <= tol`.
     pub shell: &'a Shell,
