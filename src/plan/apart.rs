@@ -25,7 +25,7 @@ use crate::continuous::{HingeRanges, QposTracker, arm_speeds, forward, interpola
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
 use crate::scene::{JointKind, Manipulator, Scene};
-use crate::tower::{BACKTRACKS, JOINT_BUDGET, JOINT_LEVELS, STEP, StuckArm, Tower};
+use crate::tower::{BACKTRACKS, Budgets, JOINT_BUDGET, JOINT_LEVELS, STEP, StuckArm, Tower};
 
 /// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
 /// far one arm of the continuous plan strays from its grid attitude): wide first, so a walk
@@ -159,7 +159,7 @@ pub(super) fn follow(
             // The joint search (exhaustive within its budget, and slow on a large grid) runs
             // once: where the narrowest rung's levelwise following gives up.
             let last_try = scale == 0.0 && widened == 0;
-            let budgets = (STATE_BUDGET, if last_try { JOINT_BUDGET } else { 0 });
+            let budgets = Budgets::new(STATE_BUDGET, if last_try { JOINT_BUDGET } else { 0 });
             let nodes = match tower.follow_apart(start, goal, &test, budgets) {
                 Ok(n) => n,
                 Err(stuck) => {

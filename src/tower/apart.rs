@@ -103,6 +103,30 @@ impl StuckLevel {
 /// How many times [`follow_levels`] may go back to a level below the one that found no way.
 pub const BACKTRACKS: usize = 24;
 
+/// What an arm-apart following ([`follow_levels`]) may spend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Budgets {
+    /// States each level search may expand.
+    pub states: usize,
+    /// States of the search of every level at once where the levelwise following gives up
+    /// (0: none).
+    pub joint: usize,
+    /// How many times the following may go back to a level below the one that found no way.
+    pub backtracks: usize,
+}
+
+impl Budgets {
+    /// `states` per level search, `joint` for the search of every level at once, and
+    /// [`BACKTRACKS`] backtracks.
+    pub fn new(states: usize, joint: usize) -> Budgets {
+        Budgets {
+            states,
+            joint,
+            backtracks: BACKTRACKS,
+        }
+    }
+}
+
 /// The code a state forbidden by the backtracking's no-goods gets from the test (never shown:
 /// [`Stuck::blocked_by`] leaves it out).
 const NOGOOD: usize = usize::MAX;
@@ -121,8 +145,8 @@ const NOGOOD_STEPS: usize = 2;
 /// An arm-apart following over the levels `levels` in the order they are placed
 /// (`levels[0]` is the level of `placed`, the walk already fixed; `start[i]`, `goal[i]` are
 /// level `levels[i]`'s start and goal nodes): level by level ([`levelwise`]), and where that
-/// gives up and at most [`JOINT_LEVELS`] levels are to be placed, with a `joint_budget`, every
-/// level at once ([`expand_joint`], at most `joint_budget` states): it finds a walk whenever
+/// gives up and at most [`JOINT_LEVELS`] levels are to be placed, with a joint budget, every
+/// level at once ([`expand_joint`], at most [`Budgets::joint`] states): it finds a walk whenever
 /// one exists over `placed`, or sets [`StuckLevel::exhaustive`] when it ran out of states.
 /// What is returned passes `apart` at every step, and the walk is the same on every run.
 pub(crate) fn follow_levels(
@@ -131,11 +155,12 @@ pub(crate) fn follow_levels(
     (start, goal): (&[u32], &[u32]),
     placed: Placed,
     apart: &LevelTest,
-    (budget, joint_budget): (usize, usize),
+    budgets: Budgets,
 ) -> Result<Placed, StuckLevel> {
     let n = levels.len();
+    let joint_budget = budgets.joint;
     let fixed = (joint_budget > 0 && (2..=JOINT_LEVELS + 1).contains(&n)).then(|| placed.clone());
-    let mut worst = match levelwise(grid, levels, (start, goal), placed, apart, budget) {
+    let mut worst = match levelwise(grid, levels, (start, goal), placed, apart, budgets) {
         Err(worst) => worst,
         found => return found,
     };
@@ -188,7 +213,7 @@ fn joined<'b>(
 /// no-goods of the levels above. Where the two-level search was exhaustive, no walk of the
 /// level below leaves the level a way, so the level two below walks again instead
 /// ([`back_to`]), or, at the first two levels, the following gives up. At most
-/// [`BACKTRACKS`] times, then the following gives up
+/// [`Budgets::backtracks`] times, then the following gives up
 /// with the furthest level that got stuck. No-goods only remove walks, so what is returned
 /// passes `apart` at every step, as without them, and the walk is the same on every run.
 fn levelwise(
@@ -197,9 +222,9 @@ fn levelwise(
     (start, goal): (&[u32], &[u32]),
     placed: Placed,
     apart: &LevelTest,
-    budget: usize,
+    budgets: Budgets,
 ) -> Result<Placed, StuckLevel> {
-    let n = levels.len();
+    let (n, budget) = (levels.len(), budgets.states);
     // walks[i]: the walk of the first i + 1 levels placed.
     let mut walks: Vec<Placed> = vec![placed];
     let mut nogoods: Vec<Vec<NoGood>> = vec![Vec::new(); n];
@@ -288,7 +313,7 @@ fn levelwise(
                 // Level i - 1 walking again cannot help where the two-level search was
                 // exhaustive; when the level below that is the fixed walk the following
                 // started from, nothing can.
-                if i < 2 || backtracks == BACKTRACKS || (futile.is_some() && i < 3) {
+                if i < 2 || backtracks >= budgets.backtracks || (futile.is_some() && i < 3) {
                     return Err(worst.expect("set above"));
                 }
                 backtracks += 1;
@@ -392,40 +417,58 @@ pub(crate) fn expand_apart(
     Ok(extend(placed, &states, |u| vec![(u, point(u))]))
 }
 
-/// A state of [`search`]: step of the walk below, the new levels' nodes.
-type State<S> = (usize, S);
-
-/// What [`search`] knows of a state it has met: the best cost it was reached with
-/// (`usize::MAX` while it was only priced, or refused) and from where, and its price once
-/// asked.
+/// What [`search`] knows of a state it has met, packed (a search meets hundreds of thousands
+/// of states, and the table's size is what its lookups cost): the best cost it was reached
+/// with ([`UNREACHED`] while it was only priced, or refused), from where (`parent.0 ==
+/// NO_PARENT` for the start), and its price once asked ([`Price`]).
 #[derive(Debug, Clone, Copy)]
 struct Mark<S> {
-    best: usize,
-    parent: Option<State<S>>,
-    price: Option<Result<usize, usize>>,
+    best: u32,
+    price: Price,
+    parent: (u32, S),
 }
 
-impl<S> Mark<S> {
-    const UNSEEN: Mark<S> = Mark {
-        best: usize::MAX,
-        parent: None,
-        price: None,
-    };
+/// The cost of a state not reached yet.
+const UNREACHED: u32 = u32::MAX;
 
-    /// A state reached at cost `best` (the start: its price was asked before the search
-    /// began, and it is never priced again).
-    fn reached(best: usize, parent: Option<State<S>>) -> Mark<S> {
-        Mark {
-            best,
-            parent,
-            price: Some(Ok(0)),
+/// The step of the start's parent: none.
+const NO_PARENT: u32 = u32::MAX;
+
+/// A state's price as [`search`] keeps it: not asked yet, `Ok(cost)` or `Err(arm)`, in 32
+/// bits (an arm code that does not fit comes back as [`NOGOOD`], `usize::MAX`, the code every
+/// test uses for a refusal that names no arm).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Price(u32);
+
+impl Price {
+    const UNASKED: Price = Price(u32::MAX);
+    /// The flag of a refusal.
+    const ERR: u32 = 1 << 31;
+    /// The code of [`NOGOOD`] (and of any arm code too large for 31 bits) below the flag,
+    /// one under [`Price::UNASKED`]'s.
+    const NOGOOD: u32 = Self::ERR - 2;
+
+    fn new(price: Result<usize, usize>) -> Price {
+        match price {
+            Ok(c) => Price(u32::try_from(c).expect("a cost fits").min(Self::ERR - 1)),
+            Err(arm) => {
+                Price(Self::ERR | u32::try_from(arm).unwrap_or(Self::NOGOOD).min(Self::NOGOOD))
+            }
+        }
+    }
+
+    fn get(self) -> Result<usize, usize> {
+        match self.0 {
+            c if c < Self::ERR => Ok(c as usize),
+            e if e & !Self::ERR == Self::NOGOOD => Err(NOGOOD),
+            e => Err((e & !Self::ERR) as usize),
         }
     }
 }
 
 /// Every state [`search`] has met. (A fast hash: only looked up, never iterated, so its
 /// order cannot reach the walk.)
-type Seen<S> = ahash::AHashMap<State<S>, Mark<S>>;
+type Seen<S> = ahash::AHashMap<(u32, S), Mark<S>>;
 
 /// How often each fixed arm blocked a state, by the state's step.
 type Blocked = ahash::AHashMap<(usize, usize), usize>;
@@ -459,18 +502,29 @@ pub(crate) fn search<S: Copy + Eq + Ord + std::hash::Hash>(
         return Err(stuck(0, blocked, false));
     }
     let mut seen: Seen<S> = Seen::default();
-    seen.insert((0, sp.start), Mark::reached(0, None));
+    let key = |t: usize, u: S| (t as u32, u);
+    let start = Mark {
+        best: 0,
+        price: Price::new(Ok(0)),
+        parent: (NO_PARENT, sp.start),
+    };
+    seen.insert(key(0, sp.start), start);
     let mut heap = BinaryHeap::from([(Reverse(h(0, sp.start)), 0usize, Reverse(sp.start), 0)]);
     let (mut expanded, mut furthest) = (0, 0);
     let mut next = Vec::new();
     while let Some((_, t, Reverse(u), g)) = heap.pop() {
-        if seen[&(t, u)].best < g {
+        if (seen[&key(t, u)].best as usize) < g {
             continue;
         }
         if t == sp.last && u == sp.goal {
             let mut states = vec![(t, u)];
-            while let Some(parent) = seen[states.last().expect("non-empty")].parent {
-                states.push(parent);
+            loop {
+                let &(t, u) = states.last().expect("non-empty");
+                let (pt, pu) = seen[&key(t, u)].parent;
+                if pt == NO_PARENT {
+                    break;
+                }
+                states.push((pt as usize, pu));
             }
             states.reverse();
             return Ok(states);
@@ -486,23 +540,30 @@ pub(crate) fn search<S: Copy + Eq + Ord + std::hash::Hash>(
             if (t2, w) == (t, u) {
                 continue;
             }
-            let mark = seen.entry((t2, w)).or_insert(Mark::UNSEEN);
-            if mark.best <= g + STEP {
+            let mark = seen.entry(key(t2, w)).or_insert(Mark {
+                best: UNREACHED,
+                price: Price::UNASKED,
+                parent: (NO_PARENT, w),
+            });
+            if mark.best as usize <= g + STEP {
                 continue;
             }
             // A state's price never changes within one search: asked once, kept (a state
             // is met from many of its neighbours).
-            let g2 = match *mark.price.get_or_insert_with(|| cost(t2, w)) {
+            if mark.price == Price::UNASKED {
+                mark.price = Price::new(cost(t2, w));
+            }
+            let g2 = match mark.price.get() {
                 Ok(c) => g + STEP + c,
                 Err(arm) => {
                     *blocked.entry((t2, arm)).or_default() += 1;
                     continue;
                 }
             };
-            if mark.best <= g2 {
+            if mark.best as usize <= g2 {
                 continue;
             }
-            (mark.best, mark.parent) = (g2, Some((t, u)));
+            (mark.best, mark.parent) = (u32::try_from(g2).expect("a cost fits"), (t as u32, u));
             heap.push((Reverse(g2 + h(t2, w)), t2, Reverse(w), g2));
         }
     }
@@ -595,15 +656,21 @@ pub(crate) fn expand_apart2(
             // (with the walk); b2 is b or joined with it, a member of a2. Found from b2's
             // side, through the owners: fewer tests than a2's member lists would take.
             let (flag, marked) = &mut *flags.borrow_mut();
+            let (mut lo, mut hi) = (u32::MAX, 0);
             for a2 in std::iter::once(a).chain(a_lvl.neighbours(a).iter().copied()) {
                 let f = sets.has(t, a2) as u8 | ((t < last && sets.has(t + 1, a2)) as u8) << 1;
                 if f != 0 {
                     flag[a2 as usize] = f;
                     marked.push(a2);
+                    (lo, hi) = (lo.min(a2), hi.max(a2));
                 }
             }
             for b2 in std::iter::once(b).chain(b_lvl.neighbours(b).iter().copied()) {
-                for &a2 in owners.of(b2) {
+                // The owners are sorted: only those from the lowest marked node to the
+                // highest can be marked.
+                let owners = owners.of(b2);
+                let from = owners.partition_point(|&a2| a2 < lo);
+                for &a2 in owners[from..].iter().take_while(|&&a2| a2 <= hi) {
                     let f = flag[a2 as usize];
                     if f & 1 != 0 {
                         out.push((t, (a2, b2)));
@@ -630,4 +697,23 @@ pub(crate) fn expand_apart2(
     Ok(extend(placed, &states, |(a, b)| {
         vec![(a, pa(a)), (b, pb(b))]
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_packed_price_gives_back_what_the_test_said() {
+        let prices = (0..=2 * STEP)
+            .map(Ok)
+            .chain([0, 1, 17, 1 << 20, NOGOOD].map(Err));
+        for price in prices {
+            let packed = Price::new(price);
+            assert_ne!(packed, Price::UNASKED, "{price:?}");
+            assert_eq!(packed.get(), price);
+        }
+        // Arm codes beyond 31 bits are kept as the code that names no arm.
+        assert_eq!(Price::new(Err(usize::MAX - 1)).get(), Err(NOGOOD));
+    }
 }

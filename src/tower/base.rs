@@ -3,7 +3,7 @@
 //! ([`Tower::map_config`]), and the walk of every level from a feasible verdict
 //! ([`Tower::follow`]).
 
-use super::apart::{ApartTest, Placed, Stuck, follow_levels};
+use super::apart::{ApartTest, Budgets, Placed, Stuck, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::ranged::holding;
@@ -119,11 +119,12 @@ impl<'a> Tower<'a> {
     /// while joints `0..k` stand at `joints`, `progress` (0 to 1) of the way along the walk
     /// below (`Ok(cost)`: apart, `cost` up to
     /// [`super::apart::STEP`] for a tight pass; `Err(arm)`: the arm in its way). Each
-    /// level is searched exhaustively for the given walk below it (at most `budgets.0` states),
-    /// so a level fails only when the walk below leaves it no way; then the level below walks
-    /// again together with it (both searched at once), and the following backtracks. Where
-    /// that gives up on a chain of at most [`super::JOINT_LEVELS`] arms, all arms are searched
-    /// at once (at most `budgets.1` states; 0: not at all), which finds a walk whenever one
+    /// level is searched exhaustively for the given walk below it (at most `budgets.states`
+    /// states), so a level fails only when the walk below leaves it no way; then the level
+    /// below walks again together with it (both searched at once), and the following
+    /// backtracks (at most `budgets.backtracks` times). Where that gives up on a chain of at
+    /// most [`super::JOINT_LEVELS`] arms, all arms are searched at once (at most
+    /// `budgets.joint` states; 0: not at all), which finds a walk whenever one
     /// exists. Returns the walk as [`Tower::follow`] does, or the arm that could not be placed,
     /// why, and the joints below it at the step where it stopped ([`StuckArm::exhaustive`]
     /// when the search of all arms proved that there is no walk).
@@ -132,7 +133,7 @@ impl<'a> Tower<'a> {
         start: &[u32],
         goal: &[u32],
         apart: &ApartTest,
-        budgets: (usize, usize),
+        budgets: Budgets,
     ) -> Result<Vec<Vec<u32>>, StuckArm> {
         assert_eq!(start[0], goal[0], "follow needs a feasible verdict");
         let placed = Placed {

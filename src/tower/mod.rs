@@ -52,7 +52,7 @@ mod testkit;
 mod tip;
 mod within;
 
-pub use apart::{ApartTest, BACKTRACKS, LevelTest, Placed, STEP, Stuck, StuckLevel};
+pub use apart::{ApartTest, BACKTRACKS, Budgets, LevelTest, Placed, STEP, Stuck, StuckLevel};
 pub(crate) use apart::{Search, search};
 pub use base::{StuckArm, Tower};
 pub use joint::{JOINT_BUDGET, JOINT_LEVELS};

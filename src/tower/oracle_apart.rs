@@ -28,7 +28,7 @@ use rand::{Rng, SeedableRng};
 
 use super::ranged::{self, Bends};
 use super::testkit::Instance;
-use super::{JOINT_BUDGET, STEP, StuckArm, Tower};
+use super::{Budgets, JOINT_BUDGET, STEP, StuckArm, Tower};
 use crate::apart::SelfApart;
 use crate::grid::{Point, add, sub};
 use crate::planner::check_walk;
@@ -255,7 +255,7 @@ fn plan(case: &Case, joint_budget: usize) -> Outcome {
         }
         case.keep.below(grid, k, joints, p, progress, STEP)
     };
-    let found = match tower.follow_apart(&s, &g, &apart, (4_000_000, joint_budget)) {
+    let found = match tower.follow_apart(&s, &g, &apart, Budgets::new(4_000_000, joint_budget)) {
         Err(_) if case.limits.iter().any(Option::is_some) => {
             // As the planner does: the tower inside the ranges decides, and follows.
             let arms = case.inst.arms();
@@ -276,7 +276,12 @@ fn plan(case: &Case, joint_budget: usize) -> Outcome {
             };
             return walk_of(
                 &ranged,
-                ranged.follow_apart(&ranged.start_nodes, &g, &apart, (4_000_000, joint_budget)),
+                ranged.follow_apart(
+                    &ranged.start_nodes,
+                    &g,
+                    &apart,
+                    Budgets::new(4_000_000, joint_budget),
+                ),
             );
         }
         r => r,

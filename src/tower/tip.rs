@@ -3,7 +3,7 @@
 //! and the walk of every level from a walk of tip nodes ([`TipTower::follow`]). The
 //! cooperative planner builds one per manipulator.
 
-use super::apart::{LevelTest, Placed, StuckLevel, follow_levels};
+use super::apart::{Budgets, LevelTest, Placed, StuckLevel, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
 use super::stack::{BuildError, Stacking, stack};
@@ -146,7 +146,14 @@ impl<'a> TipTower<'a> {
         let levels: Vec<&Level> = self.levels.iter().rev().collect();
         let rev = |c: &[u32]| c.iter().rev().copied().collect::<Vec<u32>>();
         let (s, g) = (rev(start), rev(goal));
-        let placed = follow_levels(self.grid, &levels, (&s, &g), placed, apart, budgets)?;
+        let placed = follow_levels(
+            self.grid,
+            &levels,
+            (&s, &g),
+            placed,
+            apart,
+            Budgets::new(budgets.0, budgets.1),
+        )?;
         let steps = placed.nodes.into_iter().map(|c| rev(&c)).collect();
         Ok((steps, placed.origin))
     }
