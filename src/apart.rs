@@ -50,6 +50,9 @@ pub struct SelfApart {
     /// For arm `k` (0-based, from 1): its bend against arm `k - 1` at the start and at the
     /// goal (radians; signed about z on a planar grid). Empty: no preferred shape.
     bends: Vec<(f64, f64)>,
+    /// What a bend a quarter turn or more off the preferred shape costs, as a share of the
+    /// cost of a tight pair (1 from [`SelfApart::new`]).
+    bend_weight: f64,
 }
 
 /// The bend of the arm from `b` to `c` against the arm from `a` to `b` (radians): signed
@@ -87,6 +90,7 @@ impl SelfApart {
             ahead,
             room: 0.0,
             bends: Vec::new(),
+            bend_weight: 1.0,
         }
     }
 
@@ -106,6 +110,13 @@ impl SelfApart {
                 ),
             })
             .collect();
+        self
+    }
+
+    /// The same, with a bend off the preferred shape ([`SelfApart::with_bends`]) costing
+    /// `weight` times what it costs by default (0: no preferred shape).
+    pub fn with_bend_weight(mut self, weight: f64) -> SelfApart {
+        self.bend_weight = weight;
         self
     }
 
@@ -181,14 +192,14 @@ impl SelfApart {
         let (a0, a1) = (grid.world(joints[k - 1]), grid.world(p));
         let mut tight: f64 = 0.0;
         let mut off_shape = 0.0;
-        if k >= 2 && !self.bends.is_empty() {
+        if k >= 2 && !self.bends.is_empty() && self.bend_weight > 0.0 {
             let (s, g) = self.bends[k - 1];
             let b = bend(&grid.world(joints[k - 2]), &a0, &a1, grid.ndim() == 2);
             let mut dev = (b - (s + progress * (g - s))).abs();
             if grid.ndim() == 2 {
                 dev = dev.min(std::f64::consts::TAU - dev);
             }
-            off_shape = (dev / std::f64::consts::FRAC_PI_2).min(1.0);
+            off_shape = self.bend_weight * (dev / std::f64::consts::FRAC_PI_2).min(1.0);
         }
         if let Some(need) = ahead {
             // The next arm starts at `p` and must keep from arm k - 1: a necessary condition,

@@ -11,7 +11,9 @@
 //! by at most half the thinnest radius, which the default margin covers, so the harness finds
 //! no contact. The same configurations are checked against the obstacles (parry3d), since an
 //! arm-apart walk may swing an arm further from its grid attitude between steps than the
-//! clearance margin was made for. A walk that falls short is followed again with a wider grid gap (the rungs of
+//! clearance margin was made for. Each grid walk is first looked for with cheaper prices
+//! ([`QUICK`]: no preferred shape, then half of it and more room), and with the following's
+//! own only where those give up. A walk that falls short is followed again with a wider grid gap (the rungs of
 //! [`GRID_GAPS`]); when no rung gives a walk that passes, the outcome is "no arm-clear path
 //! found", never a colliding plan.
 
@@ -138,29 +140,16 @@ pub(super) fn follow(
         // A walk whose continuous form brings a pair too close is followed again with that
         // pair's grid gap widened, a few times, before the next rung.
         for widened in 0..=WIDENINGS {
-            let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
-                if let Some(r) = &ranges {
-                    let w = |i: usize| inp.grid.world(joints[i]);
-                    let below = (k >= 2).then(|| w(k - 1) - w(k - 2));
-                    // The projection turns an arm by up to about two clearance margins over
-                    // its length: the range is asked with that much room on the wide rungs.
-                    let shrink = scale * 2.0 * inp.margin / m.arms[k - 1].length;
-                    if !r.allows(
-                        k - 1,
-                        below.as_ref(),
-                        &(inp.grid.world(p) - w(k - 1)),
-                        shrink,
-                    ) {
-                        return Err(RANGE);
-                    }
-                }
-                keep.below(inp.grid, k, joints, p, progress, STEP)
+            let test = GridTest {
+                inp,
+                ranges: &ranges,
+                scale,
+                keep: &keep,
             };
             // The joint search (exhaustive within its budget, and slow on a large grid) runs
             // once: where the narrowest rung's levelwise following gives up.
             let last_try = scale == 0.0 && widened == 0;
-            let budgets = Budgets::new(STATE_BUDGET, if last_try { JOINT_BUDGET } else { 0 });
-            let nodes = match tower.follow_apart(start, goal, &test, budgets) {
+            let nodes = match grid_walk(&test, tower, (start, goal), last_try) {
                 Ok(n) => n,
                 Err(stuck) => {
                     debug(|| format!("rung {scale}: {stuck:?}"));
@@ -186,6 +175,84 @@ pub(super) fn follow(
         }
     }
     Err(last.expect("at least one rung"))
+}
+
+/// The quick tries of [`grid_walk`], before the following's own prices: the weight of the
+/// bend cost ([`SelfApart::with_bend_weight`]), the room in clearance margins
+/// ([`SelfApart::with_room`]), and how many times each may backtrack. Where the chain can
+/// take its way without keeping to the shape between start and goal, the first finds it with
+/// a fraction of the states the shape costs (fig. 6 at 15 cm: 0.44 M successors instead of
+/// 2.2 M); the second, with half the shape's weight and twice the room, finds the ways where
+/// the first backtracks (fig. 6 at 60 cm). Each only adds a walk that passes the same grid
+/// test before the following's own, which is run as before where both give up.
+pub(super) const QUICK: [(f64, f64, usize); 2] = [(0.0, ROOM, 4), (0.5, 2.0 * ROOM, 4)];
+
+/// The grid test of one try of [`follow`]: the pairs' gaps (`keep`) and, where the chain has
+/// ranges, its hinges inside them (with room on the wide rungs, `scale`).
+#[derive(Clone, Copy)]
+struct GridTest<'a> {
+    inp: &'a SelfInputs<'a>,
+    ranges: &'a Option<HingeRanges>,
+    scale: f64,
+    keep: &'a SelfApart,
+}
+
+impl GridTest<'_> {
+    /// The test of [`Tower::follow_apart`].
+    fn test(&self, k: usize, joints: &[Point], p: Point, progress: f64) -> Result<usize, usize> {
+        let (inp, m) = (self.inp, &self.inp.scene.manipulators[self.inp.mi]);
+        if let Some(r) = self.ranges {
+            let w = |i: usize| inp.grid.world(joints[i]);
+            let below = (k >= 2).then(|| w(k - 1) - w(k - 2));
+            // The projection turns an arm by up to about two clearance margins over its
+            // length: the range is asked with that much room on the wide rungs.
+            let shrink = self.scale * 2.0 * inp.margin / m.arms[k - 1].length;
+            if !r.allows(
+                k - 1,
+                below.as_ref(),
+                &(inp.grid.world(p) - w(k - 1)),
+                shrink,
+            ) {
+                return Err(RANGE);
+            }
+        }
+        self.keep.below(inp.grid, k, joints, p, progress, STEP)
+    }
+}
+
+/// One grid walk of [`follow`] under `t`: the quick tries of [`QUICK`] in turn, each without
+/// the joint search, then the following's own prices with every backtrack and, on the
+/// `last_try`, the joint search. The first walk found is the answer, so it is the same on
+/// every run; where every try gives up, the reason is the last one's.
+fn grid_walk(
+    t: &GridTest,
+    tower: &Tower,
+    (start, goal): (&[u32], &[u32]),
+    last_try: bool,
+) -> Result<Vec<Vec<u32>>, StuckArm> {
+    for (i, &(weight, room, backtracks)) in QUICK.iter().enumerate() {
+        let keep = t
+            .keep
+            .clone()
+            .with_bend_weight(weight)
+            .with_room(room * t.inp.margin);
+        let quick = GridTest { keep: &keep, ..*t };
+        let budgets = Budgets {
+            states: STATE_BUDGET,
+            joint: 0,
+            backtracks,
+        };
+        let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
+            quick.test(k, joints, p, progress)
+        };
+        match tower.follow_apart(start, goal, &test, budgets) {
+            Ok(nodes) => return Ok(nodes),
+            Err(stuck) => debug(|| format!("quick try {i}: {stuck:?}")),
+        }
+    }
+    let budgets = Budgets::new(STATE_BUDGET, if last_try { JOINT_BUDGET } else { 0 });
+    let test = |k: usize, joints: &[Point], p: Point, progress: f64| t.test(k, joints, p, progress);
+    tower.follow_apart(start, goal, &test, budgets)
 }
 
 /// Two arms in contact at the start or goal keyframe (no walk from or to it keeps them apart).

@@ -132,10 +132,15 @@ impl Budgets {
 const NOGOOD: usize = usize::MAX;
 
 /// A no-good of [`follow_levels`]: the level must not be at node `node` while the walk below
-/// is within [`NOGOOD_STEPS`] steps of `step`.
+/// it, followed down to the walk of the first `anchor + 1` levels ([`Placed::below`]), is at
+/// a step in `lo..=hi`. It is made on the walk just below the level, [`NOGOOD_STEPS`] steps
+/// either way; when a level under that walk walks again, it is carried down to the walk that
+/// level walks over (which stays), so it still names the same stretch of the motion.
 #[derive(Debug, Clone, Copy)]
 struct NoGood {
-    step: usize,
+    anchor: usize,
+    lo: usize,
+    hi: usize,
     node: u32,
 }
 
@@ -209,8 +214,8 @@ fn joined<'b>(
 /// backtracks: the level below walks again, kept off the node it had where the level above
 /// got stuck (a no-good, for [`NOGOOD_STEPS`] steps of its own walk below either way; never
 /// its start or goal), and the levels above follow it again. A level that then finds no way
-/// sends the backtracking one level further down; a level that walks as before keeps the
-/// no-goods of the levels above. Where the two-level search was exhaustive, no walk of the
+/// sends the backtracking one level further down; the no-goods of the levels above stay,
+/// carried down to the walk under the one walked again ([`carry_down`]). Where the two-level search was exhaustive, no walk of the
 /// level below leaves the level a way, so the level two below walks again instead
 /// ([`back_to`]), or, at the first two levels, the following gives up. At most
 /// [`Budgets::backtracks`] times, then the following gives up
@@ -228,15 +233,14 @@ fn levelwise(
     // walks[i]: the walk of the first i + 1 levels placed.
     let mut walks: Vec<Placed> = vec![placed];
     let mut nogoods: Vec<Vec<NoGood>> = vec![Vec::new(); n];
-    // prev[i]: the walk level i had before the backtracking sent it to walk again.
-    let mut prev: Vec<Option<Vec<Vec<u32>>>> = vec![None; n];
     let (mut backtracks, mut worst): (usize, Option<StuckLevel>) = (0, None);
     let mut i = 1;
     while i < n {
         let placed = &walks[i - 1];
-        let forbidden = |i: usize, t: usize, u: u32| {
-            let last = walks[i - 1].nodes.len() - 1;
-            forbids(&nogoods[i], (start[i], goal[i], last), t, u)
+        // Whether level i may not be at node u at step t of walks[from].
+        let forbidden = |i: usize, from: usize, t: usize, u: u32| {
+            let last = walks[from].nodes.len() - 1;
+            forbids(&nogoods[i], (&walks, from), (start[i], goal[i], last), t, u)
         };
         let next = expand_apart(
             grid,
@@ -245,7 +249,7 @@ fn levelwise(
             placed,
             (start[i], goal[i]),
             &|t, u, p| {
-                if forbidden(i, t, u) {
+                if forbidden(i, i - 1, t, u) {
                     return Err(NOGOOD);
                 }
                 apart(i, &placed.points[t], p, placed, t)
@@ -258,8 +262,8 @@ fn levelwise(
         let mut futile = None;
         let next = match next {
             // Let level i - 1 walk again, together with level i (not when level i is walking
-            // again under no-goods: those name steps of the walk of level i - 1).
-            Err(stuck) if i >= 2 && nogoods[i].is_empty() => {
+            // again under no-goods that name steps of the walk of level i - 1).
+            Err(stuck) if i >= 2 && nogoods[i].iter().all(|g| g.anchor + 2 <= i) => {
                 let below = &walks[i - 2];
                 let buffer = std::cell::RefCell::new(Vec::new());
                 let both = expand_apart2(
@@ -268,7 +272,7 @@ fn levelwise(
                     below,
                     ((start[i - 1], start[i]), (goal[i - 1], goal[i])),
                     &|lower, t, u, extra, p| {
-                        if lower && forbidden(i - 1, t, u) {
+                        if forbidden(if lower { i - 1 } else { i }, i - 2, t, u) {
                             return Err(NOGOOD);
                         }
                         let joints = joined(&buffer, &below.points[t], extra);
@@ -294,14 +298,6 @@ fn levelwise(
         };
         match next {
             Ok(p) => {
-                // The levels above keep their no-goods while this level walks as before
-                // (they name steps of this walk).
-                if prev[i].as_ref().is_some_and(|w| *w != p.nodes) {
-                    for g in &mut nogoods[i + 1..] {
-                        g.clear();
-                    }
-                }
-                prev[i] = None;
                 walks.truncate(i);
                 walks.push(p);
                 i += 1;
@@ -318,24 +314,56 @@ fn levelwise(
                 }
                 backtracks += 1;
                 let (level, nogood) = back_to(&walks, i, step, futile);
+                carry_down(&mut nogoods[level + 1..], &walks, level);
                 nogoods[level].push(nogood);
-                walks.truncate(level + 1);
+                walks.truncate(level);
                 i = level;
-                prev[i] = walks.pop().map(|w| w.nodes);
             }
         }
     }
     Ok(walks.pop().expect("at least the walk it started from"))
 }
 
-/// Whether `nogoods` forbid a level node `u` at step `t` of the walk below it (`last` its
-/// last step). Never the level's own start or goal: every walk has them.
-fn forbids(nogoods: &[NoGood], (start, goal, last): (u32, u32, usize), t: usize, u: u32) -> bool {
+/// Whether `nogoods` forbid a level node `u` at step `t` of `walks[from]` (`last` its last
+/// step). Never the level's own start or goal: every walk has them. A no-good carried below
+/// `from` is followed down to its walk; one made on a walk above `from` does not apply.
+fn forbids(
+    nogoods: &[NoGood],
+    (walks, from): (&[Placed], usize),
+    (start, goal, last): (u32, u32, usize),
+    t: usize,
+    u: u32,
+) -> bool {
     let ends = (t == 0 && u == start) || (t == last && u == goal);
     !ends
-        && nogoods
-            .iter()
-            .any(|g| g.node == u && g.step.abs_diff(t) <= NOGOOD_STEPS)
+        && nogoods.iter().any(|g| {
+            g.node == u
+                && g.anchor <= from
+                && (g.lo..=g.hi).contains(&down(walks, from, g.anchor, t))
+        })
+}
+
+/// Step `t` of `walks[from]` followed down to `walks[to]` (`to <= from`) by each walk's
+/// [`Placed::below`].
+fn down(walks: &[Placed], from: usize, to: usize, mut t: usize) -> usize {
+    for w in walks[to + 1..=from].iter().rev() {
+        t = w.below[t];
+    }
+    t
+}
+
+/// The no-goods of the levels above `level` when it walks again: those made on a walk it
+/// will replace are carried down to the walk it walks over, `walks[level - 1]` (a stretch of
+/// steps there covers the stretch they named).
+fn carry_down(above: &mut [Vec<NoGood>], walks: &[Placed], level: usize) {
+    for g in above.iter_mut().flatten() {
+        if g.anchor >= level {
+            let last = walks[g.anchor].nodes.len() - 1;
+            g.lo = down(walks, g.anchor, level - 1, g.lo.min(last));
+            g.hi = down(walks, g.anchor, level - 1, g.hi.min(last));
+            g.anchor = level - 1;
+        }
+    }
 }
 
 /// Where [`follow_levels`] goes back to when level `i` found no way at step `step` of the
@@ -349,8 +377,11 @@ fn back_to(walks: &[Placed], i: usize, step: usize, futile: Option<usize>) -> (u
         None => (i - 1, step),
     };
     let walk = &walks[level];
+    let step = walk.below[at];
     let nogood = NoGood {
-        step: walk.below[at],
+        anchor: level - 1,
+        lo: step.saturating_sub(NOGOOD_STEPS),
+        hi: step + NOGOOD_STEPS,
         node: walk.nodes[at][level],
     };
     (level, nogood)
@@ -715,5 +746,55 @@ mod tests {
         }
         // Arm codes beyond 31 bits are kept as the code that names no arm.
         assert_eq!(Price::new(Err(usize::MAX - 1)).get(), Err(NOGOOD));
+    }
+
+    /// A walk of `len` steps whose step `t` came from step `below[t]` of the walk under it.
+    fn walk(below: &[usize]) -> Placed {
+        Placed {
+            nodes: vec![Vec::new(); below.len()],
+            points: vec![Vec::new(); below.len()],
+            origin: vec![0; below.len()],
+            below: below.to_vec(),
+        }
+    }
+
+    #[test]
+    fn a_carried_no_good_names_the_same_stretch_of_the_walk_under_it() {
+        let walks = [
+            walk(&[]),
+            walk(&[0, 0, 1, 1, 2]),
+            walk(&[0, 1, 1, 2, 3, 4, 4]),
+        ];
+        // Made on walks[2] (steps 2..=4); walks[2] is walked again, so it is carried down
+        // to walks[1], where those steps came from steps 1..=3.
+        let made = NoGood {
+            anchor: 2,
+            lo: 2,
+            hi: 4,
+            node: 7,
+        };
+        let kept = NoGood { anchor: 0, ..made };
+        let mut above = vec![vec![made, kept]];
+        carry_down(&mut above, &walks, 2);
+        let carried = above[0][0];
+        assert_eq!((carried.anchor, carried.lo, carried.hi), (1, 1, 3));
+        assert_eq!(
+            (above[0][1].anchor, above[0][1].lo),
+            (0, 2),
+            "not above: kept"
+        );
+        // On a new walk of level 2 over walks[1], node 7 is off wherever its step came from
+        // steps 1..=3 of walks[1]; other nodes, and the start and goal, are free.
+        let new = [
+            walks[0].clone(),
+            walks[1].clone(),
+            walk(&[0, 0, 1, 2, 3, 3, 4]),
+        ];
+        let off = |t: usize, u: u32| forbids(&[carried], (&new, 2), (5, 6, 6), t, u);
+        let stretch: Vec<bool> = (0..7).map(|t| off(t, 7)).collect();
+        assert_eq!(stretch, [false, false, true, true, true, true, false]);
+        assert!(!off(3, 8), "another node");
+        // A no-good made on a walk above the one searched does not apply to it.
+        assert!(!forbids(&[made], (&new, 1), (5, 6, 4), 2, 7));
     }
 }
