@@ -326,24 +326,6 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
             t => inp.fits.get(scene, grid, inp.mi, &walk[t]),
         }
     };
-    // The first pair closer than it needs. Every point of an arm lies within half its length
-    // of its midpoint, so a pair whose midpoints are farther apart than the two half lengths,
-    // radii and need together is not measured (the answer is the same).
-    let closest = |pts: &[Vector3<f64>]| {
-        let mids: Vec<(Vector3<f64>, f64)> = (pts.windows(2))
-            .map(|w| ((w[0] + w[1]) / 2.0, (w[1] - w[0]).norm() / 2.0))
-            .collect();
-        pairs.iter().find_map(|&(j, k, need)| {
-            let (rj, rk) = (m.arms[j].radius, m.arms[k].radius);
-            let clear = need + rj + rk + mids[j].1 + mids[k].1;
-            if clear >= 0.0 && (mids[j].0 - mids[k].0).norm_squared() > clear * clear {
-                return None;
-            }
-            let d = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]);
-            let gap = d - rj - rk;
-            (gap < need).then_some((gap, need, (j + 1, k + 1)))
-        })
-    };
     let mut tracker = QposTracker::new(m, &scene.start_qpos);
     let mans = std::slice::from_ref(m);
     // Every step's qpos in order (the tracker keeps the hinge angles continuous), then each
@@ -361,41 +343,108 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
         if let Some(c) = range_contact(m, q, t) {
             return Some(c);
         }
-        // The farthest an arm point travels on the way (as the harness counts its checks).
-        let motion = arm_speeds(m, prev_q, q).into_iter().fold(0.0, f64::max);
+        // How fast each arm's points move on the way, and the farthest any travels (as the
+        // harness counts its checks).
+        let speeds = arm_speeds(m, prev_q, q);
+        let motion = speeds.iter().copied().fold(0.0, f64::max);
         let checks = ((motion / step_len).ceil() as usize).clamp(1, 10_000);
-        for s in 1..=checks {
+        let mut s = 1;
+        while s <= checks {
             let f = s as f64 / checks as f64;
             let pts = forward(m, &interpolate_qpos(mans, None, prev_q, q, f)).0;
-            if let Some((gap, _, arms)) = closest(&pts) {
-                return Some(Contact {
-                    step: t,
-                    fraction: f,
-                    arms,
-                    gap,
-                    obstacle: None,
-                    range: None,
-                });
-            }
-            for (k, arm) in m.arms.iter().enumerate() {
-                if let Some(o) = inp
-                    .obstacles
-                    .capsule_blocker(&pts[k], &pts[k + 1], arm.radius)
-                {
-                    return Some(Contact {
-                        step: t,
-                        fraction: f,
-                        arms: (k + 1, k + 1),
-                        gap: 0.0,
-                        obstacle: Some(scene.obstacles[o].name.clone()),
-                        range: None,
-                    });
+            let contact = |arms, gap, obstacle| Contact {
+                step: t,
+                fraction: f,
+                arms,
+                gap,
+                obstacle,
+                range: None,
+            };
+            let at = Along {
+                m,
+                pairs: &pairs,
+                obstacles: inp.obstacles,
+                speeds: &speeds,
+            };
+            match at.clear(&pts, 1.0 - f) {
+                Err(Hit::Pair(gap, arms)) => return Some(contact(arms, gap, None)),
+                Err(Hit::Obstacle(k, o)) => {
+                    let name = scene.obstacles[o].name.clone();
+                    return Some(contact((k + 1, k + 1), 0.0, Some(name)));
                 }
+                // The checks after this one that lie within `free` of it are clear (with a
+                // tenth to spare for rounding): the same first contact, fewer configurations.
+                Ok(free) => s += 1 + (0.9 * free * checks as f64) as usize,
             }
         }
         None
     };
     (1..=last).into_par_iter().find_map_first(step_contact)
+}
+
+/// What [`Along::clear`] found at a configuration: the first pair closer than it needs (its
+/// gap, the arms 1-based), or arm `.0` (0-based) on obstacle `.1`.
+enum Hit {
+    Pair(f64, (usize, usize)),
+    Obstacle(usize, usize),
+}
+
+/// The checks of [`first_contact`] on one step's way: the manipulator, its pairs that may
+/// collide with the gap each needs, the obstacles, and how fast each arm's points move
+/// ([`arm_speeds`], metres per unit of the way).
+struct Along<'a> {
+    m: &'a Manipulator,
+    pairs: &'a [(usize, usize, f64)],
+    obstacles: &'a Obstacles,
+    speeds: &'a [f64],
+}
+
+impl Along<'_> {
+    /// At the configuration `pts` (joints base first): the first pair closer than it needs,
+    /// then the first arm on an obstacle, as the harness's check finds them; else how much
+    /// further along the way (a share of it, at most `rest`) every pair is sure to stay
+    /// apart and every arm off the obstacles. A pair's gap shrinks no faster than its two
+    /// arms' speeds together, an arm's distance from an obstacle (at least the gap between
+    /// their bounding boxes) no faster than its own. Every point of an arm lies within half
+    /// its length of its midpoint, so a pair whose midpoints lie farther apart than the two
+    /// half lengths, radii and need, and what the arms can travel in `rest`, is not measured
+    /// (it can neither touch nor shorten the answer).
+    fn clear(&self, pts: &[Vector3<f64>], rest: f64) -> Result<f64, Hit> {
+        let m = self.m;
+        let mids: Vec<(Vector3<f64>, f64)> = (pts.windows(2))
+            .map(|w| ((w[0] + w[1]) / 2.0, (w[1] - w[0]).norm() / 2.0))
+            .collect();
+        let mut free = rest;
+        let mut keep = |slack: f64, rate: f64| {
+            if rate > 0.0 {
+                free = free.min(slack.max(0.0) / rate);
+            }
+        };
+        for &(j, k, need) in self.pairs {
+            let (rj, rk) = (m.arms[j].radius, m.arms[k].radius);
+            let rate = self.speeds[j] + self.speeds[k];
+            let reach = (mids[j].0 - mids[k].0).norm() - mids[j].1 - mids[k].1 - rj - rk;
+            if reach > need && reach - need >= rate * rest {
+                continue;
+            }
+            let gap = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]) - rj - rk;
+            if gap < need {
+                return Err(Hit::Pair(gap, (j + 1, k + 1)));
+            }
+            keep(gap - need, rate);
+        }
+        for (k, arm) in m.arms.iter().enumerate() {
+            let (a, b) = (&pts[k], &pts[k + 1]);
+            if let Some(o) = self.obstacles.capsule_blocker(a, b, arm.radius) {
+                return Err(Hit::Obstacle(k, o));
+            }
+            let bound = (0..self.obstacles.len())
+                .map(|i| self.obstacles.capsule_gap_bound(a, b, arm.radius, i))
+                .fold(f64::INFINITY, f64::min);
+            keep(bound, self.speeds[k]);
+        }
+        Ok(free)
+    }
 }
 
 /// The code of a state refused for its joint range in the following's blocker list (arms
@@ -516,5 +565,71 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
         point,
         reachable: Vec::new(),
         arm_contact: true,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// On random motions of fig. 6's chain by its corridor, with gaps wide enough that many
+    /// configurations break them, the checks that [`Along::clear`] lets [`first_contact`] skip
+    /// hold nothing: checking every one finds the same first hit, or none.
+    #[test]
+    fn the_checks_skipped_on_a_step_hold_no_contact() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/fig6_corridor_18arms_gap20.xml"
+        );
+        let scene = crate::mjcf::load(std::path::Path::new(path))
+            .expect("the bundled model loads")
+            .scene;
+        let m = &scene.manipulators[0];
+        let mans = std::slice::from_ref(m);
+        let obstacles = Obstacles::new(&scene.obstacles);
+        let n = m.arms.len();
+        let mut rng = StdRng::seed_from_u64(0xa1_0c0c);
+        let (mut hits, mut evaluated, checks) = (0, 0, 200);
+        for case in 0..200 {
+            let need = rng.random_range(0.0..0.15);
+            let pairs: Vec<(usize, usize, f64)> = (0..n)
+                .flat_map(|k| (0..k.saturating_sub(1)).map(move |j| (j, k, need)))
+                .collect();
+            let a: Vec<f64> = (scene.start_qpos.iter())
+                .map(|&x| x + rng.random_range(-0.3..0.3))
+                .collect();
+            let b: Vec<f64> = a.iter().map(|&x| x + rng.random_range(-0.2..0.2)).collect();
+            let speeds = arm_speeds(m, &a, &b);
+            let along = Along {
+                m,
+                pairs: &pairs,
+                obstacles: &obstacles,
+                speeds: &speeds,
+            };
+            let at = |s: usize| {
+                let f = s as f64 / checks as f64;
+                let pts = forward(m, &interpolate_qpos(mans, None, &a, &b, f)).0;
+                along.clear(&pts, 1.0 - f)
+            };
+            let dense = (1..=checks).find(|&s| at(s).is_err());
+            let (mut s, mut skipping) = (1, None);
+            while s <= checks {
+                evaluated += 1;
+                match at(s) {
+                    Err(_) => {
+                        skipping = Some(s);
+                        break;
+                    }
+                    Ok(free) => s += 1 + (0.9 * free * checks as f64) as usize,
+                }
+            }
+            assert_eq!(skipping, dense, "case {case}");
+            hits += dense.is_some() as usize;
+        }
+        // Both kinds of motion were met, and the skips left most checks out.
+        assert!((20..180).contains(&hits), "{hits} of 200 motions hit");
+        assert!(evaluated < 200 * checks / 4, "{evaluated} configurations");
     }
 }
