@@ -103,7 +103,7 @@ impl StuckLevel {
 /// How many times [`follow_levels`] may go back to a level below the one that found no way.
 pub const BACKTRACKS: usize = 24;
 
-/// What an arm-apart following ([`follow_levels`]) may spend.
+/// What an arm-apart following ([`Tower::follow_apart`](super::Tower::follow_apart)) may spend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Budgets {
     /// States each level search may expand.
