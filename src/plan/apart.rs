@@ -220,17 +220,22 @@ impl GridTest<'_> {
     }
 }
 
-/// One grid walk of [`follow`] under `t`: the quick tries of [`QUICK`] in turn, each without
-/// the joint search, then the following's own prices with every backtrack and, on the
-/// `last_try`, the joint search. The first walk found is the answer, so it is the same on
-/// every run; where every try gives up, the reason is the last one's.
+/// One grid walk of [`follow`] under `t`: the quick tries of [`QUICK`], each without the joint
+/// search, then the following's own prices with every backtrack and, on the `last_try`, the
+/// joint search. The first walk found in that order is the answer, so it is the same on every
+/// run. The quick tries run side by side: each gives the answer it would give alone, except
+/// that one gives up at once when a try before it has found its walk (its answer is then not
+/// read). Where every try gives up, the reason is the last one's.
 fn grid_walk(
     t: &GridTest,
     tower: &Tower,
     (start, goal): (&[u32], &[u32]),
     last_try: bool,
 ) -> Result<Vec<Vec<u32>>, StuckArm> {
-    for (i, &(weight, room, backtracks)) in QUICK.iter().enumerate() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let found: Vec<AtomicBool> = QUICK.iter().map(|_| AtomicBool::new(false)).collect();
+    let quick_try = |i: usize| {
+        let (weight, room, backtracks) = QUICK[i];
         let keep = t
             .keep
             .clone()
@@ -243,9 +248,18 @@ fn grid_walk(
             backtracks,
         };
         let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
+            if found[..i].iter().any(|f| f.load(Ordering::Relaxed)) {
+                return Err(usize::MAX);
+            }
             quick.test(k, joints, p, progress)
         };
-        match tower.follow_apart(start, goal, &test, budgets) {
+        let walk = tower.follow_apart(start, goal, &test, budgets);
+        found[i].store(walk.is_ok(), Ordering::Relaxed);
+        walk
+    };
+    let tries: Vec<_> = (0..QUICK.len()).into_par_iter().map(quick_try).collect();
+    for (i, walk) in tries.into_iter().enumerate() {
+        match walk {
             Ok(nodes) => return Ok(nodes),
             Err(stuck) => debug(|| format!("quick try {i}: {stuck:?}")),
         }
