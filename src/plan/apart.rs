@@ -362,6 +362,12 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
         let speeds = arm_speeds(m, prev_q, q);
         let motion = speeds.iter().copied().fold(0.0, f64::max);
         let checks = ((motion / step_len).ceil() as usize).clamp(1, 10_000);
+        let along = Along {
+            m,
+            pairs: &pairs,
+            obstacles: inp.obstacles,
+            speeds: &speeds,
+        };
         let mut s = 1;
         while s <= checks {
             let f = s as f64 / checks as f64;
@@ -374,13 +380,7 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
                 obstacle,
                 range: None,
             };
-            let at = Along {
-                m,
-                pairs: &pairs,
-                obstacles: inp.obstacles,
-                speeds: &speeds,
-            };
-            match at.clear(&pts, 1.0 - f) {
+            match along.clear(&pts, 1.0 - f) {
                 Err(Hit::Pair(gap, arms)) => return Some(contact(arms, gap, None)),
                 Err(Hit::Obstacle(k, o)) => {
                     let name = scene.obstacles[o].name.clone();
@@ -429,7 +429,7 @@ impl Along<'_> {
             .map(|w| ((w[0] + w[1]) / 2.0, (w[1] - w[0]).norm() / 2.0))
             .collect();
         let mut free = rest;
-        let mut keep = |slack: f64, rate: f64| {
+        let mut bound_by = |slack: f64, rate: f64| {
             if rate > 0.0 {
                 free = free.min(slack.max(0.0) / rate);
             }
@@ -438,24 +438,27 @@ impl Along<'_> {
             let (rj, rk) = (m.arms[j].radius, m.arms[k].radius);
             let rate = self.speeds[j] + self.speeds[k];
             let reach = (mids[j].0 - mids[k].0).norm() - mids[j].1 - mids[k].1 - rj - rk;
-            if reach > need && reach - need >= rate * rest {
+            if reach - need >= rate * rest {
                 continue;
             }
             let gap = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]) - rj - rk;
             if gap < need {
                 return Err(Hit::Pair(gap, (j + 1, k + 1)));
             }
-            keep(gap - need, rate);
+            bound_by(gap - need, rate);
         }
         for (k, arm) in m.arms.iter().enumerate() {
             let (a, b) = (&pts[k], &pts[k + 1]);
-            if let Some(o) = self.obstacles.capsule_blocker(a, b, arm.radius) {
-                return Err(Hit::Obstacle(k, o));
-            }
             let bound = (0..self.obstacles.len())
                 .map(|i| self.obstacles.capsule_gap_bound(a, b, arm.radius, i))
                 .fold(f64::INFINITY, f64::min);
-            keep(bound, self.speeds[k]);
+            // A positive bound already proves the arm off every obstacle.
+            if bound <= 0.0
+                && let Some(o) = self.obstacles.capsule_blocker(a, b, arm.radius)
+            {
+                return Err(Hit::Obstacle(k, o));
+            }
+            bound_by(bound, self.speeds[k]);
         }
         Ok(free)
     }

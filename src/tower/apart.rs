@@ -215,12 +215,12 @@ fn joined<'b>(
 /// got stuck (a no-good, for [`NOGOOD_STEPS`] steps of its own walk below either way; never
 /// its start or goal), and the levels above follow it again. A level that then finds no way
 /// sends the backtracking one level further down; the no-goods of the levels above stay,
-/// carried down to the walk under the one walked again ([`carry_down`]). Where the two-level search was exhaustive, no walk of the
-/// level below leaves the level a way, so the level two below walks again instead
-/// ([`back_to`]), or, at the first two levels, the following gives up. At most
-/// [`Budgets::backtracks`] times, then the following gives up
-/// with the furthest level that got stuck. No-goods only remove walks, so what is returned
-/// passes `apart` at every step, as without them, and the walk is the same on every run.
+/// carried down to the walk under the one walked again ([`carry_down`]). Where the two-level
+/// search was exhaustive, no walk of the level below leaves the level a way, so the level two
+/// below walks again instead ([`back_to`]), or, at the first two levels, the following gives
+/// up. At most [`Budgets::backtracks`] times, then the following gives up with the furthest
+/// level that got stuck. No-goods only remove walks, so what is returned passes `apart` at
+/// every step, as without them, and the walk is the same on every run.
 fn levelwise(
     grid: &Grid,
     levels: &[&Level],
