@@ -31,11 +31,31 @@ fn bend_ok(limits: &[Option<f64>], k: usize, below: Option<Point>, d: Point) -> 
     angle(from, d) <= limit + 1e-9
 }
 
+/// A range test: arm `k` (0-based) along an offset, the arm below along another (`None` for
+/// the first arm).
+type Bend<'a> = dyn Fn(usize, Option<Point>, Point) -> bool + 'a;
+
+/// Whether arm `k` (0-based) along `d`, the arm below along `below` (+x for the first arm),
+/// keeps within `limits[k] = (lo, hi)`: in the plane the signed angle from `below` to `d`, in
+/// space the angle alone, against `hi`.
+fn signed_ok(limits: &[Option<(f64, f64)>], k: usize, below: Option<Point>, d: Point) -> bool {
+    let Some((lo, hi)) = limits[k] else {
+        return true;
+    };
+    let from = below.unwrap_or([1, 0, 0]);
+    if d[2] != 0 || from[2] != 0 {
+        return angle(from, d) <= hi + 1e-9;
+    }
+    let (a, b) = (from.map(|c| c as f64), d.map(|c| c as f64));
+    let signed = (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]);
+    (lo - 1e-9..=hi + 1e-9).contains(&signed)
+}
+
 /// Whether the arm `k` (0-based) from `x` to `p` is in the grid, in its shell, clear and
 /// inside its range (`below` the offset of the arm below).
 fn arm_ok(
     inst: &Instance,
-    limits: &[Option<f64>],
+    limits: &Bend,
     k: usize,
     x: Point,
     p: Point,
@@ -43,12 +63,12 @@ fn arm_ok(
 ) -> bool {
     inst.grid.contains(p)
         && inst.shells[k].find(sub(p, x)).is_some_and(|di| {
-            inst.tables[k].clear(inst.grid.index(x), di) && bend_ok(limits, k, below, sub(p, x))
+            inst.tables[k].clear(inst.grid.index(x), di) && limits(k, below, sub(p, x))
         })
 }
 
 /// Whether configuration `c` (base first) is valid.
-fn valid(inst: &Instance, limits: &[Option<f64>], c: &[Point]) -> bool {
+fn valid(inst: &Instance, limits: &Bend, c: &[Point]) -> bool {
     (1..c.len()).all(|j| {
         let below = (j >= 2).then(|| sub(c[j - 1], c[j - 2]));
         arm_ok(inst, limits, j - 1, c[j - 1], c[j], below)
@@ -57,7 +77,7 @@ fn valid(inst: &Instance, limits: &[Option<f64>], c: &[Point]) -> bool {
 
 /// Exhaustive breadth-first search: whether `goal` is reachable from `start` by moves that
 /// shift every joint but the base by at most a cell, every configuration valid.
-fn exhaustive(inst: &Instance, limits: &[Option<f64>], start: &[Point], goal: &[Point]) -> bool {
+fn exhaustive(inst: &Instance, limits: &Bend, start: &[Point], goal: &[Point]) -> bool {
     let mut steps = inst.grid.neighbour_offsets();
     steps.push([0, 0, 0]);
     let mut seen: HashMap<Vec<Point>, ()> = HashMap::from([(start.to_vec(), ())]);
@@ -93,10 +113,20 @@ fn exhaustive(inst: &Instance, limits: &[Option<f64>], start: &[Point], goal: &[
 }
 
 /// A valid configuration drawn at random (a few tries), if one comes up.
-fn draw_config(rng: &mut StdRng, inst: &Instance, limits: &[Option<f64>]) -> Option<Vec<Point>> {
+fn draw_config(rng: &mut StdRng, inst: &Instance, limits: &Bend) -> Option<Vec<Point>> {
     (0..200)
         .filter_map(|_| inst.random_config(rng))
         .find(|c| valid(inst, limits, c))
+}
+
+/// Round `r`'s shape: every fourth spatial (a 4x4x3 grid, 2-3 arms), the others planar (7x6,
+/// 2-4 arms).
+fn shape(r: usize) -> (bool, [i32; 3], std::ops::RangeInclusive<usize>) {
+    if r % 4 == 3 {
+        (true, [4, 4, 3], 2..=3)
+    } else {
+        (false, [7, 6, 1], 2..=4)
+    }
 }
 
 /// What the rounds found, counted.
@@ -113,12 +143,7 @@ struct Counts {
 
 /// One instance: the ranged verdict against the search, the walk checked.
 fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
-    let spatial = r % 4 == 3;
-    let (dims, arms) = if spatial {
-        ([4, 4, 3], 2..=3)
-    } else {
-        ([7, 6, 1], 2..=4)
-    };
+    let (spatial, dims, arms) = shape(r);
     let (inst, limits, start, goal) = loop {
         let inst = Instance::random(rng, dims, arms.clone(), 4);
         let n = inst.shells.len();
@@ -129,14 +154,16 @@ fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
                     .then(|| rng.random_range(30.0f64..150.0).to_radians())
             })
             .collect();
-        let Some(start) = draw_config(rng, &inst, &limits) else {
+        let test = |k, b, d| bend_ok(&limits, k, b, d);
+        let Some(start) = draw_config(rng, &inst, &test) else {
             continue;
         };
-        let Some(goal) = draw_config(rng, &inst, &limits) else {
+        let Some(goal) = draw_config(rng, &inst, &test) else {
             continue;
         };
         break (inst, limits, start, goal);
     };
+    let test = |k, b, d| bend_ok(&limits, k, b, d);
     let arms = inst.arms();
     let bends = Bends::new(
         &arms,
@@ -154,7 +181,7 @@ fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
         );
     }
     let found = mapped.as_ref().is_ok_and(|g| g[0] == tower.start_nodes[0]);
-    let search = exhaustive(&inst, &limits, &start, &goal);
+    let search = exhaustive(&inst, &test, &start, &goal);
     assert_eq!(
         found, search,
         "round {r}: ranged tower says {found}, exhaustive search {search}; limits {limits:?}, start {start:?}, goal {goal:?}"
@@ -185,7 +212,7 @@ fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
         .unwrap_or_else(|e| panic!("round {r}: the walk breaks a rule: {e}"));
     for (t, c) in walk.iter().enumerate() {
         assert!(
-            valid(&inst, &limits, c),
+            valid(&inst, &test, c),
             "round {r}: step {t} leaves a range: {c:?}"
         );
     }
@@ -208,4 +235,133 @@ fn the_ranged_tower_agrees_with_exhaustive_search() {
     // Both verdicts are exercised, and so are the instances where only the ranges block.
     assert!(counts.paths >= 100 && counts.no_paths >= 50, "{counts:?}");
     assert!(counts.ranges_decide >= 20, "{counts:?}");
+}
+
+/// A shortest walk of `lvl`'s nodes from `a` to `b` (breadth-first), if any.
+fn level_walk(lvl: &super::Level, a: u32, b: u32) -> Option<Vec<u32>> {
+    let mut parent: HashMap<u32, u32> = HashMap::from([(a, a)]);
+    let mut queue = VecDeque::from([a]);
+    while let Some(u) = queue.pop_front() {
+        if u == b {
+            let mut walk = vec![b];
+            while *walk.last().expect("non-empty") != a {
+                walk.push(parent[walk.last().expect("non-empty")]);
+            }
+            walk.reverse();
+            return Some(walk);
+        }
+        for &w in lvl.neighbours(u) {
+            if let std::collections::hash_map::Entry::Vacant(e) = parent.entry(w) {
+                e.insert(u);
+                queue.push_back(w);
+            }
+        }
+    }
+    None
+}
+
+/// One instance for the tip-rooted tower inside the ranges ([`ranged::build_tip`], the held
+/// groups' tower): the goal maps to a node iff the search reaches it, and the following of a
+/// walk of tip nodes stays inside the ranges. `None` where a path exists, else whether the
+/// ranges decide (the obstacles alone allow one).
+fn tip_round(rng: &mut StdRng, r: usize) -> Option<bool> {
+    let (spatial, dims, arms) = shape(r);
+    let (inst, limits, start, goal) = loop {
+        let inst = Instance::random(rng, dims, arms.clone(), 4);
+        let n = inst.shells.len();
+        // (lo, hi) in radians: signed in the plane (lo and hi drawn apart, so the range is
+        // lopsided and a bend read the wrong way round fails), the angle alone in space.
+        let limits: Vec<Option<(f64, f64)>> = (0..n)
+            .map(|k| {
+                let p_limited = if k == 0 { 0.4 } else { 0.7 };
+                rng.random_bool(p_limited).then(|| {
+                    let hi = rng.random_range(30.0f64..150.0).to_radians();
+                    let lo = rng.random_range(0.0f64..150.0).to_radians();
+                    (if spatial { -hi } else { -lo }, hi)
+                })
+            })
+            .collect();
+        let test = |k, b, d| signed_ok(&limits, k, b, d);
+        let (Some(start), Some(goal)) = (
+            draw_config(rng, &inst, &test),
+            draw_config(rng, &inst, &test),
+        ) else {
+            continue;
+        };
+        break (inst, limits, start, goal);
+    };
+    let test = |k, b, d| signed_ok(&limits, k, b, d);
+    let arms = inst.arms();
+    let bends = Bends::new(&arms, |k| limits[k].is_some(), test);
+    let tower = ranged::build_tip(&inst.grid, arms, &bends, &start, u64::MAX, |_| {})
+        .expect("a valid start has a node");
+    assert!(
+        tower.top().node_att.is_empty(),
+        "round {r}: tip nodes carry no attitude"
+    );
+    let mapped = tower.map_config(&goal);
+    if let Err(e) = &mapped {
+        assert!(
+            matches!(e, MapError::Unreachable { .. }),
+            "round {r}: a valid goal: {e}"
+        );
+    }
+    let search = exhaustive(&inst, &test, &start, &goal);
+    assert_eq!(
+        mapped.is_ok(),
+        search,
+        "round {r}: ranged tip tower says {}, exhaustive search {search}; limits {limits:?}, start {start:?}, goal {goal:?}",
+        mapped.is_ok()
+    );
+    let Ok(g) = mapped else {
+        let free = super::TipTower::build(&inst.grid, inst.arms(), &start, u64::MAX, |_| {})
+            .expect("the start is clear");
+        return Some(free.map_config(&goal).is_ok());
+    };
+    let n = tower.arms();
+    let walk = level_walk(tower.top(), tower.start_nodes[n], g[n]).expect("reached");
+    let (steps, _) = tower.follow(&walk, &tower.start_nodes, &g);
+    let walk: Vec<Vec<Point>> = steps
+        .iter()
+        .map(|st| {
+            (0..=n)
+                .map(|k| {
+                    inst.grid
+                        .point(tower.levels[k].node_pos[st[k] as usize] as usize)
+                })
+                .collect()
+        })
+        .collect();
+    check_walk(&inst.grid, &inst.arms(), &start, &goal, &walk)
+        .unwrap_or_else(|e| panic!("round {r}: the walk breaks a rule: {e}"));
+    for (t, c) in walk.iter().enumerate() {
+        assert!(
+            valid(&inst, &test, c),
+            "round {r}: step {t} leaves a range: {c:?}"
+        );
+    }
+    None
+}
+
+/// The tip-rooted tower inside the ranges (held groups) agrees with exhaustive search on
+/// every instance, and every walk it follows stays inside its ranges at every step.
+#[test]
+fn the_ranged_tip_tower_agrees_with_exhaustive_search() {
+    let mut rng = StdRng::seed_from_u64(1717);
+    let (mut paths, mut no_paths, mut ranges_decide) = (0, 0, 0);
+    for r in 0..600 {
+        match tip_round(&mut rng, r) {
+            None => paths += 1,
+            Some(decide) => {
+                no_paths += 1;
+                ranges_decide += usize::from(decide);
+            }
+        }
+    }
+    let counts = format!("{paths} paths, {no_paths} without, {ranges_decide} by the ranges");
+    println!("tip tower: {counts}");
+    assert!(
+        paths >= 100 && no_paths >= 50 && ranges_decide >= 20,
+        "{counts}"
+    );
 }

@@ -25,13 +25,18 @@
 //! the arm below, each with the members its range leaves. Each level is built over the points
 //! where its joint can be at all ([`joint_sets`]) and then cut to what the start's node there
 //! reaches, as the tower over points is; a valid goal that maps to no node is not reachable.
+//!
+//! The tip-rooted tower inside the ranges ([`build_tip`], for the groups that hold a
+//! work-piece) is this build over the chain taken the other way round ([`Bends::reversed`]):
+//! its root is the tip, over every point where the tip can be, and its top the base alone.
 
 use std::ops::Range;
 
 use super::NONE;
 use super::base::Tower;
-use super::level::{ArmSpace, Level, MapError, check_config, top_level};
+use super::level::{ArmSpace, Level, MapError, base_level, check_config, top_level};
 use super::stack::BuildError;
+use super::tip::TipTower;
 use super::within::joint_sets;
 use crate::grid::{Grid, Point, add, sub};
 
@@ -41,6 +46,10 @@ use crate::grid::{Grid, Point, add, sub};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bends {
     allowed: Vec<Option<Vec<bool>>>,
+    /// Per arm, the offsets allowed whatever the arm below does (`None`: all): the base
+    /// joint's range seen from the tip, where the chain is taken the other way round
+    /// ([`Bends::reversed`]). It keys no level.
+    alone: Vec<Option<Vec<bool>>>,
     /// Shell size of every arm.
     sizes: Vec<usize>,
 }
@@ -71,7 +80,62 @@ impl Bends {
                 })
             })
             .collect();
-        Bends { allowed, sizes }
+        let alone = vec![None; sizes.len()];
+        Bends {
+            allowed,
+            alone,
+            sizes,
+        }
+    }
+
+    /// The same test on the chain taken the other way round (arm `k` of the result is arm
+    /// `N - 1 - k` of `arms`, its offsets negated; the shells are symmetric): a bend between
+    /// two arms stays a bend between them, and the base joint's range becomes a test on the
+    /// last arm alone. The tip-rooted tower inside the ranges ([`build_tip`]) is the
+    /// base-rooted one of the reversed chain.
+    pub fn reversed(&self, arms: &[ArmSpace]) -> Bends {
+        let n = arms.len();
+        // neg[r][di]: the index of -offset di in arm r's shell.
+        let neg: Vec<Vec<usize>> = arms
+            .iter()
+            .map(|a| {
+                (a.shell.offsets.iter())
+                    .map(|&d| a.shell.find(sub([0, 0, 0], d)).expect("symmetric shell"))
+                    .collect()
+            })
+            .collect();
+        let real = |j: usize| n - 1 - j;
+        let allowed = (0..n)
+            .map(|j| {
+                // Between reversed arms j-1 and j: the real bend at arm real(j) + 1.
+                let up = real(j) + 1;
+                (j > 0 && self.allowed[up].is_some()).then(|| {
+                    let (r, size) = (real(j), self.sizes[real(j)]);
+                    (0..self.sizes[up] * size)
+                        .map(|i| self.ok(up, Some(neg[r][i % size]), neg[up][i / size]))
+                        .collect()
+                })
+            })
+            .collect();
+        let alone = (0..n)
+            .map(|j| {
+                let r = real(j);
+                (self.alone[r].is_some() || (r == 0 && self.allowed[0].is_some())).then(|| {
+                    (0..self.sizes[r])
+                        .map(|d| {
+                            let d = neg[r][d];
+                            self.alone[r].as_ref().is_none_or(|a| a[d])
+                                && (r != 0 || self.ok(0, None, d))
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        Bends {
+            allowed,
+            alone,
+            sizes: self.sizes.iter().rev().copied().collect(),
+        }
     }
 
     /// Whether arm `k`'s (0-based) joint is limited.
@@ -81,13 +145,16 @@ impl Bends {
 
     /// Whether any joint is limited.
     pub fn any(&self) -> bool {
-        self.allowed.iter().any(Option::is_some)
+        self.allowed.iter().chain(&self.alone).any(Option::is_some)
     }
 
     /// Whether arm `k` (0-based) at shell offset `d` bends within its joint's range, the arm
     /// below at shell offset `below` (ignored for the first arm and for an unlimited joint).
     #[inline]
     pub fn ok(&self, k: usize, below: Option<usize>, d: usize) -> bool {
+        if self.alone[k].as_ref().is_some_and(|a| !a[d]) {
+            return false;
+        }
         match &self.allowed[k] {
             None => true,
             Some(a) if k == 0 => a[d],
@@ -118,32 +185,148 @@ pub fn build<'a>(
     bends: &Bends,
     start: &[Point],
     budget_bytes: u64,
-    mut progress: impl FnMut(usize),
+    progress: impl FnMut(usize),
 ) -> Result<Tower<'a>, BuildError> {
     let n = arms.len();
-    assert_eq!(start.len(), n + 1, "one point per joint");
+    let base = valid_start(grid, &arms, bends, start)?;
+    let joints = joint_sets(grid, &arms, base);
+    let top = (top_level(grid), grid.index(start[n]) as u32);
+    let (levels, start_nodes) = build_levels(
+        grid,
+        &arms,
+        bends,
+        start,
+        &joints,
+        top,
+        budget_bytes,
+        progress,
+    )?;
+    Ok(Tower {
+        grid,
+        arms,
+        levels,
+        base,
+        start_nodes,
+    })
+}
+
+/// The tip-rooted tower ([`TipTower`], DESIGN §4) inside the joint ranges `bends`: the
+/// base-rooted tower of the chain taken the other way round ([`Bends::reversed`]), its root
+/// the tip (over every point where the tip can be) and its top the base alone. So where joint
+/// `k + 1` is limited, a level-`k` node carries the attitude of arm `k + 1`, the arm above
+/// it; the top level (over tip points) never carries one, and the product graph reads it as
+/// it reads the tower over points. Exact for the same reason as [`build`] (the induction runs
+/// from the base up instead). `start` as for [`build`]; a level past the budget is named in
+/// the tip tower's numbering.
+pub fn build_tip<'a>(
+    grid: &'a Grid,
+    arms: Vec<ArmSpace<'a>>,
+    bends: &Bends,
+    start: &[Point],
+    budget_bytes: u64,
+    progress: impl FnMut(usize),
+) -> Result<TipTower<'a>, BuildError> {
+    let n = arms.len();
+    let base = valid_start(grid, &arms, bends, start)?;
+    let rev_arms: Vec<ArmSpace> = arms.iter().rev().copied().collect();
+    let rev_start: Vec<Point> = start.iter().rev().copied().collect();
+    // Where joint k can be, from the base out; the reversed chain's joint i is joint n - i.
+    let mut joints = joint_sets(grid, &arms, base);
+    joints.push(next_joints(grid, &arms[n - 1], &joints[n - 1]));
+    joints.reverse();
+    let top = (base_level(grid, base), 0);
+    let built = build_levels(
+        grid,
+        &rev_arms,
+        &bends.reversed(&arms),
+        &rev_start,
+        &joints,
+        top,
+        budget_bytes,
+        progress,
+    );
+    let (mut levels, mut start_nodes) = built.map_err(|e| match e {
+        BuildError::TooLarge {
+            level,
+            nodes,
+            bytes,
+        } => BuildError::TooLarge {
+            level: n - level,
+            nodes,
+            bytes,
+        },
+        e => e,
+    })?;
+    levels.reverse();
+    start_nodes.reverse();
+    Ok(TipTower {
+        grid,
+        arms,
+        levels,
+        base,
+        start_nodes,
+    })
+}
+
+/// Where the upper joint of `arm` can be when its lower joint can be anywhere in `lower` (a
+/// bitset over grid indices): the ends of its clear attitudes.
+fn next_joints(grid: &Grid, arm: &ArmSpace, lower: &[u64]) -> Vec<u64> {
+    let mut out = vec![0u64; lower.len()];
+    for x in (0..grid.len()).filter(|&i| lower[i / 64] >> (i % 64) & 1 == 1) {
+        let p = grid.point(x);
+        for (di, d) in arm.shell.offsets.iter().enumerate() {
+            if arm.table.clear(x, di) {
+                let y = grid.index(add(p, *d));
+                out[y / 64] |= 1 << (y % 64);
+            }
+        }
+    }
+    out
+}
+
+/// The base's grid index, once `start` is known valid: on the grid, every arm in its shell
+/// and clear, every joint inside its range.
+fn valid_start(
+    grid: &Grid,
+    arms: &[ArmSpace],
+    bends: &Bends,
+    start: &[Point],
+) -> Result<usize, BuildError> {
+    assert_eq!(start.len(), arms.len() + 1, "one point per joint");
     if let Some(j) = start.iter().position(|p| !grid.contains(*p)) {
         return Err(BuildError::Start(MapError::OutsideGrid { joint: j }));
     }
     let base = grid.index(start[0]);
-    check_config(grid, &arms, base, start).map_err(BuildError::Start)?;
-    if let Some(arm) = bends.first_outside(&arms, start) {
+    check_config(grid, arms, base, start).map_err(BuildError::Start)?;
+    if let Some(arm) = bends.first_outside(arms, start) {
         return Err(BuildError::Start(MapError::OutOfRange { arm }));
     }
-    let joints = joint_sets(grid, &arms, base);
+    Ok(base)
+}
+
+/// The levels of the tower of `arms` from `top` (its level N and the start's node there)
+/// down to level 0, each over the points of `joints` (a bitset per joint, `joints[0]` the
+/// root's), each cut to what the start's node reaches; and the start's node at every level.
+#[allow(clippy::too_many_arguments)]
+fn build_levels(
+    grid: &Grid,
+    arms: &[ArmSpace],
+    bends: &Bends,
+    start: &[Point],
+    joints: &[Vec<u64>],
+    top: (Level, u32),
+    budget_bytes: u64,
+    mut progress: impl FnMut(usize),
+) -> Result<(Vec<Level>, Vec<u32>), BuildError> {
+    let n = arms.len();
     let mut levels = vec![Level::default(); n + 1];
-    levels[n] = top_level(grid);
-    let mut used = levels[n].bytes() as u64;
     let mut start_nodes = vec![0u32; n + 1];
-    start_nodes[n] = grid.index(start[n]) as u32;
+    (levels[n], start_nodes[n]) = top;
+    let mut used = levels[n].bytes() as u64;
     for k in (1..=n).rev() {
-        let points: Vec<usize> = if k == 1 {
-            vec![base]
-        } else {
-            (0..grid.len())
-                .filter(|&i| joints[k - 1][i / 64] >> (i % 64) & 1 == 1)
-                .collect()
-        };
+        let points: Vec<usize> = (0..grid.len())
+            .filter(|&i| joints[k - 1][i / 64] >> (i % 64) & 1 == 1)
+            .collect();
         let below = (k >= 2 && bends.limited(k - 1)).then(|| Below {
             arm: &arms[k - 2],
             joints: &joints[k - 2],
@@ -181,13 +364,7 @@ pub fn build<'a>(
         levels[k - 1] = lvl;
         progress(n - k + 1);
     }
-    Ok(Tower {
-        grid,
-        arms,
-        levels,
-        base,
-        start_nodes,
-    })
+    Ok((levels, start_nodes))
 }
 
 /// `lvl` cut to the nodes its node `s` reaches, renumbered in order (so still grouped by

@@ -6,8 +6,9 @@
 use super::apart::{Budgets, LevelTest, Placed, StuckLevel, follow_levels};
 use super::follow::expand;
 use super::level::{ArmSpace, Level, MapError, check_config};
+use super::ranged::holding;
 use super::stack::{BuildError, Stacking, stack};
-use crate::grid::{Grid, Point};
+use crate::grid::{Grid, Point, sub};
 
 /// The tip-rooted tower of one manipulator (DESIGN §4), the base-rooted
 /// [`Tower`](super::Tower) built the other way round: level 0 is the single node at the base,
@@ -78,11 +79,13 @@ impl<'a> TipTower<'a> {
         for k in 1..=n {
             let x = self.grid.index(joints[k]);
             let lvl = &self.levels[k];
-            let u = nodes[k - 1];
-            match lvl
-                .nodes_at(x)
-                .find(|&c| lvl.members(c).binary_search(&u).is_ok())
-            {
+            // A level built inside the joint ranges ([`super::ranged::build_tip`]) keys its
+            // nodes by the attitude of the arm above as well (the top level never does).
+            let att = (!lvl.node_att.is_empty()).then(|| {
+                let d = sub(joints[k], joints[k + 1]);
+                self.arms[k].shell.find(d).expect("checked") as u32
+            });
+            match holding(lvl, x, att, nodes[k - 1]) {
                 Some(c) => nodes[k] = c,
                 None => return Err(MapError::Unreachable { level: k }),
             }
