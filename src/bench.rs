@@ -126,6 +126,9 @@ pub fn default_models(dir: &Path) -> Vec<PathBuf> {
         "bench_chain_24arms",
         "fig8_three_point",
         "fig10_bar_gap",
+        // Fig. 10 with every joint limited to +-150 degrees: the product graph over the tip
+        // towers inside the ranges decides (issue 17).
+        "fig10_bar_gap_limited150",
         "fig11_plate",
         "spatial_box_overhang",
         // A held group with every joint limited to +-150 degrees, beside its unlimited row.

@@ -92,6 +92,7 @@ impl Instance {
                     .collect(),
                 start: start[m].clone(),
                 goal: goal[m].clone(),
+                bends: None,
             })
             .collect()
     }

@@ -1,4 +1,4 @@
-//! Joint ranges (issue 17, in part): a manipulator planned on its own, and a held group, keep
+//! Joint ranges (issue 17): a manipulator planned on its own, and a held group, keep
 //! their limited hinges inside their ranges, at every step of the continuous plan; the
 //! obstacle-only plan (`--allow-arm-contacts`) does not. The issue's own example: a 4-arm
 //! planar chain with joints 2-4 limited to +-1.75 rad, curled one way at the start and the
@@ -74,16 +74,24 @@ fn where_only_the_ranges_block_the_verdict_is_a_proof() {
         serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
     assert_eq!(written["verdict"]["kind"], "no_path", "{written}");
     assert_eq!(written["steps"].as_array().map(Vec::len), Some(0));
-    let xml =
-        std::fs::read_to_string(crate::common::model_path("planar_2arm_range_nopath.xml")).unwrap();
+    obstacle_only_leaves_the_base_range("planar_2arm_range_nopath.xml");
+}
+
+/// The obstacle-only plan of bundled model `model` exists and leaves the base joint `j1`'s
+/// range (so the ranges are what blocks the default plan).
+fn obstacle_only_leaves_the_base_range(model: &str) {
+    let xml = std::fs::read_to_string(crate::common::model_path(model)).unwrap();
     let (code, err, v) = plan_and_validate(&xml, &["--allow-arm-contacts"]);
-    assert_eq!(code, 0, "{err}");
+    assert_eq!(code, 0, "{model}: {err}");
     let (vcode, r) = v.expect("a plan");
-    assert_eq!(vcode, 1, "the obstacle-only plan does not validate");
+    assert_eq!(
+        vcode, 1,
+        "{model}: the obstacle-only plan does not validate"
+    );
     let outside = r["joint_range_violations"].as_array().unwrap();
     assert!(
         outside.iter().any(|x| x.to_string().contains("j1")),
-        "the base joint leaves its range: {outside:?}"
+        "{model}: the base joint leaves its range: {outside:?}"
     );
 }
 
@@ -110,5 +118,61 @@ fn a_held_group_plans_inside_its_ranges() {
     assert!(
         !r["joint_range_violations"].as_array().unwrap().is_empty(),
         "the obstacle-only plan leaves the ranges"
+    );
+}
+
+/// A held group where only the ranges block (`held_ball_range_nopath`: one manipulator holding
+/// a ball, its base joint limited to +-1.6 rad, a post on +x): exit 3 from the product graph
+/// over the tip tower inside the ranges, with a reason that says so; the obstacle-only plan
+/// exists and leaves the base joint's range.
+#[test]
+fn where_only_the_ranges_block_a_held_group_the_verdict_is_a_proof() {
+    let m = crate::common::model_arg("held_ball_range_nopath.xml");
+    let (code, _, err) = crate::common::bfa_text(&["plan", &m, "--quiet"]);
+    assert_eq!(code, 3, "{err}");
+    assert!(
+        err.contains("no path inside the joint ranges for the manipulators holding 'ball'")
+            && err.contains("the obstacles alone allow them to carry it"),
+        "{err}"
+    );
+    obstacle_only_leaves_the_base_range("held_ball_range_nopath.xml");
+}
+
+/// `held_bar_post_limited150` with lopsided ranges close round the keyframes (the elbows and
+/// wrists within 0.3 rad of their start-to-goal span, the bases free): the grid walk keeps the
+/// hinges inside, but its continuous form (exact arm lengths) takes one a few milliradians
+/// past, so the held following asks that range for more room and walks again. The plan
+/// validates clear with no joint outside its range.
+#[test]
+fn a_held_group_keeps_its_continuous_plan_inside_tight_ranges() {
+    let base =
+        std::fs::read_to_string(crate::common::model_path("held_bar_post_limited150.xml")).unwrap();
+    let joint = |name: &str, range: &str| {
+        let from = format!(
+            r#"<joint name="{name}" type="hinge" axis="0 0 1" range="-2.617994 2.617994"/>"#
+        );
+        let to = format!(r#"<joint name="{name}" type="hinge" axis="0 0 1"{range}/>"#);
+        (from, to)
+    };
+    let mut xml = base.clone();
+    for (name, range) in [
+        ("m1_j1", ""),
+        ("m1_j2", r#" range="-1.0684 -0.417864""#),
+        ("m1_j3", r#" range="-1.12007 0.06679""#),
+        ("m2_j1", ""),
+        ("m2_j2", r#" range="0.417864 1.0684""#),
+        ("m2_j3", r#" range="-0.06679 1.12007""#),
+    ] {
+        let (from, to) = joint(name, range);
+        assert!(xml.contains(&from), "{name} in the bundled model");
+        xml = xml.replace(&from, &to);
+    }
+    let (code, err, v) = plan_and_validate(&xml, &[]);
+    assert_eq!(code, 0, "{err}");
+    let (vcode, r) = v.expect("a plan");
+    assert_eq!(vcode, 0, "the plan validates clear: {r}");
+    assert_eq!(
+        r["joint_range_violations"].as_array().map(Vec::len),
+        Some(0)
     );
 }

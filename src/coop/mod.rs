@@ -39,6 +39,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::grid::{Grid, Point, cheb};
+use crate::tower::ranged::{self, Bends};
 use crate::tower::{ArmSpace, BuildError, MapError, TipTower};
 pub use crate::workpiece::{Pose, PoseSpace};
 
@@ -61,6 +62,10 @@ pub struct Member<'a> {
     pub start: Vec<Point>,
     /// Goal configuration.
     pub goal: Vec<Point>,
+    /// Its joint ranges on the grid, or `None` to plan over the obstacles alone: with them its
+    /// tower is the one inside the ranges ([`ranged::build_tip`]), and the product search's
+    /// verdict is exact with the ranges too (the argument above holds over its tip nodes).
+    pub bends: Option<Bends>,
 }
 
 /// What blocks a cooperative motion.
@@ -280,7 +285,10 @@ fn build_towers<'a>(
     let share = budget_bytes / m_count as u64;
     let built: Vec<Result<TipTower, BuildError>> = members
         .into_par_iter()
-        .map(|mem| TipTower::build(grid, mem.arms, &mem.start, share, |_| {}))
+        .map(|mem| match &mem.bends {
+            Some(b) => ranged::build_tip(grid, mem.arms, b, &mem.start, share, |_| {}),
+            None => TipTower::build(grid, mem.arms, &mem.start, share, |_| {}),
+        })
         .collect();
     figures.tower_seconds = t0.elapsed().as_secs_f64();
     progress();
@@ -520,6 +528,7 @@ mod tests {
             }],
             start: vec![base, start],
             goal: vec![base, goal],
+            bends: None,
         };
         let members = vec![
             member([2, 2, 0], [4, 1, 0], [4, 3, 0]),

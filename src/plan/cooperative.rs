@@ -1,21 +1,24 @@
 //! The cooperative stage: the work-piece's pose set (orientations, grasp offsets, keyframe
 //! poses on the grid) and cooperative BFA ([`crate::coop`]) for the manipulators holding it.
 
+use super::apart::debug;
 use super::configs::{self, ConfigInputs, Projections};
 use super::held_apart::{self, GroupInputs};
 use super::held_together;
 use super::keyframes::{AttitudeClear, ClosedKeyframe, snap_keyframe_pose};
 use super::reasons::coop_no_path_info;
-use super::single::Walks;
+use super::single::{RANGED_FACTOR, RANGED_FLOOR, Walks, bends};
 use super::tables::Tables;
 use super::{PlanError, Progress};
 use crate::clearance::{AttitudeTable, Obstacles};
 use crate::coop::{
-    CoopStep, CoopVerdict, Member, Pose, PoseSpace, solve_following as coop_solve_following,
+    CoopFigures, CoopNoPath, CoopStep, CoopVerdict, Member, Pose, PoseSpace,
+    solve_following as coop_solve_following,
 };
 use crate::grid::{Grid, Point, Shell, add};
-use crate::planfile::Step;
+use crate::planfile::{Step, VerdictInfo};
 use crate::scene::{Scene, Workpiece};
+use crate::tower::{BuildError, MapError};
 use crate::workpiece::{PoseSet, PoseSetError, snap_closed};
 
 /// What the cooperative part produced.
@@ -192,6 +195,7 @@ fn members<'a>(
             arms: inp.tables.arms(&shells[mi], mi),
             start,
             goal,
+            bends: None,
         });
     }
     Ok(members)
@@ -217,7 +221,7 @@ fn solve(
         goal: ps.goal,
     };
     let budget = inp.limit.saturating_sub(inp.tables.bytes as u64);
-    let towers_done = || {
+    let mut towers_done = || {
         progress(Progress::Tower {
             done: total_arms,
             total: total_arms,
@@ -236,18 +240,34 @@ fn solve(
             .collect(),
     });
     let continuous = |steps: &[CoopStep]| continuous_steps(inp, ps, walks, steps);
-    let (verdict, f) = coop_solve_following(
-        inp.grid,
-        members,
-        &space,
-        budget,
-        towers_done,
-        |fol| match &group {
-            Some(g) => held_apart::follow(g, fol, &continuous),
-            None => Ok(fol.plain()),
-        },
-    )
-    .map_err(|e| PlanError::tower(format!("{} (cooperative)", wp.body), e))?;
+    let run = |members: Vec<Member>, budget: u64, done: &mut dyn FnMut()| {
+        coop_solve_following(
+            inp.grid,
+            members,
+            &space,
+            budget,
+            done,
+            |fol| match &group {
+                Some(g) => held_apart::follow(g, fol, &continuous),
+                None => Ok(fol.plain()),
+            },
+        )
+    };
+    let ranged_members = group.as_ref().and_then(|_| with_bends(inp, &members));
+    let (mut verdict, mut f) = run(members, budget, &mut towers_done)
+        .map_err(|e| PlanError::tower(format!("{} (cooperative)", wp.body), e))?;
+    // The following keeps hinges inside their ranges, but over the tip towers of points it may
+    // find no way where one exists, or none exists: the product graph over the tip towers
+    // inside the ranges decides (as `plan/single` does; not under --allow-arm-contacts).
+    let mut outside_ranges = false;
+    if verdict.is_err()
+        && let Some(members) = ranged_members
+        && let Some((v, blocks)) =
+            inside_ranges(|m, b| run(m, b, &mut || {}), members, budget, &mut f)
+    {
+        outside_ranges = blocks;
+        verdict = Ok(v);
+    }
     // The figures, whatever the outcome (a refused following took its time too).
     walks.offline += f.tower_seconds;
     walks.realtime += f.product_seconds + f.follow_seconds;
@@ -284,13 +304,89 @@ fn solve(
             }
         }
         CoopVerdict::NoPath(reason) => {
-            walks.no_path = Some(coop_no_path_info(
-                &reason, inp.scene, wp, ps, inp.grid, inp.margin,
-            ));
+            let info = coop_no_path_info(&reason, inp.scene, wp, ps, inp.grid, inp.margin);
+            walks.no_path = Some(if outside_ranges {
+                outside_ranges_info(info, wp)
+            } else {
+                info
+            });
             CoopRun {
                 poses: Vec::new(),
                 product_nodes: f.product_nodes,
             }
         }
     })
+}
+
+/// The product graph over the tip towers inside the ranges (`members` with their bends, run
+/// by `run` within a bounded share of `budget`): its verdict, and whether the ranges are what
+/// blocks (a no-path where start and goal are valid inside the ranges on the grid). `None`
+/// where its following refused too, or its towers outgrew the share: the first refusal then
+/// stands (it never claims "no path"). Its figures are added to `f`.
+fn inside_ranges<E>(
+    run: impl FnOnce(Vec<Member>, u64) -> Result<(Result<CoopVerdict, E>, CoopFigures), BuildError>,
+    members: Vec<Member>,
+    budget: u64,
+    f: &mut CoopFigures,
+) -> Option<(CoopVerdict, bool)> {
+    let cap = (RANGED_FACTOR * f.tower_bytes as u64).max(RANGED_FLOOR);
+    let (v, rf) = run(members, budget.min(cap))
+        .map_err(|e| debug(|| format!("tip towers inside the ranges: {e}")))
+        .ok()?;
+    f.tower_seconds += rf.tower_seconds;
+    f.product_seconds += rf.product_seconds;
+    f.follow_seconds += rf.follow_seconds;
+    f.tower_bytes = f.tower_bytes.max(rf.tower_bytes);
+    f.product_nodes = rf.product_nodes;
+    let v = v.ok()?;
+    let blocks = matches!(
+        v,
+        CoopVerdict::NoPath(
+            CoopNoPath::Disconnected { .. }
+                | CoopNoPath::GoalInvalid {
+                    error: MapError::Unreachable { .. },
+                    ..
+                }
+        )
+    );
+    Some((v, blocks))
+}
+
+/// The members with their joint ranges on the grid (`single::bends`), or `None` when no
+/// member has a limited hinge it can read (then the tower over points was already exact).
+fn with_bends<'a>(inp: &CoopInputs<'a>, members: &[Member<'a>]) -> Option<Vec<Member<'a>>> {
+    let mut out = members.to_vec();
+    let mut any = false;
+    for (m, &mi) in out.iter_mut().zip(inp.held) {
+        m.bends = bends(&inp.scene.manipulators[mi], &inp.shells[mi], mi, inp.tables);
+        any |= m.bends.is_some();
+    }
+    any.then_some(out)
+}
+
+/// A no-path verdict of the product graph over the tip towers inside the ranges, said as
+/// such: the obstacles alone let the group carry the work-piece (the tower over points found
+/// a product walk), the ranges do not.
+fn outside_ranges_info(info: VerdictInfo, wp: &Workpiece) -> VerdictInfo {
+    match info {
+        VerdictInfo::NoPath {
+            reason,
+            manipulator,
+            level,
+            point,
+            reachable,
+            arm_contact,
+        } => VerdictInfo::NoPath {
+            reason: format!(
+                "no path inside the joint ranges for the manipulators holding '{}': the obstacles alone allow them to carry it, but every way on the grid takes a limited joint outside its range (exact at this resolution: the tip towers over points and attitudes at limited joints, DESIGN §9). Inside the ranges, {reason}; `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
+                wp.body
+            ),
+            manipulator,
+            level,
+            point,
+            reachable,
+            arm_contact,
+        },
+        other => other,
+    }
 }

@@ -64,6 +64,8 @@ pub(super) enum Near {
     Workpiece(Arm),
     /// An arm and an obstacle (by name).
     Obstacle(Arm, String),
+    /// The hinge at an arm's lower end past its range (the gap: minus how far, radians).
+    Range(Arm),
 }
 
 /// Where the continuous form of a walk falls short.
@@ -110,6 +112,9 @@ pub(super) struct Needs {
     cross: Vec<Vec<Vec<(usize, usize, f64)>>>,
     /// `wp[m][k]`: the work-piece geoms arm `k` of member `m` keeps from, and how far.
     wp: Vec<Vec<Option<WpNeed>>>,
+    /// `range_room[m][k]`: radians more asked of the range of the hinge at the lower end of
+    /// arm `k` of member `m`, where the continuous plan took it past (see [`rungs`]).
+    range_room: Vec<Vec<f64>>,
 }
 
 /// The work-piece geoms an arm keeps from, and the distance from their surface its axis needs.
@@ -280,6 +285,7 @@ impl<'a> Group<'a> {
             own,
             cross,
             wp,
+            range_room: self.radii.iter().map(|r| vec![0.0; r.len()]).collect(),
         }
     }
 
@@ -290,7 +296,7 @@ impl<'a> Group<'a> {
     /// projection to exact lengths turns an arm by about that much).
     fn in_ranges(
         &self,
-        scale: f64,
+        needs: &Needs,
         m: usize,
         k: usize,
         joints: &[Point],
@@ -301,7 +307,9 @@ impl<'a> Group<'a> {
         };
         let grid = self.inp.grid;
         let man = &self.inp.scene.manipulators[self.inp.held[m]];
-        let shrink = |k: usize| scale * 2.0 * self.inp.margin / man.arms[k].length;
+        let shrink = |k: usize| {
+            needs.scale * 2.0 * self.inp.margin / man.arms[k].length + needs.range_room[m][k]
+        };
         let i = joints.len();
         if i >= 2 && r.limited(k + 1) {
             let up = grid.world(joints[i - 2]) - grid.world(joints[i - 1]);
@@ -333,7 +341,7 @@ impl<'a> Group<'a> {
             .below(grid, i, joints, p, progress, STEP)
             .map_err(|j| self.global((m, n - j)))?;
         let (a, b) = (grid.world(joints[i - 1]), grid.world(p));
-        if !self.in_ranges(needs.scale, m, k, joints, &(a - b)) {
+        if !self.in_ranges(needs, m, k, joints, &(a - b)) {
             return Err(self.inp.scene.total_arms() + 1);
         }
         if let Some((geoms, need)) = &needs.wp[m][k]
@@ -368,8 +376,9 @@ impl<'a> Group<'a> {
 }
 
 impl Needs {
-    /// Ask `extra` metres more of the pair the continuous plan brought too close.
-    fn widen(&mut self, near: &Near, radii: &[Vec<f64>], extra: f64) {
+    /// Ask `extra` metres more of the pair the continuous plan brought too close (for a
+    /// hinge past its range, `gap` radians: what it went past, negative).
+    fn widen(&mut self, near: &Near, radii: &[Vec<f64>], extra: f64, gap: f64) {
         match *near {
             Near::Arms((m, k), (j, kj)) if m == j => {
                 let n = radii[m].len();
@@ -389,9 +398,14 @@ impl Needs {
                 }
             }
             Near::Obstacle(..) => {}
+            // Radians, not metres: how far past its range the hinge went, and a little more.
+            Near::Range((m, k)) => self.range_room[m][k] -= gap - RANGE_ROOM,
         }
     }
 }
+
+/// Radians asked of a hinge's range beyond how far the continuous plan took it past.
+const RANGE_ROOM: f64 = 0.01;
 
 /// How many times the following asks the product graph for another walk.
 const REROUTES: usize = 16;
@@ -539,7 +553,8 @@ pub(super) fn rungs(
                     break;
                 }
             };
-            let Some(c) = first_contact(group, &continuous(&steps)) else {
+            let plan = continuous(&steps);
+            let Some(c) = first_contact(group, &plan).or_else(|| range_excess(group, &plan)) else {
                 return Ok(steps);
             };
             debug(|| format!("held group, rung {scale}: {} steps, {c:?}", steps.len()));
@@ -550,6 +565,7 @@ pub(super) fn rungs(
                     &c.near,
                     &group.radii,
                     inp.arm_margin - c.gap + 0.5 * inp.margin,
+                    c.gap,
                 );
             }
             last = Some((GroupRefused::Continuous(c), step));
@@ -613,6 +629,35 @@ fn continuous_pairs(group: &Group) -> ContinuousPairs {
         }
     }
     (pairs, wps)
+}
+
+/// The first step at which the plan `steps` (the continuous stage's qpos) takes a limited
+/// hinge of the group past its range (the grid test keeps the hinges inside on the grid; the
+/// projection to exact lengths turns the arms a little): [`Near::Range`], the gap minus how
+/// far. Hinges interpolate linearly, so the steps bound the motion (as `plan/ranges` checks
+/// the whole plan).
+fn range_excess(group: &Group, steps: &[Step]) -> Option<GroupContact> {
+    let inp = group.inp;
+    for (t, st) in steps.iter().enumerate() {
+        for (m, &mi) in inp.held.iter().enumerate() {
+            if group.ranges[m].is_none() {
+                continue;
+            }
+            for (k, a) in inp.scene.manipulators[mi].arms.iter().enumerate() {
+                let Some([lo, hi]) = a.range else { continue };
+                let q = st.qpos[a.qpos_adr];
+                let past = (lo - q).max(q - hi);
+                if past > super::ranges::TOL {
+                    return Some(GroupContact {
+                        step: t,
+                        near: Near::Range((m, k)),
+                        gap: -past,
+                    });
+                }
+            }
+        }
+    }
+    None
 }
 
 /// The first place where the plan `steps` (the continuous stage's qpos) brings two of the

@@ -155,6 +155,15 @@ pub(super) fn refused_info(inp: &GroupInputs, refusal: &Refusal) -> VerdictInfo 
                     c.step
                 ),
             ),
+            Near::Range(x) => (
+                x.0,
+                format!(
+                    "every walk found takes the hinge of {} {:.4} rad past its range in the continuous plan, at step {} (the grid walk keeps it inside; the projection to exact lengths turns the arms a little, and asking more room of that range left no walk)",
+                    arm(*x),
+                    -c.gap,
+                    c.step
+                ),
+            ),
             Near::Obstacle(x, o) => (
                 x.0,
                 format!(

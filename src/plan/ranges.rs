@@ -1,8 +1,9 @@
-//! The last word on joint ranges (issue 17, not yet exact): a plan whose continuous form takes
-//! a limited joint outside its range is not returned. The arm-apart followings keep hinges
-//! inside their ranges on the grid ([`super::apart`], [`super::held_apart`]); the projection to
-//! exact lengths may still push one out, and ball joints are not planned inside their ranges
-//! yet, so every plan is checked here, at every step: hinge values interpolate linearly between steps and
+//! The last word on joint ranges (issue 17): a plan whose continuous form takes a limited
+//! joint outside its range is not returned. The arm-apart followings keep hinges inside their
+//! ranges on the grid ([`super::apart`], [`super::held_apart`], whose continuous checks read
+//! the hinges too); the projection to exact lengths may still push one out where they gave
+//! up, and ball joints are not planned inside their ranges yet, so every plan is checked here,
+//! at every step: hinge values interpolate linearly between steps and
 //! ball-joint quaternions by slerp, whose rotation angle stays at most the larger of its ends'
 //! (a ball of rotations about the identity is geodesically convex), so the steps bound the
 //! motion between them.
@@ -11,7 +12,7 @@ use crate::planfile::{Step, VerdictInfo};
 use crate::scene::{JointKind, Scene};
 
 /// How far past its range a joint may be in the plan (radians): rounding.
-const TOL: f64 = 1e-9;
+pub(super) const TOL: f64 = 1e-9;
 
 /// A path (`no_path` empty) whose `steps` leave a joint's range becomes the verdict of
 /// [`refusal`], without steps.

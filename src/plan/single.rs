@@ -179,14 +179,14 @@ pub(super) fn plan_each(
 }
 
 /// The tower inside the ranges may take this many times the bytes of the tower over points...
-const RANGED_FACTOR: u64 = 16;
+pub(super) const RANGED_FACTOR: u64 = 16;
 /// ... and at least this many bytes (within the memory limit).
-const RANGED_FLOOR: u64 = 64 << 20;
+pub(super) const RANGED_FLOOR: u64 = 64 << 20;
 
 /// The joint ranges of manipulator `mi` as the grid sees them (`None` unless it is a planar
 /// hinged manipulator with a limited joint): the bend test of the arm-apart following
 /// ([`HingeRanges::allows`], unshrunk) on every pair of shell offsets.
-fn bends(
+pub(super) fn bends(
     m: &crate::scene::Manipulator,
     shells: &[Shell],
     mi: usize,
