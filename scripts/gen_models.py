@@ -54,8 +54,10 @@ def planar_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1", limit=No
     return "".join(out)
 
 
-def spatial_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1"):
-    """A spatial ball-joint chain along +z at qpos0."""
+def spatial_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1", limit=None):
+    """A spatial ball-joint chain along +z at qpos0; every joint's rotation angle limited to
+    limit radians when limit is given."""
+    rng = f' range="0 {limit:.7g}"' if limit is not None else ""
     out = []
     ind = "    "
     out.append(f'{ind}<body name="{prefix}" pos="{fmt(base)}">\n')
@@ -63,7 +65,7 @@ def spatial_chain(prefix, base, lengths, radius, rgba="0.2 0.45 0.85 1"):
         ind2 = ind + "  " * (k + 1)
         if k > 0:
             out.append(f'{ind + "  " * k}<body name="{prefix}_b{k + 1}" pos="0 0 {lengths[k - 1]:.6g}">\n')
-        out.append(f'{ind2}<joint name="{prefix}_j{k + 1}" type="ball"/>\n')
+        out.append(f'{ind2}<joint name="{prefix}_j{k + 1}" type="ball"{rng}/>\n')
         out.append(
             f'{ind2}<geom name="{prefix}_arm{k + 1}" type="capsule" fromto="0 0 0 0 0 {L:.6g}" '
             f'size="{radius:.6g}" rgba="{rgba}"/>\n'
@@ -272,7 +274,7 @@ def fig6(gap_cm, closed=False, limit_deg=None):
 # through the window and arm 6 lies flat in the cavity, which is clear, but arm 6 can never
 # get there: the cavity is shallower than an arm, so an arm that comes through the window
 # straight hits the back wall, and one that comes in at an angle hits the window's edge.
-def spatial(closed=False):
+def spatial(closed=False, limit_deg=None):
     r = 0.02
     lengths = [0.25] * 6
     body = ""
@@ -300,15 +302,17 @@ def spatial(closed=False):
         body += sbox("back_wall", (0.53, ylo, zlo), (0.63, yhi, zhi))
         goal_pts = [(0, 0, 0), (0, 0, 0.25), (0, 0, 0.5), (0, 0, 0.75),
                     (0.2, 0, 0.9), (0.45, 0, 0.9), (0.45, 0.25, 0.9)]
-    body += spatial_chain("arm", (0.0, 0.0, 0.0), lengths, r)
+    limit = math.radians(limit_deg) if limit_deg else None
+    body += spatial_chain("arm", (0.0, 0.0, 0.0), lengths, r, limit=limit)
     start = ball_qpos([(0, 0, 1)] * 6)
     dirs = [tuple(b[i] - a[i] for i in range(3)) for a, b in zip(goal_pts, goal_pts[1:])]
     goal = ball_qpos(dirs)
     write(
-        "spatial_6arms" + ("_nopath" if closed else ""),
+        "spatial_6arms" + ("_nopath" if closed else "") + (f"_limited{limit_deg}" if limit_deg else ""),
         "Spatial scene: 6 ball-joint arms of 0.25 m in a 50 x 50 x 40 grid (5 cm); "
         + ("no-path variant: the goal puts the last arm behind a mail slot it cannot pass."
-           if closed else "the chain reaches over a beam between two pillars."),
+           if closed else "the chain reaches over a beam between two pillars.")
+        + (f" Every joint's rotation angle limited to {limit_deg} degrees." if limit_deg else ""),
         body,
         start,
         goal,
@@ -831,7 +835,7 @@ def fig11(closed=False):
 # box (0.3 x 0.15 x 0.1 m) must stay level. Start: the box left of the wall, m2's last arm
 # reaching through the window along the x axis; goal: mirrored. No-path: the window shrunk
 # to a 12 cm square around that axis (the real arm passes, an inflated one cannot).
-def spatial_box(closed=False):
+def spatial_box(closed=False, limit_deg=None):
     r = 0.02
     lengths = [0.35, 0.35, 0.35]
     mans = [("m1", (-0.5, 0.0, 0.0)), ("m2", (0.5, 0.0, 0.0))]
@@ -866,7 +870,8 @@ def spatial_box(closed=False):
     body += sbox("wall_left", (x0, ylo, wz0), (x1, -wy, wz1))
     body += sbox("wall_right", (x0, wy, wz0), (x1, yhi, wz1))
     for i, (prefix, base) in enumerate(mans):
-        body += spatial_chain(prefix, base, lengths, r, rgba=COLOURS[i])
+        body += spatial_chain(prefix, base, lengths, r, rgba=COLOURS[i],
+                              limit=math.radians(limit_deg) if limit_deg else None)
     # m2's grasp is in body form: at qpos0 (chains straight up) the anchor is on m2's tip.
     tip2 = (0.5, 0.0, sum(lengths))
     wp_pos = (tip2[0] - sites["box_g2"][0], tip2[1], tip2[2])
@@ -876,10 +881,11 @@ def spatial_box(closed=False):
     eq += f'    <connect name="grasp2" body1="box" body2="m2_b3" anchor="{fmt(sites["box_g2"])}"/>\n'
     contact = '    <exclude body1="box" body2="m1_b3"/>\n    <exclude body1="box" body2="m2_b3"/>\n'
     write_coop(
-        "spatial_box_overhang" + ("_nopath" if closed else ""),
+        "spatial_box_overhang" + ("_nopath" if closed else "") + (f"_limited{limit_deg}" if limit_deg else ""),
         "Spatial scene: two ball-joint manipulators of 3 arms of 0.35 m carrying a level box "
         "(0.3 x 0.15 x 0.1 m) through a window in a wall, under its overhang; 33 x 25 x 21 grid (5 cm)"
-        + ("; no-path variant: the window shrunk to a 12 cm square the box cannot pass." if closed else "."),
+        + ("; no-path variant: the window shrunk to a 12 cm square the box cannot pass." if closed else ".")
+        + (f" Every joint's rotation angle limited to {limit_deg} degrees." if limit_deg else ""),
         body, qpos["start"], qpos["goal"], 0.05, (-0.8, -0.6, 0.0, 0.8, 0.6, 1.0), eq, contact,
         texts=[("level", "workpiece orientation=level")])
 
@@ -941,6 +947,7 @@ if __name__ == "__main__":
         fig6(g, limit_deg=150)
     spatial()
     spatial(closed=True)
+    spatial(limit_deg=60)
     fig8()
     fig8(closed=True)
     fig10()
@@ -953,5 +960,6 @@ if __name__ == "__main__":
     fig11(closed=True)
     spatial_box()
     spatial_box(closed=True)
+    spatial_box(limit_deg=160)
     constraint_tip_locus()
     constraint_top_parallel()

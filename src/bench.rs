@@ -122,6 +122,8 @@ pub fn default_models(dir: &Path) -> Vec<PathBuf> {
         "fig6_corridor_18arms_gap60_limited150",
         "fig6_corridor_18arms_gap25_limited150",
         "spatial_6arms",
+        // Every ball joint's rotation angle within 60 degrees, beside the row above.
+        "spatial_6arms_limited60",
         "bench_chain_6arms",
         "bench_chain_24arms",
         "fig8_three_point",
@@ -131,6 +133,7 @@ pub fn default_models(dir: &Path) -> Vec<PathBuf> {
         "fig10_bar_gap_limited150",
         "fig11_plate",
         "spatial_box_overhang",
+        "spatial_box_overhang_limited160",
         // A held group with every joint limited to +-150 degrees, beside its unlimited row.
         "held_bar_post",
         "held_bar_post_limited150",

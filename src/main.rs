@@ -36,9 +36,9 @@ Contacts between arms: each manipulator planned on its own keeps its arms apart 
 at least --arm-margin apart in the continuous plan); independent manipulators move one at a time with the others \
 parked; the group holding a work-piece keeps its arms apart from each other and from the work-piece (exit 4 when \
 no arm-clear path is found; --allow-arm-contacts: as the paper, arms may meet). Joint ranges: a keyframe outside one \
-is bad input; a manipulator planned on its own keeps its limited hinges inside their ranges, and where none of its \
-paths stays inside them the verdict is exit 3 (exact on the grid); any other plan that leaves a range is refused \
-(exit 4: held groups and ball joints have no exact form with ranges)."
+is bad input; every manipulator (alone or holding a work-piece) keeps its limited hinges, and the limited ball joints \
+of a chain straight at rest, inside their ranges; where no path stays inside them it is exit 3 (exact on the grid); \
+any other plan that leaves a range is refused (exit 4: ball joints of a chain bent at rest are only checked)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -86,7 +86,7 @@ enum Command {
         /// Look at the obstacles only, as the paper's BFA does: arms may cross each other and
         /// the work-piece, independent manipulators move side by side, joint ranges are not
         /// kept. Default: the following keeps the arms apart (within a manipulator, between
-        /// manipulators, from the work-piece) and hinges inside their ranges, independent
+        /// manipulators, from the work-piece) and joints inside their ranges, independent
         /// manipulators move one at a time with the others parked (exit 4 when none is found).
         #[arg(long)]
         allow_arm_contacts: bool,

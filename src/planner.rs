@@ -158,6 +158,22 @@ pub fn solve_ranged<E>(
     follow: impl FnOnce(&Tower, &[u32], &[u32]) -> Result<Vec<Vec<u32>>, E>,
 ) -> Result<(Result<Verdict, E>, Figures), BuildError> {
     let t0 = Instant::now();
+    // A goal outside a range on the grid needs no tower (where the start is valid).
+    let base = grid.index(start[0]);
+    if crate::tower::check_config(grid, &arms, base, start).is_ok()
+        && bends.first_outside(&arms, start).is_none()
+        && let Err(e) = crate::tower::check_config(grid, &arms, base, goal).and_then(|()| {
+            bends
+                .first_outside(&arms, goal)
+                .map_or(Ok(()), |arm| Err(MapError::OutOfRange { arm }))
+        })
+    {
+        let f = Figures {
+            offline_seconds: t0.elapsed().as_secs_f64(),
+            ..Figures::default()
+        };
+        return Ok((Ok(Verdict::NoPath(NoPath::GoalInvalid(e))), f));
+    }
     let tower = match ranged::build(grid, arms, bends, start, budget_bytes, |_| {}) {
         Ok(t) => t,
         Err(e) => return start_invalid(e, t0),

@@ -103,14 +103,7 @@ fn obstacle_only_leaves_the_base_range(model: &str) {
 fn a_held_group_plans_inside_its_ranges() {
     let xml =
         std::fs::read_to_string(crate::common::model_path("held_bar_post_limited150.xml")).unwrap();
-    let (code, err, v) = plan_and_validate(&xml, &[]);
-    assert_eq!(code, 0, "{err}");
-    let (vcode, r) = v.expect("a plan");
-    assert_eq!(vcode, 0, "the default plan validates clear: {r}");
-    assert_eq!(
-        r["joint_range_violations"].as_array().map(Vec::len),
-        Some(0)
-    );
+    plans_clear_inside_its_ranges(&xml);
     let (code, err, v) = plan_and_validate(&xml, &["--allow-arm-contacts"]);
     assert_eq!(code, 0, "{err}");
     let (vcode, r) = v.expect("a plan");
@@ -167,7 +160,12 @@ fn a_held_group_keeps_its_continuous_plan_inside_tight_ranges() {
         assert!(xml.contains(&from), "{name} in the bundled model");
         xml = xml.replace(&from, &to);
     }
-    let (code, err, v) = plan_and_validate(&xml, &[]);
+    plans_clear_inside_its_ranges(&xml);
+}
+
+/// The default plan of model `xml` exists and validates clear, no joint outside its range.
+fn plans_clear_inside_its_ranges(xml: &str) {
+    let (code, err, v) = plan_and_validate(xml, &[]);
     assert_eq!(code, 0, "{err}");
     let (vcode, r) = v.expect("a plan");
     assert_eq!(vcode, 0, "the plan validates clear: {r}");
@@ -175,4 +173,43 @@ fn a_held_group_keeps_its_continuous_plan_inside_tight_ranges() {
         r["joint_range_violations"].as_array().map(Vec::len),
         Some(0)
     );
+}
+
+/// Ball joints (`spatial_6arms_limited60`: six ball-joint arms, every rotation angle at most
+/// 60 degrees): a limited ball joint of a chain straight at rest keeps its start twist (none
+/// here: for arms along +z, no z part in its quaternion), so its rotation angle is the bend
+/// between two arms and the planner keeps it inside the range; the plan validates clear with
+/// zero range violations.
+#[test]
+fn limited_ball_joints_plan_inside_their_rotation_angles() {
+    let xml =
+        std::fs::read_to_string(crate::common::model_path("spatial_6arms_limited60.xml")).unwrap();
+    plans_clear_inside_its_ranges(&xml);
+    let m = crate::common::model_arg("spatial_6arms_limited60.xml");
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("p.json").display().to_string();
+    let (code, _, err) = crate::common::bfa_text(&["plan", &m, "--out", &plan, "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    let steps = written["steps"].as_array().unwrap();
+    let mut bent = 0;
+    for (t, st) in steps.iter().enumerate() {
+        let q: Vec<f64> = (st["qpos"].as_array().unwrap().iter())
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        assert_eq!(q.len(), 24, "six ball joints");
+        for j in 0..6 {
+            let (w, x, y, z) = (q[4 * j], q[4 * j + 1], q[4 * j + 2], q[4 * j + 3]);
+            assert!(z.abs() < 1e-9, "step {t}, joint {}: twist {z}", j + 1);
+            let angle = 2.0 * (x * x + y * y).sqrt().atan2(w.abs());
+            assert!(
+                angle <= 60f64.to_radians() + 1e-9,
+                "step {t}, joint {}",
+                j + 1
+            );
+            bent += usize::from(angle > 0.1);
+        }
+    }
+    assert!(bent > 0, "the plan bends its joints");
 }

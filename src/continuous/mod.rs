@@ -35,6 +35,6 @@ pub use held::{HeldChain, HeldFit, PoseFreedom, project_held};
 pub use projection::{close_chain, project, project_closed};
 pub use qpos::{
     ChainTravel, HingeRanges, QposTracker, arm_speeds, arm_travel, forward, free_joint_pose,
-    interpolate_qpos, joint_turn, quat_at, workpiece_travel,
+    interpolate_qpos, joint_turn, quat_at, range_measure, straight_at_rest, workpiece_travel,
 };
 pub use reach::reach;

@@ -1,5 +1,6 @@
 //! Exact joint positions to MuJoCo qpos and back: [`QposTracker`] (hinge angles unwrapped
-//! step to step, ball-joint quaternions carried by the minimal rotation), [`interpolate_qpos`]
+//! step to step, ball-joint quaternions carried by the minimal rotation, limited ones as a
+//! swing after the start's twist), [`interpolate_qpos`]
 //! between two configurations, and [`forward`] kinematics without MuJoCo.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -14,6 +15,10 @@ pub struct QposTracker<'a> {
     prev_quats: Vec<UnitQuaternion<f64>>,
     prev_dirs: Vec<Vector3<f64>>,
     rest_angles: Vec<f64>,
+    /// Per arm: the start keyframe's twist it keeps (a limited ball joint of a chain straight
+    /// at rest, see [`HingeRanges`]), else `None`: carried by the minimal rotation from the
+    /// previous step.
+    swing: Vec<Option<UnitQuaternion<f64>>>,
 }
 
 impl<'a> QposTracker<'a> {
@@ -26,12 +31,16 @@ impl<'a> QposTracker<'a> {
         let prev_dirs = (0..n)
             .map(|k| (man.start[k + 1] - man.start[k]).normalize())
             .collect();
+        let ball_ranges = man.kind == JointKind::Ball && HingeRanges::new(man).is_some();
         QposTracker {
             man,
             prev_angles,
             prev_quats: man.start_body_quats.clone(),
             prev_dirs,
             rest_angles,
+            swing: (man.arms.iter().zip(start_twists(man)))
+                .map(|(a, t)| (ball_ranges && a.range.is_some()).then_some(t))
+                .collect(),
         }
     }
 
@@ -62,6 +71,25 @@ impl<'a> QposTracker<'a> {
                 let mut parent = man.base_parent_quat;
                 for (k, a) in man.arms.iter().enumerate() {
                     let d = (pts[k + 1] - pts[k]).normalize();
+                    if let Some(twist) = self.swing[k] {
+                        // The minimal rotation from the rest direction, in the parent's frame
+                        // (a limited joint never turns a half turn), after the start's twist.
+                        let frame = parent * a.body_quat;
+                        let local = frame.inverse() * d;
+                        let q = UnitQuaternion::rotation_between(&a.local_vector, &local)
+                            .unwrap_or_default()
+                            * twist;
+                        let c = q.quaternion().coords; // (i, j, k, w)
+                        qpos[a.qpos_adr] = c[3];
+                        qpos[a.qpos_adr + 1] = c[0];
+                        qpos[a.qpos_adr + 2] = c[1];
+                        qpos[a.qpos_adr + 3] = c[2];
+                        let w = frame * q;
+                        self.prev_quats[k] = w;
+                        self.prev_dirs[k] = d;
+                        parent = w;
+                        continue;
+                    }
                     let turn = UnitQuaternion::rotation_between(&self.prev_dirs[k], &d)
                         .unwrap_or_else(|| {
                             // Antiparallel (a half turn in one step cannot come from a grid
@@ -110,6 +138,56 @@ fn rest_angles(man: &Manipulator) -> Vec<f64> {
         .collect()
 }
 
+/// Per arm of a spatial chain, the twist of its ball joint at the start keyframe: the part of
+/// the joint's rotation about the arm's rest axis (`q = swing * twist`, the swing about an axis
+/// across it). The identity where the start orientations are not known.
+fn start_twists(man: &Manipulator) -> Vec<UnitQuaternion<f64>> {
+    let quats = &man.start_body_quats;
+    if man.kind != JointKind::Ball || quats.len() != man.arms.len() {
+        return vec![UnitQuaternion::identity(); man.arms.len()];
+    }
+    let mut parent = man.base_parent_quat;
+    (man.arms.iter().zip(quats))
+        .map(|(a, w)| {
+            let q = (parent * a.body_quat).inverse() * w;
+            parent = *w;
+            let axis = a.local_vector.normalize();
+            let c = q.quaternion();
+            let along = axis * c.imag().dot(&axis);
+            let t = nalgebra::Quaternion::new(c.w, along.x, along.y, along.z);
+            if t.norm() < 1e-9 {
+                UnitQuaternion::identity()
+            } else {
+                UnitQuaternion::from_quaternion(t)
+            }
+        })
+        .collect()
+}
+
+/// Whether a spatial chain is straight at rest: every arm's rest direction in its parent's
+/// frame (`body_quat * local_vector`) along the parent arm's `local_vector`.
+pub fn straight_at_rest(man: &Manipulator) -> bool {
+    man.arms.windows(2).all(|w| {
+        let (below, arm) = (&w[0], &w[1]);
+        (arm.body_quat * arm.local_vector).angle(&below.local_vector) < 1e-6
+    })
+}
+
+/// A limited joint's coordinate as its range measures it, in qpos `q` at `adr`, and how far
+/// past `[lo, hi]` it is (negative inside): a hinge's value, a ball joint's rotation angle
+/// (MuJoCo's, against `hi`).
+pub fn range_measure(kind: JointKind, [lo, hi]: [f64; 2], q: &[f64], adr: usize) -> (f64, f64) {
+    match kind {
+        JointKind::Hinge { .. } => (q[adr], (lo - q[adr]).max(q[adr] - hi)),
+        JointKind::Ball => {
+            let v = (q[adr + 1] * q[adr + 1] + q[adr + 2] * q[adr + 2] + q[adr + 3] * q[adr + 3])
+                .sqrt();
+            let angle = 2.0 * v.atan2(q[adr].abs());
+            (angle, angle - hi)
+        }
+    }
+}
+
 /// A planar hinge's value (up to a whole turn) for an arm along `d`, with its reference
 /// value `qpos0`, axis sign `sign`, rest direction angle `rest` and the arm below turned by
 /// `prev_rel` from its rest; and this arm's turn from its rest.
@@ -122,27 +200,56 @@ fn hinge_value(qpos0: f64, sign: f64, rest: f64, prev_rel: f64, d: &Vector3<f64>
 /// planner's grid configurations): whether an arm's hinge can take a value inside its range,
 /// up to whole turns (the continuous plan unwraps hinge values step to step from the start
 /// keyframe, so a walk whose every step is inside keeps its values inside).
+///
+/// Ball joints too, where the chain is straight at rest (every arm's rest direction in its
+/// parent's frame along the parent arm, [`straight_at_rest`]): a limited ball joint is written
+/// as the swing from its rest direction after the start keyframe's twist ([`QposTracker`]),
+/// so its rotation angle, what MuJoCo's range bounds, grows with the angle between its arm and
+/// the arm below alone (the base's rest direction for the first arm): a test on two
+/// directions.
 #[derive(Debug, Clone)]
 pub struct HingeRanges {
     rest: Vec<f64>,
     qpos0: Vec<f64>,
     sign: f64,
     ranges: Vec<Option<[f64; 2]>>,
+    /// Ball joints: the world rest direction of the first arm (`None` for hinges).
+    ball_rest: Option<Vector3<f64>>,
+    /// Ball joints: per arm, `cos(τ/2)` of the start keyframe's twist `τ` that it keeps.
+    twist_cos: Vec<f64>,
 }
 
 impl HingeRanges {
-    /// `None` unless `man` is a planar hinged manipulator with a limited joint.
+    /// `None` unless `man` has a limited joint and is a planar hinged manipulator, or a
+    /// spatial one straight at rest.
     pub fn new(man: &Manipulator) -> Option<HingeRanges> {
-        let JointKind::Hinge { sign } = man.kind else {
-            return None;
-        };
         let ranges: Vec<Option<[f64; 2]>> = man.arms.iter().map(|a| a.range).collect();
-        ranges.iter().any(Option::is_some).then(|| HingeRanges {
-            rest: rest_angles(man),
-            qpos0: man.arms.iter().map(|a| a.qpos0[0]).collect(),
-            sign,
-            ranges,
-        })
+        if !ranges.iter().any(Option::is_some) {
+            return None;
+        }
+        match man.kind {
+            JointKind::Hinge { sign } => Some(HingeRanges {
+                rest: rest_angles(man),
+                qpos0: man.arms.iter().map(|a| a.qpos0[0]).collect(),
+                sign,
+                ranges,
+                ball_rest: None,
+                twist_cos: Vec::new(),
+            }),
+            JointKind::Ball => straight_at_rest(man).then(|| {
+                let a = &man.arms[0];
+                HingeRanges {
+                    rest: Vec::new(),
+                    qpos0: Vec::new(),
+                    sign: 1.0,
+                    ranges,
+                    twist_cos: start_twists(man).iter().map(|t| t.w.abs()).collect(),
+                    ball_rest: Some(
+                        (man.base_parent_quat * a.body_quat * a.local_vector).normalize(),
+                    ),
+                }
+            }),
+        }
     }
 
     /// Whether arm `k`'s (0-based) hinge is limited.
@@ -163,6 +270,15 @@ impl HingeRanges {
         let Some([lo, hi]) = self.ranges[k] else {
             return true;
         };
+        if let Some(rest) = &self.ball_rest {
+            // The joint turns by the bend after the kept twist: cos(θ/2) = cos(α/2) cos(τ/2).
+            let bend = below.unwrap_or(rest).angle(d);
+            let angle = 2.0
+                * ((bend / 2.0).cos() * self.twist_cos[k])
+                    .clamp(-1.0, 1.0)
+                    .acos();
+            return angle <= hi - shrink;
+        }
         let prev_rel = below.map_or(0.0, |b| b.y.atan2(b.x) - self.rest[k - 1]);
         let (q, _) = hinge_value(self.qpos0[k], self.sign, self.rest[k], prev_rel, d);
         let (lo, hi) = (lo + shrink, hi - shrink);

@@ -23,10 +23,12 @@ use rayon::prelude::*;
 use super::configs::Projections;
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::Obstacles;
-use crate::continuous::{HingeRanges, QposTracker, arm_speeds, forward, interpolate_qpos};
+use crate::continuous::{
+    HingeRanges, QposTracker, arm_speeds, forward, interpolate_qpos, range_measure,
+};
 use crate::grid::{Grid, Point};
 use crate::planfile::VerdictInfo;
-use crate::scene::{JointKind, Manipulator, Scene};
+use crate::scene::{Manipulator, Scene};
 use crate::tower::{BACKTRACKS, Budgets, JOINT_BUDGET, JOINT_LEVELS, STEP, StuckArm, Tower};
 
 /// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
@@ -468,16 +470,14 @@ impl Along<'_> {
 /// are 1-based).
 const RANGE: usize = 0;
 
-/// A limited hinge of `m` outside its range in qpos `q` (the plan's step `t`). Hinge values
-/// interpolate linearly between steps, so the steps bound them.
+/// A limited joint of `m` outside its range in qpos `q` (the plan's step `t`). Hinge values
+/// interpolate linearly between steps, and a ball joint's slerp keeps its rotation angle
+/// within the larger of its ends', so the steps bound them.
 fn range_contact(m: &Manipulator, q: &[f64], t: usize) -> Option<Contact> {
-    if !matches!(m.kind, JointKind::Hinge { .. }) {
-        return None;
-    }
     m.arms.iter().enumerate().find_map(|(k, a)| {
         let [lo, hi] = a.range?;
-        let v = q[a.qpos_adr];
-        (v < lo - 1e-9 || v > hi + 1e-9).then(|| Contact {
+        let (v, past) = range_measure(m.kind, [lo, hi], q, a.qpos_adr);
+        (past > 1e-9).then(|| Contact {
             step: t,
             fraction: 1.0,
             arms: (k + 1, k + 1),

@@ -27,7 +27,8 @@ use super::held_together::{Refusal, all_at_once};
 use crate::apart::{SelfApart, axis_distance};
 use crate::clearance::{Obstacles, to_parry};
 use crate::continuous::{
-    HingeRanges, arm_speeds, forward, free_joint_pose, interpolate_qpos, workpiece_travel,
+    HingeRanges, arm_speeds, forward, free_joint_pose, interpolate_qpos, range_measure,
+    workpiece_travel,
 };
 use crate::coop::{CoopStep, CoopStuck, Followed, Follower, Pose};
 use crate::grid::{Grid, Point};
@@ -643,10 +644,10 @@ fn range_excess(group: &Group, steps: &[Step]) -> Option<GroupContact> {
             if group.ranges[m].is_none() {
                 continue;
             }
-            for (k, a) in inp.scene.manipulators[mi].arms.iter().enumerate() {
-                let Some([lo, hi]) = a.range else { continue };
-                let q = st.qpos[a.qpos_adr];
-                let past = (lo - q).max(q - hi);
+            let man = &inp.scene.manipulators[mi];
+            for (k, a) in man.arms.iter().enumerate() {
+                let Some(range) = a.range else { continue };
+                let (_, past) = range_measure(man.kind, range, &st.qpos, a.qpos_adr);
                 if past > super::ranges::TOL {
                     return Some(GroupContact {
                         step: t,

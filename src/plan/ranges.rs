@@ -2,12 +2,13 @@
 //! joint outside its range is not returned. The arm-apart followings keep hinges inside their
 //! ranges on the grid ([`super::apart`], [`super::held_apart`], whose continuous checks read
 //! the hinges too); the projection to exact lengths may still push one out where they gave
-//! up, and ball joints are not planned inside their ranges yet, so every plan is checked here,
-//! at every step: hinge values interpolate linearly between steps and
+//! up, and the ball joints of a chain bent at rest are not planned inside their ranges, so
+//! every plan is checked here, at every step: hinge values interpolate linearly between steps and
 //! ball-joint quaternions by slerp, whose rotation angle stays at most the larger of its ends'
 //! (a ball of rotations about the identity is geodesically convex), so the steps bound the
 //! motion between them.
 
+use crate::continuous::range_measure;
 use crate::planfile::{Step, VerdictInfo};
 use crate::scene::{JointKind, Scene};
 
@@ -32,21 +33,15 @@ fn refusal(scene: &Scene, steps: &[Step]) -> Option<VerdictInfo> {
         for m in &scene.manipulators {
             for a in &m.arms {
                 let Some([lo, hi]) = a.range else { continue };
-                let q = &st.qpos[a.qpos_adr..];
-                let (what, v, inside) = match m.kind {
-                    JointKind::Hinge { .. } => {
-                        ("value", q[0], q[0] >= lo - TOL && q[0] <= hi + TOL)
-                    }
-                    JointKind::Ball => {
-                        let v = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-                        let angle = 2.0 * v.atan2(q[0].abs());
-                        ("rotation angle", angle, angle <= hi + TOL)
-                    }
+                let (v, past) = range_measure(m.kind, [lo, hi], &st.qpos, a.qpos_adr);
+                let what = match m.kind {
+                    JointKind::Hinge { .. } => "value",
+                    JointKind::Ball => "rotation angle",
                 };
-                if !inside {
+                if past > TOL {
                     return Some(VerdictInfo::NoPath {
                         reason: format!(
-                            "no in-range path found: the obstacles alone allow a path, but the plan found takes joint '{}' of manipulator '{}' to {what} {v:.4} rad at step {t}, outside its range [{lo:.4}, {hi:.4}] (the planner keeps hinge ranges on the grid; it does not plan inside the ranges of ball joints yet, and the continuous plan may differ from the grid: this is not a proof that no in-range path exists); `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
+                            "no in-range path found: the obstacles alone allow a path, but the plan found takes joint '{}' of manipulator '{}' to {what} {v:.4} rad at step {t}, outside its range [{lo:.4}, {hi:.4}] (the planner keeps hinge ranges, and the ball-joint ranges of chains straight at rest, on the grid, but the continuous plan may differ from the grid: this is not a proof that no in-range path exists); `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
                             a.joint, m.name
                         ),
                         manipulator: m.name.clone(),

@@ -183,9 +183,10 @@ pub(super) const RANGED_FACTOR: u64 = 16;
 /// ... and at least this many bytes (within the memory limit).
 pub(super) const RANGED_FLOOR: u64 = 64 << 20;
 
-/// The joint ranges of manipulator `mi` as the grid sees them (`None` unless it is a planar
-/// hinged manipulator with a limited joint): the bend test of the arm-apart following
-/// ([`HingeRanges::allows`], unshrunk) on every pair of shell offsets.
+/// The joint ranges of manipulator `mi` as the grid sees them (`None` unless it has a limited
+/// joint and is planar, or spatial and straight at rest: [`HingeRanges::new`]): the bend test
+/// of the arm-apart following ([`HingeRanges::allows`], unshrunk) on every pair of shell
+/// offsets.
 pub(super) fn bends(
     m: &crate::scene::Manipulator,
     shells: &[Shell],

@@ -332,7 +332,19 @@ fn build_levels(
             joints: &joints[k - 2],
         });
         let t = std::time::Instant::now();
-        let lvl = level(grid, &arms[k - 1], k - 1, bends, &levels[k], &points, below);
+        // A level is cut to what the start reaches only once built; its build stops early
+        // where even the uncut level would take several times what is left.
+        let cap = budget_bytes
+            .saturating_sub(used)
+            .saturating_mul(UNCUT_SLACK);
+        let space = (grid, &arms[k - 1], k - 1, bends);
+        let lvl = level(space, &levels[k], &points, below, cap).map_err(|nodes| {
+            BuildError::TooLarge {
+                level: k - 1,
+                nodes,
+                bytes: budget_bytes,
+            }
+        })?;
         // The start's node: at its key, holding the start's node above.
         let att = (!lvl.node_att.is_empty()).then(|| {
             let d = sub(start[k - 1], start[k - 2]);
@@ -444,17 +456,20 @@ pub(super) fn holding(lvl: &Level, x: usize, att: Option<u32>, u: u32) -> Option
     at_key(lvl, x, att).find(|&c| lvl.members(c).binary_search(&u).is_ok())
 }
 
+/// How many times what is left of the budget a level may take before it is cut to what the
+/// start reaches (a build past it stops at once: [`BuildError::TooLarge`]).
+const UNCUT_SLACK: u64 = 4;
+
 /// Level `k` (the joint arm `k + 1`, 0-based `k`, hangs from) from the level above, `upper`,
-/// over `points`: keys, members, local components, then the edges between the nodes.
+/// over `points`: keys, members, local components, then the edges between the nodes. Stops
+/// with the nodes made so far once its bytes pass `cap`.
 fn level(
-    grid: &Grid,
-    arm: &ArmSpace,
-    k: usize,
-    bends: &Bends,
+    (grid, arm, k, bends): (&Grid, &ArmSpace, usize, &Bends),
     upper: &Level,
     points: &[usize],
     below: Option<Below>,
-) -> Level {
+    cap: u64,
+) -> Result<Level, usize> {
     let upper_att = !upper.node_att.is_empty();
     let mut lvl = Level::default();
     let mut stamp = vec![NONE; upper.len()];
@@ -527,25 +542,36 @@ fn level(
             }
         }
         lvl.pos_first[x + 1] = node as u32;
+        if (lvl.mem.len() * 4 + node * 12) as u64 > cap {
+            return Err(node);
+        }
     }
     lvl.mem_first.push(lvl.mem.len() as u32);
     for i in 1..lvl.pos_first.len() {
         lvl.pos_first[i] = lvl.pos_first[i].max(lvl.pos_first[i - 1]);
     }
     lvl.complete = vec![false; node];
-    edges(grid, &mut lvl, upper, below.as_ref());
-    lvl
+    let cap = cap.saturating_sub((lvl.mem.len() * 4 + node * 12) as u64);
+    if !edges(grid, &mut lvl, upper, below.as_ref(), cap) {
+        return Err(node);
+    }
+    Ok(lvl)
 }
 
 /// The edges of `lvl` (its nodes and members built): between nodes of different, adjacent
 /// keys with members that are the same node or joined in `upper` (see the module text).
-fn edges(grid: &Grid, lvl: &mut Level, upper: &Level, below: Option<&Below>) {
+/// `false` (the edges left unset) once they would take more than `cap` bytes.
+fn edges(grid: &Grid, lvl: &mut Level, upper: &Level, below: Option<&Below>, cap: u64) -> bool {
     let nbr = grid.neighbour_offsets();
     let mut steps = nbr.clone();
     steps.push([0, 0, 0]);
     let mut mark = vec![NONE; upper.len()];
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     for a in 0..lvl.len() as u32 {
+        // Each pair is two entries of the adjacency (4 bytes each).
+        if a % 1024 == 0 && pairs.len() as u64 * 8 > cap {
+            return false;
+        }
         for &u in lvl.members(a) {
             mark[u as usize] = a;
             for &w in upper.neighbours(u) {
@@ -598,6 +624,7 @@ fn edges(grid: &Grid, lvl: &mut Level, upper: &Level, below: Option<&Below>) {
         lvl.adj.extend(row);
         lvl.adj_first.push(lvl.adj.len() as u32);
     }
+    true
 }
 
 /// Root of `i` (path halving).
