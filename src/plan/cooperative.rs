@@ -6,8 +6,8 @@ use super::configs::{self, ConfigInputs, Projections};
 use super::held_apart::{self, GroupInputs};
 use super::held_together;
 use super::keyframes::{AttitudeClear, ClosedKeyframe, snap_keyframe_pose};
-use super::reasons::coop_no_path_info;
-use super::single::{RANGED_FACTOR, RANGED_FLOOR, Walks, bends};
+use super::reasons::{coop_no_path_info, with_reason};
+use super::single::{RANGED_FACTOR, RANGED_FLOOR, Walks, bends, outgrew_note};
 use super::tables::Tables;
 use super::{PlanError, Progress};
 use crate::clearance::{AttitudeTable, Obstacles};
@@ -256,14 +256,14 @@ fn solve(
     let ranged_members = group.as_ref().and_then(|_| with_bends(inp, &members));
     let (mut verdict, mut f) = run(members, budget, &mut towers_done)
         .map_err(|e| PlanError::tower(format!("{} (cooperative)", wp.body), e))?;
-    // The following keeps hinges inside their ranges, but over the tip towers of points it may
-    // find no way where one exists, or none exists: the product graph over the tip towers
-    // inside the ranges decides (as `plan/single` does; not under --allow-arm-contacts).
-    let mut outside_ranges = false;
+    let (mut outside_ranges, mut outgrew) = (false, None);
     if verdict.is_err()
-        && let Some(members) = ranged_members
-        && let Some((v, blocks)) =
-            inside_ranges(|m, b| run(m, b, &mut || {}), members, budget, &mut f)
+        && let Some((v, blocks)) = inside_ranges(
+            |m, b| run(m, b, &mut || {}),
+            ranged_members,
+            budget,
+            (&mut f, &mut outgrew),
+        )
     {
         outside_ranges = blocks;
         verdict = Ok(v);
@@ -285,7 +285,10 @@ fn solve(
             let g = group
                 .as_ref()
                 .expect("only the arm-apart following refuses");
-            walks.no_path = Some(held_together::refused_info(g, &refused));
+            walks.no_path = Some(outgrew_note(
+                held_together::refused_info(g, &refused),
+                outgrew,
+            ));
             return Ok(CoopRun {
                 poses: Vec::new(),
                 product_nodes: f.product_nodes,
@@ -318,20 +321,24 @@ fn solve(
     })
 }
 
-/// The product graph over the tip towers inside the ranges (`members` with their bends, run
-/// by `run` within a bounded share of `budget`): its verdict, and whether the ranges are what
-/// blocks (a no-path where start and goal are valid inside the ranges on the grid). `None`
-/// where its following refused too, or its towers outgrew the share: the first refusal then
+/// Where the held following refused: it keeps hinges inside their ranges, but over the tip
+/// towers of points it may find no way where one exists, or none exists. So the product graph
+/// over the tip towers inside the ranges decides, as in `plan/single` (`members` with their
+/// bends, `None` under --allow-arm-contacts or without a limited joint; run by `run` within a
+/// bounded share of `budget`): its verdict, and whether the ranges are what blocks (a no-path
+/// where start and goal are valid inside the ranges on the grid). `None` where its following
+/// refused too, or its towers outgrew the share (then `outgrew` is set): the first refusal
 /// stands (it never claims "no path"). Its figures are added to `f`.
 fn inside_ranges<E>(
     run: impl FnOnce(Vec<Member>, u64) -> Result<(Result<CoopVerdict, E>, CoopFigures), BuildError>,
-    members: Vec<Member>,
+    members: Option<Vec<Member>>,
     budget: u64,
-    f: &mut CoopFigures,
+    (f, outgrew): (&mut CoopFigures, &mut Option<u64>),
 ) -> Option<(CoopVerdict, bool)> {
+    let members = members?;
     let cap = (RANGED_FACTOR * f.tower_bytes as u64).max(RANGED_FLOOR);
     let (v, rf) = run(members, budget.min(cap))
-        .map_err(|e| debug(|| format!("tip towers inside the ranges: {e}")))
+        .map_err(|e| *outgrew = Some(budget.min(cap)).inspect(|_| debug(|| e.to_string())))
         .ok()?;
     f.tower_seconds += rf.tower_seconds;
     f.product_seconds += rf.product_seconds;
@@ -368,25 +375,10 @@ fn with_bends<'a>(inp: &CoopInputs<'a>, members: &[Member<'a>]) -> Option<Vec<Me
 /// such: the obstacles alone let the group carry the work-piece (the tower over points found
 /// a product walk), the ranges do not.
 fn outside_ranges_info(info: VerdictInfo, wp: &Workpiece) -> VerdictInfo {
-    match info {
-        VerdictInfo::NoPath {
-            reason,
-            manipulator,
-            level,
-            point,
-            reachable,
-            arm_contact,
-        } => VerdictInfo::NoPath {
-            reason: format!(
-                "no path inside the joint ranges for the manipulators holding '{}': the obstacles alone allow them to carry it, but every way on the grid takes a limited joint outside its range (exact at this resolution: the tip towers over points and attitudes at limited joints, DESIGN §9). Inside the ranges, {reason}; `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
-                wp.body
-            ),
-            manipulator,
-            level,
-            point,
-            reachable,
-            arm_contact,
-        },
-        other => other,
-    }
+    with_reason(info, |reason| {
+        format!(
+            "no path inside the joint ranges for the manipulators holding '{}': the obstacles alone allow them to carry it, but every way on the grid takes a limited joint outside its range (exact at this resolution: the tip towers over points and attitudes at limited joints, DESIGN §9). Inside the ranges, {reason}; `bfa plan --allow-arm-contacts` gives the plan that looks at the obstacles only",
+            wp.body
+        )
+    })
 }

@@ -224,3 +224,25 @@ pub(super) fn coop_no_path_info(
         arm_contact: false,
     }
 }
+
+/// A no-path verdict with its reason rewritten by `f`; any other verdict as it is.
+pub(super) fn with_reason(info: VerdictInfo, f: impl FnOnce(String) -> String) -> VerdictInfo {
+    match info {
+        VerdictInfo::NoPath {
+            reason,
+            manipulator,
+            level,
+            point,
+            reachable,
+            arm_contact,
+        } => VerdictInfo::NoPath {
+            reason: f(reason),
+            manipulator,
+            level,
+            point,
+            reachable,
+            arm_contact,
+        },
+        other => other,
+    }
+}

@@ -5,7 +5,7 @@
 use super::apart::{self, SelfInputs, debug};
 use super::configs::Projections;
 use super::keyframes::snap;
-use super::reasons::no_path_info;
+use super::reasons::{no_path_info, with_reason};
 use super::tables::Tables;
 use super::{PlanError, Progress};
 use crate::clearance::Obstacles;
@@ -114,6 +114,7 @@ pub(super) fn plan_each(
         // The following keeps hinges inside their ranges, but on the tower over points it may
         // find no way where one exists, or none exists: the tower inside the ranges decides
         // (not under --allow-arm-contacts, which plans over the obstacles alone).
+        let mut outgrew = None;
         if verdict.is_err()
             && let Some(bends) = self_inputs
                 .as_ref()
@@ -133,7 +134,7 @@ pub(super) fn plan_each(
                     }
                 }
                 // Past the memory left: the refusal stands (it never claims "no path").
-                Err(e) => debug(|| format!("tower inside the ranges: {e}")),
+                Err(e) => outgrew = Some(budget.min(cap)).inspect(|_| debug(|| e.to_string())),
             }
         }
         levels_done += m.arms.len();
@@ -155,7 +156,7 @@ pub(super) fn plan_each(
                     .as_ref()
                     .expect("only the arm-apart following refuses");
                 if out.no_path.is_none() {
-                    out.no_path = Some(apart::refused_info(si, &why));
+                    out.no_path = Some(outgrew_note(apart::refused_info(si, &why), outgrew));
                 }
                 out.walks.push(Vec::new());
                 out.figs.push(mf);
@@ -200,4 +201,54 @@ pub(super) fn bends(
         |k| r.limited(k),
         |k, below, d| r.allows(k, below.map(v).as_ref(), &v(d), 0.0),
     ))
+}
+
+/// An exit-4 verdict whose exact search inside the joint ranges did not fit its memory share
+/// (`Some(bytes)`), said as such: it would have decided. `None`: `info` as it is.
+pub(super) fn outgrew_note(info: VerdictInfo, outgrew: Option<u64>) -> VerdictInfo {
+    let Some(bytes) = outgrew else { return info };
+    with_reason(info, |reason| {
+        format!(
+            "{reason}; the exact search inside the joint ranges (the tower over points and attitudes at limited joints) did not fit its share of the memory ({:.0} MiB, at most 16 times the tower over points and within --max-memory), so it did not decide",
+            bytes as f64 / (1u64 << 20) as f64
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An exit-4 reason whose exact search did not fit says so, with the share in MiB, and
+    /// keeps everything else; a path is left alone.
+    #[test]
+    fn a_refusal_whose_exact_search_outgrew_its_share_says_so() {
+        let info = VerdictInfo::NoPath {
+            reason: "no arm-clear path found: arm 2".into(),
+            manipulator: "m".into(),
+            level: Some(2),
+            point: None,
+            reachable: Vec::new(),
+            arm_contact: true,
+        };
+        let VerdictInfo::NoPath {
+            reason,
+            manipulator,
+            level,
+            arm_contact,
+            ..
+        } = outgrew_note(info, Some(64 << 20))
+        else {
+            panic!("still a no-path verdict");
+        };
+        assert!(reason.starts_with(
+            "no arm-clear path found: arm 2; the exact search inside the joint ranges"
+        ));
+        assert!(reason.contains("(64 MiB,"), "{reason}");
+        assert_eq!(
+            (manipulator.as_str(), level, arm_contact),
+            ("m", Some(2), true)
+        );
+        assert_eq!(outgrew_note(VerdictInfo::Path, Some(1)), VerdictInfo::Path);
+    }
 }
