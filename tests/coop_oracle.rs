@@ -24,6 +24,7 @@ use bfa::coop::{
 use bfa::grid::{Grid, Point, Shell, add, sub};
 use bfa::scene::{Obstacle, Shape};
 use bfa::tower::ArmSpace;
+use bfa::tower::ranged::Bends;
 use nalgebra::{Isometry3, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -1327,4 +1328,121 @@ fn held_arm_apart_following_agrees_with_exhaustive_search() {
     // first stood where a later one had to pass. The search of every member at once over the
     // first walk found none of them; over the whole product graph, all 23.
     assert!(share >= 0.99, "found {:.1}%", 100.0 * share);
+}
+
+/// Per manipulator, per arm: a signed range `(lo, hi)` on the angle from the arm below (+x for
+/// the first arm) to this arm, or `None` (unlimited).
+type Limits = Vec<Vec<Option<(f64, f64)>>>;
+
+/// Whether arm `k` along `d`, the arm below along `below`, keeps within `limits[k]`.
+fn bend_in(limits: &[Option<(f64, f64)>], k: usize, below: Option<Point>, d: Point) -> bool {
+    let Some((lo, hi)) = limits[k] else {
+        return true;
+    };
+    let (a, b) = (below.unwrap_or([1, 0, 0]).map(f64::from), d.map(f64::from));
+    let signed = (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1]);
+    (lo - 1e-9..=hi + 1e-9).contains(&signed)
+}
+
+/// Whether every joint of chain `c` (base first) keeps within `limits`.
+fn chain_in(limits: &[Option<(f64, f64)>], c: &[Point]) -> bool {
+    (1..c.len()).all(|j| {
+        let below = (j >= 2).then(|| sub(c[j - 1], c[j - 2]));
+        bend_in(limits, j - 1, below, sub(c[j], c[j - 1]))
+    })
+}
+
+impl Instance {
+    /// BFA with every member's tower inside its ranges (`bends`, the held groups' exact form).
+    fn solve_ranged(&self, limits: &Limits) -> CoopVerdict {
+        self.with_poses(|poses| {
+            let mut members = self.members(&self.start, &self.goal);
+            for (mem, l) in members.iter_mut().zip(limits) {
+                let test = |k: usize, b: Option<Point>, d: Point| bend_in(l, k, b, d);
+                mem.bends = Some(Bends::new(&mem.arms, |k| l[k].is_some(), test));
+            }
+            solve(&self.grid, members, poses, BUDGET, || {})
+                .expect("small instance fits the budget")
+                .0
+        })
+    }
+}
+
+/// Issue 17 for held groups: with joint ranges (lopsided signed ranges of 30-150 and 0-150
+/// degrees, or none, per joint), the product graph over the tip towers inside the ranges
+/// agrees with exhaustive search that applies the same range test to every state, on 500
+/// random instances and more (holding a point or a work-piece; on until 20 of them are
+/// decided by the ranges alone); every path it returns is a valid walk inside the ranges at
+/// every step.
+#[test]
+fn coop_verdict_matches_exhaustive_search_inside_joint_ranges() {
+    let t = Instant::now();
+    let mut rng = StdRng::seed_from_u64(0xc00b_0017);
+    let (mut instances, mut feasible, mut ranges_decide, mut attempts) = (0, 0, 0, 0);
+    // At least 500 instances, and on until 20 where only the ranges block (they are rare: the
+    // short chains of these instances bend little).
+    while instances < 500 || ranges_decide < 20 {
+        attempts += 1;
+        assert!(
+            attempts < 100_000,
+            "generator too lopsided: {instances} instances, {ranges_decide} decided by the ranges"
+        );
+        let workpiece = rng.random_bool(0.5);
+        let Some((inst, cfgs)) = random_instance(&mut rng, workpiece) else {
+            continue;
+        };
+        let limits: Limits = (inst.manips.iter())
+            .map(|man| {
+                (0..man.arms.len())
+                    .map(|k| {
+                        rng.random_bool(if k == 0 { 0.4 } else { 0.7 }).then(|| {
+                            let hi = rng.random_range(30.0f64..150.0).to_radians();
+                            (-rng.random_range(0.0f64..150.0).to_radians(), hi)
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let inside = |m: usize| chain_in(&limits[m], &inst.start[m]);
+        if !(0..inst.manips.len()).all(|m| inside(m) && chain_in(&limits[m], &inst.goal[m])) {
+            continue;
+        }
+        let ok = |c: &[&[Point]]| c.iter().zip(&limits).all(|(c, l)| chain_in(l, c));
+        let Some(truth) = exhaustive_where(&inst, &cfgs, &ok) else {
+            continue;
+        };
+        instances += 1;
+        feasible += usize::from(truth);
+        let tag = format!("attempt {attempts} (workpiece {workpiece}, limits {limits:?})");
+        match inst.solve_ranged(&limits) {
+            CoopVerdict::Path(path) => {
+                assert!(truth, "{tag}: a path where the search finds none");
+                inst.bfa_check(&path)
+                    .unwrap_or_else(|e| panic!("{tag}: check_walk: {e}"));
+                inst.own_check(&path)
+                    .unwrap_or_else(|e| panic!("{tag}: own check: {e}"));
+                for (s, st) in path.iter().enumerate() {
+                    for (m, c) in st.joints.iter().enumerate() {
+                        assert!(chain_in(&limits[m], c), "{tag}: step {s}, member {m} out");
+                    }
+                }
+            }
+            CoopVerdict::NoPath(reason) => {
+                assert!(!truth, "{tag}: no path ({reason:?}), the search finds one");
+                ranges_decide += usize::from(exhaustive(&inst, &cfgs) == Some(true));
+            }
+        }
+    }
+    let counts = format!(
+        "{instances} instances, {feasible} with a path, {} without ({ranges_decide} where the obstacles alone allow one)",
+        instances - feasible
+    );
+    eprintln!(
+        "coop oracle inside joint ranges: {counts}, {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+    assert!(
+        feasible >= 100 && instances - feasible >= 50 && ranges_decide >= 20,
+        "{counts}"
+    );
 }
