@@ -158,15 +158,11 @@ pub fn solve_ranged<E>(
     follow: impl FnOnce(&Tower, &[u32], &[u32]) -> Result<Vec<Vec<u32>>, E>,
 ) -> Result<(Result<Verdict, E>, Figures), BuildError> {
     let t0 = Instant::now();
-    // A goal outside a range on the grid needs no tower (where the start is valid).
-    let base = grid.index(start[0]);
-    if crate::tower::check_config(grid, &arms, base, start).is_ok()
-        && bends.first_outside(&arms, start).is_none()
-        && let Err(e) = crate::tower::check_config(grid, &arms, base, goal).and_then(|()| {
-            bends
-                .first_outside(&arms, goal)
-                .map_or(Ok(()), |arm| Err(MapError::OutOfRange { arm }))
-        })
+    // A goal outside a range on the grid needs no tower (where the start is valid; an invalid
+    // start is the build's to name).
+    let inside = |c: &[Point]| ranged::check_inside(grid, &arms, bends, start[0], c);
+    if inside(start).is_ok()
+        && let Err(e) = inside(goal)
     {
         let f = Figures {
             offline_seconds: t0.elapsed().as_secs_f64(),
@@ -180,14 +176,8 @@ pub fn solve_ranged<E>(
     };
     let offline = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let goal_nodes =
-        crate::tower::check_config(grid, &tower.arms, tower.base, goal).and_then(|()| match bends
-            .first_outside(&tower.arms, goal)
-        {
-            Some(arm) => Err(MapError::OutOfRange { arm }),
-            None => tower.map_config(goal),
-        });
-    let verdict = match goal_nodes {
+    // The goal is valid inside the ranges (checked above, the start being valid).
+    let verdict = match tower.map_config(goal) {
         // A valid goal the start's part of the tower does not hold.
         Err(MapError::Unreachable { .. }) => Ok(Verdict::NoPath(NoPath::OutsideRanges)),
         Err(e) => Ok(Verdict::NoPath(NoPath::GoalInvalid(e))),

@@ -119,6 +119,25 @@ fn draw_config(rng: &mut StdRng, inst: &Instance, limits: &Bend) -> Option<Vec<P
         .find(|c| valid(inst, limits, c))
 }
 
+/// Round `r`'s walk from `start` to `goal` keeps the moves' rules and every step inside the
+/// ranges `test`.
+fn walk_inside(
+    inst: &Instance,
+    test: &Bend,
+    (start, goal): (&[Point], &[Point]),
+    walk: &[Vec<Point>],
+    r: usize,
+) {
+    check_walk(&inst.grid, &inst.arms(), start, goal, walk)
+        .unwrap_or_else(|e| panic!("round {r}: the walk breaks a rule: {e}"));
+    for (t, c) in walk.iter().enumerate() {
+        assert!(
+            valid(inst, test, c),
+            "round {r}: step {t} leaves a range: {c:?}"
+        );
+    }
+}
+
 /// Round `r`'s shape: every fourth spatial (a 4x4x3 grid, 2-3 arms), the others planar (7x6,
 /// 2-4 arms).
 fn shape(r: usize) -> (bool, [i32; 3], std::ops::RangeInclusive<usize>) {
@@ -208,14 +227,7 @@ fn round(rng: &mut StdRng, r: usize, counts: &mut Counts) {
         .iter()
         .map(|st| (0..=n).map(|k| tower.point_of(k, st[k])).collect())
         .collect();
-    check_walk(&inst.grid, &inst.arms(), &start, &goal, &walk)
-        .unwrap_or_else(|e| panic!("round {r}: the walk breaks a rule: {e}"));
-    for (t, c) in walk.iter().enumerate() {
-        assert!(
-            valid(&inst, &test, c),
-            "round {r}: step {t} leaves a range: {c:?}"
-        );
-    }
+    walk_inside(&inst, &test, (&start, &goal), &walk, r);
 }
 
 /// The verdict agrees with the search on every instance, and every walk stays inside its
@@ -332,14 +344,7 @@ fn tip_round(rng: &mut StdRng, r: usize) -> Option<bool> {
                 .collect()
         })
         .collect();
-    check_walk(&inst.grid, &inst.arms(), &start, &goal, &walk)
-        .unwrap_or_else(|e| panic!("round {r}: the walk breaks a rule: {e}"));
-    for (t, c) in walk.iter().enumerate() {
-        assert!(
-            valid(&inst, &test, c),
-            "round {r}: step {t} leaves a range: {c:?}"
-        );
-    }
+    walk_inside(&inst, &test, (&start, &goal), &walk, r);
     None
 }
 

@@ -37,7 +37,7 @@ use super::base::Tower;
 use super::level::{ArmSpace, Level, MapError, base_level, check_config, top_level};
 use super::stack::BuildError;
 use super::tip::TipTower;
-use super::within::joint_sets;
+use super::within::{joint_sets, reach_sets};
 use crate::grid::{Grid, Point, add, sub};
 
 /// Which bends the joints allow, on grid offsets: per arm (0-based), `None` when its joint is
@@ -231,8 +231,7 @@ pub fn build_tip<'a>(
     let rev_arms: Vec<ArmSpace> = arms.iter().rev().copied().collect();
     let rev_start: Vec<Point> = start.iter().rev().copied().collect();
     // Where joint k can be, from the base out; the reversed chain's joint i is joint n - i.
-    let mut joints = joint_sets(grid, &arms, base);
-    joints.push(next_joints(grid, &arms[n - 1], &joints[n - 1]));
+    let mut joints = reach_sets(grid, &arms, base);
     joints.reverse();
     let top = (base_level(grid, base), 0);
     let built = build_levels(
@@ -268,22 +267,6 @@ pub fn build_tip<'a>(
     })
 }
 
-/// Where the upper joint of `arm` can be when its lower joint can be anywhere in `lower` (a
-/// bitset over grid indices): the ends of its clear attitudes.
-fn next_joints(grid: &Grid, arm: &ArmSpace, lower: &[u64]) -> Vec<u64> {
-    let mut out = vec![0u64; lower.len()];
-    for x in (0..grid.len()).filter(|&i| lower[i / 64] >> (i % 64) & 1 == 1) {
-        let p = grid.point(x);
-        for (di, d) in arm.shell.offsets.iter().enumerate() {
-            if arm.table.clear(x, di) {
-                let y = grid.index(add(p, *d));
-                out[y / 64] |= 1 << (y % 64);
-            }
-        }
-    }
-    out
-}
-
 /// The base's grid index, once `start` is known valid: on the grid, every arm in its shell
 /// and clear, every joint inside its range.
 fn valid_start(
@@ -293,15 +276,30 @@ fn valid_start(
     start: &[Point],
 ) -> Result<usize, BuildError> {
     assert_eq!(start.len(), arms.len() + 1, "one point per joint");
-    if let Some(j) = start.iter().position(|p| !grid.contains(*p)) {
-        return Err(BuildError::Start(MapError::OutsideGrid { joint: j }));
+    check_inside(grid, arms, bends, start[0], start).map_err(BuildError::Start)?;
+    Ok(grid.index(start[0]))
+}
+
+/// Whether configuration `joints` (base first) is valid inside the ranges `bends`, its base at
+/// grid point `base`: every joint on the grid, every arm in its shell and clear, every joint
+/// inside its range (else the first failure).
+pub(crate) fn check_inside(
+    grid: &Grid,
+    arms: &[ArmSpace],
+    bends: &Bends,
+    base: Point,
+    joints: &[Point],
+) -> Result<(), MapError> {
+    if let Some(j) = joints.iter().position(|p| !grid.contains(*p)) {
+        return Err(MapError::OutsideGrid { joint: j });
     }
-    let base = grid.index(start[0]);
-    check_config(grid, arms, base, start).map_err(BuildError::Start)?;
-    if let Some(arm) = bends.first_outside(arms, start) {
-        return Err(BuildError::Start(MapError::OutOfRange { arm }));
+    if !grid.contains(base) {
+        return Err(MapError::OutsideGrid { joint: 0 });
     }
-    Ok(base)
+    check_config(grid, arms, grid.index(base), joints)?;
+    bends
+        .first_outside(arms, joints)
+        .map_or(Ok(()), |arm| Err(MapError::OutOfRange { arm }))
 }
 
 /// The levels of the tower of `arms` from `top` (its level N and the start's node there)

@@ -56,10 +56,15 @@ fn or_bits(mut a: Vec<u64>, b: Vec<u64>) -> Vec<u64> {
 /// so a level restricted to them loses nothing; in passages, most of the reach of the arms
 /// below lies behind obstacles.
 pub(super) fn joint_sets(grid: &Grid, arms: &[ArmSpace], base: usize) -> Vec<Vec<u64>> {
+    reach_sets(grid, &arms[..arms.len().saturating_sub(1)], base)
+}
+
+/// [`joint_sets`] through the tip: `w[j]` for joints `0..=arms.len()` (the last the tip's).
+pub(super) fn reach_sets(grid: &Grid, arms: &[ArmSpace], base: usize) -> Vec<Vec<u64>> {
     let words = grid.len().div_ceil(64);
     let mut w = vec![vec![0u64; words]];
     set_bit(&mut w[0], base);
-    for arm in &arms[..arms.len().saturating_sub(1)] {
+    for arm in arms {
         let prev = w.last().expect("non-empty");
         let points: Vec<usize> = (0..grid.len()).filter(|&i| has_bit(prev, i)).collect();
         let next = points
