@@ -1148,7 +1148,8 @@ enum HeldOutcome {
 impl Instance {
     /// The held group's arm-apart following as the plan stage runs it: every order of the
     /// members, up to 16 other product walks avoiding the poses where the last one got
-    /// stuck, then from the first walk up to 16 avoiding only the product states there; where
+    /// stuck (and beside them a roomy walk and its re-routes), then from the first walk up to
+    /// 16 avoiding only the product states there; where
     /// all fail, every member at once over the first walk, then over the product graph.
     fn solve_apart(&self, rule: &ApartRule) -> HeldOutcome {
         let members = self.members(&self.start, &self.goal);

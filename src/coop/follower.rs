@@ -6,6 +6,15 @@ use super::together::{self, FreeTest};
 use super::{CoopStep, CoopStuck, CoopTest, Pose};
 use crate::tower::Stuck;
 
+/// The two lanes of walks that [`Follower::rounds`] tries side by side.
+#[derive(Clone, Copy)]
+enum Lane {
+    /// The first search's walk, then its re-routes.
+    First,
+    /// A walk through roomy top nodes, then its re-routes.
+    Roomy,
+}
+
 /// What the following of a cooperative walk may do (given to the caller of
 /// [`solve_following`]): the plain following, or arm-apart followings as often as it likes.
 pub struct Follower<'f, 'p, 'a> {
@@ -96,58 +105,48 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
 
     /// Try walks until `attempt` takes one, in three rounds of at most `reroutes + 1` walks
     /// each (a search for another walk expands at most `cap` product nodes):
-    /// 1. the first walk, then walks that also avoid the poses where the last one got stuck
-    ///    ([`Follower::reroute`]);
-    /// 2. a walk that prefers roomy top nodes ([`Follower::roomy`]), then its re-routes as in
-    ///    round 1;
-    /// 3. from the first walk again, walks that avoid only the product states where the last
+    /// 1. side by side, two lanes of walks ([`Lane`]): the first walk, then walks that also
+    ///    avoid the poses where the last one got stuck ([`Follower::reroute`]); and a walk
+    ///    that prefers roomy top nodes ([`Follower::roomy`]), then its re-routes alike. Walk
+    ///    `i` of both lanes is tried at once (on two threads where there are two), and the
+    ///    first lane's is taken before the second's, so the walk taken is the first to pass
+    ///    in the order first-lane 0, roomy 0, first-lane 1, roomy 1, ... whatever the thread
+    ///    count;
+    /// 2. from the first walk again, walks that avoid only the product states where the last
     ///    one got stuck ([`Follower::reroute_state`]: the pose stays open with other top
     ///    nodes);
-    /// 4. the first walk once more, each manipulator's following searching all its arms at
+    /// 3. the first walk once more, each manipulator's following searching all its arms at
     ///    once where its levelwise following gives up (on at most
     ///    [`JOINT_LEVELS`](crate::tower::JOINT_LEVELS) arms, within
     ///    [`JOINT_BUDGET`](crate::tower::JOINT_BUDGET) states: slow, so only here).
     ///
     /// `attempt` gets the follower at its current walk and returns the walk's steps, or its
-    /// refusal and the product step where it got stuck. The first refusal is the one
+    /// refusal and the product step where it got stuck. The first walk's refusal is the one
     /// returned. The exact verdict is the first search's: every walk tried is one of the
     /// walks it proved exist.
-    pub fn rounds<T, E>(
+    pub fn rounds<T: Send, E: Send>(
         &mut self,
         reroutes: usize,
         cap: usize,
-        mut attempt: impl FnMut(&Follower) -> Result<T, (E, usize)>,
+        attempt: impl Fn(&Follower) -> Result<T, (E, usize)> + Sync,
     ) -> Result<T, E> {
-        let mut first = None;
         self.joint.set(0);
-        for round in 0..4 {
-            match round {
-                0 => {}
-                1 => {
-                    if !self.roomy(cap) {
-                        continue;
-                    }
-                }
-                2 => self.restart(),
-                _ => {
-                    self.restart();
-                    self.joint.set(crate::tower::JOINT_BUDGET);
-                }
+        let mut first = None;
+        if let Some(t) = self.lanes(reroutes, cap, &attempt, &mut first) {
+            return Ok(t);
+        }
+        for round in 0..2 {
+            self.restart();
+            if round == 1 {
+                self.joint.set(crate::tower::JOINT_BUDGET);
             }
-            let tries = if round == 3 { 0 } else { reroutes };
+            let tries = if round == 1 { 0 } else { reroutes };
             for tried in 0..=tries {
                 match attempt(self) {
                     Ok(t) => return Ok(t),
                     Err((why, step)) => {
                         first.get_or_insert(why);
-                        if tried == tries {
-                            break;
-                        }
-                        let again = match round {
-                            2 => self.reroute_state(step, cap),
-                            _ => self.reroute(step, cap),
-                        };
-                        if !again {
+                        if tried == tries || !self.reroute_state(step, cap) {
                             break;
                         }
                     }
@@ -155,6 +154,72 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             }
         }
         Err(first.expect("the first walk is always tried"))
+    }
+
+    /// Round 1 of [`Follower::rounds`]: the two lanes side by side. `Some` with the first
+    /// walk taken; every refusal's reason goes to `first` unless it holds one.
+    fn lanes<T: Send, E: Send>(
+        &mut self,
+        reroutes: usize,
+        cap: usize,
+        attempt: &(impl Fn(&Follower) -> Result<T, (E, usize)> + Sync),
+        first: &mut Option<E>,
+    ) -> Option<T> {
+        let mut roomy = Follower {
+            product: self.product,
+            walk: self.first.clone(),
+            first: self.first.clone(),
+            goal_chains: self.goal_chains.clone(),
+            ends: self.ends,
+            avoid: Avoid::new(),
+            joint: std::cell::Cell::new(0),
+        };
+        // Per lane: where its last walk got stuck, and whether it has walks left.
+        let mut last = [None, None];
+        let mut alive = [true, true];
+        for i in 0..=reroutes {
+            if alive == [false, false] {
+                break;
+            }
+            let (a, b) = rayon::join(
+                || alive[0].then(|| self.lane_walk(Lane::First, i, last[0], cap, attempt)),
+                || alive[1].then(|| roomy.lane_walk(Lane::Roomy, i, last[1], cap, attempt)),
+            );
+            for (lane, tried) in [a, b].into_iter().enumerate() {
+                match tried.flatten() {
+                    None => alive[lane] = false,
+                    Some(Ok(t)) => {
+                        if lane == 1 {
+                            std::mem::swap(self, &mut roomy);
+                        }
+                        return Some(t);
+                    }
+                    Some(Err((why, step))) => {
+                        first.get_or_insert(why);
+                        last[lane] = Some(step);
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// Walk `i` of `lane` (the first, or a re-route of the one stuck at product step `last`)
+    /// tried by `attempt`; `None` where the lane has no walk left.
+    fn lane_walk<T, E>(
+        &mut self,
+        lane: Lane,
+        i: usize,
+        last: Option<usize>,
+        cap: usize,
+        attempt: &impl Fn(&Follower) -> Result<T, (E, usize)>,
+    ) -> Option<Result<T, (E, usize)>> {
+        let ready = match (lane, last) {
+            (Lane::First, None) => i == 0,
+            (Lane::Roomy, None) => i == 0 && self.roomy(cap),
+            (_, Some(step)) => self.reroute(step, cap),
+        };
+        ready.then(|| attempt(self))
     }
 
     /// Back to the first search's walk, avoiding nothing (another round of re-routes then

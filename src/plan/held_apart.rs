@@ -405,6 +405,9 @@ impl Needs {
     }
 }
 
+/// The continuous plan of a candidate walk's steps (shared by the walks tried side by side).
+pub(super) type Continuous<'a> = dyn Fn(&[CoopStep]) -> Vec<Step> + Sync + 'a;
+
 /// Radians asked of a hinge's range beyond how far the continuous plan took it past.
 const RANGE_ROOM: f64 = 0.01;
 
@@ -442,26 +445,26 @@ fn next_order(v: &[usize]) -> Option<Vec<usize>> {
 /// Follow the product walk keeping the group's arms apart: the grid gaps of [`GRID_GAPS`] in
 /// turn, each walk checked in its continuous form by `continuous` (the plan's steps of a
 /// candidate walk). Where no grid gap gives a walk, the product graph is asked for other
-/// walks ([`Follower::rounds`]: re-routes that avoid the poses where a walk got stuck, then a
-/// walk through roomy top nodes and its re-routes, then re-routes of the first walk that
-/// avoid the product states there), up to [`REROUTES`] times a round. The first refusal is
-/// the one reported.
+/// walks ([`Follower::rounds`]: re-routes that avoid the poses where a walk got stuck, and
+/// beside them a walk through roomy top nodes and its re-routes, then re-routes of the first
+/// walk that avoid the product states there), up to [`REROUTES`] times a lane or round. The
+/// first refusal is the one reported.
 ///
 /// Where every round fails, the members are searched all at once ([`all_at_once`]).
 pub(super) fn follow(
     inp: &GroupInputs,
     follower: &mut Follower,
-    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+    continuous: &Continuous,
 ) -> Result<Vec<CoopStep>, Refusal> {
     let group = Group::new(inp);
     let orders = orders(inp.held.len());
-    let mut walk = 0;
+    let walk = std::sync::atomic::AtomicUsize::new(0);
     let first = match follower.rounds(REROUTES, REROUTE_CAP, |f| {
         let tried = ladder(&group, f, &orders, continuous);
         if let Err((_, step)) = &tried {
-            debug(|| format!("held group, walk {walk}: stuck at product step {step}"));
+            let n = walk.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            debug(|| format!("held group, walk {n}: stuck at product step {step}"));
         }
-        walk += 1;
         tried
     }) {
         Ok(steps) => return Ok(steps),
@@ -491,7 +494,7 @@ fn ladder(
     group: &Group,
     follower: &Follower,
     orders: &[Vec<usize>],
-    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+    continuous: &Continuous,
 ) -> Result<Vec<CoopStep>, (GroupRefused, usize)> {
     let isos: Vec<Isometry3<f64>> = (follower.poses().iter())
         .map(|&w: &Pose| group.inp.ps.iso(w))
@@ -533,7 +536,7 @@ pub(super) type GridWalk<'a> = dyn Fn(&Needs) -> Result<Vec<CoopStep>, (GroupRef
 /// keeps even its gaps, as far as `grid_walk` knows).
 pub(super) fn rungs(
     group: &Group,
-    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+    continuous: &Continuous,
     grid_walk: &GridWalk,
 ) -> Result<Vec<CoopStep>, (GroupRefused, usize, bool)> {
     let inp = group.inp;

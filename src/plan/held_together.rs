@@ -4,10 +4,12 @@
 
 use nalgebra::Isometry3;
 
-use super::held_apart::{Arm, Group, GroupInputs, GroupRefused, Near, Needs, along, debug, rungs};
+use super::held_apart::{
+    Arm, Continuous, Group, GroupInputs, GroupRefused, Near, Needs, along, debug, rungs,
+};
 use crate::coop::{CoopStep, Followed, Follower, Pose, TOGETHER_BUDGET, TOGETHER_FREE_BUDGET};
 use crate::grid::{Point, cheb};
-use crate::planfile::{Step, VerdictInfo};
+use crate::planfile::VerdictInfo;
 use crate::tower::BACKTRACKS;
 
 /// Why the group got no arm-apart walk.
@@ -28,7 +30,7 @@ pub(super) struct Refusal {
 pub(super) fn all_at_once(
     group: &Group,
     follower: &Follower,
-    continuous: &dyn Fn(&[CoopStep]) -> Vec<Step>,
+    continuous: &Continuous,
 ) -> Result<Vec<CoopStep>, bool> {
     let inp = group.inp;
     let isos: Vec<Isometry3<f64>> = (follower.poses().iter())
