@@ -30,6 +30,10 @@ pub struct Follower<'f, 'p, 'a> {
     /// The state budget of the joint search of [`Follower::apart`]'s followings (0: none;
     /// [`Follower::rounds`] sets it for its last round).
     joint: std::cell::Cell<usize>,
+    /// The most states a search for another walk may see: the product's
+    /// [`max_seen`](Product::max_seen), half of it in each of [`Follower::lanes`]' two lanes
+    /// (their searches run at once).
+    max_seen: usize,
 }
 
 impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
@@ -49,6 +53,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             ends,
             avoid: Avoid::new(),
             joint: std::cell::Cell::new(0),
+            max_seen: product.max_seen,
         }
     }
 
@@ -173,7 +178,23 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             ends: self.ends,
             avoid: Avoid::new(),
             joint: std::cell::Cell::new(0),
+            max_seen: self.max_seen / 2,
         };
+        let whole = std::mem::replace(&mut self.max_seen, roomy.max_seen);
+        let taken = self.lanes_of(&mut roomy, reroutes, cap, attempt, first);
+        self.max_seen = whole;
+        taken
+    }
+
+    /// [`Follower::lanes`] with the roomy lane's follower `roomy`.
+    fn lanes_of<T: Send, E: Send>(
+        &mut self,
+        roomy: &mut Follower<'f, 'p, 'a>,
+        reroutes: usize,
+        cap: usize,
+        attempt: &(impl Fn(&Follower) -> Result<T, (E, usize)> + Sync),
+        first: &mut Option<E>,
+    ) -> Option<T> {
         // Per lane: where its last walk got stuck, and whether it has walks left.
         let mut last = [None, None];
         let mut alive = [true, true];
@@ -190,7 +211,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
                     None => alive[lane] = false,
                     Some(Ok(t)) => {
                         if lane == 1 {
-                            std::mem::swap(self, &mut roomy);
+                            std::mem::swap(self, roomy);
                         }
                         return Some(t);
                     }
@@ -233,7 +254,8 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     /// kept.
     fn search_avoiding(&mut self, avoid: Avoid, cap: usize) -> bool {
         let (start, goal) = self.ends;
-        let (parent, found, _) = self.product.search(start, goal, (Relax::None, &avoid), cap);
+        let (parent, found, _) =
+            (self.product).search_within(start, goal, (Relax::None, &avoid), (cap, self.max_seen));
         if !found {
             return false;
         }

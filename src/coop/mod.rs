@@ -243,6 +243,8 @@ pub fn solve_following<E>(
         return Ok((Ok(CoopVerdict::NoPath(why)), figures));
     }
     let walk = product.walk(&parent, start, goal);
+    // Its states are not needed again: the following's searches get the memory back.
+    drop(parent);
     figures.product_seconds = t1.elapsed().as_secs_f64();
 
     let t2 = Instant::now();

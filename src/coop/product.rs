@@ -287,7 +287,20 @@ impl Product<'_, '_> {
         (relax, avoid): (Relax, &Avoid),
         cap: usize,
     ) -> (Reached, bool, bool) {
+        self.search_within(start, goal, (relax, avoid), (cap, self.max_seen))
+    }
+
+    /// [`Product::search`] seeing at most `max_seen` states (at most [`Product::max_seen`]):
+    /// for searches that run side by side and share the memory.
+    pub(super) fn search_within(
+        &self,
+        start: State,
+        goal: State,
+        (relax, avoid): (Relax, &Avoid),
+        (cap, max_seen): (usize, usize),
+    ) -> (Reached, bool, bool) {
         use std::cmp::Reverse;
+        let max_seen = max_seen.min(self.max_seen);
         let norm = |s: State| match relax {
             Relax::Manipulator(m) => self.codec.set(s, m + 1, RELAXED),
             _ => s,
@@ -319,7 +332,7 @@ impl Product<'_, '_> {
             if expanded > cap {
                 return (seen, false, true);
             }
-            if seen.len() > self.max_seen {
+            if seen.len() > max_seen {
                 return (seen, false, true);
             }
             // Expanded before at this cost: every successor already has a cost at most what
