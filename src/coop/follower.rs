@@ -29,7 +29,7 @@ pub struct Follower<'f, 'p, 'a> {
     avoid: Avoid,
     /// The state budget of the joint search of [`Follower::apart`]'s followings (0: none;
     /// [`Follower::rounds`] sets it for its last round).
-    joint: std::cell::Cell<usize>,
+    joint: usize,
     /// The most states a search for another walk may see: the product's
     /// [`max_seen`](Product::max_seen), half of it in each of [`Follower::lanes`]' two lanes
     /// (their searches run at once).
@@ -52,7 +52,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             goal_chains,
             ends,
             avoid: Avoid::new(),
-            joint: std::cell::Cell::new(0),
+            joint: 0,
             max_seen: product.max_seen,
         }
     }
@@ -135,7 +135,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         cap: usize,
         attempt: impl Fn(&Follower) -> Result<T, (E, usize)> + Sync,
     ) -> Result<T, E> {
-        self.joint.set(0);
+        self.joint = 0;
         let mut first = None;
         if let Some(t) = self.lanes(reroutes, cap, &attempt, &mut first) {
             return Ok(t);
@@ -143,7 +143,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         for round in 0..2 {
             self.restart();
             if round == 1 {
-                self.joint.set(crate::tower::JOINT_BUDGET);
+                self.joint = crate::tower::JOINT_BUDGET;
             }
             let tries = if round == 1 { 0 } else { reroutes };
             for tried in 0..=tries {
@@ -177,7 +177,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             goal_chains: self.goal_chains.clone(),
             ends: self.ends,
             avoid: Avoid::new(),
-            joint: std::cell::Cell::new(0),
+            joint: 0,
             max_seen: self.max_seen / 2,
         };
         let whole = std::mem::replace(&mut self.max_seen, roomy.max_seen);
@@ -277,7 +277,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         order: &[usize],
         budget: usize,
     ) -> Result<Vec<CoopStep>, CoopStuck> {
-        let budgets = (budget, self.joint.get());
+        let budgets = (budget, self.joint);
         self.product
             .follow_apart((&self.walk, &self.goal_chains), test, order, budgets)
     }

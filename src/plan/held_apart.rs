@@ -20,6 +20,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Segment, SharedShape};
+use rayon::prelude::*;
 
 pub(super) use super::apart::debug;
 use super::apart::{GRID_GAPS, ROOM, STATE_BUDGET, WIDENINGS};
@@ -508,16 +509,25 @@ fn ladder(
                     done: &[Option<Followed>]| {
             group.test(needs, along(&isos, step), (m, i), joints, p, step, done)
         };
-        let mut first = None;
-        for order in orders {
+        // The orders on the pool, the first that passes (in order) taken: where a thread is
+        // idle (the other lane has no walks left) it follows the next orders meanwhile. The
+        // first order's refusal is the one reported, as in turn.
+        let first = std::sync::Mutex::new(None);
+        let passed = orders.par_iter().enumerate().find_map_first(|(k, order)| {
             match follower.apart(&test, order, STATE_BUDGET) {
-                Ok(steps) => return Ok(steps),
+                Ok(steps) => Some(steps),
                 Err(stuck) => {
-                    first.get_or_insert(stuck);
+                    if k == 0 {
+                        *first.lock().expect("not poisoned") = Some(stuck);
+                    }
+                    None
                 }
             }
+        });
+        if let Some(steps) = passed {
+            return Ok(steps);
         }
-        let stuck = first.expect("one order");
+        let stuck = (first.into_inner().expect("not poisoned")).expect("the first order refused");
         let step = stuck.level.origin;
         Err((GroupRefused::Stuck(stuck), step))
     };
