@@ -202,10 +202,17 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             if alive == [false, false] {
                 break;
             }
-            let (a, b) = rayon::join(
-                || alive[0].then(|| self.lane_walk(Lane::First, i, last[0], cap, attempt)),
-                || alive[1].then(|| roomy.lane_walk(Lane::Roomy, i, last[1], cap, attempt)),
-            );
+            let mut a = || alive[0].then(|| self.lane_walk(Lane::First, i, last[0], cap, attempt));
+            let mut b = || alive[1].then(|| roomy.lane_walk(Lane::Roomy, i, last[1], cap, attempt));
+            // On one thread, the roomy walk only where the first lane's did not pass: it is
+            // read only then, so the walk taken is the same.
+            let (a, b) = if rayon::current_num_threads() > 1 {
+                rayon::join(a, b)
+            } else {
+                let a = a();
+                let passed = matches!(a, Some(Some(Ok(_))));
+                (a, if passed { None } else { b() })
+            };
             for (lane, tried) in [a, b].into_iter().enumerate() {
                 match tried.flatten() {
                     None => alive[lane] = false,
