@@ -170,16 +170,13 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
         attempt: &(impl Fn(&Follower) -> Result<T, (E, usize)> + Sync),
         first: &mut Option<E>,
     ) -> Option<T> {
-        let mut roomy = Follower {
-            product: self.product,
-            walk: self.first.clone(),
-            first: self.first.clone(),
-            goal_chains: self.goal_chains.clone(),
-            ends: self.ends,
-            avoid: Avoid::new(),
-            joint: 0,
-            max_seen: self.max_seen / 2,
-        };
+        let mut roomy = Follower::new(
+            self.product,
+            self.first.clone(),
+            self.goal_chains.clone(),
+            self.ends,
+        );
+        roomy.max_seen = self.max_seen / 2;
         let whole = std::mem::replace(&mut self.max_seen, roomy.max_seen);
         let taken = self.lanes_of(&mut roomy, reroutes, cap, attempt, first);
         self.max_seen = whole;
