@@ -116,15 +116,30 @@ impl Obstacles {
             if !self.aabbs[i].intersects(&seg_box) {
                 return false;
             }
-            let (s, iso) = &self.shapes[i];
-            query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
-                .expect("parry supports capsule against box, ball, capsule, cylinder, half-space")
-                <= radius
+            self.segment_distance(&seg, i) <= radius
         })
     }
 
+    /// Distance between the segment `seg` (a capsule of radius 0) and obstacle `i` (0 where
+    /// they meet): in closed form for a box ([`segment_box_distance`]: GJK's iterations cost
+    /// ten times more), else parry's.
+    fn segment_distance(&self, seg: &Capsule, i: usize) -> f64 {
+        let (s, iso) = &self.shapes[i];
+        match s.as_cuboid() {
+            Some(c) => segment_box_distance(
+                &iso.inverse_transform_point(&seg.segment.a).coords,
+                &iso.inverse_transform_point(&seg.segment.b).coords,
+                &c.half_extents,
+            ),
+            None => query::distance(&Isometry3::identity(), seg, iso, s.as_ref())
+                .expect("parry supports capsule against box, ball, capsule, cylinder, half-space"),
+        }
+    }
+
     /// A cheap lower bound of the gap between the capsule `a`-`b` of `radius` and obstacle
-    /// `i`: the gap between their bounding boxes, less the radius.
+    /// `i` ([`Obstacles::capsule_signed_distance`]): the gap between their bounding boxes,
+    /// less the radius; minus infinity where the boxes meet (the capsule may be inside the
+    /// obstacle deeper than its radius).
     pub fn capsule_gap_bound(
         &self,
         a: &Vector3<f64>,
@@ -140,6 +155,9 @@ impl Obstacles {
                 g * g
             })
             .sum();
+        if d2 == 0.0 {
+            return f64::NEG_INFINITY;
+        }
         d2.sqrt() - radius
     }
 
@@ -153,20 +171,8 @@ impl Obstacles {
         i: usize,
     ) -> f64 {
         let (s, iso) = &self.shapes[i];
-        let d = match s.as_cuboid() {
-            // A box: the exact distance in closed form (GJK's iterations cost ten times more,
-            // and the shortening asks this for every arm at every configuration it checks).
-            Some(c) => segment_box_distance(
-                &iso.inverse_transform_point(&Point3::from(*a)).coords,
-                &iso.inverse_transform_point(&Point3::from(*b)).coords,
-                &c.half_extents,
-            ),
-            None => {
-                let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
-                query::distance(&Isometry3::identity(), &seg, iso, s.as_ref())
-                    .expect("supported shape pair")
-            }
-        };
+        // (The shortening asks this for every arm at every configuration it checks.)
+        let d = self.segment_distance(&Capsule::new(Point3::from(*a), Point3::from(*b), 0.0), i);
         if d > 0.0 {
             return d - radius;
         }
