@@ -7,6 +7,8 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::held::{WpTerms, held_shortenable};
+
+mod floor;
 use super::{MAX_TURN, PROBES, ShortenInputs};
 use crate::apart::axis_distance;
 use crate::continuous::{ChainTravel, forward, interpolate_qpos, joint_turn, quat_at};
@@ -234,30 +236,29 @@ impl<'a> Checker<'a> {
         self.steps_to(ends, mid, to, splits - 1, out)
     }
 
-    /// The least arm-obstacle clearance of the free manipulators' arms at joint points `pts`
+    /// The least obstacle clearance of arm `k` of manipulator `mi` at joint points `pts`
     /// where it may come below `floor` (infinity where nothing does), and a lower bound of
     /// it (exact where measured, the bounding boxes' gap elsewhere).
-    fn obstacle_gaps(&self, pts: &[Vec<Vector3<f64>>], floor: f64) -> (f64, f64) {
+    fn obstacle_gaps(
+        &self,
+        pts: &[Vec<Vector3<f64>>],
+        (mi, k): (usize, usize),
+        floor: f64,
+    ) -> (f64, f64) {
         let obstacles = self.inp.obstacles;
+        let arm = &self.inp.scene.manipulators[mi].arms[k];
+        let (a, b) = (&pts[mi][k], &pts[mi][k + 1]);
         let (mut least, mut lower) = (f64::INFINITY, f64::INFINITY);
-        for (mi, m) in self.inp.scene.manipulators.iter().enumerate() {
-            if !self.free[mi] {
+        for i in 0..obstacles.len() {
+            // Only what may come below the floor counts (the bound is cheap).
+            let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i);
+            if bound >= floor {
+                lower = lower.min(bound);
                 continue;
             }
-            for (k, arm) in m.arms.iter().enumerate() {
-                let (a, b) = (&pts[mi][k], &pts[mi][k + 1]);
-                for i in 0..obstacles.len() {
-                    // Only what may come below the floor counts (the bound is cheap).
-                    let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i);
-                    if bound >= floor {
-                        lower = lower.min(bound);
-                        continue;
-                    }
-                    let d = obstacles.capsule_signed_distance(a, b, arm.radius, i);
-                    least = least.min(d);
-                    lower = lower.min(d);
-                }
-            }
+            let d = obstacles.capsule_signed_distance(a, b, arm.radius, i);
+            least = least.min(d);
+            lower = lower.min(d);
         }
         (least, lower)
     }
@@ -536,72 +537,7 @@ impl<'a> Checker<'a> {
         let margins = self.margins();
         // Each step on its own (in parallel; collected in order, so the same on every run).
         self.floors = (qs.par_windows(2))
-            .map(|w| {
-                if self.straight_ok(&w[0], &w[1], margins) {
-                    return margins;
-                }
-                let mut need = margins;
-                // Samples at 1/n, 2/n, ..., 1 of the way: no arm point moves more than the
-                // sample length between two.
-                let rates = self.rates(&w[0], &w[1]);
-                let fastest = rates.fastest();
-                let n = ((fastest / self.sample_len).ceil() as usize).clamp(1, 100_000);
-                // Every gap changes no faster than what it measures moves (the arm-obstacle
-                // gaps at the fastest arm's rate, an arm pair's at its pair rate, the
-                // work-piece's from the arms at twice the fastest rate): a gap that its last
-                // measurement keeps, at that rate, above the need (with a hair to spare) cannot
-                // lower it there, and is not measured. The floor is the same as with every
-                // gap measured at every sample, found sooner.
-                let keeps = |last: Option<(f64, f64)>, rate: f64, floor: f64, f: f64| {
-                    last.is_some_and(|(f0, g)| g - rate * (f - f0) >= floor + 2e-9)
-                };
-                let mut last_obstacle = None;
-                let mut last_pairs = vec![None; self.pairs.len()];
-                let (mut last_wp_arms, mut last_piece) = (None, None);
-                let wp = self.wp.as_ref();
-                let wp_arms = wp.is_some_and(|w| !w.pairs.is_empty());
-                let wp_moves = wp.is_some_and(|w| w.moves);
-                for s in 0..=n {
-                    let f = s as f64 / n as f64;
-                    let obstacle = !keeps(last_obstacle, fastest, need.obstacle, f);
-                    let pair_due = |p: usize| !keeps(last_pairs[p], rates.pairs[p], need.arms, f);
-                    let pairs = (0..self.pairs.len()).any(pair_due);
-                    let wp_arm = wp_arms && !keeps(last_wp_arms, 2.0 * fastest, need.arms, f);
-                    let piece = wp_moves && !keeps(last_piece, fastest, need.piece, f);
-                    if !(obstacle || pairs || wp_arm || piece) {
-                        continue;
-                    }
-                    let q = if s == 0 {
-                        w[0].clone()
-                    } else {
-                        self.at(&w[0], &w[1], f)
-                    };
-                    let pts = self.points(&q);
-                    if obstacle {
-                        let (least, lower) = self.obstacle_gaps(&pts, need.obstacle);
-                        need.obstacle = need.obstacle.min(least - 1e-9);
-                        last_obstacle = Some((f, lower));
-                    }
-                    for (p, last) in last_pairs.iter_mut().enumerate() {
-                        if !keeps(*last, rates.pairs[p], need.arms, f) {
-                            let g = self.pair_gap(&pts, p);
-                            need.arms = need.arms.min(g - 1e-9);
-                            *last = Some((f, g));
-                        }
-                    }
-                    if let (Some(w), true) = (wp, wp_arm) {
-                        let g = self.wp_arm_gap(w, &q, &pts);
-                        need.arms = need.arms.min(g - 1e-9);
-                        last_wp_arms = Some((f, g));
-                    }
-                    if let (Some(w), true) = (wp, piece) {
-                        let g = w.obstacle_gap(&w.iso(&q), self.inp.obstacles, need.piece + 1.0);
-                        need.piece = need.piece.min(g - 1e-9);
-                        last_piece = Some((f, g));
-                    }
-                }
-                need
-            })
+            .map(|w| self.step_floor(&w[0], &w[1], margins))
             .collect();
     }
 
