@@ -194,32 +194,43 @@ impl<'a> Checker<'a> {
     /// long (the closing jumps).
     pub(super) fn shortcut_steps(&self, a: &[f64], b: &[f64]) -> Option<Vec<Vec<f64>>> {
         let n = self.steps_between(a, b, self.inp.grid.cell);
+        // The closings at the even fractions on the pool (each on its own), then the halves,
+        // where needed, one after another: the same steps as closing them in turn.
+        let evens: Vec<Option<Vec<f64>>> = (1..=n)
+            .into_par_iter()
+            .map(|s| self.closed_to((a, b), s as f64 / n as f64))
+            .collect();
         let mut out: Vec<Vec<f64>> = Vec::with_capacity(n);
         let mut from = 0.0;
-        for s in 1..=n {
+        for (s, q) in (1..=n).zip(evens) {
             let to = s as f64 / n as f64;
-            self.steps_to((a, b), from, to, SPLITS, &mut out)?;
+            self.steps_to((a, b), (from, to), q?, SPLITS, &mut out)?;
             from = to;
         }
         Some(out)
     }
 
+    /// [`Checker::closed_at`] a fraction `to` of the way along the shortcut `ends` (the end
+    /// itself at 1).
+    fn closed_to(&self, ends: (&[f64], &[f64]), to: f64) -> Option<Vec<f64>> {
+        if to >= 1.0 {
+            Some(ends.1.to_vec())
+        } else {
+            self.closed_at(ends.0, ends.1, to)
+        }
+    }
+
     /// Push onto `out` the steps of the shortcut `ends` from fraction `from` (the last step
-    /// in `out`, or `ends.0`) to `to`, halving the way up to `splits` times while a step is
-    /// too long ([`Checker::shortcut_steps`]).
+    /// in `out`, or `ends.0`) to `to` (where it is `q`), halving the way up to `splits` times
+    /// while a step is too long ([`Checker::shortcut_steps`]).
     fn steps_to(
         &self,
         ends: (&[f64], &[f64]),
-        from: f64,
-        to: f64,
+        (from, to): (f64, f64),
+        q: Vec<f64>,
         splits: usize,
         out: &mut Vec<Vec<f64>>,
     ) -> Option<()> {
-        let q = if to >= 1.0 {
-            ends.1.to_vec()
-        } else {
-            self.closed_at(ends.0, ends.1, to)?
-        };
         let prev = out.last().map_or(ends.0, |p| p.as_slice());
         let cell = self.inp.grid.cell;
         if self.chord(prev, &q) <= 1.25 * cell
@@ -232,8 +243,9 @@ impl<'a> Checker<'a> {
             return None;
         }
         let mid = (from + to) / 2.0;
-        self.steps_to(ends, from, mid, splits - 1, out)?;
-        self.steps_to(ends, mid, to, splits - 1, out)
+        let at_mid = self.closed_to(ends, mid)?;
+        self.steps_to(ends, (from, mid), at_mid, splits - 1, out)?;
+        self.steps_to(ends, (mid, to), q, splits - 1, out)
     }
 
     /// The least obstacle clearance of arm `k` of manipulator `mi` at joint points `pts`
@@ -469,14 +481,11 @@ impl<'a> Checker<'a> {
         let Some(steps) = self.shortcut_steps(a, b) else {
             return false;
         };
-        let mut prev = a;
-        for q in &steps {
-            if !self.straight_ok(prev, q, need) {
-                return false;
-            }
-            prev = q;
-        }
-        true
+        // Every step on its own (each starts where the one before ends, checked there), on
+        // the pool: the same answer as one after another.
+        let starts = std::iter::once(a).chain(steps.iter().map(Vec::as_slice));
+        let moves: Vec<(&[f64], &[f64])> = starts.zip(steps.iter().map(Vec::as_slice)).collect();
+        moves.par_iter().all(|&(p, q)| self.straight_ok(p, q, need))
     }
 
     /// Whether the straight motion from `a` (which keeps every guarantee) to `b` keeps every
