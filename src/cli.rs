@@ -47,13 +47,14 @@ pub(crate) fn cap_threads(flag: &str, n: usize) -> usize {
 }
 
 /// Size rayon's global pool (`--threads`, already checked by [`parse_threads`] and capped by
-/// [`cap_threads`]); none keeps the default (all cores).
+/// [`cap_threads`]); none keeps the default (all cores). Its workers get the main thread's
+/// stack size (8 MiB): `bfa plan` runs the whole planner on one of them.
 pub(crate) fn use_threads(threads: Option<usize>) {
+    let mut pool = rayon::ThreadPoolBuilder::new().stack_size(8 << 20);
     if let Some(n) = threads {
-        let _ = rayon::ThreadPoolBuilder::new()
-            .num_threads(cap_threads("--threads", n))
-            .build_global();
+        pool = pool.num_threads(cap_threads("--threads", n));
     }
+    let _ = pool.build_global();
 }
 
 /// Parse a byte count with an optional K, M, G or T suffix (powers of 1024).
@@ -73,4 +74,19 @@ pub(crate) fn parse_bytes(s: &str) -> Result<u64, String> {
         return Err(format!("'{s}' must be positive"));
     }
     Ok((v * mul as f64) as u64)
+}
+
+/// The progress bar of `bfa plan` (clearance and tower, counted in arms); hidden when `quiet`.
+pub(crate) fn arms_bar(quiet: bool) -> indicatif::ProgressBar {
+    use indicatif::{ProgressBar, ProgressStyle};
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(0);
+    b.set_style(
+        ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} arms ({elapsed})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    b
 }

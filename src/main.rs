@@ -407,33 +407,27 @@ fn plan_cmd(
     out: Option<&std::path::Path>,
     quiet: bool,
 ) -> anyhow::Result<u8> {
-    use indicatif::{ProgressBar, ProgressStyle};
     let t0 = std::time::Instant::now();
     let model = bfa::mjcf::load(path)?;
     let load_seconds = t0.elapsed().as_secs_f64();
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(0);
-        b.set_style(
-            ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} arms ({elapsed})")
-                .expect("valid template")
-                .progress_chars("=> "),
-        );
-        b
-    };
-    let mut plan = bfa::plan::plan(&model.scene, opts, |p| match p {
-        bfa::plan::Progress::Clearance { done, total } => {
-            bar.set_message("clearance");
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        }
-        bfa::plan::Progress::Tower { done, total } => {
-            bar.set_message("tower");
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        }
-    })?;
+    let bar = cli::arms_bar(quiet);
+    // The planner runs on a worker of the pool: its parallel parts then share their work
+    // with the other workers directly, instead of handing each part over from this thread.
+    let planned = rayon::scope(|_| {
+        bfa::plan::plan(&model.scene, opts, |p| match p {
+            bfa::plan::Progress::Clearance { done, total } => {
+                bar.set_message("clearance");
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            }
+            bfa::plan::Progress::Tower { done, total } => {
+                bar.set_message("tower");
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            }
+        })
+    });
+    let mut plan = planned?;
     bar.finish_and_clear();
     plan.figures.load_seconds = load_seconds;
     let json = serde_json::to_string_pretty(&plan)?;
