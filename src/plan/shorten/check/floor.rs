@@ -1,7 +1,8 @@
 //! The floor of one step of the unshortened plan ([`Checker::settle`]): how close the plan
 //! itself comes, in that step, to the obstacles and between arms, at the harness's spacing.
 
-use super::{Checker, Need};
+use super::{Checker, Need, Rates};
+use crate::continuous::forward;
 
 /// One gap a floor is the least of, with the rate at which it may change along the step
 /// (metres per unit of the way).
@@ -17,9 +18,13 @@ enum Gap {
     Piece,
 }
 
+/// A gap at a measured sample: its value (or a lower bound of it), and for an arm's gap from
+/// the obstacles the arm's speed there (metres per unit of the way; 0 for the other gaps).
+type At = (f64, f64);
+
 /// A gap still to be looked at inside a stretch of samples: its index in the step's gaps and
-/// its values (or lower bounds) at the stretch's two ends.
-type Ends = (usize, f64, f64);
+/// what was measured at the stretch's two ends.
+type Ends = (usize, At, At);
 
 impl Checker<'_> {
     /// The floor of the step from `a` to `b`: `margins`, or, where the straight check at the
@@ -29,11 +34,12 @@ impl Checker<'_> {
     ///
     /// Branch and bound over the samples ([`least_over`]): a stretch between two measured
     /// samples is split (its middle sample measured) only for the gaps that could come below
-    /// their floor so far inside it, given their values at its ends and the rate they change
-    /// at (each arm's own rate against the obstacles). So the floor is the least over every
-    /// sample, with fewer of them measured: on fig. 6 at 15 cm, 20,510 configurations for
-    /// the 30 steps that come closer than the margins, against 32,767 when every sample was
-    /// asked whether a gap might be near the floor.
+    /// their floor so far inside it, given what they are at its ends and how fast they can
+    /// change (an arm against the obstacles: its own rate, and its speed at each end). So the
+    /// floor is the least over every sample, with fewer of them measured: on fig. 6 at
+    /// 15 cm, 4,810 configurations for the 30 steps that come closer than the margins
+    /// (20,510 with the rates alone), against 32,767 when every sample was asked whether a
+    /// gap might be near the floor; at 60 cm 504 (4,267).
     pub(super) fn step_floor(&self, a: &[f64], b: &[f64], margins: Need) -> Need {
         if self.straight_ok(a, b, margins) {
             return margins;
@@ -71,17 +77,30 @@ impl Checker<'_> {
             Gap::Pair(_) | Gap::WpArms => need.arms,
             Gap::Piece => need.piece,
         };
+        // Whether gap `i` surely keeps above its floor inside a stretch of `span` (a fraction
+        // of the way) between two measured samples: falling at its rate from both ends, or,
+        // for an arm against the obstacles, moving from each end at its speed there
+        // ([`crate::continuous::ChainTravel::room_fraction`], the straight check's own bound, which holds either
+        // way along the line).
+        let keeps = |need: &Need, i: usize, (g0, v0): At, (g1, v1): At, span: f64| {
+            let low = floor(need, gaps[i]) + 2e-9;
+            if (g0 + g1 - rate(gaps[i]) * span) / 2.0 >= low {
+                return true;
+            }
+            match gaps[i] {
+                Gap::Obstacles(mi, k) if g0 >= low && g1 >= low => {
+                    let chain = &rates.chains[mi];
+                    chain.room_fraction(k, v0, g0 - low) + chain.room_fraction(k, v1, g1 - low)
+                        >= span
+                }
+                _ => false,
+            }
+        };
         let mut need = margins;
         let measure = |need: &mut Need, s: usize, which: &[usize]| {
-            self.measure((a, b, n), s, (&gaps, which), need)
+            self.measure((a, b, n), (s, &rates), (&gaps, which), need)
         };
-        least_over(
-            (n, gaps.len()),
-            |i| rate(gaps[i]),
-            |need: &Need, i| floor(need, gaps[i]),
-            measure,
-            &mut need,
-        );
+        least_over((n, gaps.len()), keeps, measure, &mut need);
         need
     }
 
@@ -91,27 +110,32 @@ impl Checker<'_> {
     fn measure(
         &self,
         (a, b, n): (&[f64], &[f64], usize),
-        s: usize,
+        (s, rates): (usize, &Rates),
         (gaps, which): (&[Gap], &[usize]),
         need: &mut Need,
-    ) -> Vec<f64> {
+    ) -> Vec<At> {
         let q = if s == 0 {
             a.to_vec()
         } else {
             self.at(a, b, s as f64 / n as f64)
         };
-        let pts = self.points(&q);
+        let mans = &self.inp.scene.manipulators;
+        let (pts, quats): (Vec<_>, Vec<_>) = mans.iter().map(|m| forward(m, &q)).unzip();
+        // Every arm's speed here, per manipulator, when one is needed.
+        let mut speeds: Vec<Option<Vec<f64>>> = vec![None; mans.len()];
         (which.iter())
             .map(|&i| match gaps[i] {
                 Gap::Obstacles(mi, k) => {
                     let (least, lower) = self.obstacle_gaps(&pts, (mi, k), need.obstacle);
                     need.obstacle = need.obstacle.min(least - 1e-9);
-                    lower
+                    let v = speeds[mi]
+                        .get_or_insert_with(|| rates.chains[mi].speeds_at(&pts[mi], &quats[mi]));
+                    (lower, v[k])
                 }
                 Gap::Pair(p) => {
                     let g = self.pair_gap(&pts, p);
                     need.arms = need.arms.min(g - 1e-9);
-                    g
+                    (g, 0.0)
                 }
                 Gap::WpArms => {
                     let w = self
@@ -120,7 +144,7 @@ impl Checker<'_> {
                         .expect("a work-piece gap has its work-piece");
                     let g = self.wp_arm_gap(w, &q, &pts);
                     need.arms = need.arms.min(g - 1e-9);
-                    g
+                    (g, 0.0)
                 }
                 Gap::Piece => {
                     let w = self
@@ -129,7 +153,7 @@ impl Checker<'_> {
                         .expect("a work-piece gap has its work-piece");
                     let g = w.obstacle_gap(&w.iso(&q), self.inp.obstacles, need.piece + 1.0);
                     need.piece = need.piece.min(g - 1e-9);
-                    g
+                    (g, 0.0)
                 }
             })
             .collect()
@@ -138,16 +162,15 @@ impl Checker<'_> {
 
 /// Branch and bound over the samples 0..=n of a step for `count` gaps: every gap measured at
 /// both ends, then a stretch between two measured samples split (its middle sample measured,
-/// `measure(state, s, which)` returning the values of the gaps `which` at sample `s` and
-/// lowering their floors in `state`) for the gaps that could come below their `floor` so far
-/// inside it: a gap changes by at most `rate(i)` per unit of the way (the whole step is one),
-/// so inside a stretch it is at least what falling at its rate from both ends leaves. Every
-/// sample whose gap could lower a floor by more than a hair is measured.
+/// `measure(state, s, which)` returning what it finds of the gaps `which` at sample `s` and
+/// lowering their floors in `state`) for the gaps that could come below their floor so far
+/// inside it: the others are those `keeps(state, i, end, end, span)` proves to stay above it
+/// over the stretch (`span` a fraction of the way, the whole step being one). Every sample
+/// whose gap could lower a floor by more than a hair is measured.
 fn least_over<S>(
     (n, count): (usize, usize),
-    rate: impl Fn(usize) -> f64,
-    floor: impl Fn(&S, usize) -> f64,
-    mut measure: impl FnMut(&mut S, usize, &[usize]) -> Vec<f64>,
+    keeps: impl Fn(&S, usize, At, At, f64) -> bool,
+    mut measure: impl FnMut(&mut S, usize, &[usize]) -> Vec<At>,
     state: &mut S,
 ) {
     let all: Vec<usize> = (0..count).collect();
@@ -164,7 +187,7 @@ fn least_over<S>(
         }
         let span = (s1 - s0) as f64 / n as f64;
         let due: Vec<Ends> = (ends.into_iter())
-            .filter(|&(i, g0, g1)| (g0 + g1 - rate(i) * span) / 2.0 < floor(state, i) + 2e-9)
+            .filter(|&(i, g0, g1)| !keeps(state, i, g0, g1, span))
             .collect();
         if due.is_empty() {
             continue;
@@ -305,15 +328,16 @@ mod tests {
             let mut floors = vec![start; count];
             least_over(
                 (n, count),
-                |i| gaps[i].2,
-                |fl: &Vec<f64>, i| fl[i],
+                |fl: &Vec<f64>, i, (g0, _), (g1, _), span| {
+                    (g0 + g1 - gaps[i].2 * span) / 2.0 >= fl[i] + 2e-9
+                },
                 |fl: &mut Vec<f64>, s, which| {
                     measured += which.len();
                     (which.iter())
                         .map(|&i| {
                             let g = value(i, s);
                             fl[i] = fl[i].min(g);
-                            g
+                            (g, 0.0)
                         })
                         .collect()
                 },
