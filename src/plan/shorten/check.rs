@@ -7,12 +7,12 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::held::{WpTerms, held_shortenable};
-
-mod floor;
 use super::{MAX_TURN, PROBES, ShortenInputs};
 use crate::apart::axis_distance;
 use crate::continuous::{ChainTravel, forward, interpolate_qpos, joint_turn, quat_at};
 use crate::scene::{Constraint, JointKind, Scene};
+
+mod floor;
 
 /// How many times [`Checker::shortcut_steps`] halves a step of a held shortcut at most.
 const SPLITS: usize = 5;

@@ -80,7 +80,7 @@ impl Checker<'_> {
         // Whether gap `i` surely keeps above its floor inside a stretch of `span` (a fraction
         // of the way) between two measured samples: falling at its rate from both ends, or,
         // for an arm against the obstacles, moving from each end at its speed there
-        // ([`crate::continuous::ChainTravel::room_fraction`], the straight check's own bound, which holds either
+        // (`ChainTravel::room_fraction`, the straight check's own bound, which holds either
         // way along the line).
         let keeps = |need: &Need, i: usize, (g0, v0): At, (g1, v1): At, span: f64| {
             let low = floor(need, gaps[i]) + 2e-9;
