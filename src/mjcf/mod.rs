@@ -271,6 +271,13 @@ fn mat_quat(a: &[f64; 9]) -> Option<UnitQuaternion<f64>> {
     Some(UnitQuaternion::from_matrix(&m))
 }
 
+/// The scene of the bundled model `models/NAME.xml` (the unit tests' fixtures).
+#[cfg(test)]
+pub(crate) fn bundled_scene(name: &str) -> Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.xml"));
+    load(&path).expect("the bundled model loads").scene
+}
+
 /// Load and check a model. See the module docs for the convention.
 pub fn load(path: &Path) -> Result<LoadedModel, ModelError> {
     let bytes = std::fs::read(path).map_err(|error| ModelError::Io {

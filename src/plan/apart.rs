@@ -596,13 +596,7 @@ mod tests {
     /// hold nothing: checking every one finds the same first hit, or none.
     #[test]
     fn the_checks_skipped_on_a_step_hold_no_contact() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/models/fig6_corridor_18arms_gap20.xml"
-        );
-        let scene = crate::mjcf::load(std::path::Path::new(path))
-            .expect("the bundled model loads")
-            .scene;
+        let scene = crate::mjcf::bundled_scene("fig6_corridor_18arms_gap20");
         let m = &scene.manipulators[0];
         let mans = std::slice::from_ref(m);
         let obstacles = Obstacles::new(&scene.obstacles);

@@ -220,13 +220,7 @@ mod tests {
     /// every sample finds.
     #[test]
     fn the_floor_is_the_least_gap_over_every_sample() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/models/fig6_corridor_18arms_gap20.xml"
-        );
-        let scene = crate::mjcf::load(std::path::Path::new(path))
-            .expect("the bundled model loads")
-            .scene;
+        let scene = crate::mjcf::bundled_scene("fig6_corridor_18arms_gap20");
         let obstacles = Obstacles::new(&scene.obstacles);
         let grid = Grid {
             origin: nalgebra::Vector3::zeros(),
