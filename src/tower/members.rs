@@ -52,26 +52,35 @@ impl StepSets {
 }
 
 /// The members of a level turned round: for every node of the level above, the nodes of
-/// `lvl` it is a member of, in increasing order.
+/// `lvl` it is a member of, in increasing order, among the nodes a search can meet (the
+/// members of its walk's nodes: a level can hold millions of members, a walk's nodes a few
+/// thousand).
 pub(super) struct Owners {
     first: Vec<u32>,
     list: Vec<u32>,
 }
 
 impl Owners {
-    /// The owners in `lvl` of each of the `above` nodes of the level above.
-    pub(super) fn new(lvl: &Level, above: usize) -> Owners {
+    /// The owners among `nodes` of `lvl` (sorted, distinct) of each of the `above` nodes of
+    /// the level above.
+    pub(super) fn among(lvl: &Level, nodes: &[u32], above: usize) -> Owners {
+        debug_assert!(
+            nodes.windows(2).all(|w| w[0] < w[1]),
+            "nodes sorted, distinct"
+        );
         let mut first = vec![0u32; above + 1];
-        for &m in &lvl.mem {
-            first[m as usize + 1] += 1;
+        for &n in nodes {
+            for &m in lvl.members(n) {
+                first[m as usize + 1] += 1;
+            }
         }
         for i in 0..above {
             first[i + 1] += first[i];
         }
         let mut fill = first.clone();
-        let mut list = vec![0u32; lvl.mem.len()];
+        let mut list = vec![0u32; first[above] as usize];
         // Nodes in increasing order, so every list comes out sorted.
-        for n in 0..lvl.len() as u32 {
+        for &n in nodes {
             for &m in lvl.members(n) {
                 list[fill[m as usize] as usize] = n;
                 fill[m as usize] += 1;
@@ -116,12 +125,16 @@ mod tests {
                 assert_eq!(sets.has(t, u), want, "step {t}, node {u}");
             }
         }
-        let owners = Owners::new(&lvl, above);
-        for m in 0..above as u32 {
-            let want: Vec<u32> = (0..mem.len() as u32)
-                .filter(|&n| lvl.members(n).contains(&m))
-                .collect();
-            assert_eq!(owners.of(m), &want[..], "node {m}");
+        for among in [vec![0, 1, 2, 3], vec![0, 2], vec![3], vec![]] {
+            let owners = Owners::among(&lvl, &among, above);
+            for m in 0..above as u32 {
+                let want: Vec<u32> = among
+                    .iter()
+                    .copied()
+                    .filter(|&n| lvl.members(n).contains(&m))
+                    .collect();
+                assert_eq!(owners.of(m), &want[..], "node {m} among {among:?}");
+            }
         }
     }
 }
