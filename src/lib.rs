@@ -37,3 +37,11 @@ pub mod scene;
 pub mod tower;
 pub mod verdict;
 pub mod workpiece;
+
+/// The hash map of the planner's searches and caches: foldhash's fast hasher, with a fixed
+/// seed. Maps of this kind are only looked up (or their contents sorted before use), so
+/// nothing that comes out depends on the hasher or its seed.
+pub(crate) type FastMap<K, V> = std::collections::HashMap<K, V, foldhash::fast::FixedState>;
+
+/// The hash set that goes with [`FastMap`].
+pub(crate) type FastSet<K> = std::collections::HashSet<K, foldhash::fast::FixedState>;

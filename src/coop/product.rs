@@ -37,7 +37,7 @@ impl Mark {
 
 /// Every state a [`Product::search`] reached. (A fast hash: read by key, or its keys sorted,
 /// so its order cannot reach a result.)
-pub(super) type Reached = ahash::AHashMap<State, Mark>;
+pub(super) type Reached = crate::FastMap<State, Mark>;
 
 /// Packs product nodes: `bits[0]` for the pose key, `bits[m + 1]` for manipulator `m`.
 struct Codec {
@@ -91,8 +91,8 @@ pub(super) enum Relax {
 /// keys, and single product states (a pose with those top nodes).
 #[derive(Debug, Clone, Default)]
 pub(super) struct Avoid {
-    pub(super) poses: ahash::AHashSet<u32>,
-    pub(super) states: ahash::AHashSet<State>,
+    pub(super) poses: crate::FastSet<u32>,
+    pub(super) states: crate::FastSet<State>,
     /// Price a state by the room its top nodes leave the following ([`Product::tightness`]),
     /// not by its step alone.
     pub(super) roomy: bool,

@@ -27,7 +27,7 @@ pub(super) struct Projections {
 
 /// The fits of [`Projections`], by (manipulator, grid configuration). Only looked up, never
 /// iterated: its order cannot reach the plan.
-type Fits = ahash::AHashMap<(usize, Vec<Point>), Vec<Vector3<f64>>>;
+type Fits = crate::FastMap<(usize, Vec<Point>), Vec<Vector3<f64>>>;
 
 impl Projections {
     /// The exact chain of manipulator `mi` at grid configuration `chain` (joints base first).

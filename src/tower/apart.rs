@@ -499,10 +499,10 @@ impl Price {
 
 /// Every state [`search`] has met. (A fast hash: only looked up, never iterated, so its
 /// order cannot reach the walk.)
-type Seen<S> = ahash::AHashMap<(u32, S), Mark<S>>;
+type Seen<S> = crate::FastMap<(u32, S), Mark<S>>;
 
 /// How often each fixed arm blocked a state, by the state's step.
-type Blocked = ahash::AHashMap<(usize, usize), usize>;
+type Blocked = crate::FastMap<(usize, usize), usize>;
 
 /// What [`search`] looks for: the last step of the walk below, the first and last state of
 /// the new levels, and how many states it may expand.
@@ -664,7 +664,7 @@ pub(crate) fn expand_apart2(
     let pa = |u: u32| grid.point(a_lvl.node_pos[u as usize] as usize);
     let pb = |u: u32| grid.point(b_lvl.node_pos[u as usize] as usize);
     let lower =
-        std::cell::RefCell::new(ahash::AHashMap::<(usize, u32), Result<usize, usize>>::default());
+        std::cell::RefCell::new(crate::FastMap::<(usize, u32), Result<usize, usize>>::default());
     let nodes: Vec<u32> = (0..=last).map(node).collect();
     let sets = StepSets::new(walk_lvl, &nodes, a_lvl.len());
     // Arm k - 1's end is always a member of the walk's node: only those nodes' owners count.

@@ -92,7 +92,7 @@ impl ShellUp {
 /// set), labels in order of their first offset.
 #[derive(Default)]
 pub(super) struct MaskLabels {
-    seen: std::sync::Mutex<ahash::AHashMap<Vec<u64>, std::sync::Arc<Vec<u32>>>>,
+    seen: std::sync::Mutex<crate::FastMap<Vec<u64>, std::sync::Arc<Vec<u32>>>>,
 }
 
 impl MaskLabels {

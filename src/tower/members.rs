@@ -25,7 +25,7 @@ impl StepSets {
     /// The members in `lvl` of the nodes `nodes` (one per step), as sets over `above` nodes.
     pub(super) fn new(lvl: &Level, nodes: &[u32], above: usize) -> StepSets {
         let words = above.div_ceil(64).max(1);
-        let mut made: ahash::AHashMap<u32, u32> = ahash::AHashMap::default();
+        let mut made: crate::FastMap<u32, u32> = crate::FastMap::default();
         let mut bits = Vec::new();
         let slot = nodes
             .iter()
