@@ -540,6 +540,20 @@ impl AttitudeTable {
         self.bits[r as usize * self.words_per_point + k / 64] >> (k % 64) & 1 == 1
     }
 
+    /// The clear bits of every attitude at point `i` (offset `k` is bit `k % 64` of word
+    /// `k / 64`), for a reader that asks about many offsets of one point.
+    ///
+    /// Panics when the table was not evaluated at point `i` (see [`AttitudeTable`]).
+    #[inline]
+    pub fn words(&self, i: usize) -> &[u64] {
+        let r = self.row[i];
+        if r == NO_ROW {
+            not_evaluated(i);
+        }
+        let from = r as usize * self.words_per_point;
+        &self.bits[from..from + self.words_per_point]
+    }
+
     /// Whether the table was evaluated at grid point `i`.
     #[inline]
     pub fn evaluated(&self, i: usize) -> bool {

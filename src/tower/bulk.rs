@@ -6,7 +6,9 @@
 use rayon::prelude::*;
 
 use super::NONE;
-use super::components::{Local, MaskLabels, PointComps, ShellUp, local_components, unite};
+use super::components::{
+    Local, MaskLabels, PointComps, ShellUp, local_components, lone_nodes, unite,
+};
 use super::level::{ArmSpace, Level};
 use super::pairs::{Blocks, PairEdges, Pairs, pair_edges};
 use super::within::{Within, candidates};
@@ -99,6 +101,7 @@ pub(super) fn build_reachable(
     let mut clock = PhaseClock::new();
     let cands = candidates(grid, &pts, arm.shell, above, within, x_start);
     clock.lap("candidates");
+    let lone = lone_nodes(above, v);
     let local = Local {
         grid,
         pts: &pts,
@@ -107,6 +110,7 @@ pub(super) fn build_reachable(
         masks: &masks,
         above,
         blocks,
+        lone: &lone,
     };
     let held = held_components(&local, &cands, budget_bytes)?;
     clock.lap("components");

@@ -136,7 +136,7 @@ impl MaskLabels {
 
 /// What [`local_components`] reads, the same at every point of one level: the grid and its
 /// point table, the arm, the shell's adjacency and the shell patterns seen so far, and the
-/// level above with its [`Blocks`].
+/// level above with its [`Blocks`] and [`lone_nodes`].
 #[derive(Clone, Copy)]
 pub(super) struct Local<'s> {
     pub(super) grid: &'s Grid,
@@ -146,6 +146,28 @@ pub(super) struct Local<'s> {
     pub(super) masks: &'s MaskLabels,
     pub(super) above: &'s Level,
     pub(super) blocks: &'s Blocks,
+    pub(super) lone: &'s [u32],
+}
+
+/// A point of [`lone_nodes`] that holds no node.
+const EMPTY: u32 = NONE;
+/// A point of [`lone_nodes`] that holds several nodes, or one that is not complete.
+const MANY: u32 = NONE - 1;
+
+/// Per grid point of `lvl` (`v` of them): its node where the point is simple (one node, and
+/// complete), else [`EMPTY`] or [`MANY`]. One look-up in place of three for every shell
+/// position [`local_components`] visits (millions on a spatial level).
+pub(super) fn lone_nodes(lvl: &Level, v: usize) -> Vec<u32> {
+    (0..v)
+        .map(|p| {
+            let r = lvl.nodes_at(p);
+            match r.len() {
+                0 => EMPTY,
+                1 if lvl.complete[r.start as usize] => r.start,
+                _ => MANY,
+            }
+        })
+        .collect()
 }
 
 /// Steps 1-3 at one point `x`: members and their local components.
@@ -167,6 +189,7 @@ pub(super) fn local_components(cx: &Local, x: usize) -> PointComps {
         masks,
         above,
         blocks,
+        lone,
     } = *cx;
     let shell = arm.shell;
     let xp = pts[x];
@@ -180,22 +203,28 @@ pub(super) fn local_components(cx: &Local, x: usize) -> PointComps {
     let mut mask = vec![0u64; shell.len().div_ceil(64)];
     // Grid index of x + d_k, where clear.
     let mut pix = vec![0u32; shell.len()];
+    let clear = arm.table.words(x);
     for (k, d) in shell.offsets.iter().enumerate() {
         at.push(members.len() as u32);
-        if !arm.table.clear(x, k) {
+        if clear[k / 64] >> (k % 64) & 1 == 0 {
             all_complete = false;
             continue;
         }
-        pix[k] = grid.index(add(xp, *d)) as u32;
-        let nodes = above.nodes_at(pix[k] as usize);
-        if nodes.len() != 1 || !above.complete[nodes.start as usize] {
-            all_complete = false;
-            singles &= nodes.is_empty();
+        let p = grid.index(add(xp, *d));
+        pix[k] = p as u32;
+        match lone[p] {
+            EMPTY => all_complete = false,
+            MANY => {
+                all_complete = false;
+                singles = false;
+                mask[k / 64] |= 1 << (k % 64);
+                members.extend(above.nodes_at(p));
+            }
+            n => {
+                mask[k / 64] |= 1 << (k % 64);
+                members.push(n);
+            }
         }
-        if !nodes.is_empty() {
-            mask[k / 64] |= 1 << (k % 64);
-        }
-        members.extend(nodes);
     }
     at.push(members.len() as u32);
     debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members sorted");
@@ -474,6 +503,7 @@ mod tests {
                 let up = ShellUp::new(arm.shell, &nbr);
                 let masks = MaskLabels::default();
                 let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let lone = lone_nodes(above, grid.len());
                 let cx = Local {
                     grid,
                     pts: &pts,
@@ -482,6 +512,7 @@ mod tests {
                     masks: &masks,
                     above,
                     blocks: &blocks,
+                    lone: &lone,
                 };
                 for (x, p) in pts.iter().enumerate() {
                     let got = local_components(&cx, x);

@@ -309,7 +309,7 @@ mod tests {
     use super::*;
     use crate::grid::cheb;
     use crate::tower::Tower;
-    use crate::tower::components::{Local, MaskLabels, ShellUp, local_components};
+    use crate::tower::components::{Local, MaskLabels, ShellUp, local_components, lone_nodes};
     use crate::tower::testkit::Instance;
     use rand::SeedableRng;
     use rand::rngs::StdRng;
@@ -345,6 +345,7 @@ mod tests {
                 let up = ShellUp::new(arm.shell, &nbr);
                 let masks = MaskLabels::default();
                 let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let lone = lone_nodes(above, grid.len());
                 let cx = Local {
                     grid,
                     pts: &pts,
@@ -353,6 +354,7 @@ mod tests {
                     masks: &masks,
                     above,
                     blocks: &blocks,
+                    lone: &lone,
                 };
                 let (mut held, mut at_point, mut slot, mut base) =
                     (vec![], vec![], vec![], vec![0]);
