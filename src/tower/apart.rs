@@ -667,18 +667,7 @@ pub(crate) fn expand_apart2(
         std::cell::RefCell::new(crate::FastMap::<(usize, u32), Result<usize, usize>>::default());
     let nodes: Vec<u32> = (0..=last).map(node).collect();
     let sets = StepSets::new(walk_lvl, &nodes, a_lvl.len());
-    // Arm k - 1's end is always a member of the walk's node: only those nodes' owners count.
-    let mut walked = nodes.clone();
-    walked.sort_unstable();
-    walked.dedup();
-    let mut reach: Vec<u32> = walked
-        .iter()
-        .flat_map(|&n| walk_lvl.members(n))
-        .copied()
-        .collect();
-    reach.sort_unstable();
-    reach.dedup();
-    let owners = Owners::among(a_lvl, &reach, b_lvl.len());
+    let owners = Owners::among(a_lvl, &StepSets::reach(walk_lvl, &nodes), b_lvl.len());
     // Per node of `a_lvl` while a state's moves are listed: bit 0 where it may be arm k - 1's
     // end at this step, bit 1 at the next (cleared again after).
     let flags = std::cell::RefCell::new((vec![0u8; a_lvl.len()], Vec::<u32>::new()));

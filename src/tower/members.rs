@@ -43,6 +43,22 @@ impl StepSets {
         StepSets { slot, words, bits }
     }
 
+    /// Every member in `lvl` of the nodes `nodes` (one per step), sorted, each once: the
+    /// nodes of the level above that a walk over `nodes` can meet (a two-level search's
+    /// lower arm ends only at them, so only their [`Owners`] count).
+    pub(super) fn reach(lvl: &Level, nodes: &[u32]) -> Vec<u32> {
+        let mut walked = nodes.to_vec();
+        walked.sort_unstable();
+        walked.dedup();
+        let mut reach: Vec<u32> = (walked.iter())
+            .flat_map(|&n| lvl.members(n))
+            .copied()
+            .collect();
+        reach.sort_unstable();
+        reach.dedup();
+        reach
+    }
+
     /// Whether node `u` of the level above is a member of the walk's node at step `t`.
     #[inline]
     pub(super) fn has(&self, t: usize, u: u32) -> bool {
@@ -125,6 +141,8 @@ mod tests {
                 assert_eq!(sets.has(t, u), want, "step {t}, node {u}");
             }
         }
+        // The members a walk over nodes 2, 0, 2 meets: those of 0 and 2, sorted, each once.
+        assert_eq!(StepSets::reach(&lvl, &[2, 0, 2]), vec![0, 3, 64, 129, 130]);
         for among in [vec![0, 1, 2, 3], vec![0, 2], vec![3], vec![]] {
             let owners = Owners::among(&lvl, &among, above);
             for m in 0..above as u32 {
