@@ -100,8 +100,29 @@ pub(super) struct Group<'a> {
     radii: Vec<Vec<f64>>,
     /// Work-piece geoms as parry shapes in the body's frame, with their index.
     shapes: Vec<(usize, SharedShape, Isometry3<f64>)>,
+    /// Per work-piece geom, its bounding sphere: centre in the body's frame, radius.
+    spheres: Vec<(Point3<f64>, f64)>,
     /// Per member: its limited hinges, if any.
     ranges: Vec<Option<HingeRanges>>,
+}
+
+/// The bounding sphere of the parry shape `s` at pose `iso`: centre, radius (infinite for a
+/// half-space).
+fn bounding_sphere(s: &SharedShape, iso: &Isometry3<f64>) -> (Point3<f64>, f64) {
+    let b = s.compute_local_bounding_sphere();
+    (iso * b.center, b.radius)
+}
+
+/// Whether a geom inside the sphere of centre `c` and radius `r` may come nearer than
+/// `below` to the axis `a`-`b`: the distance to the centre less the radius bounds the geom's
+/// distance from below.
+fn may_be_below(
+    c: &Vector3<f64>,
+    r: f64,
+    (a, b): (&Vector3<f64>, &Vector3<f64>),
+    below: f64,
+) -> bool {
+    axis_distance(c, c, a, b) - r < below + contact::SLACK
 }
 
 /// The grid gaps asked of one rung: per member its own pairs, per arm the earlier members'
@@ -133,19 +154,24 @@ impl<'a> Group<'a> {
                     .collect()
             })
             .collect();
-        let shapes = (inp.ps.workpiece.geoms.iter().enumerate())
-            .map(|(g, geom)| {
-                let (s, iso) = to_parry(&geom.shape, &geom.local);
-                (g, s, iso)
-            })
-            .collect();
+        let shapes: Vec<(usize, SharedShape, Isometry3<f64>)> =
+            (inp.ps.workpiece.geoms.iter().enumerate())
+                .map(|(g, geom)| {
+                    let (s, iso) = to_parry(&geom.shape, &geom.local);
+                    (g, s, iso)
+                })
+                .collect();
         let ranges = (inp.held.iter())
             .map(|&mi| HingeRanges::new(&inp.scene.manipulators[mi]))
+            .collect();
+        let spheres = (shapes.iter())
+            .map(|(_, s, iso)| bounding_sphere(s, iso))
             .collect();
         Group {
             inp,
             radii,
             shapes,
+            spheres,
             ranges,
         }
     }
@@ -181,17 +207,24 @@ impl<'a> Group<'a> {
             .collect()
     }
 
-    /// Distance from the axis `a`-`b` to the work-piece geoms `geoms` at pose `iso`.
+    /// Distance from the axis `a`-`b` to the work-piece geoms `geoms` at pose `iso`, exact
+    /// where it is below `below`: a geom whose bounding sphere is farther than that is not
+    /// measured (infinity where none is nearer).
     fn wp_distance(
         &self,
         iso: &Isometry3<f64>,
         a: &Vector3<f64>,
         b: &Vector3<f64>,
         geoms: &[usize],
+        below: f64,
     ) -> f64 {
         let seg = Segment::new(Point3::from(*a), Point3::from(*b));
         geoms
             .iter()
+            .filter(|&&g| {
+                let (c, r) = &self.spheres[g];
+                may_be_below(&(iso * c).coords, *r, (a, b), below)
+            })
             .map(|&g| {
                 let (_, shape, local) = &self.shapes[g];
                 query::distance(&Isometry3::identity(), &seg, &(iso * local), &**shape)
@@ -271,7 +304,8 @@ impl<'a> Group<'a> {
                         let mut need = self.radii[m][k] + gap;
                         for (e, iso) in poses.iter().enumerate() {
                             let c = &inp.ends[m][e];
-                            need = need.min(self.wp_distance(iso, &w(c, k), &w(c, k + 1), &geoms));
+                            let (a, b) = (w(c, k), w(c, k + 1));
+                            need = need.min(self.wp_distance(iso, &a, &b, &geoms, need));
                         }
                         Some((geoms, need))
                     })
@@ -343,7 +377,7 @@ impl<'a> Group<'a> {
             return Err(self.inp.scene.total_arms() + 1);
         }
         if let Some((geoms, need)) = &needs.wp[m][k]
-            && self.wp_distance(iso, &a, &b, geoms) < *need
+            && self.wp_distance(iso, &a, &b, geoms, *need) < *need
         {
             return Err(self.inp.scene.total_arms());
         }
@@ -591,6 +625,61 @@ pub(super) fn rungs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::Shape;
+    use rand::{Rng, SeedableRng};
+
+    /// A work-piece geom skipped by the bounding-sphere test is never nearer than asked:
+    /// every shape kind, random poses and axes, against parry's exact distance.
+    #[test]
+    fn a_geom_skipped_by_its_bounding_sphere_is_never_nearer_than_asked() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let shapes = [
+            Shape::Box {
+                half: Vector3::new(0.3, 0.1, 0.05),
+            },
+            Shape::Sphere { radius: 0.2 },
+            Shape::Capsule {
+                radius: 0.05,
+                half_length: 0.3,
+            },
+            Shape::Cylinder {
+                radius: 0.1,
+                half_length: 0.2,
+            },
+            Shape::HalfSpace,
+        ];
+        let mut v = |s: f64| {
+            Vector3::new(
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+            )
+        };
+        let (mut skipped, mut kept) = (0, 0);
+        for shape in &shapes {
+            for _ in 0..400 {
+                let local = Isometry3::new(v(0.4), v(3.0));
+                let (s, iso) = to_parry(shape, &local);
+                let (c, r) = bounding_sphere(&s, &iso);
+                let pose = Isometry3::new(v(0.5), v(3.0));
+                let (a, b) = (v(1.0), v(1.0));
+                let below = v(0.5).x.abs();
+                let seg = Segment::new(Point3::from(a), Point3::from(b));
+                let exact = query::distance(&Isometry3::identity(), &seg, &(pose * iso), &*s)
+                    .expect("convex shapes");
+                if may_be_below(&(pose * c).coords, r, (&a, &b), below) {
+                    kept += 1;
+                } else {
+                    skipped += 1;
+                    assert!(exact >= below, "{shape:?}: {exact} < {below}");
+                }
+            }
+        }
+        assert!(
+            skipped > 200 && kept > 200,
+            "both sides tried: {skipped} skipped, {kept} kept"
+        );
+    }
 
     /// Up to three members every order is tried once; more get the grasp order and its
     /// reverse.

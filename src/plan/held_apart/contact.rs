@@ -3,6 +3,7 @@
 //! MuJoCo lets collide, every arm and the work-piece, and every arm and the obstacles.
 
 use nalgebra::Vector3;
+use rayon::prelude::*;
 
 use super::{Arm, Group, GroupContact, Near};
 use crate::apart::axis_distance;
@@ -58,7 +59,7 @@ fn continuous_pairs(group: &Group) -> ContinuousPairs {
             let need = (0..2).fold(inp.arm_margin, |n, e| {
                 let p = &keys[e][x.0];
                 n.min(
-                    group.wp_distance(&key_isos[e], &p[x.1], &p[x.1 + 1], &geoms)
+                    group.wp_distance(&key_isos[e], &p[x.1], &p[x.1 + 1], &geoms, f64::INFINITY)
                         - group.radii[x.0][x.1],
                 )
             });
@@ -118,17 +119,24 @@ pub(super) fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContac
         let pts = at(q);
         for &(x, y, need) in &pairs {
             let (a, b) = (&pts[x.0], &pts[y.0]);
-            let g = axis_distance(&a[x.1], &a[x.1 + 1], &b[y.1], &b[y.1 + 1])
-                - group.radii[x.0][x.1]
-                - group.radii[y.0][y.1];
+            let (ra, rb) = (group.radii[x.0][x.1], group.radii[y.0][y.1]);
+            // The midpoints' distance less the half lengths bounds the axes' distance from
+            // below: a pair that far apart needs no exact distance.
+            let (a0, a1, b0, b1) = (&a[x.1], &a[x.1 + 1], &b[y.1], &b[y.1 + 1]);
+            let far =
+                ((a0 + a1) - (b0 + b1)).norm() / 2.0 - ((a1 - a0).norm() + (b1 - b0).norm()) / 2.0;
+            if far - ra - rb >= need + SLACK {
+                continue;
+            }
+            let g = axis_distance(a0, a1, b0, b1) - ra - rb;
             if g < need {
                 return Some((Near::Arms(x, y), g));
             }
         }
         let iso = free_joint_pose(q, wp.qpos_adr);
         for (x, geoms, need) in &wps {
-            let p = &pts[x.0];
-            let g = group.wp_distance(&iso, &p[x.1], &p[x.1 + 1], geoms) - group.radii[x.0][x.1];
+            let (p, r) = (&pts[x.0], group.radii[x.0][x.1]);
+            let g = group.wp_distance(&iso, &p[x.1], &p[x.1 + 1], geoms, need + r) - r;
             if g < *need {
                 return Some((Near::Workpiece(*x), g));
             }
@@ -145,7 +153,9 @@ pub(super) fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContac
         }
         None
     };
-    for t in 1..steps.len() {
+    // Every step on the pool, the first in order with a contact taken: the answer of one
+    // step after another.
+    (1..steps.len()).into_par_iter().find_map_first(|t| {
         let (qa, qb) = (&steps[t - 1].qpos, &steps[t].qpos);
         // The farthest an arm point travels on the way (as the harness counts its checks).
         let arms_motion = (scene.manipulators.iter())
@@ -160,6 +170,10 @@ pub(super) fn first_contact(group: &Group, steps: &[Step]) -> Option<GroupContac
                 return Some(GroupContact { step: t, near, gap });
             }
         }
-    }
-    None
+        None
+    })
 }
+
+/// How far beyond a gap's need a lower bound must be for the exact distance to be skipped
+/// (metres; far more than the rounding of either).
+pub(super) const SLACK: f64 = 1e-9;
