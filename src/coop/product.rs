@@ -21,7 +21,7 @@ pub(super) type State = u128;
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Mark {
     cost: u32,
-    pub(super) parent: State,
+    parent: Key,
     expanded: bool,
 }
 
@@ -29,15 +29,36 @@ impl Mark {
     fn new(cost: u32, parent: State) -> Mark {
         Mark {
             cost,
-            parent,
+            parent: Key::of(parent),
             expanded: false,
         }
+    }
+
+    /// The state it was reached from.
+    pub(super) fn parent(&self) -> State {
+        self.parent.state()
+    }
+}
+
+/// A state as [`Reached`] keeps it: two 64-bit halves, so that an entry is aligned to 8
+/// bytes (40 with its mark, where a `u128` made it 64: the search's lookups are most of its
+/// time, and fewer bytes per entry miss the cache less).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub(super) struct Key([u64; 2]);
+
+impl Key {
+    fn of(s: State) -> Key {
+        Key([s as u64, (s >> 64) as u64])
+    }
+
+    fn state(self) -> State {
+        self.0[0] as u128 | (self.0[1] as u128) << 64
     }
 }
 
 /// Every state a [`Product::search`] reached. (A fast hash: read by key, or its keys sorted,
 /// so its order cannot reach a result.)
-pub(super) type Reached = crate::FastMap<State, Mark>;
+pub(super) type Reached = crate::FastMap<Key, Mark>;
 
 /// Packs product nodes: `bits[0]` for the pose key, `bits[m + 1]` for manipulator `m`.
 struct Codec {
@@ -307,7 +328,7 @@ impl Product<'_, '_> {
         };
         let (start, goal) = (norm(start), norm(goal));
         let mut seen = Reached::default();
-        seen.insert(start, Mark::new(0, start));
+        seen.insert(Key::of(start), Mark::new(0, start));
         if start == goal {
             return (seen, true, false);
         }
@@ -325,7 +346,7 @@ impl Product<'_, '_> {
         let mut opts: Vec<Vec<u32>> = vec![Vec::new(); self.towers.len()];
         let mut expanded = 0usize;
         while let Some((_, _, s)) = heap.pop() {
-            let mark = seen.get_mut(&s).expect("pushed states are seen");
+            let mark = seen.get_mut(&Key::of(s)).expect("pushed states are seen");
             let (gs, again) = (mark.cost, mark.expanded);
             mark.expanded = true;
             expanded += 1;
@@ -348,7 +369,7 @@ impl Product<'_, '_> {
                 }
                 let gt = gs + unit + if avoid.roomy { self.tightness(t) } else { 0 };
                 // A state met for the first time costs more than any path (u32::MAX).
-                let mark = seen.entry(t).or_insert(Mark::new(u32::MAX, s));
+                let mark = seen.entry(Key::of(t)).or_insert(Mark::new(u32::MAX, s));
                 if mark.cost <= gt {
                     continue;
                 }
@@ -386,7 +407,7 @@ impl Product<'_, '_> {
         }
         let mut reached_points: Vec<Point> = parent
             .keys()
-            .map(|&s| self.pose(self.codec.get(s, 0)).point)
+            .map(|&s| self.pose(self.codec.get(s.state(), 0)).point)
             .collect();
         reached_points.sort_unstable();
         reached_points.dedup();
@@ -402,7 +423,7 @@ impl Product<'_, '_> {
     pub(super) fn walk(&self, parent: &Reached, start: State, goal: State) -> Vec<Vec<u32>> {
         let mut chain = vec![goal];
         while chain.last() != Some(&start) {
-            let p = parent[chain.last().expect("non-empty")].parent;
+            let p = parent[&Key::of(*chain.last().expect("non-empty"))].parent();
             chain.push(p);
         }
         chain.reverse();
