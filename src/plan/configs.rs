@@ -14,20 +14,28 @@ use crate::continuous::{HeldChain, HeldFit, PoseFreedom, QposTracker, project, p
 use crate::grid::{Grid, Point};
 use crate::planfile::{PoseInfo, Step};
 use crate::scene::{Constraint, OrientationRule, Scene};
-use crate::workpiece::PoseSet;
+use crate::workpiece::{Pose, PoseSet};
 
 /// The exact chains ([`project`]) of the grid configurations fitted so far, by manipulator:
 /// the arm-apart following checks each walk in its continuous form, and the continuous stage
 /// then writes the same fits instead of making them again. `project` is a pure function of
 /// the grid configuration, so a kept fit is the one the stage would make, bit for bit.
+/// The same for the held chains ([`project_held`], a pure function of the work-piece's grid
+/// pose and the held chains' grid configurations): a held group's following checks its
+/// candidate walks, and the stage then writes the one taken.
 #[derive(Default)]
 pub(super) struct Projections {
     fits: Mutex<Fits>,
+    held: Mutex<HeldFits>,
 }
 
 /// The fits of [`Projections`], by (manipulator, grid configuration). Only looked up, never
 /// iterated: its order cannot reach the plan.
 type Fits = crate::FastMap<(usize, Vec<Point>), Vec<Vector3<f64>>>;
+
+/// The held fits of [`Projections`], by (grid pose, the held chains' grid configurations in
+/// grasp order). Only looked up, as [`Fits`].
+type HeldFits = crate::FastMap<(Pose, Vec<Vec<Point>>), HeldFit>;
 
 impl Projections {
     /// The exact chain of manipulator `mi` at grid configuration `chain` (joints base first).
@@ -56,6 +64,17 @@ impl Projections {
         chains.par_iter().for_each(|c| {
             self.get(scene, grid, mi, c);
         });
+    }
+
+    /// The held fit at `key` (pose, chains), made by `fit` where there is none yet.
+    fn held(&self, key: (Pose, Vec<Vec<Point>>), fit: impl FnOnce() -> HeldFit) -> HeldFit {
+        let lock = || self.held.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(f) = lock().get(&key) {
+            return f.clone();
+        }
+        let f = fit();
+        lock().insert(key, f.clone());
+        f
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, Fits> {
@@ -125,24 +144,30 @@ fn fit_step(
     // The closed chains, fitted together with the work-piece's pose.
     let held_fit = match (&scene.workpiece, inp.coop, inp.pose_set, freedom) {
         (Some(wp), Some(run), Some(ps), Some(freedom)) if t > 0 && t + 1 < run.poses.len() => {
-            let chains: Vec<HeldChain> = held
-                .iter()
-                .enumerate()
-                .map(|(gi, &mi)| HeldChain {
-                    base: scene.manipulators[mi].base,
-                    lengths: &lengths[mi],
-                    grid: walks[mi][t].iter().map(|p| grid.world(*p)).collect(),
-                    grasp: wp.grasps[gi].local,
-                })
-                .collect();
-            Some(project_held(
-                &chains,
-                ps.iso(run.poses[t]),
-                planar,
-                grid.cell,
-                freedom,
-                &|iso| ps.blocker_at(iso, inp.obstacles, ps.margin).is_none(),
-            ))
+            let key = (
+                run.poses[t],
+                held.iter().map(|&mi| walks[mi][t].clone()).collect(),
+            );
+            Some(inp.fits.held(key, || {
+                let chains: Vec<HeldChain> = held
+                    .iter()
+                    .enumerate()
+                    .map(|(gi, &mi)| HeldChain {
+                        base: scene.manipulators[mi].base,
+                        lengths: &lengths[mi],
+                        grid: walks[mi][t].iter().map(|p| grid.world(*p)).collect(),
+                        grasp: wp.grasps[gi].local,
+                    })
+                    .collect();
+                project_held(
+                    &chains,
+                    ps.iso(run.poses[t]),
+                    planar,
+                    grid.cell,
+                    freedom,
+                    &|iso| ps.blocker_at(iso, inp.obstacles, ps.margin).is_none(),
+                )
+            }))
         }
         _ => None,
     };
