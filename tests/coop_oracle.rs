@@ -1199,7 +1199,9 @@ impl Instance {
             })
         };
         let (verdict, _) = self
-            .with_poses(|poses| solve_following(&self.grid, members, poses, BUDGET, || {}, follow))
+            .with_poses(|poses| {
+                solve_following(&self.grid, members, poses, BUDGET, || {}, None, follow)
+            })
             .expect("small instance fits the budget");
         match verdict {
             Ok(CoopVerdict::Path(steps)) => HeldOutcome::Walk(steps),

@@ -34,6 +34,17 @@ pub struct Follower<'f, 'p, 'a> {
     /// [`max_seen`](Product::max_seen), half of it in each of [`Follower::lanes`]' two lanes
     /// (their searches run at once).
     max_seen: usize,
+    /// The roomy walk's search, made beside the first search ([`super::solve_following`]).
+    speculated: Option<Speculated>,
+}
+
+/// The answer of [`Follower::roomy`]'s search, made ahead with the cap `cap` and at most
+/// `max_seen` states: taken by it only where it asks the same.
+pub(super) struct Speculated {
+    pub(super) cap: usize,
+    pub(super) max_seen: usize,
+    /// The walk found, or `None` where there is none within the caps.
+    pub(super) walk: Option<Vec<Vec<u32>>>,
 }
 
 impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
@@ -54,7 +65,14 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             avoid: Avoid::new(),
             joint: 0,
             max_seen: product.max_seen,
+            speculated: None,
         }
+    }
+
+    /// Where the roomy walk's search was made ahead: what it found.
+    pub(super) fn with_speculated(mut self, s: Option<Speculated>) -> Self {
+        self.speculated = s;
+        self
     }
 
     /// Search the product graph again for a walk that avoids, besides the poses avoided
@@ -101,10 +119,15 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     /// search priced by [`Avoid::roomy`]), avoiding nothing else; later re-routes keep the
     /// preference. `false` (and the walk unchanged) when the search hit `cap`.
     pub fn roomy(&mut self, cap: usize) -> bool {
-        let avoid = Avoid {
-            roomy: true,
-            ..Avoid::new()
-        };
+        let avoid = Avoid::roomy();
+        if let Some(s) = self.speculated.take()
+            && (s.cap, s.max_seen) == (cap, self.max_seen)
+        {
+            let Some(walk) = s.walk else { return false };
+            self.walk = walk;
+            self.avoid = avoid;
+            return true;
+        }
         self.search_avoiding(avoid, cap)
     }
 
@@ -112,7 +135,8 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     /// each (a search for another walk expands at most `cap` product nodes):
     /// 1. side by side, two lanes of walks ([`Lane`]): the first walk, then walks that also
     ///    avoid the poses where the last one got stuck ([`Follower::reroute`]); and a walk
-    ///    that prefers roomy top nodes ([`Follower::roomy`]), then its re-routes alike. Walk
+    ///    that prefers roomy top nodes ([`Follower::roomy`]; its search made ahead where
+    ///    [`super::solve_following`] was given its cap), then its re-routes alike. Walk
     ///    `i` of both lanes is tried at once (on two threads where there are two), and the
     ///    first lane's is taken before the second's, so the walk taken is the first to pass
     ///    in the order first-lane 0, roomy 0, first-lane 1, roomy 1, ... whatever the thread
@@ -177,6 +201,7 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
             self.ends,
         );
         roomy.max_seen = self.max_seen / 2;
+        roomy.speculated = self.speculated.take();
         let whole = std::mem::replace(&mut self.max_seen, roomy.max_seen);
         let taken = self.lanes_of(&mut roomy, reroutes, cap, attempt, first);
         self.max_seen = whole;
@@ -308,4 +333,59 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     pub fn poses(&self) -> Vec<Pose> {
         self.product.poses_of(&self.walk)
     }
+}
+
+/// The first search of the product graph, from `start` to `goal`, avoiding nothing. Where
+/// `roomy_cap` is set and there are two threads, the search [`Follower::roomy`] makes with
+/// that cap runs beside it (the arm-apart following asks for that walk whenever the first
+/// walk does not pass, and it does not depend on the first search). Its answer is kept only
+/// where it ran to its end: it stops where the first search finds no path, or where the two
+/// together would see more states than [`Product::max_seen`]. So the walks, and what the
+/// memory limit allows, are those of the searches one after another.
+pub(super) fn first_search(
+    product: &Product<'_, '_>,
+    (start, goal): (product::State, product::State),
+    roomy_cap: Option<usize>,
+) -> (product::SearchResult, Option<Speculated>) {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let first = || product.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
+    let Some(cap) = roomy_cap.filter(|_| rayon::current_num_threads() > 1) else {
+        return (first(), None);
+    };
+    // The first search's states so far; usize::MAX once it found no path.
+    let shared = AtomicUsize::new(0);
+    let max_seen = product.max_seen / 2;
+    let (done, roomy) = rayon::join(
+        || {
+            let publish = |n: usize| {
+                shared.store(n, Ordering::Relaxed);
+                false
+            };
+            let (seen, found, capped, _) = product.search_watched(
+                start,
+                goal,
+                (Relax::None, &Avoid::new()),
+                (usize::MAX, product.max_seen),
+                &publish,
+            );
+            if !found {
+                shared.store(usize::MAX, Ordering::Relaxed);
+            }
+            (seen, found, capped)
+        },
+        || {
+            let stop =
+                |n: usize| shared.load(Ordering::Relaxed).saturating_add(n) > product.max_seen;
+            let avoid = Avoid::roomy();
+            let (seen, found, _, stopped) =
+                product.search_watched(start, goal, (Relax::None, &avoid), (cap, max_seen), &stop);
+            (!stopped).then(|| Speculated {
+                cap,
+                max_seen,
+                walk: found.then(|| product.walk(&seen, start, goal)),
+            })
+        },
+    );
+    let found = done.1;
+    (done, roomy.filter(|_| found))
 }

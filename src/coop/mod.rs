@@ -48,7 +48,7 @@ mod product;
 mod together;
 
 pub use follower::Follower;
-use product::{Avoid, Product, Relax};
+use product::Product;
 pub use together::{FreeTest, TOGETHER_BUDGET, TOGETHER_FREE_BUDGET};
 
 /// One manipulator of a cooperative problem: its arms and its start and goal configurations
@@ -182,21 +182,25 @@ pub fn solve(
     budget_bytes: u64,
     progress: impl FnOnce(),
 ) -> Result<(CoopVerdict, CoopFigures), BuildError> {
-    let (verdict, figures) = solve_following(grid, members, poses, budget_bytes, progress, |f| {
-        Ok::<_, std::convert::Infallible>(f.plain())
-    })?;
+    let (verdict, figures) =
+        solve_following(grid, members, poses, budget_bytes, progress, None, |f| {
+            Ok::<_, std::convert::Infallible>(f.plain())
+        })?;
     Ok((verdict.unwrap_or_else(|never| match never {}), figures))
 }
 
 /// [`solve`] with the following left to `follow`, which gets the product walk as a
 /// [`Follower`] and returns the steps or its own refusal `E` (the arm-apart following of the
-/// plan stage, which checks each candidate in its continuous form).
+/// plan stage, which checks each candidate in its continuous form). With `roomy_cap`, the
+/// walk [`Follower::roomy`] will ask for with that cap is searched beside the first search
+/// (see `first_search`): for a `follow` that asks for it.
 pub fn solve_following<E>(
     grid: &Grid,
     members: Vec<Member<'_>>,
     poses: &PoseSpace<'_>,
     budget_bytes: u64,
     progress: impl FnOnce(),
+    roomy_cap: Option<usize>,
     follow: impl FnOnce(&mut Follower) -> Result<Vec<CoopStep>, E>,
 ) -> Result<(Result<CoopVerdict, E>, CoopFigures), BuildError> {
     let m_count = members.len();
@@ -228,8 +232,8 @@ pub fn solve_following<E>(
         .collect();
     let start = product.state(poses.start, &start_nodes);
     let goal = product.state(poses.goal, &goal_nodes);
-    let (parent, found, capped) =
-        product.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
+    let ((parent, found, capped), speculated) =
+        follower::first_search(&product, (start, goal), roomy_cap);
     figures.product_nodes = parent.len();
     if capped {
         return Err(BuildError::ProductTooLarge {
@@ -248,7 +252,8 @@ pub fn solve_following<E>(
     figures.product_seconds = t1.elapsed().as_secs_f64();
 
     let t2 = Instant::now();
-    let mut follower = Follower::new(&product, walk, goal_chains, (start, goal));
+    let mut follower =
+        Follower::new(&product, walk, goal_chains, (start, goal)).with_speculated(speculated);
     let steps = follow(&mut follower);
     figures.follow_seconds = t2.elapsed().as_secs_f64();
     Ok((steps.map(CoopVerdict::Path), figures))
@@ -495,6 +500,7 @@ pub fn check_walk(
 
 #[cfg(test)]
 mod tests {
+    use super::product::{Avoid, Relax};
     use super::*;
     use crate::clearance::{AttitudeTable, Obstacles, distance_field};
     use crate::grid::Shell;
@@ -559,7 +565,23 @@ mod tests {
     /// found"; with room, it finds the goal.
     #[test]
     fn a_product_search_over_its_node_limit_says_so() {
-        two_rings_with(false, |grid, members, poses| {
+        two_rings_product(false, |product, (start, goal)| {
+            let search =
+                |p: &Product| p.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
+            let (parent, found, capped) = search(product);
+            assert!(found && !capped);
+            product.max_seen = parent.len() - 2;
+            let (_, found, capped) = search(product);
+            assert!(!found && capped, "cut short, and says so");
+        });
+    }
+
+    /// The product graph of [`two_rings`] and its start and goal states, handed to `f`.
+    fn two_rings_product<R>(
+        forbid_middle: bool,
+        f: impl FnOnce(&mut Product, (product::State, product::State)) -> R,
+    ) -> R {
+        two_rings_with(forbid_middle, |grid, members, poses| {
             let mut figures = CoopFigures::default();
             let goals: Vec<Vec<Point>> = members.iter().map(|m| m.goal.clone()).collect();
             let towers = build_towers(grid, members, u64::MAX, &mut figures, || {})
@@ -572,14 +594,48 @@ mod tests {
             let goal_nodes: Vec<u32> = chains.iter().map(|c| top(c)).collect();
             let start = product.state(poses.start, &start_nodes);
             let goal = product.state(poses.goal, &goal_nodes);
-            let search =
-                |p: &Product| p.search(start, goal, (Relax::None, &Avoid::new()), usize::MAX);
-            let (parent, found, capped) = search(&product);
-            assert!(found && !capped);
-            product.max_seen = parent.len() - 2;
-            let (_, found, capped) = search(&product);
-            assert!(!found && capped, "cut short, and says so");
-        });
+            f(&mut product, (start, goal))
+        })
+    }
+
+    /// The roomy walk searched beside the first search is the walk the roomy search finds
+    /// on its own, kept only with two threads and only where the first search found a path.
+    #[test]
+    fn the_roomy_walk_searched_beside_the_first_is_the_one_it_finds_alone() {
+        for forbid_middle in [false, true] {
+            two_rings_product(forbid_middle, |product, ends| {
+                let product = &*product;
+                let cap = 1000;
+                let pool = |n| {
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(n)
+                        .build()
+                        .unwrap()
+                };
+                let ((_, found, _), beside) =
+                    pool(2).install(|| follower::first_search(product, ends, Some(cap)));
+                assert_eq!(found, !forbid_middle);
+                let (seen, alone_found, _) = product.search_within(
+                    ends.0,
+                    ends.1,
+                    (Relax::None, &Avoid::roomy()),
+                    (cap, product.max_seen / 2),
+                );
+                match beside {
+                    Some(s) => {
+                        assert!(found && alone_found);
+                        assert_eq!((s.cap, s.max_seen), (cap, product.max_seen / 2));
+                        assert_eq!(s.walk, Some(product.walk(&seen, ends.0, ends.1)));
+                    }
+                    None => assert!(!found, "kept wherever the first search found a path"),
+                }
+                let (_, one) = pool(1).install(|| follower::first_search(product, ends, Some(cap)));
+                assert!(
+                    one.is_none(),
+                    "one thread: the roomy search waits for its turn"
+                );
+            });
+        }
     }
 
     #[test]

@@ -56,6 +56,10 @@ impl Key {
     }
 }
 
+/// What a [`Product::search`] returns: what it reached, whether it reached the goal, and
+/// whether a cap cut it short.
+pub(super) type SearchResult = (Reached, bool, bool);
+
 /// Every state a [`Product::search`] reached. (A fast hash: read by key, or its keys sorted,
 /// so its order cannot reach a result.)
 pub(super) type Reached = crate::FastMap<Key, Mark>;
@@ -123,6 +127,14 @@ impl Avoid {
     pub(super) fn new() -> Avoid {
         Avoid::default()
     }
+
+    /// Nothing avoided, states priced by their room ([`Avoid::roomy`]).
+    pub(super) fn roomy() -> Avoid {
+        Avoid {
+            roomy: true,
+            ..Avoid::default()
+        }
+    }
 }
 
 /// The cost of a step in a roomy search ([`Avoid::roomy`]).
@@ -132,6 +144,10 @@ const ROOMY_STEP: u32 = 4;
 /// (Fig. 11 plans arm-clear with 8 and a weight of 1 to 4 steps for a node with one member;
 /// with 12 or 16 and a weight of 2 it does not.)
 const ROOMY_MEMBERS: u32 = 8;
+
+/// How many expansions a watched search ([`Product::search_watched`]) makes between two
+/// looks of its watcher.
+const WATCH_EVERY: usize = 256;
 
 /// Marks a relaxed manipulator's field.
 const RELAXED: u32 = 0;
@@ -320,6 +336,23 @@ impl Product<'_, '_> {
         (relax, avoid): (Relax, &Avoid),
         (cap, max_seen): (usize, usize),
     ) -> (Reached, bool, bool) {
+        let (seen, found, capped, _) =
+            self.search_watched(start, goal, (relax, avoid), (cap, max_seen), &|_| false);
+        (seen, found, capped)
+    }
+
+    /// [`Product::search_within`] that tells `watch` how many states it has seen every
+    /// [`WATCH_EVERY`] expansions, and stops (the last flag set, nothing else) where `watch`
+    /// says so: for a search run beside another, whose answer is used only where it ran to
+    /// its end (then it is the one it would give alone).
+    pub(super) fn search_watched(
+        &self,
+        start: State,
+        goal: State,
+        (relax, avoid): (Relax, &Avoid),
+        (cap, max_seen): (usize, usize),
+        watch: &(dyn Fn(usize) -> bool + Sync),
+    ) -> (Reached, bool, bool, bool) {
         use std::cmp::Reverse;
         let max_seen = max_seen.min(self.max_seen);
         let norm = |s: State| match relax {
@@ -330,7 +363,7 @@ impl Product<'_, '_> {
         let mut seen = Reached::default();
         seen.insert(Key::of(start), Mark::new(0, start));
         if start == goal {
-            return (seen, true, false);
+            return (seen, true, false, false);
         }
         // A step's cost: 1, or ROOMY_STEP and the state's tightness (the heuristic scaled
         // alike, so it still never overestimates).
@@ -350,11 +383,14 @@ impl Product<'_, '_> {
             let (gs, again) = (mark.cost, mark.expanded);
             mark.expanded = true;
             expanded += 1;
+            if expanded.is_multiple_of(WATCH_EVERY) && watch(seen.len()) {
+                return (seen, false, false, true);
+            }
             if expanded > cap {
-                return (seen, false, true);
+                return (seen, false, true, false);
             }
             if seen.len() > max_seen {
-                return (seen, false, true);
+                return (seen, false, true, false);
             }
             // Expanded before at this cost: every successor already has a cost at most what
             // this expansion would give it, so it would change nothing (it still counts).
@@ -375,14 +411,14 @@ impl Product<'_, '_> {
                 }
                 *mark = Mark::new(gt, s);
                 if t == goal {
-                    return (seen, true, false);
+                    return (seen, true, false, false);
                 }
                 seq += 1;
                 let f = gt + 2 * unit * self.h(self.pose(self.codec.get(t, 0)));
                 heap.push((Reverse(f), Reverse(seq), t));
             }
         }
-        (seen, false, false)
+        (seen, false, false, false)
     }
 
     /// Why the search from `start` (`parent`: what it reached) does not reach `goal`: search

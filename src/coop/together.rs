@@ -442,6 +442,7 @@ mod tests {
                     poses,
                     u64::MAX,
                     || {},
+                    None,
                     |f| {
                         let over_walk = f.together(&test, 1_000).expect("two levels fit");
                         let free = f.together_free(&free, 1_000).expect("two levels fit");

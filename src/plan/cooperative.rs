@@ -247,6 +247,8 @@ fn solve(
             &space,
             budget,
             done,
+            // The arm-apart following asks for the roomy walk where the first does not pass.
+            group.as_ref().map(|_| held_apart::REROUTE_CAP),
             |fol| match &group {
                 Some(g) => held_apart::follow(g, fol, &continuous),
                 None => Ok(fol.plain()),

@@ -446,7 +446,7 @@ const RANGE_ROOM: f64 = 0.01;
 const REROUTES: usize = 16;
 
 /// How many product nodes a search for another walk may expand.
-const REROUTE_CAP: usize = 2_000_000;
+pub(super) const REROUTE_CAP: usize = 2_000_000;
 
 /// The orders in which the members follow: every order of up to three, else the grasp order
 /// and its reverse.
