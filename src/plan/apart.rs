@@ -151,7 +151,7 @@ pub(super) fn follow(
             // The joint search (exhaustive within its budget, and slow on a large grid) runs
             // once: where the narrowest rung's levelwise following gives up.
             let last_try = scale == 0.0 && widened == 0;
-            let nodes = match grid_walk(&test, tower, (start, goal), last_try) {
+            let (nodes, checked) = match grid_walk(&test, tower, (start, goal), last_try) {
                 Ok(n) => n,
                 Err(stuck) => {
                     debug(|| format!("rung {scale}: {stuck:?}"));
@@ -160,7 +160,7 @@ pub(super) fn follow(
                 }
             };
             let walk: Vec<Vec<Point>> = nodes.iter().map(|st| chain(tower, st)).collect();
-            let Some(c) = first_contact(inp, &walk) else {
+            let Some(c) = checked.unwrap_or_else(|| first_contact(inp, &walk)) else {
                 return Ok(nodes);
             };
             debug(|| format!("rung {scale}: {} steps, {c:?}", walk.len()));
@@ -222,18 +222,24 @@ impl GridTest<'_> {
     }
 }
 
+/// A grid walk, and its continuous check ([`first_contact`]) where it was made ahead.
+type Walk = (Vec<Vec<u32>>, Option<Option<Contact>>);
+
 /// One grid walk of [`follow`] under `t`: the quick tries of [`QUICK`], each without the joint
 /// search, then the following's own prices with every backtrack and, on the `last_try`, the
 /// joint search. The first walk found in that order is the answer, so it is the same on every
 /// run. The quick tries run side by side: each gives the answer it would give alone, except
 /// that one gives up at once when a try before it has found its walk (its answer is then not
-/// read). Where every try gives up, the reason is the last one's.
+/// read). Where every try gives up, the reason is the last one's. A later try that finds its
+/// walk while an earlier one is still searching checks it in its continuous form meanwhile
+/// (fig. 6 at 60 cm: the first try backtracks for 40-57 ms, the second's walk is ready after
+/// 9): the same check [`follow`] would make next.
 fn grid_walk(
     t: &GridTest,
     tower: &Tower,
     (start, goal): (&[u32], &[u32]),
     last_try: bool,
-) -> Result<Vec<Vec<u32>>, StuckArm> {
+) -> Result<Walk, StuckArm> {
     use std::sync::atomic::{AtomicBool, Ordering};
     let found: Vec<AtomicBool> = QUICK.iter().map(|_| AtomicBool::new(false)).collect();
     let quick_try = |i: usize| {
@@ -257,18 +263,27 @@ fn grid_walk(
         };
         let walk = tower.follow_apart(start, goal, &test, budgets);
         found[i].store(walk.is_ok(), Ordering::Relaxed);
-        walk
+        let waiting = found[..i].iter().any(|f| !f.load(Ordering::Relaxed));
+        walk.map(|nodes| {
+            let ahead = (i > 0 && waiting).then(|| {
+                let points: Vec<Vec<Point>> = nodes.iter().map(|st| chain(tower, st)).collect();
+                first_contact(t.inp, &points)
+            });
+            (nodes, ahead)
+        })
     };
     let tries: Vec<_> = (0..QUICK.len()).into_par_iter().map(quick_try).collect();
     for (i, walk) in tries.into_iter().enumerate() {
         match walk {
-            Ok(nodes) => return Ok(nodes),
+            Ok(walk) => return Ok(walk),
             Err(stuck) => debug(|| format!("quick try {i}: {stuck:?}")),
         }
     }
     let budgets = Budgets::new(STATE_BUDGET, if last_try { JOINT_BUDGET } else { 0 });
     let test = |k: usize, joints: &[Point], p: Point, progress: f64| t.test(k, joints, p, progress);
-    tower.follow_apart(start, goal, &test, budgets)
+    tower
+        .follow_apart(start, goal, &test, budgets)
+        .map(|nodes| (nodes, None))
 }
 
 /// Two arms in contact at the start or goal keyframe (no walk from or to it keeps them apart).
