@@ -58,7 +58,11 @@ pub fn project_held(
     clear: &dyn Fn(&Isometry3<f64>) -> bool,
 ) -> HeldFit {
     let cheb = |v: Vector3<f64>| v.x.abs().max(v.y.abs()).max(v.z.abs());
-    let eval = |iso: &Isometry3<f64>| -> HeldFit {
+    // The fit at `iso`. With `below` = (deviation, residual): `None` as soon as a chain
+    // leaves the worst deviation not below the first or the residual above the second (both
+    // only grow chain by chain, so such a fit could not be taken; the chains after it are
+    // not fitted).
+    let eval = |iso: &Isometry3<f64>, below: Option<(f64, f64)>| -> Option<HeldFit> {
         let mut fit = HeldFit {
             iso: *iso,
             chains: Vec::with_capacity(chains.len()),
@@ -72,16 +76,21 @@ pub fn project_held(
             for (a, b) in p.iter().zip(&c.grid).skip(1) {
                 fit.deviation = fit.deviation.max(cheb(a - b));
             }
+            if let Some((dev, res)) = below
+                && !(fit.deviation < dev && fit.residual <= res)
+            {
+                return None;
+            }
             fit.chains.push(p);
         }
-        fit
+        Some(fit)
     };
     let at = |x: &[f64; 4]| -> Isometry3<f64> {
         let t = iso.translation.vector + Vector3::new(x[0], x[1], x[2]);
         let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), x[3]) * iso.rotation;
         Isometry3::from_parts(Translation3::from(t), r)
     };
-    let mut best = eval(&iso);
+    let mut best = eval(&iso, None).expect("nothing is rejected");
     if best.deviation <= cell || (freedom.shift <= 0.0 && freedom.turn <= 0.0) {
         return best;
     }
@@ -108,9 +117,10 @@ pub fn project_held(
                 if y[i] == x[i] {
                     continue;
                 }
-                let f = eval(&at(&y));
-                if f.deviation < best.deviation - 1e-12
-                    && f.residual <= grid_pose.0.max(1e-9)
+                // Taken only where it lowers the worst deviation, leaves the tips as close
+                // as the grid pose does, and is clear.
+                let below = (best.deviation - 1e-12, grid_pose.0.max(1e-9));
+                if let Some(f) = eval(&at(&y), Some(below))
                     && clear(&f.iso)
                 {
                     best = f;
@@ -188,5 +198,114 @@ mod tests {
         });
         assert_eq!(blocked.iso, iso);
         assert_eq!(blocked.deviation, at_grid.deviation);
+    }
+
+    /// The compass search's early rejection (a fit stops at the chain that shows it cannot be
+    /// taken) takes the same poses as fitting every chain of every candidate: two and three
+    /// chains pinned at both ends, bowed by random length errors, some poses refused by the
+    /// clearance test, against the plain search written out here.
+    #[test]
+    fn stopping_a_fit_at_its_first_failing_chain_takes_the_same_poses() {
+        use rand::{Rng, SeedableRng};
+        let plain = |chains: &[HeldChain],
+                     iso: Isometry3<f64>,
+                     cell: f64,
+                     freedom: PoseFreedom,
+                     clear: &dyn Fn(&Isometry3<f64>) -> bool| {
+            let cheb = |v: Vector3<f64>| v.x.abs().max(v.y.abs()).max(v.z.abs());
+            let eval = |iso: &Isometry3<f64>| {
+                let (mut res, mut dev, mut out) = (0.0f64, 0.0f64, Vec::new());
+                for c in chains {
+                    let tip = (iso * Point3::from(c.grasp)).coords;
+                    let (p, r) = project_closed(&c.grid, c.base, c.lengths, false, tip, 0.5 * cell);
+                    res = res.max(r);
+                    for (a, b) in p.iter().zip(&c.grid).skip(1) {
+                        dev = dev.max(cheb(a - b));
+                    }
+                    out.push(p);
+                }
+                (*iso, out, res, dev)
+            };
+            let mut best = eval(&iso);
+            let grid_res = best.2;
+            let bound = [freedom.shift, freedom.shift, freedom.shift, freedom.turn];
+            let (mut x, mut size) = ([0.0f64; 4], 0.5);
+            if best.3 <= cell {
+                return best;
+            }
+            while size > 1.0 / 64.0 {
+                let mut moved = false;
+                for (i, &b) in bound.iter().enumerate() {
+                    for sign in [1.0, -1.0] {
+                        let mut y = x;
+                        y[i] = (y[i] + sign * size * b).clamp(-b, b);
+                        if y[i] == x[i] {
+                            continue;
+                        }
+                        let t = iso.translation.vector + Vector3::new(y[0], y[1], y[2]);
+                        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), y[3]);
+                        let f = eval(&Isometry3::from_parts(t.into(), r * iso.rotation));
+                        if f.3 < best.3 - 1e-12 && f.2 <= grid_res.max(1e-9) && clear(&f.0) {
+                            (best, x, moved) = (f, y, true);
+                        }
+                    }
+                }
+                if !moved {
+                    size *= 0.5;
+                }
+                if best.3 <= 0.5 * cell {
+                    break;
+                }
+            }
+            best
+        };
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let cell = 0.05;
+        let freedom = PoseFreedom {
+            shift: 0.75 * cell,
+            turn: 0.05,
+        };
+        let clear = |iso: &Isometry3<f64>| (iso.translation.vector.x * 1e4).round() as i64 % 3 != 0;
+        let mut refined = 0;
+        for case in 0..40 {
+            let iso = Isometry3::translation(2.9 + rng.random_range(-0.05..0.05), 0.0, 0.5);
+            let count = 2 + case % 2;
+            let data: Vec<(_, Vec<Vector3<f64>>, [f64; 3], _)> = (0..count)
+                .map(|m| {
+                    let angle = m as f64 * std::f64::consts::TAU / count as f64;
+                    let grasp = Vector3::new(0.1 * angle.cos(), 0.1 * angle.sin(), 0.0);
+                    let tip = (iso * Point3::from(grasp)).coords;
+                    let base = tip - Vector3::new(2.9, 0.3 * angle.sin(), 0.5);
+                    let grid = (0..4)
+                        .map(|k| base + (tip - base) * (k as f64 / 3.0))
+                        .collect();
+                    let arm = (tip - base).norm() / 3.0;
+                    let lengths = [0, 1, 2].map(|_| arm * (1.0 + rng.random_range(0.002..0.012)));
+                    (base, grid, lengths, grasp)
+                })
+                .collect();
+            let chains: Vec<HeldChain> = (data.iter())
+                .map(|(base, grid, lengths, grasp)| HeldChain {
+                    base: *base,
+                    lengths,
+                    grid: grid.clone(),
+                    grasp: *grasp,
+                })
+                .collect();
+            let got = project_held(&chains, iso, false, cell, freedom, &clear);
+            let want = plain(&chains, iso, cell, freedom, &clear);
+            assert_eq!(got.iso, want.0, "case {case}");
+            assert_eq!(got.chains, want.1, "case {case}");
+            assert_eq!(
+                (got.residual, got.deviation),
+                (want.2, want.3),
+                "case {case}"
+            );
+            refined += usize::from(got.iso != iso);
+        }
+        assert!(
+            refined >= 10,
+            "the search moved the pose in {refined} of 40 cases"
+        );
     }
 }
