@@ -18,6 +18,9 @@ use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HalfSpace, SharedShape
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+mod segment_box;
+pub use segment_box::{segment_box_distance, segment_box_nearest};
+
 use crate::grid::{Grid, Shell, add};
 use crate::scene::{Obstacle, Shape};
 
@@ -183,6 +186,64 @@ impl Obstacles {
             .unwrap_or(-radius)
     }
 
+    /// The distance between the segment `a`-`b` and obstacle `i`
+    /// ([`Obstacles::capsule_signed_distance`] plus the radius, bit for bit, where it is
+    /// positive), and for a box the point of the segment that distance away (its closed form
+    /// has it at no cost; [`Obstacles::segment_plane`] reads it).
+    pub fn segment_nearest(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        i: usize,
+    ) -> (f64, Option<Vector3<f64>>) {
+        let (s, iso) = &self.shapes[i];
+        match s.as_cuboid() {
+            Some(c) => {
+                let (la, lb) = (
+                    iso.inverse_transform_point(&Point3::from(*a)).coords,
+                    iso.inverse_transform_point(&Point3::from(*b)).coords,
+                );
+                let (d, t) = segment_box_nearest(&la, &lb, &c.half_extents);
+                (d, Some(a + t * (b - a)))
+            }
+            None => {
+                let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
+                (self.segment_distance(&seg, i), None)
+            }
+        }
+    }
+
+    /// A plane that holds obstacle `i` on its far side, a unit normal `n` and offset `o` such
+    /// that `n · x <= o` for every point `x` of the obstacle, through the obstacle's point
+    /// nearest to `near` (a point of the segment `a`-`b` nearest to it,
+    /// [`Obstacles::segment_nearest`]'s; parry's closest points where that is `None`). Every
+    /// obstacle shape is convex, and the plane through a convex set's nearest point to a point
+    /// `p` outside, normal to `p` less that point, holds the set on its far side. `None` where
+    /// the segment meets the obstacle.
+    pub fn segment_plane(
+        &self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        i: usize,
+        near: Option<Vector3<f64>>,
+    ) -> Option<(Vector3<f64>, f64)> {
+        let (s, iso) = &self.shapes[i];
+        let p = match near {
+            Some(p) => Point3::from(p),
+            None => {
+                let seg = Capsule::new(Point3::from(*a), Point3::from(*b), 0.0);
+                let id = Isometry3::identity();
+                match query::closest_points(&id, &seg, iso, s.as_ref(), f64::MAX) {
+                    Ok(query::ClosestPoints::WithinMargin(p, _)) => p,
+                    _ => return None,
+                }
+            }
+        };
+        let c = s.project_point(iso, &p, true).point;
+        let n = (p - c).try_normalize(0.0)?;
+        Some((n, n.dot(&c.coords)))
+    }
+
     /// Obstacles within `range` of a shape at `pose` (a work-piece geom), each with its exact
     /// signed distance (positive gap, or minus the penetration depth; parry's contact query),
     /// by index. Obstacles whose bounding box is farther than `range` are skipped.
@@ -212,67 +273,6 @@ impl Obstacles {
             .filter(|&i| self.aabbs[i].intersects(&seg_box))
             .collect()
     }
-}
-
-/// Distance from the segment `a`-`b` to the box of half extents `half` centred at the origin,
-/// axes aligned (0 where they meet). The squared distance of the point `a + t (b - a)` is
-/// convex and quadratic between the parameters where a coordinate crosses a face's plane:
-/// its least value on each such piece is at the piece's ends or at the quadratic's minimum.
-pub fn segment_box_distance(a: &Vector3<f64>, b: &Vector3<f64>, half: &Vector3<f64>) -> f64 {
-    let d = b - a;
-    let mut cuts = [0.0; 8];
-    let mut n = 0;
-    cuts[n] = 0.0;
-    n += 1;
-    for k in 0..3 {
-        if d[k] != 0.0 {
-            for face in [-half[k], half[k]] {
-                let t = (face - a[k]) / d[k];
-                if t > 0.0 && t < 1.0 {
-                    cuts[n] = t;
-                    n += 1;
-                }
-            }
-        }
-    }
-    cuts[n] = 1.0;
-    n += 1;
-    let cuts = &mut cuts[..n];
-    cuts.sort_by(f64::total_cmp);
-    // Squared distance of the point at t to the box.
-    let at = |t: f64| -> f64 {
-        (0..3)
-            .map(|k| {
-                let x = a[k] + t * d[k];
-                let e = (x.abs() - half[k]).max(0.0);
-                e * e
-            })
-            .sum()
-    };
-    let mut best = at(0.0).min(at(1.0));
-    for w in cuts.windows(2) {
-        let (lo, hi) = (w[0], w[1]);
-        // On this piece every coordinate is above, below or inside its slab throughout.
-        let mid = 0.5 * (lo + hi);
-        let (mut num, mut den) = (0.0, 0.0);
-        for k in 0..3 {
-            let x = a[k] + mid * d[k];
-            let face = if x > half[k] {
-                half[k]
-            } else if x < -half[k] {
-                -half[k]
-            } else {
-                continue;
-            };
-            num += d[k] * (a[k] - face);
-            den += d[k] * d[k];
-        }
-        if den > 0.0 {
-            best = best.min(at((-num / den).clamp(lo, hi)));
-        }
-        best = best.min(at(hi));
-    }
-    best.sqrt()
 }
 
 /// A scene shape at a pose as a parry shape (MuJoCo's cylinders run along local z, parry's
@@ -593,49 +593,6 @@ fn not_evaluated(i: usize) -> ! {
 mod tests {
     use super::*;
     use nalgebra::Translation3;
-
-    /// The closed form agrees with parry's GJK on random segments and boxes, in every
-    /// relative position (apart, crossing a face, an end inside, parallel to a face).
-    #[test]
-    fn segment_box_distance_matches_parry() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-        let mut apart = 0;
-        for i in 0..20_000 {
-            let half = Vector3::new(
-                rng.random_range(0.01..1.0),
-                rng.random_range(0.01..1.0),
-                rng.random_range(0.01..1.0),
-            );
-            let mut p = || {
-                Vector3::new(
-                    rng.random_range(-2.0..2.0),
-                    rng.random_range(-2.0..2.0),
-                    rng.random_range(-2.0..2.0),
-                )
-            };
-            let (a, mut b) = (p(), p());
-            if i % 4 == 0 {
-                // Parallel to a face: one coordinate the same at both ends.
-                b[i % 3] = a[i % 3];
-            }
-            let ours = segment_box_distance(&a, &b, &half);
-            let seg = Capsule::new(Point3::from(a), Point3::from(b), 0.0);
-            let theirs = query::distance(
-                &Isometry3::identity(),
-                &seg,
-                &Isometry3::identity(),
-                &Cuboid::new(half),
-            )
-            .expect("segment and box");
-            assert!(
-                (ours - theirs).abs() < 1e-9,
-                "{a:?} {b:?} {half:?}: {ours} against parry's {theirs}"
-            );
-            apart += usize::from(theirs > 0.0);
-        }
-        assert!(apart > 5_000 && apart < 19_000, "{apart} apart of 20000");
-    }
 
     fn scene() -> (Grid, Obstacles) {
         let grid = Grid {

@@ -446,6 +446,121 @@ fn chain_travel_bounds_the_arms_motion_from_where_they_stand() {
     }
 }
 
+/// The shortening's finer steps read the arms' motion from [`bfa::continuous::ChainTravel`]:
+/// `velocities_at` and `accelerations_at` are the motion's own first and second derivatives,
+/// the velocity of any arm point changes no faster than `bend`, and from a configuration part
+/// way no arm crosses a plane below it within `plane_fraction` of the way. Planar and spatial,
+/// on long random turns, checked against 2000 samples of the interpolated motion.
+#[test]
+fn chain_travel_derivatives_and_plane_steps_hold_on_long_turns() {
+    use bfa::continuous::{ChainTravel, interpolate_qpos};
+    use nalgebra::Vector3;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(23);
+    let n = 2000;
+    let nf = n as f64;
+    for file in [
+        "fig6_corridor_18arms_gap25_limited150.xml",
+        "spatial_6arms.xml",
+    ] {
+        let scene = model(file).scene;
+        let m = &scene.manipulators[0];
+        let mans = std::slice::from_ref(m);
+        let arms = m.arms.len();
+        let (mut planes, mut wider) = (0, 0);
+        for round in 0..12 {
+            let (a, b) = random_motion(&mut rng, &scene);
+            let chain = ChainTravel::new(m, &a, &b);
+            let frames: Vec<_> = (0..=n)
+                .map(|s| forward(m, &interpolate_qpos(mans, None, &a, &b, s as f64 / nf)))
+                .collect();
+            let vel: Vec<_> = (frames.iter())
+                .map(|(p, q)| chain.velocities_at(p, q))
+                .collect();
+            let acc: Vec<_> = (frames.iter())
+                .map(|(p, q)| chain.accelerations_at(p, q))
+                .collect();
+            let pos = |s: usize, p: usize| frames[s].0[p];
+            for s in 1..n {
+                let scale = 1.0 + (0..=arms).map(|p| acc[s][p].norm()).fold(0.0, f64::max);
+                for (k, here) in vel[s].iter().enumerate() {
+                    for (e, p) in [(0, k), (1, k + 1)] {
+                        let v = (pos(s + 1, p) - pos(s - 1, p)) * (nf / 2.0);
+                        let dv = (v - here[e]).norm();
+                        assert!(
+                            dv <= 1e-3 * scale,
+                            "{file} {round}: arm {k} end {e} velocity off by {dv}"
+                        );
+                        let c = (pos(s + 1, p) - 2.0 * pos(s, p) + pos(s - 1, p)) * (nf * nf);
+                        let da = (c - acc[s][p]).norm();
+                        assert!(
+                            da <= 1e-3 * scale,
+                            "{file} {round}: point {p} acceleration off by {da}"
+                        );
+                        let jolt = (acc[s + 1][p] - acc[s][p]).norm() * nf;
+                        let jerk = chain.jerk(k);
+                        assert!(
+                            jolt <= jerk * (1.0 + 1e-9) + 1e-9,
+                            "{file} {round}: point {p} acceleration changes at {jolt}, bound {jerk}"
+                        );
+                        let rate = (vel[s + 1][k][e] - here[e]).norm() * nf;
+                        let bend = chain.bend(k);
+                        assert!(
+                            rate <= bend * (1.0 + 1e-9) + 1e-9,
+                            "{file} {round}: arm {k} end {e} velocity changes at {rate}, bound {bend}"
+                        );
+                    }
+                }
+            }
+            // From a sample part way: a plane below each arm, facing it at random.
+            let s0 = rng.random_range(0..n / 2);
+            for (k, &[va, vb]) in vel[s0].iter().enumerate() {
+                // Mostly against the arm's motion there, so it comes close.
+                let away = (va + vb).try_normalize(1e-12).unwrap_or_else(Vector3::x);
+                let normal = (Vector3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                ) - 2.0 * away)
+                    .normalize();
+                let gap = rng.random_range(0.002..0.1);
+                let off = normal.dot(&pos(s0, k)).min(normal.dot(&pos(s0, k + 1))) - gap;
+                let end = |e: usize, p: usize| {
+                    (
+                        normal.dot(&pos(s0, p)) - off,
+                        normal.dot(&[va, vb][e]),
+                        normal.dot(&acc[s0][p]),
+                    )
+                };
+                let cap = 1.0 - s0 as f64 / nf;
+                let h = chain.plane_fraction(k, [end(0, k), end(1, k + 1)], cap);
+                assert!(
+                    h > 0.0 && h <= cap,
+                    "{file} {round}: arm {k} plane step {h}"
+                );
+                wider +=
+                    usize::from(h > 1.5 * chain.room_fraction(k, va.norm().max(vb.norm()), gap));
+                planes += 1;
+                let last = (s0 + (h * nf).floor() as usize).min(n);
+                for s in s0..=last {
+                    for p in [k, k + 1] {
+                        let height = normal.dot(&pos(s, p)) - off;
+                        assert!(
+                            height >= -1e-9,
+                            "{file} {round}: arm {k} point {p} crosses the plane at {s} ({height}), \
+                             step {h} from {s0}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            wider * 4 > planes,
+            "{file}: the plane step is wider on {wider} of {planes}"
+        );
+    }
+}
+
 /// A step whose last hinge turns three quarters of a turn: its far end travels the arc, not
 /// the chord between where it starts and ends, and the harness checks it at least every
 /// quarter radius of that arc (the report's promise: "no arm point moves more than ...

@@ -358,3 +358,110 @@ fn bad_joint_limits_are_refused() {
         assert!(err.contains(flag), "{arg}: {err}");
     }
 }
+
+/// The shortening's plane steps (`ChainTravel::plane_fraction`) stand on
+/// [`Obstacles::segment_nearest`] and [`Obstacles::segment_plane`]: where a segment is apart
+/// from an obstacle, the distance is the capsule distance's, bit for bit, the obstacle lies
+/// wholly on the far side of the plane, and on a box the segment that distance away on the
+/// near side. Every shape kind, turned at random, against random segments; a box's plane both
+/// from its closed-form nearest point and from parry's.
+#[test]
+fn segment_planes_hold_every_obstacle_kind_on_their_far_side() {
+    use bfa::scene::{Obstacle, Shape};
+    use nalgebra::UnitQuaternion;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(29);
+    let shapes = [
+        Shape::Box {
+            half: Vector3::new(0.3, 0.1, 0.2),
+        },
+        Shape::Sphere { radius: 0.25 },
+        Shape::Capsule {
+            radius: 0.1,
+            half_length: 0.3,
+        },
+        Shape::Cylinder {
+            radius: 0.15,
+            half_length: 0.25,
+        },
+        Shape::HalfSpace,
+    ];
+    let mut random = |r: f64| {
+        Vector3::new(
+            rng.random_range(-r..r),
+            rng.random_range(-r..r),
+            rng.random_range(-r..r),
+        )
+    };
+    for shape in shapes {
+        let mut apart = 0;
+        for round in 0..400 {
+            let pose = Isometry3::from_parts(
+                random(0.2).into(),
+                UnitQuaternion::from_scaled_axis(random(3.0)),
+            );
+            let obstacle = Obstacle {
+                name: "o".into(),
+                shape,
+                pose,
+            };
+            let obstacles = Obstacles::new(std::slice::from_ref(&obstacle));
+            let (a, b) = (random(1.5), random(1.5));
+            let (d, near) = obstacles.segment_nearest(&a, &b, 0);
+            if d <= 0.0 {
+                continue;
+            }
+            let radius = 0.03;
+            let capsule = obstacles.capsule_signed_distance(&a, &b, radius, 0);
+            assert_eq!(
+                (d - radius).to_bits(),
+                capsule.to_bits(),
+                "{shape:?} {round}"
+            );
+            assert_eq!(near.is_some(), matches!(shape, Shape::Box { .. }));
+            // (A segment that all but touches has no room for any arm: the shortening never
+            // reads its plane.)
+            if d < 1e-4 {
+                continue;
+            }
+            apart += 1;
+            let (s, iso) = to_parry(&shape, &pose);
+            for near in [near, None] {
+                let (n, o) = (obstacles.segment_plane(&a, &b, 0, near))
+                    .unwrap_or_else(|| panic!("{shape:?} {round}: apart by {d}, no plane"));
+                assert!(
+                    (n.norm() - 1.0).abs() < 1e-12,
+                    "{shape:?} {round}: normal {n:?}"
+                );
+                // The segment: from a box's closed-form nearest point (exact) both ends at
+                // least `d` above the plane. (Parry's GJK finds the nearest point only nearly,
+                // which tilts the plane a little; the shortening reads the ends' own heights,
+                // so only the obstacle's side matters there.)
+                if near.is_some() {
+                    for end in [a, b] {
+                        let h = n.dot(&end) - o;
+                        assert!(h >= d - 1e-9, "{round}: an end {h} above, distance {d}");
+                    }
+                }
+                // The obstacle: its farthest point along the normal on the plane or below.
+                let top = match s.as_support_map() {
+                    Some(m) => n.dot(&m.support_point(&iso, &n).coords),
+                    // The half-space (local z <= 0): unbounded unless the plane is its face.
+                    None => {
+                        let up = pose.rotation * Vector3::z();
+                        assert!(
+                            (n - up).norm() < 1e-9,
+                            "{shape:?} {round}: normal {n:?}, face {up:?}"
+                        );
+                        n.dot(&pose.translation.vector)
+                    }
+                };
+                assert!(
+                    top <= o + 1e-9,
+                    "{shape:?} {round}: the obstacle reaches {top}, plane {o}"
+                );
+            }
+        }
+        assert!(apart > 40, "{shape:?}: apart on {apart} of 400");
+    }
+}

@@ -367,6 +367,8 @@ pub fn arm_travel(man: &Manipulator, a: &[f64], b: &[f64]) -> Vec<f64> {
 /// the same chain can be read as well ([`ChainTravel::between`]).
 #[derive(Debug, Clone, Default)]
 pub struct ChainTravel {
+    /// `turns[k]`: joint `k`'s turn ([`joint_turn`]).
+    turns: Vec<f64>,
     /// `turned[k]`: the turns of joints `0..=k` ([`joint_turn`]), summed.
     turned: Vec<f64>,
     /// `moment[k]`: the sum over joints `j <= k` of the turn times `along[j]`.
@@ -377,6 +379,12 @@ pub struct ChainTravel {
     /// [`arm_speeds`] has it), and their lengths summed.
     spins: Vec<Vector3<f64>>,
     total: f64,
+    /// `bend[k]`: a bound of how fast the velocity of any point of arm `k` changes (metres per
+    /// unit of the way, squared; [`ChainTravel::bend`]).
+    bend: Vec<f64>,
+    /// `jerk[k]`: a bound of how fast the acceleration of any point of arm `k` changes
+    /// ([`ChainTravel::jerk`]; made on the first call: most motions never ask).
+    jerk: std::sync::OnceLock<Vec<f64>>,
 }
 
 impl ChainTravel {
@@ -384,6 +392,7 @@ impl ChainTravel {
     pub fn new(man: &Manipulator, a: &[f64], b: &[f64]) -> ChainTravel {
         let n = man.arms.len();
         let mut c = ChainTravel {
+            turns: Vec::with_capacity(n),
             turned: Vec::with_capacity(n),
             moment: Vec::with_capacity(n),
             along: Vec::with_capacity(n + 1),
@@ -397,20 +406,82 @@ impl ChainTravel {
                 })
                 .collect(),
             total: 0.0,
+            bend: Vec::with_capacity(n),
+            jerk: std::sync::OnceLock::new(),
         };
         c.total = c.spins.iter().map(|w| w.norm()).sum();
         let (mut along, mut turned, mut moment) = (0.0, 0.0, 0.0);
+        // Running sums of `t_i (T_(<i) + T_(<=i))` and of it times `along[i]` (`bend`).
+        let (mut pull, mut pull_moment) = (0.0, 0.0);
         for arm in &man.arms {
             let t = joint_turn(man.kind, arm.qpos_adr, a, b);
+            let weight = t * (2.0 * turned + t);
+            pull += weight;
+            pull_moment += weight * along;
+            c.turns.push(t);
             turned += t;
             moment += t * along;
             c.along.push(along);
             along += arm.length;
             c.turned.push(turned);
             c.moment.push(moment);
+            c.bend.push(along * pull - pull_moment);
         }
         c.along.push(along);
         c
+    }
+
+    /// [`ChainTravel::plane_fraction`]'s bound of how fast the acceleration of a point `P` of
+    /// arm `k` changes. The acceleration is `sum_(j <= k) W_(j-1) x u_j + w_j x U_j`
+    /// ([`ChainTravel::bend`]: `u_j = w_j x r_j`, `U_j = sum_(j <= i <= k) u_i`), so its rate
+    /// is at most `sum_j |W'_(j-1)| |u_j| + |W_(j-1)| |u'_j| + |w'_j| |U_j| + |w_j| |U'_j|`,
+    /// with `|w_j| = t_j`, `|W_(j-1)| <= T_(<j)`, `|w'_j| <= T_(<j) t_j`,
+    /// `|W'_(j-1)| <= Q_j = sum_(i < j) T_(<i) t_i`, `|r_j| <= L_j = along[k + 1] - along[j]`,
+    /// `|U_j| <= S_j = sum_(j <= i <= k) t_i L_i`, `r'_j = W_(j-1) x r_j + U_j`, so
+    /// `|u'_j| <= t_j (2 T_(<j) L_j + S_j)` and `|U'_j| <= V_j = sum_(j <= i <= k) |u'_i|`:
+    /// `sum_j t_j (Q_j L_j + 2 T_(<j)² L_j + 2 T_(<j) S_j + V_j)`.
+    fn jerk_bound(&self, k: usize) -> f64 {
+        let end = self.along[k + 1];
+        let below = |j: usize| if j == 0 { 0.0 } else { self.turned[j - 1] };
+        // From the arm down: the suffix sums S_j and V_j.
+        let (mut s, mut v, mut sum) = (0.0, 0.0, 0.0);
+        let mut terms = Vec::with_capacity(k + 1);
+        for j in (0..=k).rev() {
+            let (t, l, tb) = (self.turns[j], end - self.along[j], below(j));
+            s += t * l;
+            v += t * (2.0 * tb * l + s);
+            terms.push((t, l, tb, s, v));
+        }
+        // From the base up: Q_j.
+        let mut q = 0.0;
+        for &(t, l, tb, s, v) in terms.iter().rev() {
+            sum += t * (q * l + 2.0 * tb * tb * l + 2.0 * tb * s + v);
+            q += tb * t;
+        }
+        sum
+    }
+
+    /// A bound of how fast the acceleration of any point of arm `k` changes along the motion
+    /// (per unit of the way, cubed; [`ChainTravel::jerk_bound`] has the derivation).
+    pub fn jerk(&self, k: usize) -> f64 {
+        let n = self.turns.len();
+        self.jerk
+            .get_or_init(|| (0..n).map(|k| self.jerk_bound(k)).collect())[k]
+    }
+
+    /// A bound of how fast the velocity of any point `P` of arm `k` changes along the motion
+    /// (per unit of the way). Joint `j` turns at a constant rate in its arm's frame, so its
+    /// world angular velocity `w_j` changes as `W_(j-1) x w_j` (`W_(j-1)`: the angular
+    /// velocity of the arm below it, the sum of the `w_i`, `i < j`), and
+    /// `v(P) = sum_(j <= k) w_j x r_j` (`r_j = P - J_j`) changes as
+    /// `sum_j (W_(j-1) x w_j) x r_j + w_j x (W_(j-1) x r_j) + w_j x sum_(j <= i <= k) w_i x r_i`,
+    /// whose first two terms are `W_(j-1) x (w_j x r_j)` (Jacobi's identity). With
+    /// `|w_i| = t_i` (joint `i`'s turn), `|W_(j-1)| <= T_(<j)` (the turns below `j` summed)
+    /// and `|r_i| <= along[k + 1] - along[i]`, the rate is at most
+    /// `sum_(i <= k) t_i (T_(<i) + T_(<=i)) (along[k + 1] - along[i])`: never more than
+    /// `2 T arm(k)` (`T` the joints' turns summed), [`arm_speeds`]' bound.
+    pub fn bend(&self, k: usize) -> f64 {
+        self.bend[k]
     }
 
     /// [`arm_travel`] of arm `k`.
@@ -433,29 +504,115 @@ impl ChainTravel {
     /// ([`forward`]): the largest of `|v|` at its two ends, `v(P) = sum_(j <= k) w_j x (P - J_j)`
     /// exactly (the joints' angular velocities in the world frame), as [`arm_speeds`] has it.
     pub fn speeds_at(&self, pts: &[Vector3<f64>], quats: &[UnitQuaternion<f64>]) -> Vec<f64> {
+        (self.velocities_at(pts, quats).iter())
+            .map(|[a, b]| a.norm().max(b.norm()))
+            .collect()
+    }
+
+    /// Every arm's two end velocities at a configuration with joint points `pts` and arm
+    /// frames `quats` ([`forward`]), per unit of the way: `v(P) = sum_(j <= k) w_j x (P - J_j)`
+    /// at the arm's joint and at its far end ([`ChainTravel::speeds_at`] takes their lengths).
+    pub fn velocities_at(
+        &self,
+        pts: &[Vector3<f64>],
+        quats: &[UnitQuaternion<f64>],
+    ) -> Vec<[Vector3<f64>; 2]> {
         let (mut spin, mut moment) = (Vector3::zeros(), Vector3::zeros());
         (0..self.spins.len())
             .map(|k| {
                 let w = quats[k] * self.spins[k];
                 spin += w;
                 moment += w.cross(&pts[k]);
-                let v = |p: &Vector3<f64>| (spin.cross(p) - moment).norm();
-                v(&pts[k]).max(v(&pts[k + 1]))
+                let v = |p: &Vector3<f64>| spin.cross(p) - moment;
+                [v(&pts[k]), v(&pts[k + 1])]
             })
             .collect()
     }
 
+    /// The acceleration of every joint point (base first, tip last) at a configuration with
+    /// joint points `pts` and arm frames `quats` ([`forward`]), per unit of the way squared.
+    /// The base stays; arm `k` turns at `W_k = sum_(j <= k) w_j` and its angular velocity
+    /// changes at `A_k = A_(k-1) + W_(k-1) x w_k` ([`ChainTravel::bend`]), so as for any rigid
+    /// body, `a(J_(k+1)) = a(J_k) + A_k x l + W_k x (W_k x l)`, `l = J_(k+1) - J_k`.
+    pub fn accelerations_at(
+        &self,
+        pts: &[Vector3<f64>],
+        quats: &[UnitQuaternion<f64>],
+    ) -> Vec<Vector3<f64>> {
+        let (mut spin, mut turn_rate, mut acc) =
+            (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        let mut out = Vec::with_capacity(pts.len());
+        out.push(acc);
+        for k in 0..self.spins.len() {
+            let w = quats[k] * self.spins[k];
+            turn_rate += spin.cross(&w);
+            spin += w;
+            let l = pts[k + 1] - pts[k];
+            acc += turn_rate.cross(&l) + spin.cross(&spin.cross(&l));
+            out.push(acc);
+        }
+        out
+    }
+
     /// How far on from a configuration where arm `k` moves at exactly `speed`
     /// ([`ChainTravel::speeds_at`]) the motion surely goes before a point of the arm has
-    /// travelled `room` metres: the speed changes no faster than `2 T arm(k)` per unit of the
-    /// way (`T` the joints' turns summed, [`arm_speeds`]), so `h` on the arm has travelled at
-    /// most `speed h + T arm(k) h²`. Never less than `room / arm(k)`.
+    /// travelled `room` metres: the velocity changes no faster than
+    /// [`ChainTravel::bend`]`(k)` per unit of the way, so `h` on the arm has travelled at
+    /// most `speed h + bend(k) h² / 2`. Never less than `room / arm(k)`.
     pub fn room_fraction(&self, k: usize, speed: f64, room: f64) -> f64 {
         let travel = self.arm(k);
         let global = room / travel;
-        let a = self.total * travel;
+        let a = 0.5 * self.bend[k];
         let local = 2.0 * room / (speed + (speed * speed + 4.0 * a * room).sqrt());
         local.max(global)
+    }
+
+    /// How far on from a configuration, up to `cap`, the motion surely goes before arm `k`
+    /// crosses a fixed plane it is on the near side of, given, per end of the arm, its height
+    /// above the plane `g`, and its velocity `u` and acceleration `c` along the plane's normal
+    /// ([`ChainTravel::velocities_at`], [`ChainTravel::accelerations_at`]). The acceleration
+    /// of a point of the arm changes no faster than `jerk(k)` ([`ChainTravel::jerk_bound`]),
+    /// so after `h`
+    /// an end is at least `g + u h + c h² / 2 - jerk(k) h³ / 6` above the plane (Taylor); the
+    /// arm's axis is the segment between its ends, so the whole axis is above while both ends
+    /// are. On `[0, H]` that is at least `g + u h - e(H) h²`, `e(H) = max(0, jerk(k) H / 6 -
+    /// c / 2)`, positive up to its root `r(H)`: `H` is sure where `r(H) >= H`, and so is
+    /// `r(H)` where it is less (`e` grows with `H`). Six halvings of the ratio between the two
+    /// (geometric means) come near the largest sure `H`, the cubic's first root.
+    pub fn plane_fraction(&self, k: usize, ends: [(f64, f64, f64); 2], cap: f64) -> f64 {
+        let jerk = self.jerk(k);
+        (ends.iter())
+            .map(|&(g, u, c)| {
+                if g <= 0.0 {
+                    return 0.0;
+                }
+                // The root of g + u h - e h², where e is the term of h² on [0, H].
+                let root = |big: f64| {
+                    let e = (jerk * big / 6.0 - 0.5 * c).max(0.0);
+                    let den = (u * u + 4.0 * e * g).sqrt() - u;
+                    if den > 0.0 {
+                        2.0 * g / den
+                    } else {
+                        f64::INFINITY
+                    }
+                };
+                let mut hi = cap;
+                let mut lo = root(hi);
+                if lo >= hi {
+                    return hi;
+                }
+                for _ in 0..6 {
+                    let mid = (lo * hi).sqrt();
+                    let r = root(mid);
+                    if r >= mid {
+                        lo = mid;
+                    } else {
+                        (hi, lo) = (mid, lo.max(r));
+                    }
+                }
+                lo
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 }
 

@@ -352,7 +352,7 @@ impl<'a> Checker<'a> {
         if ahead < 0.0 {
             return ahead;
         }
-        let ahead = self.pair_room(&pts, all, (least, need), ahead);
+        let ahead = self.pair_room((&pts, &quats), all, (least, need), ahead);
         match &self.wp {
             Some(w) if ahead >= 0.0 => self.wp_room(w, (q, &pts), all, (least, need), ahead),
             _ => ahead,
@@ -374,8 +374,9 @@ impl<'a> Checker<'a> {
             if !self.free[mi] {
                 continue;
             }
-            // Every arm's speed here, when one is needed.
-            let mut speeds: Option<Vec<f64>> = None;
+            // Every arm's end velocities here, when they are needed.
+            let mut velocities: Option<Vec<[Vector3<f64>; 2]>> = None;
+            let mut accelerations: Option<Vec<Vector3<f64>>> = None;
             for (k, arm) in m.arms.iter().enumerate() {
                 if self.inp.arm_margin.is_some() && !in_range(m.kind, arm, q) {
                     return -1.0;
@@ -386,14 +387,41 @@ impl<'a> Checker<'a> {
                     if bound >= 0.0 && (ahead <= least || bound >= rate * ahead) {
                         continue;
                     }
-                    let room =
-                        obstacles.capsule_signed_distance(a, b, arm.radius, i) - need.obstacle;
+                    let chain = &all.chains[mi];
+                    let [va, vb] = velocities
+                        .get_or_insert_with(|| chain.velocities_at(&pts[mi], &quats[mi]))[k];
+                    let speed = va.norm().max(vb.norm());
+                    // The room is at least `bound`, and the step grows with the room: where
+                    // even `bound` gives the step left, the obstacle cannot shorten it.
+                    if bound >= 0.0 && chain.room_fraction(k, speed, bound) >= ahead {
+                        continue;
+                    }
+                    let (d, near) = obstacles.segment_nearest(a, b, i);
+                    let room = if d > 0.0 {
+                        d - arm.radius
+                    } else {
+                        obstacles.capsule_signed_distance(a, b, arm.radius, i)
+                    } - need.obstacle;
                     if room < 0.0 {
                         return -1.0;
                     }
-                    let chain = &all.chains[mi];
-                    let v = speeds.get_or_insert_with(|| chain.speeds_at(&pts[mi], &quats[mi]))[k];
-                    ahead = ahead.min(chain.room_fraction(k, v, room));
+                    let mut h = chain.room_fraction(k, speed, room);
+                    // The arm's ends above the plane that holds the obstacle away, moving
+                    // toward it only with the parts of their velocity and acceleration along
+                    // its normal: never less room than the speed's bound.
+                    if h < ahead
+                        && let Some((n, o)) = obstacles.segment_plane(a, b, i, near)
+                    {
+                        let acc = accelerations
+                            .get_or_insert_with(|| chain.accelerations_at(&pts[mi], &quats[mi]));
+                        let off = o + arm.radius + need.obstacle;
+                        let ends = [
+                            (n.dot(a) - off, n.dot(&va), n.dot(&acc[k])),
+                            (n.dot(b) - off, n.dot(&vb), n.dot(&acc[k + 1])),
+                        ];
+                        h = h.max(chain.plane_fraction(k, ends, ahead));
+                    }
+                    ahead = ahead.min(h);
                 }
             }
         }
@@ -403,12 +431,14 @@ impl<'a> Checker<'a> {
     /// [`Checker::room_ahead`] for the arm pairs, `ahead` the room left so far.
     fn pair_room(
         &self,
-        pts: &[Vec<Vector3<f64>>],
+        (pts, quats): (&[Vec<Vector3<f64>>], &[Frames]),
         all: &Rates,
         (least, need): (f64, Need),
         mut ahead: f64,
     ) -> f64 {
         let mans = &self.inp.scene.manipulators;
+        // Per manipulator, every arm's speed here, when one is needed.
+        let mut speeds: Vec<Option<Vec<f64>>> = vec![None; mans.len()];
         for (&((ma, ka), (mb, kb)), &rate) in self.pairs.iter().zip(&all.pairs) {
             let (a, b) = (&pts[ma], &pts[mb]);
             let (ra, rb) = (&mans[ma].arms[ka], &mans[mb].arms[kb]);
@@ -423,7 +453,22 @@ impl<'a> Checker<'a> {
             if room < 0.0 {
                 return -1.0;
             }
-            ahead = ahead.min(room / rate);
+            let mut h = room / rate;
+            if h < ahead {
+                // Each arm's points travel at most `speed h + bend h² / 2` from here
+                // (`ChainTravel::room_fraction`), and the gap shrinks by no more than the two
+                // travels summed.
+                let mut speed = |m: usize, k: usize| {
+                    speeds[m].get_or_insert_with(|| all.chains[m].speeds_at(&pts[m], &quats[m]))[k]
+                };
+                let (ca, cb) = (&all.chains[ma], &all.chains[mb]);
+                h = h.max(travel_fraction(
+                    speed(ma, ka) + speed(mb, kb),
+                    0.5 * (ca.bend(ka) + cb.bend(kb)),
+                    room,
+                ));
+            }
+            ahead = ahead.min(h);
         }
         ahead
     }
@@ -579,6 +624,13 @@ pub(in crate::plan) fn turn_most(scene: &Scene, a: &[f64], b: &[f64]) -> f64 {
                 .map(|arm| joint_turn(m.kind, arm.qpos_adr, a, b))
         })
         .fold(0.0, f64::max)
+}
+
+/// How far on a gap of `room` surely stays open where it shrinks by at most
+/// `speed h + bend h²` after `h`: the positive root, `2 room / (speed + sqrt(speed² + 4 bend
+/// room))`.
+fn travel_fraction(speed: f64, bend: f64, room: f64) -> f64 {
+    2.0 * room / (speed + (speed * speed + 4.0 * bend * room).sqrt())
 }
 
 /// Whether `arm`'s joint is inside its range in `q`.
