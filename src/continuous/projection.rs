@@ -208,11 +208,23 @@ pub fn close_chain(
 
 /// Joint positions of the chain from `base` with arm directions `dirs` (unit) and `lengths`.
 fn chain_points(base: Vector3<f64>, lengths: &[f64], dirs: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
-    let mut p = vec![base];
+    let mut p = Vec::with_capacity(lengths.len() + 1);
+    chain_points_into(base, lengths, dirs, &mut p);
+    p
+}
+
+/// [`chain_points`] into `p` (its old contents dropped).
+fn chain_points_into(
+    base: Vector3<f64>,
+    lengths: &[f64],
+    dirs: &[Vector3<f64>],
+    p: &mut Vec<Vector3<f64>>,
+) {
+    p.clear();
+    p.push(base);
     for k in 0..lengths.len() {
         p.push(p[k] + lengths[k] * dirs[k]);
     }
-    p
 }
 
 /// Arm directions turned by `step` (`per` tangent coordinates per arm), renormalised.
@@ -222,35 +234,92 @@ fn turn(
     step: &[f64],
     per: usize,
 ) -> Vec<Vector3<f64>> {
-    (0..dirs.len())
-        .map(|j| {
-            let mut u = dirs[j];
-            for b in 0..per {
-                u += step[per * j + b] * basis[j][b];
-            }
-            u.normalize()
-        })
-        .collect()
+    let mut out = Vec::with_capacity(dirs.len());
+    turn_into(dirs, basis, step, per, &mut out);
+    out
+}
+
+/// [`turn`] into `out` (its old contents dropped).
+fn turn_into(
+    dirs: &[Vector3<f64>],
+    basis: &[[Vector3<f64>; 2]],
+    step: &[f64],
+    per: usize,
+    out: &mut Vec<Vector3<f64>>,
+) {
+    out.clear();
+    out.extend((0..dirs.len()).map(|j| {
+        let mut u = dirs[j];
+        for b in 0..per {
+            u += step[per * j + b] * basis[j][b];
+        }
+        u.normalize()
+    }));
 }
 
 /// Tangent directions of every unit arm direction: one (in the plane) for planar chains, two
 /// for spatial ones (the second is zero for planar chains).
 fn tangent_basis(dirs: &[Vector3<f64>], planar: bool) -> Vec<[Vector3<f64>; 2]> {
-    dirs.iter()
-        .map(|u| {
-            if planar {
-                [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
+    let mut out = Vec::with_capacity(dirs.len());
+    tangent_basis_into(dirs, planar, &mut out);
+    out
+}
+
+/// [`tangent_basis`] into `out` (its old contents dropped).
+fn tangent_basis_into(dirs: &[Vector3<f64>], planar: bool, out: &mut Vec<[Vector3<f64>; 2]>) {
+    out.clear();
+    out.extend(dirs.iter().map(|u| {
+        if planar {
+            [Vector3::new(-u.y, u.x, 0.0), Vector3::zeros()]
+        } else {
+            let a = if u.x.abs() < 0.9 {
+                Vector3::x()
             } else {
-                let a = if u.x.abs() < 0.9 {
-                    Vector3::x()
-                } else {
-                    Vector3::y()
-                };
-                let e1 = u.cross(&a).normalize();
-                [e1, u.cross(&e1)]
+                Vector3::y()
+            };
+            let e1 = u.cross(&a).normalize();
+            [e1, u.cross(&e1)]
+        }
+    }));
+}
+
+/// How far `d` lies outside `[-bound, bound]` with a box `Some((bound, _, _))` (signed), else
+/// 0 ([`fit`]'s penalty).
+fn box_excess(boxed: Option<(f64, f64, usize)>, d: f64) -> f64 {
+    match boxed {
+        Some((b, _, _)) if d.abs() > b => d - b * d.signum(),
+        _ => 0.0,
+    }
+}
+
+/// [`fit`]'s suffix sums at joint positions `pts`: `weight[k]` and `grad[k]` sum, over the
+/// joints past arm k, the weight per coordinate (`w` plus the box penalty where a coordinate
+/// is out of the box) and the weighted residuals.
+fn suffix_sums(
+    (pts, grid, w): (&[Vector3<f64>], &[Vector3<f64>], &[f64]),
+    boxed: Option<(f64, f64, usize)>,
+    weight: &mut [Vector3<f64>],
+    grad: &mut [Vector3<f64>],
+) {
+    let n = pts.len() - 1;
+    let (pen, boxed_last) = boxed.map_or((0.0, 0), |(_, p, l)| (p, l));
+    (weight[n], grad[n]) = (Vector3::zeros(), Vector3::zeros());
+    for k in (1..=n).rev() {
+        let d = pts[k] - grid[k];
+        let mut wk = Vector3::repeat(w[k]);
+        let mut gk = w[k] * d;
+        if k <= boxed_last {
+            for i in 0..3 {
+                let o = box_excess(boxed, d[i]);
+                if o != 0.0 {
+                    wk[i] += pen;
+                    gk[i] += pen * o;
+                }
             }
-        })
-        .collect()
+        }
+        weight[k - 1] = weight[k] + wk;
+        grad[k - 1] = grad[k] + gk;
+    }
 }
 
 /// Damped Gauss-Newton (Levenberg-Marquardt) over the arm directions, minimising
@@ -269,10 +338,7 @@ fn fit(
 ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
     let n = lengths.len();
     let chain = |dirs: &[Vector3<f64>]| chain_points(base, lengths, dirs);
-    let over = |d: f64| match boxed {
-        Some((b, _, _)) if d.abs() > b => d - b * d.signum(),
-        _ => 0.0,
-    };
+    let over = |d: f64| box_excess(boxed, d);
     let (pen, boxed_last) = boxed.map_or((0.0, 0), |(_, p, l)| (p, l));
     let cost = |p: &[Vector3<f64>]| -> f64 {
         (1..=n)
@@ -288,41 +354,29 @@ fn fit(
             .sum()
     };
     let per = if planar { 1 } else { 2 };
+    let np = per * n;
     let mut lambda = 1e-3;
     let mut pts = chain(&dirs);
     let mut c = cost(&pts);
+    // Buffers reused by every round and trial (the same arithmetic as fresh ones).
+    let mut basis = Vec::with_capacity(n);
+    // weight[k], grad[k]: the suffix sums from joint k + 1 (arm k's far end) on.
+    let (mut weight, mut grad) = (vec![Vector3::zeros(); n + 1], vec![Vector3::zeros(); n + 1]);
+    let (mut h, mut g) = (DMatrix::<f64>::zeros(np, np), DVector::<f64>::zeros(np));
+    let (mut a, mut step) = (DMatrix::<f64>::zeros(np, np), DVector::<f64>::zeros(np));
+    let (mut trial, mut tp) = (Vec::with_capacity(n), Vec::with_capacity(n + 1));
     for _ in 0..30 {
         // Tangent basis per arm.
-        let basis = tangent_basis(&dirs, planar);
+        tangent_basis_into(&dirs, planar, &mut basis);
         // Residual r_k = p_k - grid_k, Jacobian d p_k / d param_(j, b) = L_j * e_(j, b) for
         // j < k: column (j, b) enters the rows of every joint past arm j alike. So the normal
         // equations need only suffix sums over the joints: with weight W_i(m) per coordinate
         // i (w_k plus, with a box, the penalty where coordinate i of joint k is out of it)
         // summed over k >= m, H_(jb, j'b') = sum_i c_jb[i] c_j'b'[i] W_i(max(j, j') + 1), and
         // g_jb = c_jb . G(j + 1), G(m) the suffix sum of the weighted residuals.
-        let np = per * n;
-        // weight[k], grad[k]: the suffix sums from joint k + 1 (arm k's far end) on.
-        let mut weight = vec![Vector3::zeros(); n + 1];
-        let mut grad = vec![Vector3::zeros(); n + 1];
-        for k in (1..=n).rev() {
-            let d = pts[k] - grid[k];
-            let mut wk = Vector3::repeat(w[k]);
-            let mut gk = w[k] * d;
-            if k <= boxed_last {
-                for i in 0..3 {
-                    let o = over(d[i]);
-                    if o != 0.0 {
-                        wk[i] += pen;
-                        gk[i] += pen * o;
-                    }
-                }
-            }
-            weight[k - 1] = weight[k] + wk;
-            grad[k - 1] = grad[k] + gk;
-        }
+        suffix_sums((&pts, grid, w), boxed, &mut weight, &mut grad);
         let col = |j: usize, b: usize| lengths[j] * basis[j][b];
-        let mut h = DMatrix::<f64>::zeros(np, np);
-        let mut g = DVector::<f64>::zeros(np);
+        // (Every entry of `h` and `g` is written below.)
         for j in 0..n {
             for b in 0..per {
                 let c = col(j, b);
@@ -343,20 +397,28 @@ fn fit(
         }
         let mut improved = false;
         for _ in 0..10 {
-            let mut a = h.clone();
+            a.copy_from(&h);
             for i in 0..np {
                 a[(i, i)] += lambda * (1.0 + h[(i, i)]);
             }
-            let Some(step) = a.cholesky().map(|ch| ch.solve(&(-&g))) else {
+            // The step solves (H + damping) step = -g (`solve_mut` on a copy of -g is what
+            // `solve` does); the decomposition hands its matrix back for the next trial.
+            let taken = std::mem::replace(&mut a, DMatrix::zeros(0, 0));
+            let Some(ch) = taken.cholesky() else {
+                a = DMatrix::zeros(np, np);
                 lambda *= 10.0;
                 continue;
             };
-            let trial = turn(&dirs, &basis, step.as_slice(), per);
-            let tp = chain(&trial);
+            step.copy_from(&g);
+            step.neg_mut();
+            ch.solve_mut(&mut step);
+            a = ch.unpack();
+            turn_into(&dirs, &basis, step.as_slice(), per, &mut trial);
+            chain_points_into(base, lengths, &trial, &mut tp);
             let tc = cost(&tp);
             if tc < c {
-                dirs = trial;
-                pts = tp;
+                std::mem::swap(&mut dirs, &mut trial);
+                std::mem::swap(&mut pts, &mut tp);
                 let gain = c - tc;
                 c = tc;
                 lambda = (lambda * 0.3).max(1e-9);
