@@ -35,6 +35,7 @@ pub use held::{HeldChain, HeldFit, PoseFreedom, project_held};
 pub use projection::{close_chain, project, project_closed};
 pub use qpos::{
     ChainTravel, HingeRanges, QposTracker, arm_speeds, arm_travel, forward, free_joint_pose,
-    interpolate_qpos, joint_turn, quat_at, range_measure, straight_at_rest, workpiece_travel,
+    interpolate_qpos, joint_turn, quat_at, range_measure, straight_at_rest, travel_fraction,
+    workpiece_travel,
 };
 pub use reach::reach;

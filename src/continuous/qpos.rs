@@ -562,9 +562,7 @@ impl ChainTravel {
     pub fn room_fraction(&self, k: usize, speed: f64, room: f64) -> f64 {
         let travel = self.arm(k);
         let global = room / travel;
-        let a = 0.5 * self.bend[k];
-        let local = 2.0 * room / (speed + (speed * speed + 4.0 * a * room).sqrt());
-        local.max(global)
+        travel_fraction(speed, 0.5 * self.bend[k], room).max(global)
     }
 
     /// How far on from a configuration, up to `cap`, the motion surely goes before arm `k`
@@ -614,6 +612,14 @@ impl ChainTravel {
             })
             .fold(f64::INFINITY, f64::min)
     }
+}
+
+/// How far on a gap of `room` surely stays open where it shrinks by at most
+/// `speed h + bend h²` after `h` (one arm: its [`ChainTravel::speeds_at`] and half its
+/// [`ChainTravel::bend`]; two arms: both summed): the positive root,
+/// `2 room / (speed + sqrt(speed² + 4 bend room))`.
+pub fn travel_fraction(speed: f64, bend: f64, room: f64) -> f64 {
+    2.0 * room / (speed + (speed * speed + 4.0 * bend * room).sqrt())
 }
 
 /// A bound of how far any point of a free-jointed body (a work-piece of extent `extent`

@@ -9,7 +9,9 @@ use rayon::prelude::*;
 use super::held::{WpTerms, held_shortenable};
 use super::{MAX_TURN, PROBES, ShortenInputs};
 use crate::apart::axis_distance;
-use crate::continuous::{ChainTravel, forward, interpolate_qpos, joint_turn, quat_at};
+use crate::continuous::{
+    ChainTravel, forward, interpolate_qpos, joint_turn, quat_at, travel_fraction,
+};
 use crate::scene::{Constraint, JointKind, Scene};
 
 mod floor;
@@ -624,13 +626,6 @@ pub(in crate::plan) fn turn_most(scene: &Scene, a: &[f64], b: &[f64]) -> f64 {
                 .map(|arm| joint_turn(m.kind, arm.qpos_adr, a, b))
         })
         .fold(0.0, f64::max)
-}
-
-/// How far on a gap of `room` surely stays open where it shrinks by at most
-/// `speed h + bend h²` after `h`: the positive root, `2 room / (speed + sqrt(speed² + 4 bend
-/// room))`.
-fn travel_fraction(speed: f64, bend: f64, room: f64) -> f64 {
-    2.0 * room / (speed + (speed * speed + 4.0 * bend * room).sqrt())
 }
 
 /// Whether `arm`'s joint is inside its range in `q`.
