@@ -8,7 +8,9 @@
 //! points (computed where it is read, [`LazyField`]): the segment lies in the two balls of
 //! radius `|d|/2` around its ends, so it is clear when both ends are that far (plus the
 //! inflated radius) from every obstacle, and blocked when an end is inside the inflated
-//! radius. A second chance adds the segment's midpoint: every point of the segment is within a
+//! radius; every attitude from a point is clear when the point is farther than the longest
+//! attitude plus the inflated radius (the segment lies in the ball of radius `|d|` around it),
+//! which decides most of the free space without reading the far ends. A second chance adds the segment's midpoint: every point of the segment is within a
 //! quarter of its length of an end or the midpoint. Only the rest needs an exact capsule query.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
@@ -421,14 +423,12 @@ impl AttitudeTable {
         Self::evaluate(grid, shell, radius, obstacles, |i| field.get(i), points)
     }
 
-    /// The largest distance the table's tests compare the distance field with: half the
-    /// longest attitude plus the inflated radius. Beyond it only "farther" matters, which is
-    /// what lets [`LazyField`] skip the obstacles farther than this.
+    /// The largest distance the table's tests compare the distance field with: the far
+    /// test's, the longest attitude plus the inflated radius ([`far_distance`]; every other
+    /// test compares up to half of it). Beyond it only "farther" matters, which is what lets
+    /// [`LazyField`] skip the obstacles farther than this.
     pub fn field_limit(grid: &Grid, shell: &Shell, radius: f64) -> f64 {
-        half_lengths(grid, shell)
-            .iter()
-            .map(|h| h + radius)
-            .fold(radius, f64::max)
+        far_distance(&half_lengths(grid, shell), radius)
     }
 
     fn evaluate(
@@ -441,6 +441,8 @@ impl AttitudeTable {
     ) -> AttitudeTable {
         let wpp = shell.len().div_ceil(64).max(1);
         let half_len = half_lengths(grid, shell);
+        let far = far_distance(&half_len, radius);
+        let all = ShellRow::new(grid, shell, wpp);
         let mut bits = vec![0u64; points.len() * wpp];
         let exact_queries = bits
             .par_chunks_mut(wpp)
@@ -454,6 +456,13 @@ impl AttitudeTable {
                 if fx <= radius {
                     // An end within the inflated radius blocks every attitude from here,
                     // whatever the other end: no far end's distance is needed.
+                    return exact;
+                }
+                if fx > far {
+                    // Every point of an attitude from here lies within its length of `X`, and
+                    // the distance to the obstacles falls no faster than the distance moved:
+                    // every attitude that ends inside the grid is clear.
+                    all.fill(grid, shell, x, words);
                     return exact;
                 }
                 for (k, d) in shell.offsets.iter().enumerate() {
@@ -572,6 +581,56 @@ impl AttitudeTable {
 }
 
 /// Half the length of every shell offset (metres).
+/// Slack of the far test (metres): far above any rounding of the distances compared, far
+/// below anything a grid resolves.
+const FAR_SLACK: f64 = 1e-9;
+
+/// The distance from the obstacles beyond which every attitude from a point is clear: the
+/// longest attitude (twice the longest half length) plus the inflated radius, plus
+/// [`FAR_SLACK`].
+fn far_distance(half_len: &[f64], radius: f64) -> f64 {
+    2.0 * half_len.iter().copied().fold(0.0, f64::max) + radius + FAR_SLACK
+}
+
+/// A table row with every attitude set, for the points whose attitudes all end inside the
+/// grid (at least the shell's reach from every side), and the per-offset test elsewhere.
+struct ShellRow {
+    words: Vec<u64>,
+    /// The shell's largest offset along each axis, in cells.
+    reach: [i32; 3],
+}
+
+impl ShellRow {
+    fn new(grid: &Grid, shell: &Shell, wpp: usize) -> ShellRow {
+        let mut words = vec![0u64; wpp];
+        for k in 0..shell.len() {
+            words[k / 64] |= 1 << (k % 64);
+        }
+        let mut reach = [0i32; 3];
+        for d in &shell.offsets {
+            for a in 0..3 {
+                reach[a] = reach[a].max(d[a].abs());
+            }
+        }
+        debug_assert!((0..3).all(|a| reach[a] == 0 || grid.dims[a] > 1));
+        ShellRow { words, reach }
+    }
+
+    /// Set the bit of every offset whose far end `x + d` lies inside the grid.
+    fn fill(&self, grid: &Grid, shell: &Shell, x: crate::grid::Point, words: &mut [u64]) {
+        let inside = (0..3).all(|a| x[a] >= self.reach[a] && x[a] + self.reach[a] < grid.dims[a]);
+        if inside {
+            words.copy_from_slice(&self.words);
+            return;
+        }
+        for (k, d) in shell.offsets.iter().enumerate() {
+            if grid.contains(add(x, *d)) {
+                words[k / 64] |= 1 << (k % 64);
+            }
+        }
+    }
+}
+
 fn half_lengths(grid: &Grid, shell: &Shell) -> Vec<f64> {
     shell
         .offsets
@@ -590,102 +649,4 @@ fn not_evaluated(i: usize) -> ! {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use nalgebra::Translation3;
-
-    fn scene() -> (Grid, Obstacles) {
-        let grid = Grid {
-            origin: Vector3::new(-1.0, -1.0, 0.0),
-            cell: 0.05,
-            dims: [41, 41, 1],
-        };
-        let at = |x: f64, y: f64, turn: f64| {
-            Isometry3::from_parts(
-                Translation3::new(x, y, 0.0),
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn),
-            )
-        };
-        let obstacles = Obstacles::new(&[
-            Obstacle {
-                name: "box".into(),
-                shape: Shape::Box {
-                    half: Vector3::new(0.2, 0.05, 0.1),
-                },
-                pose: at(0.3, 0.2, 0.4),
-            },
-            Obstacle {
-                name: "ball".into(),
-                shape: Shape::Sphere { radius: 0.15 },
-                pose: at(-0.4, -0.3, 0.0),
-            },
-            Obstacle {
-                name: "post".into(),
-                shape: Shape::Cylinder {
-                    radius: 0.05,
-                    half_length: 0.3,
-                },
-                pose: at(-0.5, 0.6, 0.0),
-            },
-        ]);
-        (grid, obstacles)
-    }
-
-    #[test]
-    fn the_bounded_distance_is_exact_up_to_its_limit() {
-        let (grid, obstacles) = scene();
-        for i in 0..grid.len() {
-            let p = grid.world(grid.point(i));
-            let d = obstacles.point_distance(&p);
-            for limit in [0.0, 0.05, 0.2, 0.5] {
-                let u = obstacles.point_distance_upto(&p, limit);
-                if d <= limit {
-                    assert_eq!(u.to_bits(), d.to_bits(), "at {p:?}, limit {limit}");
-                } else {
-                    assert!(u > limit, "at {p:?}, limit {limit}: {u} (exact {d})");
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn a_table_built_at_some_points_agrees_with_the_full_table_there_and_reads_only_there() {
-        let (grid, obstacles) = scene();
-        let shell = Shell::new(0.3, grid.cell, 0.02, 2);
-        let radius = 0.04;
-        let full = AttitudeTable::build(
-            &grid,
-            &shell,
-            radius,
-            &obstacles,
-            &distance_field(&grid, &obstacles),
-        );
-        // A disc of 8 cells around (0.2, 0.0), next to the box.
-        let at: Vec<bool> = (0..grid.len())
-            .map(|i| {
-                let p = grid.point(i);
-                (p[0] - 24).pow(2) + (p[1] - 20).pow(2) <= 64
-            })
-            .collect();
-        let field = LazyField::new(
-            &grid,
-            &obstacles,
-            AttitudeTable::field_limit(&grid, &shell, radius),
-        );
-        let part = AttitudeTable::build_at(&grid, &shell, radius, &obstacles, &field, &at);
-        assert_eq!(part.points(), at.iter().filter(|&&a| a).count());
-        assert!(field.computed() < grid.len());
-        assert!(part.exact_queries < full.exact_queries);
-        for (i, &here) in at.iter().enumerate() {
-            assert_eq!(part.evaluated(i), here);
-            if here {
-                for k in 0..shell.len() {
-                    assert_eq!(part.clear(i, k), full.clear(i, k), "point {i}, offset {k}");
-                }
-            }
-        }
-        let missed = at.iter().position(|&a| !a).expect("a point left out");
-        let read = std::panic::catch_unwind(|| part.clear(missed, 0));
-        assert!(read.is_err(), "a read where the table was not built panics");
-    }
-}
+mod tests;
