@@ -51,6 +51,14 @@ impl Grid {
         (p[0] + self.dims[0] * (p[1] + self.dims[1] * p[2])) as usize
     }
 
+    /// How far the linear index moves along the offset `d`: `index(p + d) = index(p) +
+    /// step(d)` whenever `p` and `p + d` are both inside the grid.
+    #[inline]
+    pub fn step(&self, d: Point) -> isize {
+        let [nx, ny, _] = self.dims.map(|n| n as isize);
+        d[0] as isize + nx * (d[1] as isize + ny * d[2] as isize)
+    }
+
     /// The point with linear index `i`.
     #[inline]
     pub fn point(&self, i: usize) -> Point {
@@ -268,6 +276,12 @@ impl Shell {
         let s = self.slot(d)?;
         let v = self.lookup[s];
         (v != NONE).then_some(v as usize)
+    }
+
+    /// The linear index step of every offset on `grid` ([`Grid::step`]), for inner loops
+    /// that follow offsets between points inside the grid.
+    pub fn steps(&self, grid: &Grid) -> Vec<isize> {
+        self.offsets.iter().map(|d| grid.step(*d)).collect()
     }
 
     /// Length of the longest offset, in cells (0 for an empty shell).

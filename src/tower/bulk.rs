@@ -101,16 +101,17 @@ pub(super) fn build_reachable(
     let mut clock = PhaseClock::new();
     let cands = candidates(grid, &pts, arm.shell, above, within, x_start);
     clock.lap("candidates");
+    let steps: Vec<isize> = arm.shell.steps(grid);
     let lone = lone_nodes(above, v);
     let local = Local {
         grid,
-        pts: &pts,
         arm,
         up: &up,
         masks: &masks,
         above,
         blocks,
         lone: &lone,
+        steps: &steps,
     };
     let held = held_components(&local, &cands, budget_bytes)?;
     clock.lap("components");

@@ -140,13 +140,14 @@ impl MaskLabels {
 #[derive(Clone, Copy)]
 pub(super) struct Local<'s> {
     pub(super) grid: &'s Grid,
-    pub(super) pts: &'s [Point],
     pub(super) arm: &'s ArmSpace<'s>,
     pub(super) up: &'s ShellUp,
     pub(super) masks: &'s MaskLabels,
     pub(super) above: &'s Level,
     pub(super) blocks: &'s Blocks,
     pub(super) lone: &'s [u32],
+    /// The linear index step of every shell offset ([`Grid::step`]).
+    pub(super) steps: &'s [isize],
 }
 
 /// A point of [`lone_nodes`] that holds no node.
@@ -170,6 +171,88 @@ pub(super) fn lone_nodes(lvl: &Level, v: usize) -> Vec<u32> {
         .collect()
 }
 
+/// The members at one point, by shell position, and what decides how their components
+/// are found.
+struct Members {
+    /// Sorted (shell offsets are in (z, y, x) order and nodes numbered by grid index).
+    members: Vec<u32>,
+    /// The members at x + d_k have local indices at[k]..at[k + 1] (none where not clear).
+    at: Vec<u32>,
+    /// The shell positions that hold members, as bits and in offset order.
+    mask: Vec<u64>,
+    held: Vec<u32>,
+    /// Grid index of x + d_k, where clear.
+    pix: Vec<u32>,
+    /// Every position with members holds one complete node (then the local graph is the
+    /// shell's adjacency graph on those positions).
+    singles: bool,
+    /// Every shell position is clear and holds one complete node.
+    all_complete: bool,
+}
+
+/// Step 1 at one point `x`: the level above's nodes at the ends of its clear attitudes.
+fn gather(cx: &Local, x: usize) -> Members {
+    let Local {
+        arm,
+        above,
+        lone,
+        steps,
+        ..
+    } = *cx;
+    let shell = arm.shell;
+    let n = shell.len();
+    let mut members: Vec<u32> = Vec::with_capacity(n);
+    let mut at = vec![0u32; n + 1];
+    let mut singles = true;
+    let mut mask = vec![0u64; n.div_ceil(64)];
+    let mut held = Vec::with_capacity(n);
+    let mut pix = vec![0u32; n];
+    let clear = arm.table.words(x);
+    let mut all_complete = shell.connected;
+    // The next offset whose `at` is not written yet: the offsets before a clear one that are
+    // not clear hold no members.
+    let mut next = 0;
+    for (w, &word) in clear.iter().enumerate() {
+        let mut b = word;
+        while b != 0 {
+            let k = w * 64 + b.trailing_zeros() as usize;
+            b &= b - 1;
+            at[next..=k].fill(members.len() as u32);
+            next = k + 1;
+            // A clear attitude ends inside the grid, where the offset's step is exact.
+            let p = x.wrapping_add_signed(steps[k]);
+            pix[k] = p as u32;
+            match lone[p] {
+                EMPTY => all_complete = false,
+                MANY => {
+                    all_complete = false;
+                    singles = false;
+                    mask[w] |= 1 << (k % 64);
+                    held.push(k as u32);
+                    members.extend(above.nodes_at(p));
+                }
+                node => {
+                    mask[w] |= 1 << (k % 64);
+                    held.push(k as u32);
+                    members.push(node);
+                }
+            }
+        }
+    }
+    at[next..].fill(members.len() as u32);
+    // A position that is not clear leaves the shell incomplete.
+    all_complete &= clear.iter().map(|w| w.count_ones() as usize).sum::<usize>() == n;
+    Members {
+        members,
+        at,
+        mask,
+        held,
+        pix,
+        singles,
+        all_complete,
+    }
+}
+
 /// Steps 1-3 at one point `x`: members and their local components.
 ///
 /// Members come out sorted without sorting: shell offsets are in (z, y, x) order, so the grid
@@ -182,56 +265,15 @@ pub(super) fn lone_nodes(lvl: &Level, v: usize) -> Vec<u32> {
 /// [`Blocks`].
 pub(super) fn local_components(cx: &Local, x: usize) -> PointComps {
     let Local {
-        grid,
-        pts,
-        arm,
-        up,
-        masks,
-        above,
-        blocks,
-        lone,
+        up, masks, blocks, ..
     } = *cx;
-    let shell = arm.shell;
-    let xp = pts[x];
-    let mut members: Vec<u32> = Vec::with_capacity(shell.len());
-    // The members at x + d_k have local indices at[k]..at[k + 1] (none where not clear).
-    let mut at = Vec::with_capacity(shell.len() + 1);
-    let mut all_complete = shell.connected;
-    // Every position with members holds one complete node (then the local graph is the
-    // shell's adjacency graph on those positions), and which positions those are.
-    let mut singles = true;
-    let mut mask = vec![0u64; shell.len().div_ceil(64)];
-    // Grid index of x + d_k, where clear.
-    let mut pix = vec![0u32; shell.len()];
-    let clear = arm.table.words(x);
-    for (k, d) in shell.offsets.iter().enumerate() {
-        at.push(members.len() as u32);
-        if clear[k / 64] >> (k % 64) & 1 == 0 {
-            all_complete = false;
-            continue;
-        }
-        let p = grid.index(add(xp, *d));
-        pix[k] = p as u32;
-        match lone[p] {
-            EMPTY => all_complete = false,
-            MANY => {
-                all_complete = false;
-                singles = false;
-                mask[k / 64] |= 1 << (k % 64);
-                members.extend(above.nodes_at(p));
-            }
-            n => {
-                mask[k / 64] |= 1 << (k % 64);
-                members.push(n);
-            }
-        }
-    }
-    at.push(members.len() as u32);
+    let g = gather(cx, x);
+    let (members, at) = (g.members, &g.at);
     debug_assert!(members.windows(2).all(|w| w[0] < w[1]), "members sorted");
     if members.is_empty() {
         return PointComps::default();
     }
-    if all_complete {
+    if g.all_complete {
         // Every shell position is clear and holds one complete node: the local graph is the
         // shell's own adjacency graph, which is connected (`Shell::connected`).
         return PointComps {
@@ -239,26 +281,22 @@ pub(super) fn local_components(cx: &Local, x: usize) -> PointComps {
             mem: members,
         };
     }
-    if singles {
+    if g.singles {
         // The components depend only on which positions hold a node: many points share that
         // pattern (in free space it depends on the height and the grid's walls only).
-        let labels = masks.labels(&mask, up);
-        let label: Vec<u32> = (0..shell.len())
-            .filter(|&k| at[k + 1] > at[k])
-            .map(|k| labels[k])
-            .collect();
+        let labels = masks.labels(&g.mask, up);
+        // (One member at every position in the mask, in offset order.)
+        let label: Vec<u32> = g.held.iter().map(|&k| labels[k as usize]).collect();
         return group(members, &label);
     }
     // Union-find over local indices, every parent at most its child (so the root of a set is
     // its smallest index): Rem's algorithm with splicing joins the sets of `x` and `y` in one
     // walk up both paths, which stops early where they meet.
     let mut parent: Vec<u32> = (0..members.len() as u32).collect();
-    for k in 0..shell.len() {
-        let (ls, end) = (at[k], at[k + 1]);
-        if ls == end {
-            continue;
-        }
-        let s = blocks.slot[pix[k] as usize];
+    for &k in &g.held {
+        let k = k as usize;
+        let ls = at[k];
+        let s = blocks.slot[g.pix[k] as usize];
         if s == NONE {
             // One complete node: joined to the member at every adjacent clear position.
             for &k2 in up.of(k) {
@@ -503,16 +541,17 @@ mod tests {
                 let up = ShellUp::new(arm.shell, &nbr);
                 let masks = MaskLabels::default();
                 let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let steps: Vec<isize> = arm.shell.steps(grid);
                 let lone = lone_nodes(above, grid.len());
                 let cx = Local {
                     grid,
-                    pts: &pts,
                     arm,
                     up: &up,
                     masks: &masks,
                     above,
                     blocks: &blocks,
                     lone: &lone,
+                    steps: &steps,
                 };
                 for (x, p) in pts.iter().enumerate() {
                     let got = local_components(&cx, x);

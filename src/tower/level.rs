@@ -143,16 +143,27 @@ pub(super) fn top_level(grid: &Grid) -> Level {
     let mut adj_first = Vec::with_capacity(v + 1);
     let mut adj = Vec::with_capacity(v * nbr.len());
     adj_first.push(0);
-    for i in 0..v {
-        let p = grid.point(i);
-        let mut row: Vec<u32> = nbr
-            .iter()
-            .map(|e| add(p, *e))
-            .filter(|q| grid.contains(*q))
-            .map(|q| grid.index(q) as u32)
-            .collect();
-        row.sort_unstable();
-        adj.extend(row);
+    // The offsets come in (z, y, x) order, and linear indices follow that order between
+    // points inside the grid, so every row comes out sorted.
+    debug_assert!(
+        nbr.windows(2)
+            .all(|w| [w[0][2], w[0][1], w[0][0]] < [w[1][2], w[1][1], w[1][0]])
+    );
+    let steps: Vec<isize> = nbr.iter().map(|e| grid.step(*e)).collect();
+    let flat = [1, 1, i32::from(grid.ndim() == 3)];
+    for (i, p) in grid.points().into_iter().enumerate() {
+        if (0..3).all(|a| p[a] >= flat[a] && p[a] + flat[a] < grid.dims[a]) {
+            // Every neighbour is inside the grid.
+            adj.extend(steps.iter().map(|&s| i.wrapping_add_signed(s) as u32));
+        } else {
+            for e in &nbr {
+                let q = add(p, *e);
+                if grid.contains(q) {
+                    adj.push(grid.index(q) as u32);
+                }
+            }
+        }
+        debug_assert!(adj[adj_first[i] as usize..].is_sorted());
         adj_first.push(adj.len() as u32);
     }
     // Every point holds one node, joined to the node at every adjacent point in the grid.

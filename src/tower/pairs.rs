@@ -345,16 +345,17 @@ mod tests {
                 let up = ShellUp::new(arm.shell, &nbr);
                 let masks = MaskLabels::default();
                 let blocks = Blocks::new(grid, &pts, above, &nbr);
+                let steps: Vec<isize> = arm.shell.steps(grid);
                 let lone = lone_nodes(above, grid.len());
                 let cx = Local {
                     grid,
-                    pts: &pts,
                     arm,
                     up: &up,
                     masks: &masks,
                     above,
                     blocks: &blocks,
                     lone: &lone,
+                    steps: &steps,
                 };
                 let (mut held, mut at_point, mut slot, mut base) =
                     (vec![], vec![], vec![], vec![0]);

@@ -67,17 +67,20 @@ pub(super) fn reach_sets(grid: &Grid, arms: &[ArmSpace], base: usize) -> Vec<Vec
     for arm in arms {
         let prev = w.last().expect("non-empty");
         let points: Vec<usize> = (0..grid.len()).filter(|&i| has_bit(prev, i)).collect();
+        // A clear attitude ends inside the grid, where the offset's index step is exact.
+        let steps: Vec<isize> = arm.shell.steps(grid);
         let next = points
             .par_chunks(64)
             .fold(
                 || vec![0u64; words],
                 |mut m, chunk| {
                     for &x in chunk {
-                        let p = grid.point(x);
-                        for (k, d) in arm.shell.offsets.iter().enumerate() {
-                            // A clear attitude ends inside the grid.
-                            if arm.table.clear(x, k) {
-                                set_bit(&mut m, grid.index(add(p, *d)));
+                        for (w, &bits) in arm.table.words(x).iter().enumerate() {
+                            let mut b = bits;
+                            while b != 0 {
+                                let k = w * 64 + b.trailing_zeros() as usize;
+                                b &= b - 1;
+                                set_bit(&mut m, x.wrapping_add_signed(steps[k]));
                             }
                         }
                     }
