@@ -40,7 +40,10 @@ pub(super) fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
     let p1 = pts[x];
     let here = &s.held[i];
     let n1 = here.len();
-    let mut out: Vec<(u32, u32)> = Vec::new();
+    let fd = s.nbr.len() / 2;
+    // Mostly one edge per component and forward direction: room for that up front, where the
+    // pushes would grow it four or five times.
+    let mut out: Vec<(u32, u32)> = Vec::with_capacity(fd * n1.min(4));
     let mut label = LABEL.take();
     let mut labelled = false;
     let mut seen: Vec<u32> = Vec::new();
@@ -48,7 +51,6 @@ pub(super) fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
     // gathered the first time a point there holds one component. (More witnesses per
     // component cost more than the fallback scan they would save.)
     let mut lone: Vec<Option<(usize, Point)>> = Vec::new();
-    let fd = s.nbr.len() / 2;
     let mut dir_off = [0u32; 14];
     let mut dir_base = [NONE; 13];
     for (f, e) in s.nbr[fd..].iter().enumerate() {
