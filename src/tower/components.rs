@@ -92,14 +92,29 @@ impl ShellUp {
 /// set), labels in order of their first offset.
 #[derive(Default)]
 pub(super) struct MaskLabels {
-    seen: std::sync::Mutex<crate::FastMap<Vec<u64>, std::sync::Arc<Vec<u32>>>>,
+    seen: std::sync::Mutex<crate::FastMap<Vec<u64>, std::sync::Arc<Labels>>>,
+}
+
+/// The labels of one shell pattern (read as the slice of labels, one per shell offset) and
+/// how many components they number.
+#[derive(Debug, PartialEq)]
+pub(super) struct Labels {
+    label: Vec<u32>,
+    pub(super) count: u32,
+}
+
+impl std::ops::Deref for Labels {
+    type Target = [u32];
+    fn deref(&self) -> &[u32] {
+        &self.label
+    }
 }
 
 impl MaskLabels {
     /// At most this many patterns are remembered (about 1.3 kB each for a 3D shell of 300).
     const CAPACITY: usize = 4096;
 
-    pub(super) fn labels(&self, mask: &[u64], up: &ShellUp) -> std::sync::Arc<Vec<u32>> {
+    pub(super) fn labels(&self, mask: &[u64], up: &ShellUp) -> std::sync::Arc<Labels> {
         if let Some(l) = self.seen.lock().expect("not poisoned").get(mask) {
             return l.clone();
         }
@@ -125,7 +140,7 @@ impl MaskLabels {
                 label[p]
             };
         }
-        let label = std::sync::Arc::new(label);
+        let label = std::sync::Arc::new(Labels { label, count: next });
         let mut seen = self.seen.lock().expect("not poisoned");
         if seen.len() < Self::CAPACITY {
             seen.insert(mask.to_vec(), label.clone());
@@ -285,6 +300,13 @@ pub(super) fn local_components(cx: &Local, x: usize) -> PointComps {
         // The components depend only on which positions hold a node: many points share that
         // pattern (in free space it depends on the height and the grid's walls only).
         let labels = masks.labels(&g.mask, up);
+        if labels.count == 1 {
+            // One component (the usual case in free space): nothing to group.
+            return PointComps {
+                first: vec![0, members.len() as u32],
+                mem: members,
+            };
+        }
         // (One member at every position in the mask, in offset order.)
         let label: Vec<u32> = g.held.iter().map(|&k| labels[k as usize]).collect();
         return group(members, &label);
@@ -482,8 +504,8 @@ mod tests {
     }
 
     /// The labels of a shell pattern are its components under Chebyshev adjacency, numbered
-    /// in order of their first offset, `NONE` outside the pattern; a pattern seen before
-    /// gives the same labels.
+    /// in order of their first offset, `NONE` outside the pattern, and counted; a pattern
+    /// seen before gives the same labels.
     #[test]
     fn mask_labels_are_the_components_of_the_pattern() {
         let mut rng = StdRng::seed_from_u64(3);
@@ -505,7 +527,9 @@ mod tests {
                 .collect();
             let adjacent =
                 |a: u32, b: u32| cheb(shell.offsets[a as usize], shell.offsets[b as usize]) == 1;
-            for (c, comp) in bfs_components(&set, adjacent).iter().enumerate() {
+            let comps = bfs_components(&set, adjacent);
+            assert_eq!(labels.count as usize, comps.len());
+            for (c, comp) in comps.iter().enumerate() {
                 for &k in comp {
                     assert_eq!(labels[k as usize], c as u32, "offset {k}");
                 }
