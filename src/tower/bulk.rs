@@ -385,16 +385,20 @@ fn level_members(
     let mut pos_first = vec![0u32; v + 1];
     let mut mem_first = Vec::with_capacity(n_nodes + 1);
     mem_first.push(0);
-    let mut mem = Vec::with_capacity(n_mem);
+    let mut mem = if reached.is_none() {
+        all_members(held, n_mem)
+    } else {
+        Vec::with_capacity(n_mem)
+    };
+    let mut shift = 0;
     for (i, pc) in held.iter().enumerate() {
         let x = at_point[i];
         if reached.is_none() {
             // The point's members as they are, component after component.
             pos_first[x as usize + 1] = pc.len() as u32;
             node_pos.extend(std::iter::repeat_n(x, pc.len()));
-            let shift = mem.len() as u32;
-            mem.extend_from_slice(&pc.mem);
             mem_first.extend(pc.first[1..].iter().map(|f| f + shift));
+            shift += pc.mem.len() as u32;
             continue;
         }
         for c in 0..pc.len() {
@@ -419,6 +423,28 @@ fn level_members(
         mem,
         complete: Vec::new(),
     }
+}
+
+/// The members of every held point, point after point (`n_mem` in all), copied on the pool:
+/// blocks of points, each into its own part of the level's array.
+fn all_members(held: &[PointComps], n_mem: usize) -> Vec<u32> {
+    let mut mem = vec![0u32; n_mem];
+    let mut parts: Vec<(&[PointComps], &mut [u32])> = Vec::new();
+    let mut rest: &mut [u32] = &mut mem;
+    for block in held.chunks(1024) {
+        let len = block.iter().map(|pc| pc.mem.len()).sum();
+        let (part, after) = rest.split_at_mut(len);
+        parts.push((block, part));
+        rest = after;
+    }
+    parts.into_par_iter().for_each(|(block, part)| {
+        let mut at = 0;
+        for pc in block {
+            part[at..at + pc.mem.len()].copy_from_slice(&pc.mem);
+            at += pc.mem.len();
+        }
+    });
+    mem
 }
 
 /// Wall time per phase of [`build_reachable`], printed with `BFA_DEBUG_LEVELS` set.
