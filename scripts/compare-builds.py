@@ -10,6 +10,9 @@ For every model in models/ and validation/models/ it runs, with both binaries:
   byte for byte, the kept plans and reports of `check` byte for byte, and the recordings
   with `rerun rrd compare` (which ignores the log_time timeline and recording ids).
 Text output is compared after masking durations ("0.12 s", "15 ms") and memory peaks.
+`--ignore-figure NAME` (repeatable) also zeroes the plan figure NAME, in the plan files and
+in the plans `check` keeps: for a change that does the same work a shorter way and says so in
+a counter (`exact_clearance_queries` when the clearance tables skip queries).
 Exit 0 when everything matches, 1 with a list of differences otherwise.
 """
 
@@ -39,17 +42,39 @@ def mask(text):
     return RATE.sub("<rate>", text)
 
 
+IGNORED = set()
+
+
 def zero_timings(v):
     if isinstance(v, dict):
         out = {}
         for k, x in v.items():
-            if k.endswith("seconds") or k == "peak_rss_bytes":
+            if k.endswith("seconds") or k == "peak_rss_bytes" or k in IGNORED:
                 out[k] = None
             else:
                 out[k] = zero_timings(x)
         return out
     if isinstance(v, list):
         return [zero_timings(x) for x in v]
+    return v
+
+
+def kept(path):
+    """A file `check` kept: its bytes, or a plan with the ignored figures zeroed."""
+    data = open(path, "rb").read()
+    if IGNORED and path.endswith(".json"):
+        try:
+            return zero_ignored(json.loads(data))
+        except ValueError:
+            pass
+    return data
+
+
+def zero_ignored(v):
+    if isinstance(v, dict):
+        return {k: (None if k in IGNORED else zero_ignored(x)) for k, x in v.items()}
+    if isinstance(v, list):
+        return [zero_ignored(x) for x in v]
     return v
 
 
@@ -69,7 +94,10 @@ def main():
     ap.add_argument("--out", help="keep outputs here (default: a temporary folder)")
     ap.add_argument("--models", nargs="*", help="model files (default: every bundled model)")
     ap.add_argument("--no-check", action="store_true", help="skip `bfa check validation/`")
+    ap.add_argument("--ignore-figure", action="append", default=[], metavar="NAME",
+                    help="also zero this plan figure (repeatable)")
     a = ap.parse_args()
+    IGNORED.update(a.ignore_figure)
     models = a.models or sorted(
         glob.glob(os.path.join(ROOT, "models", "*.xml"))
         + glob.glob(os.path.join(ROOT, "validation", "models", "*.xml"))
@@ -122,7 +150,7 @@ def main():
                               "--record-failures", os.path.join(out, tag, "failures")], os.path.join(out, tag))
             files = {}
             for f in sorted(glob.glob(os.path.join(kd, "*"))):
-                files[os.path.basename(f)] = open(f, "rb").read()
+                files[os.path.basename(f)] = kept(f)
             runs[tag] = (rc, so, se, files)
         same("check: exit code", runs["old"][0], runs["new"][0])
         same("check: stdout", runs["old"][1], runs["new"][1])
