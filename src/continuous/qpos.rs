@@ -693,7 +693,8 @@ pub fn free_joint_pose(q: &[f64], adr: usize) -> nalgebra::Isometry3<f64> {
 /// MuJoCo's convention: a body's frame is its parent's, then its `pos`/`quat`, then the joint
 /// rotation (hinge: about its axis by `qpos - qpos0`; ball: the qpos quaternion).
 pub fn forward(man: &Manipulator, qpos: &[f64]) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>) {
-    let mut pts = vec![man.base];
+    let mut pts = Vec::with_capacity(man.arms.len() + 1);
+    pts.push(man.base);
     let mut quats = Vec::with_capacity(man.arms.len());
     let mut w = man.base_parent_quat;
     for a in &man.arms {
