@@ -35,7 +35,7 @@ pub(super) struct Pairs<'s> {
 ///   labelled with their component once per point, and every component there looks up its
 ///   members and their neighbours, until it has found every component here.
 pub(super) fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
-    let (grid, pts, arm, above) = (s.grid, s.pts, s.arm, s.above);
+    let (grid, pts, above) = (s.grid, s.pts, s.above);
     let x = s.at_point[i] as usize;
     let p1 = pts[x];
     let here = &s.held[i];
@@ -45,6 +45,7 @@ pub(super) fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
     // pushes would grow it four or five times.
     let mut out: Vec<(u32, u32)> = Vec::with_capacity(fd * n1.min(4));
     let mut label = LABEL.take();
+    let mut mark = MARK.take();
     let mut labelled = false;
     let mut seen: Vec<u32> = Vec::new();
     // Per component here: the shell offset and point of its first complete member, if any,
@@ -68,29 +69,10 @@ pub(super) fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
         dir_base[f] = s.base[i2];
         let n2 = there.len();
         if n2 == 1 {
-            // A level-k node is a member at x2 iff it lies on the shell of x2 with a clear
-            // attitude.
-            let member2 = |w: u32| -> bool {
-                let pw = above.node_pos[w as usize] as usize;
-                arm.shell
-                    .find(sub(pts[pw], p2))
-                    .is_some_and(|k| arm.table.clear(x2, k))
-            };
             if lone.is_empty() {
                 lone = first_complete(s, here, p1);
             }
-            for (c, lone) in lone.iter().enumerate() {
-                let members1 = here.comp(c);
-                let joined = lone.is_some_and(|(k, pu)| {
-                    // A clear attitude ends inside the grid.
-                    arm.table.clear(x2, k) && !above.nodes_at(grid.index(add(pu, *e))).is_empty()
-                }) || members1
-                    .iter()
-                    .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)));
-                if joined {
-                    out.push((c as u32, 0));
-                }
-            }
+            one_there(s, (here, there), (x2, *e), &lone, &mut mark, &mut out);
             continue;
         }
         if !labelled {
@@ -142,12 +124,53 @@ pub(super) fn pair_edges(s: &Pairs, i: usize) -> PairEdges {
         }
     }
     LABEL.set(label);
+    MARK.set(mark);
     dir_off[fd] = out.len() as u32;
     PairEdges {
         local: out,
         fd: fd as u8,
         dir_off,
         dir_base,
+    }
+}
+
+/// [`pair_edges`] where the adjacent point `x2` (forward direction `e`) holds one component
+/// (`there`): each component here is joined to it by its witness (`lone`), or else by a
+/// member or a neighbour of one that is a member there. Every member at `x2` is in its one
+/// component: marked (once, where a component here needs more than its witness), a node is
+/// looked up in one read. Pushes `(c, 0)` for every component `c` joined.
+fn one_there(
+    s: &Pairs,
+    (here, there): (&PointComps, &PointComps),
+    (x2, e): (usize, Point),
+    lone: &[Option<(usize, Point)>],
+    mark: &mut Vec<bool>,
+    out: &mut Vec<(u32, u32)>,
+) {
+    let (grid, arm, above) = (s.grid, s.arm, s.above);
+    let mut marked = false;
+    for (c, lone) in lone.iter().enumerate() {
+        let joined = lone.is_some_and(|(k, pu)| {
+            // A clear attitude ends inside the grid.
+            arm.table.clear(x2, k) && !above.nodes_at(grid.index(add(pu, e))).is_empty()
+        }) || {
+            if !marked {
+                if mark.len() < above.len() {
+                    mark.resize(above.len(), false);
+                }
+                there.comp(0).iter().for_each(|&w| mark[w as usize] = true);
+                marked = true;
+            }
+            let member2 = |w: u32| mark[w as usize];
+            (here.comp(c).iter())
+                .any(|&u| member2(u) || above.neighbours(u).iter().any(|&w| member2(w)))
+        };
+        if joined {
+            out.push((c as u32, 0));
+        }
+    }
+    if marked {
+        there.comp(0).iter().for_each(|&w| mark[w as usize] = false);
     }
 }
 
@@ -205,6 +228,9 @@ thread_local! {
     /// Scratch of [`pair_edges`]: the component of every member of one point, by level-k
     /// node (`NONE` elsewhere; restored after every use).
     static LABEL: std::cell::Cell<Vec<u32>> = const { std::cell::Cell::new(Vec::new()) };
+    /// Scratch of [`pair_edges`]: the members of the one component at an adjacent point, by
+    /// level-k node (restored after every use).
+    static MARK: std::cell::Cell<Vec<bool>> = const { std::cell::Cell::new(Vec::new()) };
 }
 
 /// The edges of a level between the nodes at a point `p` and those at `p + f`, for each of
