@@ -10,8 +10,9 @@
 //! inflated radius) from every obstacle, and blocked when an end is inside the inflated
 //! radius; every attitude from a point is clear when the point is farther than the longest
 //! attitude plus the inflated radius (the segment lies in the ball of radius `|d|` around it),
-//! which decides most of the free space without reading the far ends. A second chance adds the segment's midpoint: every point of the segment is within a
-//! quarter of its length of an end or the midpoint. Only the rest needs an exact capsule query.
+//! which decides most of the free space without reading the far ends. A second chance adds
+//! the segment's midpoint: every point of the segment is within a quarter of its length of an
+//! end or the midpoint. Only the rest needs an exact capsule query.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::{Aabb, BoundingVolume};
@@ -580,7 +581,6 @@ impl AttitudeTable {
     }
 }
 
-/// Half the length of every shell offset (metres).
 /// Slack of the far test (metres): far above any rounding of the distances compared, far
 /// below anything a grid resolves.
 const FAR_SLACK: f64 = 1e-9;
@@ -618,8 +618,7 @@ impl ShellRow {
 
     /// Set the bit of every offset whose far end `x + d` lies inside the grid.
     fn fill(&self, grid: &Grid, shell: &Shell, x: crate::grid::Point, words: &mut [u64]) {
-        let inside = (0..3).all(|a| x[a] >= self.reach[a] && x[a] + self.reach[a] < grid.dims[a]);
-        if inside {
+        if grid.contains_around(x, self.reach) {
             words.copy_from_slice(&self.words);
             return;
         }
@@ -631,6 +630,7 @@ impl ShellRow {
     }
 }
 
+/// Half the length of every shell offset (metres).
 fn half_lengths(grid: &Grid, shell: &Shell) -> Vec<f64> {
     shell
         .offsets

@@ -45,6 +45,13 @@ impl Grid {
             & ((p[2] as u32) < self.dims[2] as u32)
     }
 
+    /// Whether every point within `reach[a]` cells of `p` along each axis `a` lies inside
+    /// the grid (then `p + d` is, for every offset `d` with `|d[a]| <= reach[a]`).
+    #[inline]
+    pub fn contains_around(&self, p: Point, reach: [i32; 3]) -> bool {
+        (0..3).all(|a| p[a] >= reach[a] && p[a] + reach[a] < self.dims[a])
+    }
+
     /// Linear index of `p`. Precondition: `self.contains(p)`.
     #[inline]
     pub fn index(&self, p: Point) -> usize {

@@ -193,8 +193,9 @@ struct Members {
     members: Vec<u32>,
     /// The members at x + d_k have local indices at[k]..at[k + 1] (none where not clear).
     at: Vec<u32>,
-    /// The shell positions that hold members, as bits and in offset order.
+    /// The shell positions that hold members, as bits,
     mask: Vec<u64>,
+    /// and as offset indices, in order.
     held: Vec<u32>,
     /// Grid index of x + d_k, where clear.
     pix: Vec<u32>,

@@ -150,9 +150,9 @@ pub(super) fn top_level(grid: &Grid) -> Level {
             .all(|w| [w[0][2], w[0][1], w[0][0]] < [w[1][2], w[1][1], w[1][0]])
     );
     let steps: Vec<isize> = nbr.iter().map(|e| grid.step(*e)).collect();
-    let flat = [1, 1, i32::from(grid.ndim() == 3)];
+    let reach = [1, 1, i32::from(grid.ndim() == 3)];
     for (i, p) in grid.points().into_iter().enumerate() {
-        if (0..3).all(|a| p[a] >= flat[a] && p[a] + flat[a] < grid.dims[a]) {
+        if grid.contains_around(p, reach) {
             // Every neighbour is inside the grid.
             adj.extend(steps.iter().map(|&s| i.wrapping_add_signed(s) as u32));
         } else {
