@@ -31,6 +31,8 @@ use crate::planfile::VerdictInfo;
 use crate::scene::{Manipulator, Scene};
 use crate::tower::{BACKTRACKS, Budgets, JOINT_BUDGET, JOINT_LEVELS, STEP, StuckArm, Tower};
 
+mod proof;
+
 /// The grid gaps the following tries, as multiples of the clearance margin (which bounds how
 /// far one arm of the continuous plan strays from its grid attitude): wide first, so a walk
 /// that passes the continuous check is found early where there is room, then narrower where
@@ -373,6 +375,11 @@ pub(super) fn first_contact(inp: &SelfInputs, walk: &[Vec<Point>]) -> Option<Con
         let (prev_q, q) = (&qs[t - 1], &qs[t]);
         if let Some(c) = range_contact(m, q, t) {
             return Some(c);
+        }
+        // A step whose whole way is proved clear has no check in contact: the count of
+        // checks, and the speeds it is counted from, are not needed.
+        if proof::proved_clear(m, &pairs, inp.obstacles, (prev_q, q)) {
+            return None;
         }
         // How fast each arm's points move on the way, and the farthest any travels (as the
         // harness counts its checks).
