@@ -392,13 +392,25 @@ impl<'a> Group<'a> {
         let ahead = next.map_or(&[][..], |k1| &needs.cross[m][k1][..]);
         let pairs =
             (needs.cross[m][k].iter().map(|&e| (e, a))).chain(ahead.iter().map(|&e| (e, b)));
+        // The steps of walk j at this product step (the last walk's, found once for its
+        // pairs in a row).
+        let mut steps = (usize::MAX, 0..0);
         for ((j, kj, need), from) in pairs {
             let Some(f) = &done[j] else { continue };
-            let lo = f.origin.partition_point(|&o| o < step);
-            let hi = f.origin.partition_point(|&o| o <= step);
-            for q in &f.points[lo..hi] {
-                let d = axis_distance(&from, &b, &grid.world(q[kj]), &grid.world(q[kj + 1]));
-                if d < need {
+            if steps.0 != j {
+                let lo = f.origin.partition_point(|&o| o < step);
+                steps = (j, lo..f.origin.partition_point(|&o| o <= step));
+            }
+            let (mid, half) = ((from + b) * 0.5, (b - from).norm() * 0.5);
+            for q in &f.points[steps.1.clone()] {
+                let (q0, q1) = (grid.world(q[kj]), grid.world(q[kj + 1]));
+                // The midpoints' distance less the half lengths bounds the axes' distance
+                // from below (with a nanometre for the rounding of either).
+                let far = (mid - (q0 + q1) * 0.5).norm() - half - (q1 - q0).norm() * 0.5;
+                if far > need + 1e-9 {
+                    continue;
+                }
+                if axis_distance(&from, &b, &q0, &q1) < need {
                     return Err(self.global((j, kj)));
                 }
             }
