@@ -51,7 +51,7 @@ impl Key {
         Key([s as u64, (s >> 64) as u64])
     }
 
-    fn state(self) -> State {
+    pub(super) fn state(self) -> State {
         self.0[0] as u128 | (self.0[1] as u128) << 64
     }
 }
@@ -102,6 +102,13 @@ pub(super) struct Product<'p, 'a> {
     moves: Vec<Point>,
     /// The most product nodes a search may see (the memory the towers leave).
     pub(super) max_seen: usize,
+    /// The successor lists of the states expanded so far by searches that relax nothing,
+    /// before any avoided pose is taken out ([`Product::successors_of`]): the re-routed
+    /// searches expand the same states again (fig. 11: 6,959 expansions of 2,608 states).
+    known: std::sync::Mutex<crate::FastMap<State, std::sync::Arc<[State]>>>,
+    /// How many states `known`'s lists hold (at most [`Product::max_seen`] /
+    /// [`KNOWN_SHARE`]).
+    known_states: std::sync::atomic::AtomicUsize,
 }
 
 /// Which part a search ignores (to find out who blocks).
@@ -152,6 +159,11 @@ const WATCH_EVERY: usize = 256;
 /// Marks a relaxed manipulator's field.
 const RELAXED: u32 = 0;
 
+/// The successor lists a [`Product`] keeps hold at most one state (16 bytes) per this many
+/// nodes a search may see ([`super::PRODUCT_NODE_BYTES`], 112 bytes, each): 2 bytes more per
+/// 112, under 2 % over the memory the search tables may take.
+const KNOWN_SHARE: usize = 8;
+
 impl<'p, 'a> Product<'p, 'a> {
     /// The product graph over `towers`' top levels and the poses. Fails when its nodes do not
     /// fit in 128 bits (see [`super::solve`]).
@@ -178,6 +190,8 @@ impl<'p, 'a> Product<'p, 'a> {
             codec,
             moves,
             max_seen: usize::MAX,
+            known: Default::default(),
+            known_states: Default::default(),
         })
     }
 }
@@ -279,6 +293,49 @@ impl Product<'_, '_> {
                 }
             }
         }
+    }
+
+    /// [`Product::successors`] of `s`, relaxing nothing, avoiding `avoid`'s poses: from the
+    /// list of a search that expanded `s` before, where one is kept ([`Product::known`]).
+    /// The same states in the same order: a pose's successors are those whose pose key
+    /// (field 0) is its key, and avoiding it leaves them out.
+    pub(super) fn successors_of(
+        &self,
+        s: State,
+        avoid: &Avoid,
+        out: &mut Vec<State>,
+        opts: &mut [Vec<u32>],
+    ) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let kept = self
+            .known
+            .lock()
+            .expect("no search panics")
+            .get(&s)
+            .cloned();
+        let list = kept.unwrap_or_else(|| {
+            let mut all = Vec::new();
+            self.successors(s, (Relax::None, &Avoid::new()), &mut all, opts);
+            let list: std::sync::Arc<[State]> = all.into();
+            if self.known_states.load(Relaxed) + list.len() <= self.max_seen / KNOWN_SHARE {
+                self.known_states.fetch_add(list.len(), Relaxed);
+                let mut known = self.known.lock().expect("no search panics");
+                known.insert(s, list.clone());
+            }
+            list
+        });
+        if avoid.poses.is_empty() {
+            out.extend_from_slice(&list);
+        } else {
+            let kept = |t: &&State| !avoid.poses.contains(&self.codec.get(**t, 0));
+            out.extend(list.iter().filter(kept));
+        }
+    }
+
+    /// How many states the kept successor lists hold ([`Product::known`]).
+    #[cfg(test)]
+    pub(super) fn kept_states(&self) -> usize {
+        self.known_states.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Field `i` of state `s`: its pose key (0), or manipulator `i - 1`'s top node.
@@ -398,7 +455,11 @@ impl Product<'_, '_> {
                 continue;
             }
             buf.clear();
-            self.successors(s, (relax, avoid), &mut buf, &mut opts);
+            if relax == Relax::None {
+                self.successors_of(s, avoid, &mut buf, &mut opts);
+            } else {
+                self.successors(s, (relax, avoid), &mut buf, &mut opts);
+            }
             for &t in &buf {
                 if avoid.states.contains(&t) {
                     continue;
