@@ -233,10 +233,21 @@ impl<'a> Group<'a> {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Distance from point `p` to the work-piece geoms `geoms` at pose `iso`.
-    fn wp_point_distance(&self, iso: &Isometry3<f64>, p: &Vector3<f64>, geoms: &[usize]) -> f64 {
+    /// Distance from point `p` to the work-piece geoms `geoms` at pose `iso`, of the geoms
+    /// whose bounding sphere may come nearer than `below` (infinity where none does).
+    fn wp_point_distance(
+        &self,
+        iso: &Isometry3<f64>,
+        p: &Vector3<f64>,
+        geoms: &[usize],
+        below: f64,
+    ) -> f64 {
         geoms
             .iter()
+            .filter(|&&g| {
+                let (c, r) = &self.spheres[g];
+                ((iso * c).coords - p).norm() - r < below + contact::SLACK
+            })
             .map(|&g| {
                 let (_, shape, local) = &self.shapes[g];
                 shape.distance_to_point(&(iso * local), &Point3::from(*p), true)
@@ -385,7 +396,7 @@ impl<'a> Group<'a> {
         // checked now so that this arm does not end where the next one has no way.
         let next = k.checked_sub(1);
         if let Some((geoms, need)) = next.and_then(|k1| needs.wp[m][k1].as_ref())
-            && self.wp_point_distance(iso, &b, geoms) < *need
+            && self.wp_point_distance(iso, &b, geoms, *need) < *need
         {
             return Err(self.inp.scene.total_arms());
         }
