@@ -29,9 +29,9 @@ const LEAST: f64 = 1.0 / 256.0;
 /// harness's checks. By conservative advancement from the step's start: at a configuration,
 /// a pair's gap shrinks no faster than [`ChainTravel::between`] (only the joints between the
 /// two arms move one against the other), nor than the two arms' speeds there with what they
-/// can change ([`travel_fraction`]); an arm's distance from an obstacle, at least the gap
-/// between their bounding boxes, no faster than its speed there with what it can change
-/// ([`ChainTravel::room_fraction`]). Every need is asked with [`SLACK`] to spare, so that
+/// can change ([`travel_fraction`]); an arm's distance from an obstacle (the gap between
+/// their bounding boxes where that already leaves the way to go, else measured) no faster
+/// than its speed there with what it can change ([`ChainTravel::room_fraction`]). Every need is asked with [`SLACK`] to spare, so that
 /// the checks' own rounding cannot find what the proof rules out. `false` says nothing: the
 /// proof was not found within [`MOST`] configurations, or a configuration proves less than
 /// [`LEAST`] of the way.
@@ -98,17 +98,19 @@ fn room(
     }
     for (k, arm) in m.arms.iter().enumerate() {
         let (a, b) = (&pts[k], &pts[k + 1]);
-        let bound = (0..obstacles.len())
-            .map(|i| obstacles.capsule_gap_bound(a, b, arm.radius, i))
-            .fold(f64::INFINITY, f64::min)
-            - SLACK;
-        if bound <= 0.0 {
-            return None;
+        for i in 0..obstacles.len() {
+            // The gap between bounding boxes first; where it leaves less than the way to
+            // go, the exact distance (a box in closed form).
+            let bound = obstacles.capsule_gap_bound(a, b, arm.radius, i) - SLACK;
+            if bound >= chain.arm(k) * free {
+                continue;
+            }
+            let room = obstacles.segment_nearest(a, b, i).0 - arm.radius - SLACK;
+            if room <= 0.0 {
+                return None;
+            }
+            free = free.min(chain.room_fraction(k, speed(k), room));
         }
-        if bound >= chain.arm(k) * free {
-            continue;
-        }
-        free = free.min(chain.room_fraction(k, speed(k), bound));
     }
     Some(free)
 }
