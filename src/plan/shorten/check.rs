@@ -70,6 +70,9 @@ pub(super) struct Checker<'a> {
     sample_len: f64,
     /// The work-piece's terms, when there is one.
     wp: Option<WpTerms<'a>>,
+    /// The answers of [`Checker::segment_ok`] so far, by the bits of its ends and needs: the
+    /// rounds of the shortening ask some shortcuts again (fig. 6 at 25 cm: 103 of 937).
+    asked: std::sync::Mutex<crate::FastMap<Vec<u64>, bool>>,
 }
 
 impl<'a> Checker<'a> {
@@ -149,6 +152,7 @@ impl<'a> Checker<'a> {
             floors: Vec::new(),
             sample_len: 0.25 * thinnest,
             wp,
+            asked: Default::default(),
         }
     }
 
@@ -550,6 +554,20 @@ impl<'a> Checker<'a> {
     /// or, when the work-piece moves, every straight motion between its steps
     /// ([`Checker::shortcut_steps`]).
     pub(super) fn segment_ok(&self, a: &[f64], b: &[f64], need: Need) -> bool {
+        let key: Vec<u64> = (a.iter().chain(b))
+            .chain(&[need.obstacle, need.piece, need.arms])
+            .map(|x| x.to_bits())
+            .collect();
+        if let Some(&ok) = self.asked.lock().expect("no check panics").get(&key) {
+            return ok;
+        }
+        let ok = self.segment_ok_anew(a, b, need);
+        self.asked.lock().expect("no check panics").insert(key, ok);
+        ok
+    }
+
+    /// [`Checker::segment_ok`], worked out.
+    fn segment_ok_anew(&self, a: &[f64], b: &[f64], need: Need) -> bool {
         if !self.holds() {
             return self.straight_ok(a, b, need);
         }
@@ -625,6 +643,8 @@ impl<'a> Checker<'a> {
     /// spacing, where the straight check at the margins does not pass).
     pub(super) fn settle(&mut self, qs: &[Vec<f64>]) {
         let margins = self.margins();
+        // The floors are what the needs of the shortcuts asked from here on are made of.
+        self.asked.lock().expect("no check panics").clear();
         // Each step on its own (in parallel; collected in order, so the same on every run).
         self.floors = (qs.par_windows(2))
             .map(|w| self.step_floor(&w[0], &w[1], margins))
