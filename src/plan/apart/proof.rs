@@ -53,7 +53,8 @@ pub(super) fn proved_clear(
         if free >= rest {
             return true;
         }
-        if free < LEAST {
+        // (Also where a measure is not a number: nothing is proved.)
+        if free < LEAST || free.is_nan() {
             return false;
         }
         f += free;
@@ -86,7 +87,7 @@ fn room(
             continue;
         }
         let gap = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]) - slack;
-        if gap <= 0.0 {
+        if gap <= 0.0 || gap.is_nan() {
             return None;
         }
         let mut h = gap / rate;
@@ -106,7 +107,7 @@ fn room(
                 continue;
             }
             let room = obstacles.segment_nearest(a, b, i).0 - arm.radius - SLACK;
-            if room <= 0.0 {
+            if room <= 0.0 || room.is_nan() {
                 return None;
             }
             free = free.min(chain.room_fraction(k, speed(k), room));
