@@ -230,6 +230,19 @@ impl Product<'_, '_> {
     ) {
         let w = self.pose(self.codec.get(s, 0));
         let m_count = self.towers.len();
+        // Per manipulator, what every pose move reads: its grasp point now, its top node and
+        // that node's neighbours (sorted).
+        let at: Vec<(Point, u32, &[u32])> = (self.towers.iter().enumerate())
+            .map(|(m, tower)| {
+                let here = self.codec.get(s, m + 1);
+                let nb = if relax == Relax::Manipulator(m) {
+                    &[][..]
+                } else {
+                    tower.top().neighbours(here)
+                };
+                (self.poses.grasp_point(w, m), here, nb)
+            })
+            .collect();
         for o2 in self.poses.orientation_moves(w.orientation) {
             'pose: for d in &self.moves {
                 if o2 == w.orientation && *d == [0, 0, 0] {
@@ -242,27 +255,23 @@ impl Product<'_, '_> {
                 if !self.grid.contains(w2.point) || avoid.poses.contains(&self.key(w2)) {
                     continue;
                 }
-                for (m, tower) in self.towers.iter().enumerate() {
+                for (m, (tower, &(g1, here, nb))) in self.towers.iter().zip(&at).enumerate() {
                     let o = &mut opts[m];
                     o.clear();
                     if relax == Relax::Manipulator(m) {
                         o.push(RELAXED);
                         continue;
                     }
-                    let g1 = self.poses.grasp_point(w, m);
                     let g2 = self.poses.grasp_point(w2, m);
                     if !self.grid.contains(g2) || cheb(g1, g2) > 1 {
                         continue 'pose;
                     }
-                    let here = self.codec.get(s, m + 1);
                     if g1 == g2 {
                         o.push(here);
                         continue;
                     }
                     // The neighbours at g2: sorted, and a point's nodes are a run of ids.
-                    let top = tower.top();
-                    let at = top.nodes_at(self.grid.index(g2));
-                    let nb = top.neighbours(here);
+                    let at = tower.top().nodes_at(self.grid.index(g2));
                     let lo = nb.partition_point(|&v| v < at.start);
                     let hi = lo + nb[lo..].partition_point(|&v| v < at.end);
                     o.extend_from_slice(&nb[lo..hi]);
