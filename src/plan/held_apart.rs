@@ -401,18 +401,19 @@ impl<'a> Group<'a> {
             return Err(self.inp.scene.total_arms());
         }
         let ahead = next.map_or(&[][..], |k1| &needs.cross[m][k1][..]);
-        let pairs =
-            (needs.cross[m][k].iter().map(|&e| (e, a))).chain(ahead.iter().map(|&e| (e, b)));
+        // This arm, and its far end (the next arm's start), with midpoint and half length.
+        let (arm, end) = (((a + b) * 0.5, (b - a).norm() * 0.5), (b, 0.0));
+        let pairs = (needs.cross[m][k].iter().map(|&e| (e, a, arm)))
+            .chain(ahead.iter().map(|&e| (e, b, end)));
         // The steps of walk j at this product step (the last walk's, found once for its
         // pairs in a row).
         let mut steps = (usize::MAX, 0..0);
-        for ((j, kj, need), from) in pairs {
+        for ((j, kj, need), from, (mid, half)) in pairs {
             let Some(f) = &done[j] else { continue };
             if steps.0 != j {
                 let lo = f.origin.partition_point(|&o| o < step);
                 steps = (j, lo..f.origin.partition_point(|&o| o <= step));
             }
-            let (mid, half) = ((from + b) * 0.5, (b - from).norm() * 0.5);
             for q in &f.points[steps.1.clone()] {
                 let (q0, q1) = (grid.world(q[kj]), grid.world(q[kj + 1]));
                 // The midpoints' distance less the half lengths bounds the axes' distance

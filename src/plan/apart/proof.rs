@@ -76,14 +76,17 @@ fn room(
     // Every arm's speed here, when one is needed.
     let mut speeds: Option<Vec<f64>> = None;
     let mut speed = |k: usize| speeds.get_or_insert_with(|| chain.speeds_at(pts, quats))[k];
+    // Every arm's midpoint and half length, once: every point of an arm lies within half its
+    // length of its midpoint.
+    let mids: Vec<(Vector3<f64>, f64)> = (pts.windows(2))
+        .map(|w| ((w[0] + w[1]) / 2.0, (w[1] - w[0]).norm() / 2.0))
+        .collect();
     for &(j, k, need) in pairs {
         let (rj, rk) = (m.arms[j].radius, m.arms[k].radius);
         let rate = chain.between(j, k);
         let slack = rj + rk + need + SLACK;
-        // Every point of an arm lies within half its length of its midpoint.
-        let (mj, mk) = ((pts[j] + pts[j + 1]) / 2.0, (pts[k] + pts[k + 1]) / 2.0);
-        let half = ((pts[j + 1] - pts[j]).norm() + (pts[k + 1] - pts[k]).norm()) / 2.0;
-        if (mj - mk).norm() - half - slack >= rate * free {
+        let ((mj, hj), (mk, hk)) = (mids[j], mids[k]);
+        if (mj - mk).norm() - hj - hk - slack >= rate * free {
             continue;
         }
         let gap = axis_distance(&pts[j], &pts[j + 1], &pts[k], &pts[k + 1]) - slack;
