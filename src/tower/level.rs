@@ -137,12 +137,15 @@ pub fn check_config(
 }
 
 /// The base-rooted tower's level N: one node per grid point, edges between adjacent points.
+///
+/// Built row by row (the points of one `(y, z)`) in parallel: a point's degree follows from
+/// its coordinates, so every row knows where its neighbour lists start before any is
+/// written (spatial_6arms: 100,000 points, 2.5 M entries, 10 MB).
 pub(super) fn top_level(grid: &Grid) -> Level {
+    use rayon::prelude::*;
     let v = grid.len();
+    let [nx, ny, nz] = grid.dims.map(|d| d as usize);
     let nbr = grid.neighbour_offsets();
-    let mut adj_first = Vec::with_capacity(v + 1);
-    let mut adj = Vec::with_capacity(v * nbr.len());
-    adj_first.push(0);
     // The offsets come in (z, y, x) order, and linear indices follow that order between
     // points inside the grid, so every row comes out sorted.
     debug_assert!(
@@ -151,21 +154,56 @@ pub(super) fn top_level(grid: &Grid) -> Level {
     );
     let steps: Vec<isize> = nbr.iter().map(|e| grid.step(*e)).collect();
     let reach = [1, 1, i32::from(grid.ndim() == 3)];
-    for (i, p) in grid.points().into_iter().enumerate() {
-        if grid.contains_around(p, reach) {
-            // Every neighbour is inside the grid.
-            adj.extend(steps.iter().map(|&s| i.wrapping_add_signed(s) as u32));
-        } else {
-            for e in &nbr {
-                let q = add(p, *e);
-                if grid.contains(q) {
-                    adj.push(grid.index(q) as u32);
-                }
-            }
-        }
-        debug_assert!(adj[adj_first[i] as usize..].is_sorted());
-        adj_first.push(adj.len() as u32);
+    // Coordinates along one axis that an offset of -1, 0 or +1 keeps inside the grid: the
+    // point's own, and one more on each side it has a neighbour (none on a flat axis).
+    let span = |c: usize, n: usize| 1 + usize::from(c > 0 && n > 1) + usize::from(c + 1 < n);
+    let x_spans: usize = (0..nx).map(|x| span(x, nx)).sum();
+    // A point's neighbours are the products of its spans, less itself.
+    let mut row_first = Vec::with_capacity(ny * nz + 1);
+    row_first.push(0usize);
+    for r in 0..ny * nz {
+        let d = span(r % ny, ny) * span(r / ny, nz) * x_spans - nx;
+        row_first.push(row_first[r] + d);
     }
+    let mut adj = vec![0u32; row_first[ny * nz]];
+    let mut adj_first = vec![0u32; v + 1];
+    let mut rows: Vec<&mut [u32]> = Vec::with_capacity(ny * nz);
+    let mut rest = adj.as_mut_slice();
+    for r in 0..ny * nz {
+        let (row, tail) = rest.split_at_mut(row_first[r + 1] - row_first[r]);
+        rows.push(row);
+        rest = tail;
+    }
+    rows.into_par_iter()
+        .zip(adj_first[1..].par_chunks_mut(nx))
+        .enumerate()
+        .for_each(|(r, (out, firsts))| {
+            let (y, z) = ((r % ny) as i32, (r / ny) as i32);
+            let mut at = 0;
+            for (x, first) in firsts.iter_mut().enumerate() {
+                let p = [x as i32, y, z];
+                let i = grid.index(p);
+                let from = at;
+                if grid.contains_around(p, reach) {
+                    // Every neighbour is inside the grid.
+                    for (slot, &s) in out[at..at + steps.len()].iter_mut().zip(&steps) {
+                        *slot = i.wrapping_add_signed(s) as u32;
+                    }
+                    at += steps.len();
+                } else {
+                    for e in &nbr {
+                        let q = add(p, *e);
+                        if grid.contains(q) {
+                            out[at] = grid.index(q) as u32;
+                            at += 1;
+                        }
+                    }
+                }
+                debug_assert!(out[from..at].is_sorted());
+                *first = (row_first[r] + at) as u32;
+            }
+            debug_assert_eq!(at, out.len(), "row {r}: the degree counted");
+        });
     // Every point holds one node, joined to the node at every adjacent point in the grid.
     let complete = vec![true; v];
     Level {
@@ -219,7 +257,7 @@ mod tests {
     /// points at Chebyshev distance 1, every node complete.
     #[test]
     fn top_level_is_the_grid_graph() {
-        for dims in [[4, 3, 1], [3, 3, 3], [1, 5, 1]] {
+        for dims in [[4, 3, 1], [3, 3, 3], [1, 5, 1], [6, 5, 4], [2, 1, 1]] {
             let grid = free_space(dims);
             let lvl = top_level(&grid);
             assert_eq!(lvl.len(), grid.len());
