@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use bfa::clearance::{AttitudeTable, Obstacles, distance_field};
 use bfa::coop::{
-    CoopNoPath, CoopStep, CoopVerdict, Followed, Follower, Member, Pose, PoseSpace,
+    CoopNoPath, CoopStep, CoopVerdict, FirstFollows, Followed, Follower, Member, Pose, PoseSpace,
     TOGETHER_BUDGET, TOGETHER_FREE_BUDGET, check_walk, solve, solve_following,
 };
 use bfa::grid::{Grid, Point, Shell, add, sub};
@@ -1167,8 +1167,14 @@ impl Instance {
         let follow = |f: &mut Follower| {
             f.rounds(16, 2_000_000, |f| {
                 let mut stuck = None;
+                // The orders share their first members' walks, as the plan stage's do: each
+                // order's answer must be the one it gets alone.
+                let firsts = FirstFollows::new(mm);
                 for order in &orders {
-                    match f.apart(&test, order, 4_000_000) {
+                    let got = f.apart(&test, order, 4_000_000, &firsts);
+                    let alone = f.apart(&test, order, 4_000_000, &FirstFollows::new(mm));
+                    assert_eq!(got, alone, "order {order:?}");
+                    match got {
                         Ok(steps) => return Ok(steps),
                         Err(s) => {
                             stuck.get_or_insert(s);

@@ -1,7 +1,7 @@
 //! The following's side of a cooperative problem ([`Follower`]): the product walk the search
 //! found, the followings it allows, and the searches for another walk.
 
-use super::product::{self, Avoid, Product, Relax};
+use super::product::{self, Avoid, FirstFollows, Product, Relax};
 use super::together::{self, FreeTest};
 use super::{CoopStep, CoopStuck, CoopTest, Pose};
 use crate::tower::Stuck;
@@ -299,16 +299,23 @@ impl<'f, 'p, 'a> Follower<'f, 'p, 'a> {
     }
 
     /// The arm-apart following with `test`, the manipulators in `order` (at most `budget`
-    /// states per level search).
+    /// states per level search). `firsts` keeps the first member's walk for the other
+    /// orders with the same `test` over the same walk ([`FirstFollows`]).
     pub fn apart(
         &self,
         test: &CoopTest,
         order: &[usize],
         budget: usize,
+        firsts: &FirstFollows,
     ) -> Result<Vec<CoopStep>, CoopStuck> {
         let budgets = (budget, self.joint);
-        self.product
-            .follow_apart((&self.walk, &self.goal_chains), test, order, budgets)
+        self.product.follow_apart(
+            (&self.walk, &self.goal_chains),
+            test,
+            order,
+            budgets,
+            firsts,
+        )
     }
 
     /// Every member at once over the current walk (`coop/together`): where following

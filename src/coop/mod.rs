@@ -48,6 +48,7 @@ mod product;
 mod together;
 
 pub use follower::Follower;
+pub use product::FirstFollows;
 use product::Product;
 pub use together::{FreeTest, TOGETHER_BUDGET, TOGETHER_FREE_BUDGET};
 

@@ -13,6 +13,20 @@ use crate::grid::{Grid, Point, add, cheb};
 use crate::tower::{BuildError, Placed, TipTower};
 use crate::workpiece::{Pose, PoseSpace};
 
+/// The walks of the members followed first ([`Product::follow_apart`]), per member, kept
+/// for the other orders with the same test: one per test (a grid gap's rung of one walk).
+pub struct FirstFollows(Vec<std::sync::OnceLock<FirstFollow>>);
+
+/// A first member's walk (steps and their origins), or where it stopped.
+type FirstFollow = Result<(Vec<Vec<u32>>, Vec<usize>), crate::tower::StuckLevel>;
+
+impl FirstFollows {
+    /// None kept yet, for `members` members.
+    pub fn new(members: usize) -> FirstFollows {
+        FirstFollows((0..members).map(|_| std::sync::OnceLock::new()).collect())
+    }
+}
+
 /// A product node packed into 128 bits: the pose key, then every manipulator's tip node.
 pub(super) type State = u128;
 
@@ -562,12 +576,18 @@ impl Product<'_, '_> {
     /// after another in `order`, each from its tip down ([`TipTower::follow_apart`]); `test`
     /// is asked for manipulator `m`'s `i`-th arm placed with the walks of the manipulators
     /// already followed (see [`CoopTest`]).
+    ///
+    /// The first manipulator in `order` follows with only every member's start and goal
+    /// fixed, the same whatever comes after it: its walk (or where it stopped) is taken from
+    /// `firsts[m]` when an order before this one, with the same `test`, left it there, and
+    /// left there otherwise.
     pub(super) fn follow_apart(
         &self,
         (walk, goal_chains): (&[Vec<u32>], &[Vec<u32>]),
         test: &CoopTest,
         order: &[usize],
         budgets: (usize, usize),
+        firsts: &FirstFollows,
     ) -> Result<Vec<CoopStep>, CoopStuck> {
         let mut followed = vec![(Vec::new(), Vec::new()); self.towers.len()];
         // Before a manipulator follows, what is fixed of it: its start at the first product
@@ -587,20 +607,26 @@ impl Product<'_, '_> {
                 })
             })
             .collect();
-        for &m in order {
+        for (j, &m) in order.iter().enumerate() {
             let t = &self.towers[m];
             let top: Vec<u32> = walk.iter().map(|s| s[m + 1]).collect();
             let level_test = |i: usize, joints: &[Point], p: Point, below: &Placed, at: usize| {
                 test(m, i, joints, p, below.origin[at], &done)
             };
-            let (steps, origin) = t
-                .follow_apart(
+            let follow = || {
+                t.follow_apart(
                     &top,
                     (&t.start_nodes, &goal_chains[m]),
                     &level_test,
                     budgets,
                 )
-                .map_err(|level| CoopStuck { member: m, level })?;
+            };
+            let got = if j == 0 {
+                firsts.0[m].get_or_init(follow).clone()
+            } else {
+                follow()
+            };
+            let (steps, origin) = got.map_err(|level| CoopStuck { member: m, level })?;
             done[m] = Some(Followed {
                 points: steps
                     .iter()

@@ -567,8 +567,9 @@ fn ladder(
         // idle (the other lane has no walks left) it follows the next orders meanwhile. The
         // first order's refusal is the one reported, as in turn.
         let first = std::sync::Mutex::new(None);
+        let firsts = crate::coop::FirstFollows::new(orders[0].len());
         let passed = orders.par_iter().enumerate().find_map_first(|(k, order)| {
-            match follower.apart(&test, order, STATE_BUDGET) {
+            match follower.apart(&test, order, STATE_BUDGET, &firsts) {
                 Ok(steps) => Some(steps),
                 Err(stuck) => {
                     if k == 0 {
