@@ -223,14 +223,21 @@ fn every_nopath_variant_is_proved_infeasible_with_a_reason() {
 
 #[test]
 fn the_plan_is_byte_identical_apart_from_timings() {
-    for name in ["fig6_corridor_18arms_gap20", "fig10_bar_gap", "fig11_plate"] {
+    for name in [
+        "fig6_corridor_18arms_gap20",
+        "fig6_corridor_18arms_gap60",
+        "fig10_bar_gap",
+        "fig11_plate",
+    ] {
         byte_identical(name);
     }
 }
 
 /// One thread and the default pool give the same plan bytes (cooperative towers are built in
 /// parallel, the product search and the merge are sequential and ordered; the held group's
-/// two lanes of walks run side by side, and Fig. 10 and Fig. 11 take the second lane's).
+/// two lanes of walks run side by side, and Fig. 10 and Fig. 11 take the second lane's; the
+/// two quick tries of an arm-apart walk run side by side, and at 60 cm fig. 6 takes the
+/// second's, the first given up at its share of the second's tests).
 fn byte_identical(name: &str) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/{name}.xml"));
     let scene = load(&path);

@@ -187,8 +187,9 @@ pub(super) fn follow(
 /// take its way without keeping to the shape between start and goal, the first finds it with
 /// a fraction of the states the shape costs (fig. 6 at 15 cm: 0.44 M successors instead of
 /// 2.2 M); the second, with half the shape's weight and twice the room, finds the ways where
-/// the first backtracks (fig. 6 at 60 cm). Each only adds a walk that passes the same grid
-/// test before the following's own, which is run as before where both give up.
+/// the first backtracks (fig. 6 at 60 cm; the first is then given up at its share of the
+/// second's work, [`FIRST_SHARE`]). Each only adds a walk that passes the same grid test
+/// before the following's own, which is run as before where both give up.
 pub(super) const QUICK: [(f64, f64, usize); 2] = [(0.0, ROOM, 4), (0.5, 2.0 * ROOM, 4)];
 
 /// The grid test of one try of [`follow`]: the pairs' gaps (`keep`) and, where the chain has
@@ -227,23 +228,37 @@ impl GridTest<'_> {
 /// A grid walk, and its continuous check ([`first_contact`]) where it was made ahead.
 type Walk = (Vec<Vec<u32>>, Option<Option<Contact>>);
 
+/// The first quick try's share of the second's work: where the second finds its walk with
+/// `w` tests, the first's walk is taken only if found within `FIRST_SHARE * w` tests (fig. 6
+/// at 60 cm: the second finds its walk with 9,401 tests; the first gives up after 47,608).
+pub(super) const FIRST_SHARE: usize = 2;
+
+/// A try of [`grid_walk`] that has not found its walk (yet).
+const NOT_FOUND: usize = usize::MAX;
+
 /// One grid walk of [`follow`] under `t`: the quick tries of [`QUICK`], each without the joint
 /// search, then the following's own prices with every backtrack and, on the `last_try`, the
-/// joint search. The first walk found in that order is the answer, so it is the same on every
-/// run. The quick tries run side by side: each gives the answer it would give alone, except
-/// that one gives up at once when a try before it has found its walk (its answer is then not
-/// read). Where every try gives up, the reason is the last one's. A later try that finds its
-/// walk while an earlier one is still searching checks it in its continuous form meanwhile
-/// (fig. 6 at 60 cm: the first try backtracks for 40-57 ms, the second's walk is ready after
-/// 9): the same check [`follow`] would make next.
+/// joint search. The answer is the first quick try's walk where it finds one within
+/// [`FIRST_SHARE`] times the tests the second needed for its own (without limit where the
+/// second finds none), else the second's, else the following's own: the same on every run.
+///
+/// The quick tries run side by side, each counting its tests (in the order of its own
+/// search, so the counts are the same on every run), and each gives up once it cannot be the
+/// answer: the first when it has made more than the share of the second's walk, the second
+/// when the first has found its walk within the share of the tests it made so far. A try
+/// that gives up is not read. The second try, when it finds its walk while the first is
+/// still searching, checks it in its continuous form meanwhile: the same check [`follow`]
+/// would make next. Where every try gives up, the reason is the following's own.
 fn grid_walk(
     t: &GridTest,
     tower: &Tower,
     (start, goal): (&[u32], &[u32]),
     last_try: bool,
 ) -> Result<Walk, StuckArm> {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    let found: Vec<AtomicBool> = QUICK.iter().map(|_| AtomicBool::new(false)).collect();
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    const { assert!(QUICK.len() == 2, "the share compares two quick tries") };
+    // The tests each try made to find its walk.
+    let found_at = [AtomicUsize::new(NOT_FOUND), AtomicUsize::new(NOT_FOUND)];
     let quick_try = |i: usize| {
         let (weight, room, backtracks) = QUICK[i];
         let keep = t
@@ -257,27 +272,44 @@ fn grid_walk(
             joint: 0,
             backtracks,
         };
+        let calls = std::cell::Cell::new(0usize);
         let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
-            if found[..i].iter().any(|f| f.load(Ordering::Relaxed)) {
+            let c = calls.get() + 1;
+            calls.set(c);
+            let other = found_at[1 - i].load(Ordering::Relaxed);
+            let lost = other != NOT_FOUND
+                && if i == 0 {
+                    c > FIRST_SHARE * other
+                } else {
+                    FIRST_SHARE * c >= other
+                };
+            if lost {
                 return Err(usize::MAX);
             }
             quick.test(k, joints, p, progress)
         };
         let walk = tower.follow_apart(start, goal, &test, budgets);
-        found[i].store(walk.is_ok(), Ordering::Relaxed);
-        let waiting = found[..i].iter().any(|f| !f.load(Ordering::Relaxed));
-        walk.map(|nodes| {
-            let ahead = (i > 0 && waiting).then(|| {
+        if walk.is_ok() {
+            found_at[i].store(calls.get(), Ordering::Relaxed);
+        }
+        let waiting = i == 1 && found_at[0].load(Ordering::Relaxed) == NOT_FOUND;
+        let walk = walk.map(|nodes| {
+            let ahead = waiting.then(|| {
                 let points: Vec<Vec<Point>> = nodes.iter().map(|st| chain(tower, st)).collect();
                 first_contact(t.inp, &points)
             });
             (nodes, ahead)
-        })
+        });
+        (walk, calls.get())
     };
-    let tries: Vec<_> = (0..QUICK.len()).into_par_iter().map(quick_try).collect();
-    for (i, walk) in tries.into_iter().enumerate() {
+    let mut tries: Vec<_> = (0..QUICK.len()).into_par_iter().map(quick_try).collect();
+    let (second, w1) = tries.pop().expect("two tries");
+    let (first, c0) = tries.pop().expect("two tries");
+    let first_wins = first.is_ok() && (second.is_err() || c0 <= FIRST_SHARE * w1);
+    for (i, walk) in [first, second].into_iter().enumerate() {
         match walk {
-            Ok(walk) => return Ok(walk),
+            Ok(walk) if i == 1 || first_wins => return Ok(walk),
+            Ok(_) => debug(|| format!("quick try {i}: walk past the share ({c0} tests)")),
             Err(stuck) => debug(|| format!("quick try {i}: {stuck:?}")),
         }
     }
