@@ -398,7 +398,15 @@ impl AttitudeTable {
         field: &[f64],
     ) -> AttitudeTable {
         let points: Vec<u32> = (0..grid.len() as u32).collect();
-        Self::evaluate(grid, shell, radius, obstacles, |i| field[i], points)
+        // Exact everywhere.
+        let limit = f64::INFINITY;
+        Self::evaluate(
+            grid,
+            shell,
+            (radius, obstacles),
+            (|i| field[i], limit),
+            points,
+        )
     }
 
     /// Evaluate the attitudes at the grid points `X` with `at[X]` only (the same verdicts as
@@ -421,7 +429,14 @@ impl AttitudeTable {
             Self::field_limit(grid, shell, radius)
         );
         let points: Vec<u32> = (0..grid.len() as u32).filter(|&i| at[i as usize]).collect();
-        Self::evaluate(grid, shell, radius, obstacles, |i| field.get(i), points)
+        let limit = field.limit();
+        Self::evaluate(
+            grid,
+            shell,
+            (radius, obstacles),
+            (|i| field.get(i), limit),
+            points,
+        )
     }
 
     /// The largest distance the table's tests compare the distance field with: the far
@@ -432,18 +447,20 @@ impl AttitudeTable {
         far_distance(&half_lengths(grid, shell), radius)
     }
 
+    /// The table at `points`, `field` the distance field: exact where at most `limit`, some
+    /// value above it elsewhere.
     fn evaluate(
         grid: &Grid,
         shell: &Shell,
-        radius: f64,
-        obstacles: &Obstacles,
-        field: impl Fn(usize) -> f64 + Sync,
+        (radius, obstacles): (f64, &Obstacles),
+        (field, limit): (impl Fn(usize) -> f64 + Sync, f64),
         points: Vec<u32>,
     ) -> AttitudeTable {
         let wpp = shell.len().div_ceil(64).max(1);
         let half_len = half_lengths(grid, shell);
         let far = far_distance(&half_len, radius);
         let all = ShellRow::new(grid, shell, wpp);
+        let mids = Midpoints::new(grid, shell);
         let mut bits = vec![0u64; points.len() * wpp];
         let exact_queries = bits
             .par_chunks_mut(wpp)
@@ -479,9 +496,16 @@ impl AttitudeTable {
                     } else {
                         // Second chance: every point of the segment is within a quarter of
                         // its length of an end or of its midpoint.
+                        let q = half_len[k] / 2.0 + radius;
+                        if fx > q && fy > q && field(mids.at(i, k)).min(limit) - mids.gap[k] > q {
+                            // The field at the grid point nearest the midpoint, less how
+                            // far that is, already clears it (the distance falls no faster
+                            // than the distance moved): the test below would say so too.
+                            words[k / 64] |= 1 << (k % 64);
+                            continue;
+                        }
                         let wy = grid.world(y);
                         // (`fm` is only compared with `radius` and `q`: exact up to `q`.)
-                        let q = half_len[k] / 2.0 + radius;
                         let fm = obstacles.point_distance_upto(&((wx + wy) / 2.0), q);
                         if fm <= radius {
                             false
@@ -631,6 +655,39 @@ impl ShellRow {
 }
 
 /// Half the length of every shell offset (metres).
+/// Per shell offset `d`: the grid point nearest the midpoint of an attitude `(X, X + d)`
+/// (`X + floor(d / 2)`, between the two ends, so inside the grid with them), as an index step
+/// from `X`, and at most how far it is from the midpoint (half a cell per odd coordinate of
+/// `d`, squared and summed, plus 1e-9 m for rounding).
+struct Midpoints {
+    step: Vec<isize>,
+    gap: Vec<f64>,
+}
+
+impl Midpoints {
+    fn new(grid: &Grid, shell: &Shell) -> Midpoints {
+        let (step, gap) = shell
+            .offsets
+            .iter()
+            .map(|d| {
+                let half = d.map(|c| c.div_euclid(2));
+                let odd = d.iter().filter(|c| c.rem_euclid(2) == 1).count();
+                (
+                    grid.step(half),
+                    0.5 * grid.cell * (odd as f64).sqrt() + 1e-9,
+                )
+            })
+            .unzip();
+        Midpoints { step, gap }
+    }
+
+    /// The grid index of the point nearest the midpoint of attitude `k` from grid index `i`.
+    #[inline]
+    fn at(&self, i: usize, k: usize) -> usize {
+        i.wrapping_add_signed(self.step[k])
+    }
+}
+
 fn half_lengths(grid: &Grid, shell: &Shell) -> Vec<f64> {
     shell
         .offsets

@@ -180,3 +180,47 @@ fn a_table_built_at_some_points_agrees_with_the_full_table_there_and_reads_only_
     let read = std::panic::catch_unwind(|| part.clear(missed, 0));
     assert!(read.is_err(), "a read where the table was not built panics");
 }
+
+/// The grid point [`Midpoints`] names for an attitude lies between its ends, and its distance
+/// field less the gap never exceeds the distance of the attitude's midpoint (what lets the
+/// table skip the midpoint's query). The gap is needed: somewhere the field there is more
+/// than the midpoint's distance.
+#[test]
+fn the_midpoint_bound_never_exceeds_the_midpoint_distance() {
+    let (flat, obstacles) = scene();
+    let solid = Grid {
+        origin: Vector3::new(-1.0, -1.0, -0.3),
+        cell: 0.05,
+        dims: [41, 41, 13],
+    };
+    let mut over = 0;
+    for (grid, length) in [(&flat, 0.3), (&flat, 0.15), (&solid, 0.2)] {
+        let shell = Shell::new(length, grid.cell, 0.02, grid.ndim());
+        let mids = Midpoints::new(grid, &shell);
+        let field = distance_field(grid, &obstacles);
+        for i in (0..grid.len()).step_by(7) {
+            let x = grid.point(i);
+            for (k, d) in shell.offsets.iter().enumerate() {
+                let y = add(x, *d);
+                if !grid.contains(y) {
+                    continue;
+                }
+                let g = grid.point(mids.at(i, k));
+                assert!(
+                    (0..3).all(|a| x[a].min(y[a]) <= g[a] && g[a] <= x[a].max(y[a])),
+                    "{x:?} + {d:?}: {g:?} between the ends"
+                );
+                let m = (grid.world(x) + grid.world(y)) / 2.0;
+                let exact = obstacles.point_distance(&m);
+                let near = field[mids.at(i, k)];
+                assert!(
+                    near - mids.gap[k] <= exact,
+                    "{x:?} + {d:?}: bound {} over the midpoint's {exact}",
+                    near - mids.gap[k]
+                );
+                over += usize::from(near > exact + 1e-9);
+            }
+        }
+    }
+    assert!(over > 0, "the field at the grid point alone is no bound");
+}
