@@ -276,14 +276,7 @@ fn grid_walk(
         let test = |k: usize, joints: &[Point], p: Point, progress: f64| {
             let c = calls.get() + 1;
             calls.set(c);
-            let other = found_at[1 - i].load(Ordering::Relaxed);
-            let lost = other != NOT_FOUND
-                && if i == 0 {
-                    c > FIRST_SHARE * other
-                } else {
-                    FIRST_SHARE * c >= other
-                };
-            if lost {
+            if cannot_win(i, c, found_at[1 - i].load(Ordering::Relaxed)) {
                 return Err(usize::MAX);
             }
             quick.test(k, joints, p, progress)
@@ -305,10 +298,11 @@ fn grid_walk(
     let mut tries: Vec<_> = (0..QUICK.len()).into_par_iter().map(quick_try).collect();
     let (second, w1) = tries.pop().expect("two tries");
     let (first, c0) = tries.pop().expect("two tries");
-    let first_wins = first.is_ok() && (second.is_err() || c0 <= FIRST_SHARE * w1);
+    let counts = |w: &Result<_, _>, c: usize| w.is_ok().then_some(c);
+    let winner = quick_winner(counts(&first, c0), counts(&second, w1));
     for (i, walk) in [first, second].into_iter().enumerate() {
         match walk {
-            Ok(walk) if i == 1 || first_wins => return Ok(walk),
+            Ok(walk) if winner == Some(i) => return Ok(walk),
             Ok(_) => debug(|| format!("quick try {i}: walk past the share ({c0} tests)")),
             Err(stuck) => debug(|| format!("quick try {i}: {stuck:?}")),
         }
@@ -318,6 +312,30 @@ fn grid_walk(
     tower
         .follow_apart(start, goal, &test, budgets)
         .map(|nodes| (nodes, None))
+}
+
+/// Which quick try of [`grid_walk`] gives the walk, from the tests each made to find its own
+/// (`None`: it found none): the first where it found one within [`FIRST_SHARE`] times the
+/// second's, else the second.
+fn quick_winner(first: Option<usize>, second: Option<usize>) -> Option<usize> {
+    match (first, second) {
+        (Some(c0), Some(w1)) if c0 > FIRST_SHARE * w1 => Some(1),
+        (Some(_), _) => Some(0),
+        (None, Some(_)) => Some(1),
+        (None, None) => None,
+    }
+}
+
+/// Whether quick try `i` (0 or 1), at its `c`-th test, can no longer be the
+/// [`quick_winner`], the other having found its walk with `other` tests ([`NOT_FOUND`]: not
+/// yet, or never).
+fn cannot_win(i: usize, c: usize, other: usize) -> bool {
+    other != NOT_FOUND
+        && if i == 0 {
+            c > FIRST_SHARE * other
+        } else {
+            FIRST_SHARE * c >= other
+        }
 }
 
 /// Two arms in contact at the start or goal keyframe (no walk from or to it keeps them apart).
@@ -641,6 +659,45 @@ pub(super) fn refused_info(inp: &SelfInputs, why: &Refused) -> VerdictInfo {
 
 #[cfg(test)]
 mod tests {
+    /// A quick try gives up only when it cannot be the answer, whenever it learns the other's
+    /// count: the winner is never stopped before it finds its walk, and the loser is stopped
+    /// no later than its share allows.
+    #[test]
+    fn a_quick_try_gives_up_only_where_it_cannot_be_the_answer() {
+        use super::{NOT_FOUND, cannot_win, quick_winner};
+        let mut won = [0, 0];
+        for c0 in (1..80).map(Some).chain([None]) {
+            for w1 in (1..80).map(Some).chain([None]) {
+                let counts = [c0, w1];
+                let Some(w) = quick_winner(c0, w1) else {
+                    assert!(c0.is_none() && w1.is_none());
+                    continue;
+                };
+                won[w] += 1;
+                let (own, other) = (counts[w].expect("the winner found"), counts[1 - w]);
+                // The other's count known from the first test on: the earliest the winner
+                // could be stopped.
+                let seen = other.unwrap_or(NOT_FOUND);
+                assert!(
+                    (1..=own).all(|c| !cannot_win(w, c, seen)),
+                    "{counts:?}: try {w} stopped before its walk"
+                );
+                if let Some(o) = other {
+                    // The loser, knowing the winner's count, stops by then at the latest.
+                    assert!(
+                        cannot_win(1 - w, o, own),
+                        "{counts:?}: try {} runs on",
+                        1 - w
+                    );
+                }
+            }
+        }
+        assert!(
+            won[0] > 0 && won[1] > 0,
+            "both tries win somewhere: {won:?}"
+        );
+    }
+
     use super::*;
     use rand::rngs::StdRng;
     use rand::{Rng, SeedableRng};
