@@ -654,7 +654,6 @@ impl ShellRow {
     }
 }
 
-/// Half the length of every shell offset (metres).
 /// Per shell offset `d`: the grid point nearest the midpoint of an attitude `(X, X + d)`
 /// (`X + floor(d / 2)`, between the two ends, so inside the grid with them), as an index step
 /// from `X`, and at most how far it is from the midpoint (half a cell per odd coordinate of
@@ -688,6 +687,7 @@ impl Midpoints {
     }
 }
 
+/// Half the length of every shell offset (metres).
 fn half_lengths(grid: &Grid, shell: &Shell) -> Vec<f64> {
     shell
         .offsets
