@@ -347,28 +347,14 @@ pub fn check_walk(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::clearance::{AttitudeTable, Obstacles, distance_field};
-    use crate::grid::Shell;
-    use nalgebra::Vector3;
+    use crate::tower::testkit::{free_arms, free_space, spaces};
 
     /// One arm of 2 cells on a free 9 x 5 planar grid: `check` gets the grid and a maker of
     /// the arm list.
     fn one_arm(check: impl for<'a> FnOnce(&'a Grid, &dyn Fn() -> Vec<ArmSpace<'a>>)) {
-        let grid = Grid {
-            origin: Vector3::zeros(),
-            cell: 1.0,
-            dims: [9, 5, 1],
-        };
-        let shell = Shell::new(2.0, 1.0, 0.5, 2);
-        let obstacles = Obstacles::new(&[]);
-        let field = distance_field(&grid, &obstacles);
-        let table = AttitudeTable::build(&grid, &shell, 0.1, &obstacles, &field);
-        let arms = || {
-            vec![ArmSpace {
-                shell: &shell,
-                table: &table,
-            }]
-        };
+        let grid = free_space([9, 5, 1]);
+        let (shells, tables) = free_arms(&grid, &[2.0]);
+        let arms = || spaces(&shells, &tables);
         check(&grid, &arms);
     }
 

@@ -2,9 +2,7 @@
 
 use super::product::{Avoid, Relax};
 use super::*;
-use crate::clearance::{AttitudeTable, Obstacles, distance_field};
-use crate::grid::Shell;
-use nalgebra::Vector3;
+use crate::tower::testkit::{free_arms, free_space, spaces};
 
 /// Two one-arm manipulators (length 2 cells) with bases 4 cells apart hold one point: the
 /// tips meet only near the middle column, and the point must pass (4, 2) to get from
@@ -20,20 +18,10 @@ pub(super) fn two_rings_with<R>(
     forbid_middle: bool,
     f: impl FnOnce(&Grid, Vec<Member<'_>>, &PoseSpace<'_>) -> R,
 ) -> R {
-    let grid = Grid {
-        origin: Vector3::zeros(),
-        cell: 1.0,
-        dims: [9, 5, 1],
-    };
-    let shell = Shell::new(2.0, 1.0, 0.5, 2);
-    let obstacles = Obstacles::new(&[]);
-    let field = distance_field(&grid, &obstacles);
-    let table = AttitudeTable::build(&grid, &shell, 0.1, &obstacles, &field);
+    let grid = free_space([9, 5, 1]);
+    let (shells, tables) = free_arms(&grid, &[2.0]);
     let member = |base: Point, start: Point, goal: Point| Member {
-        arms: vec![ArmSpace {
-            shell: &shell,
-            table: &table,
-        }],
+        arms: spaces(&shells, &tables),
         start: vec![base, start],
         goal: vec![base, goal],
         bends: None,

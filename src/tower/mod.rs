@@ -48,7 +48,7 @@ mod pairs;
 pub mod ranged;
 mod stack;
 #[cfg(test)]
-mod testkit;
+pub(crate) mod testkit;
 mod tip;
 mod within;
 

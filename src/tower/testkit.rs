@@ -12,7 +12,7 @@ use crate::scene::{Obstacle, Shape};
 use nalgebra::{Isometry3, Vector3};
 
 /// A grid of unit cells at the origin.
-pub(super) fn free_space(dims: [i32; 3]) -> Grid {
+pub(crate) fn free_space(dims: [i32; 3]) -> Grid {
     Grid {
         origin: Vector3::zeros(),
         cell: 1.0,
@@ -21,12 +21,12 @@ pub(super) fn free_space(dims: [i32; 3]) -> Grid {
 }
 
 /// Arms of the given lengths (shell tolerance 0.5 cells, radius 0.1) with no obstacles.
-pub(super) fn free_arms(grid: &Grid, lengths: &[f64]) -> (Vec<Shell>, Vec<AttitudeTable>) {
+pub(crate) fn free_arms(grid: &Grid, lengths: &[f64]) -> (Vec<Shell>, Vec<AttitudeTable>) {
     arms_among(grid, lengths, &[])
 }
 
 /// Arms of the given lengths (shell tolerance 0.5 cells, radius 0.1) among `obstacles`.
-pub(super) fn arms_among(
+pub(crate) fn arms_among(
     grid: &Grid,
     lengths: &[f64],
     obstacles: &[Obstacle],
@@ -45,7 +45,7 @@ pub(super) fn arms_among(
 }
 
 /// The arms as the tower sees them.
-pub(super) fn spaces<'a>(shells: &'a [Shell], tables: &'a [AttitudeTable]) -> Vec<ArmSpace<'a>> {
+pub(crate) fn spaces<'a>(shells: &'a [Shell], tables: &'a [AttitudeTable]) -> Vec<ArmSpace<'a>> {
     shells
         .iter()
         .zip(tables)
