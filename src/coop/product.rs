@@ -340,8 +340,11 @@ impl Product<'_, '_> {
             let mut all = Vec::new();
             self.successors(s, (Relax::None, &Avoid::new()), &mut all, opts);
             let list: std::sync::Arc<[State]> = all.into();
-            if self.known_states.load(Relaxed) + list.len() <= self.max_seen / KNOWN_SHARE {
-                self.known_states.fetch_add(list.len(), Relaxed);
+            // Room for the list taken in one step, so searches side by side stay within it.
+            let room = self.known_states.fetch_update(Relaxed, Relaxed, |held| {
+                (held + list.len() <= self.max_seen / KNOWN_SHARE).then_some(held + list.len())
+            });
+            if room.is_ok() {
                 let mut known = self.known.lock().expect("no search panics");
                 known.insert(s, list.clone());
             }
